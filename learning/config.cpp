@@ -142,6 +142,8 @@ std::vector<Field> fields(TrainConfig& c) {
       integer("obs", "neighbours", &c.neighbours, 0, 64),
       boolean("obs", "goal_relative", &c.goal_relative),
       boolean("obs", "time", &c.time),
+      boolean("obs", "goal_frame", &c.goal_frame),
+      boolean("obs", "neighbour_velocity", &c.neighbour_velocity),
       sizes("network", "policy_hidden", &c.policy_hidden),
       integer("network", "lstm_hidden", &c.lstm_hidden, 1, 1024),
       sizes("network", "disc_hidden", &c.disc_hidden),
@@ -154,6 +156,7 @@ std::vector<Field> fields(TrainConfig& c) {
       integer("ppo", "epochs", &c.epochs, 0, 1000),
       integer("ppo", "minibatch", &c.minibatch, 1, 1000000),
       real("ppo", "entropy_coef", &c.entropy_coef, -kBig, kBig),
+      real("ppo", "mirror_coef", &c.mirror_coef, 0, kBig),
       real("ppo", "value_coef", &c.value_coef, 0, kBig),
       real("ppo", "max_grad_norm", &c.max_grad_norm, 0, kBig),
       real("trpo", "max_kl", &c.max_kl, 0, 10),
@@ -171,6 +174,7 @@ std::vector<Field> fields(TrainConfig& c) {
       boolean("episode", "collision_terminal", &c.collision_terminal),
       real("episode", "collision_penalty", &c.collision_penalty, 0, kBig),
       real("episode", "comfort_coef", &c.comfort_coef, 0, kBig),
+      real("episode", "comfort_distance", &c.comfort_distance, -1, 100),
       integer("bc", "epochs", &c.bc_epochs, 0, 100000),
       real("bc", "lr", &c.bc_lr, 0, 1),
   };
@@ -208,6 +212,8 @@ ObsSpec TrainConfig::obs_spec() const {
   s.neighbours = neighbours;
   s.goal_relative = goal_relative;
   s.time = time;
+  s.goal_frame = goal_frame;
+  s.neighbour_velocity = neighbour_velocity;
   switch (algo) {
     case Algo::GailTrpo:
     case Algo::GailPpo: s.stage = 1; break;
@@ -272,6 +278,12 @@ void apply_config_text(const std::string& text, const std::string& path, TrainCo
       }
       it->read(v, pos_of(path, v.source()));
     }
+  }
+  if (work.goal_frame && !work.goal_relative) {
+    const toml::node* n = root.at_path("obs.goal_relative").node();
+    if (!n) n = root.at_path("obs.goal_frame").node();
+    throw InputError(n ? pos_of(path, n->source()) : SourcePos{path, 0, 0},
+                     "[obs] goal_frame = true needs goal_relative = true (the frame turns relative vectors)");
   }
   if (work.minibatch > work.steps_per_iter)
     work.minibatch = work.steps_per_iter;  // a minibatch cannot exceed the batch

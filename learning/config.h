@@ -38,6 +38,9 @@ struct TrainConfig {
   int neighbours = 4;           ///< K, CrowdGAIL only.
   bool goal_relative = true;    ///< our variant; false = the paper's absolute <t, x, y, xg, yg>.
   bool time = true;             ///< keep t in the tuples (false: 0 in its place).
+  bool goal_frame = true;       ///< agent-centric frame, x toward the goal (needs goal_relative).
+                                ///< Measured: ADE 0.671 -> 0.510 m for memorygail (docs/learning.md).
+  bool neighbour_velocity = false;  ///< CrowdGAIL also sees the neighbours' velocities.
 
   // Networks.
   std::vector<int> policy_hidden{64, 64};
@@ -51,6 +54,9 @@ struct TrainConfig {
   double lr = 1e-4;  ///< Adam step of the policy (PPO; TRPO's value fit). Measured: 3e-4 drifts from the BC start.
   int epochs = 10, minibatch = 256;
   double entropy_coef = 0.0, value_coef = 0.5, max_grad_norm = 0.5;
+  /// Mirror-symmetry loss weight (Yu et al. 2018) in PPO and BC: the policy's left and right
+  /// are learned as one, so no side-passing convention arises in self-play. 0 = off.
+  double mirror_coef = 0.0;
 
   // TRPO (Schulman et al. 2015; OpenAI baselines trpo_mpi defaults).
   double max_kl = 0.01, cg_damping = 0.1, accept_kl_ratio = 1.5;
@@ -67,6 +73,7 @@ struct TrainConfig {
   bool collision_terminal = false; ///< end a learned agent's episode at its first collision.
   double collision_penalty = 0.0;  ///< subtracted from the reward at a collision step.
   double comfort_coef = 0.0;       ///< CrowdGAIL: reward -= coef * (c - d) / c per violation.
+  double comfort_distance = -1.0;  ///< m: c of that term; negative = each agent's own (the scene's).
 
   // Behaviour cloning (the `bc` algorithm, and a warm start for every GAIL variant).
   int bc_epochs = 200;           ///< passes over the demo buffer before GAIL (bc: the whole run).

@@ -4,9 +4,11 @@
 
 namespace cg::learn {
 
-std::vector<Vec2> others_at(const std::vector<const AgentTrajectory*>& episode, int self, int step) {
+std::vector<Vec2> others_at(const std::vector<const AgentTrajectory*>& episode, int self, int step,
+                            std::vector<Vec2>* velocity) {
   std::vector<Vec2> out;
   out.reserve(episode.size());
+  if (velocity) velocity->clear();
   for (const AgentTrajectory* tr : episode) {
     if (tr->agent == self || tr->points.empty()) continue;
     // Points are sorted by step: the last point at or before `step`.
@@ -14,6 +16,8 @@ std::vector<Vec2> others_at(const std::vector<const AgentTrajectory*>& episode, 
                                [](int s, const TrajectoryPoint& p) { return s < p.step; });
     if (it == tr->points.begin()) continue;  // not yet present
     out.push_back(std::prev(it)->position);
+    // Past its last point an agent stands where it ended (as on_goal = "stop" leaves it).
+    if (velocity) velocity->push_back(std::prev(it)->step == step ? std::prev(it)->velocity : Vec2{});
   }
   return out;
 }
@@ -36,6 +40,7 @@ SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const Obs
   int col = 0;
   std::vector<float> o(static_cast<size_t>(spec.dim()));
   std::vector<HistoryPoint> history;
+  std::vector<Vec2> others_velocity;
   for (int ep : demos.episodes()) {
     const auto episode = demos.episode(ep);
     for (const AgentTrajectory* tr : episode) {
@@ -46,12 +51,13 @@ SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const Obs
       history.clear();
       for (size_t k = 0; k + 1 < pts.size(); ++k) {
         history.push_back({pts[k].t, pts[k].position});
-        const auto others = others_at(episode, tr->agent, pts[k].step);
-        build_observation(spec, history, tr->goal, others, o);
+        const auto others = others_at(episode, tr->agent, pts[k].step, &others_velocity);
+        build_observation(spec, history, tr->goal, others, o, others_velocity);
         obs_.col(col) = Eigen::Map<const Eigen::VectorXf>(o.data(), spec.dim());
         const double dt = pts[k + 1].t - pts[k].t;
         const Vec2 a = dt > 0 && vp > 0 ? (pts[k + 1].position - pts[k].position) / (dt * vp) : Vec2{};
-        const Vec2 clipped = clip_length(a, 1.0);
+        // In the policy's frame (the goal frame turns it like the observation).
+        const Vec2 clipped = to_frame(clip_length(a, 1.0), frame_axis(spec, pts[k].position, tr->goal));
         actions_(0, col) = static_cast<float>(clipped.x);
         actions_(1, col) = static_cast<float>(clipped.y);
         ++col;

@@ -48,6 +48,9 @@ class SequentialDemoBuffer {
 
 /// The other agents' positions in `episode` at `step` (each holds its last recorded
 /// position once its recording has ended), excluding `self`.
-std::vector<Vec2> others_at(const std::vector<const AgentTrajectory*>& episode, int self, int step);
+/// With `velocity`, also fills it with their velocities (m/s) in the same order (0 for an
+/// agent past its last point).
+std::vector<Vec2> others_at(const std::vector<const AgentTrajectory*>& episode, int self, int step,
+                            std::vector<Vec2>* velocity = nullptr);
 
 }  // namespace cg::learn

@@ -10,20 +10,32 @@ std::string ObsSpec::describe() const {
   return "stage=" + std::to_string(stage) + " window=" + std::to_string(window) +
          " neighbours=" + std::to_string(neighbours) +
          " goal_relative=" + std::to_string(goal_relative ? 1 : 0) +
-         " recurrent=" + std::to_string(recurrent ? 1 : 0) + " time=" + std::to_string(time ? 1 : 0);
+         " recurrent=" + std::to_string(recurrent ? 1 : 0) + " time=" + std::to_string(time ? 1 : 0) +
+         " goal_frame=" + std::to_string(goal_frame ? 1 : 0) +
+         " neighbour_velocity=" + std::to_string(neighbour_velocity ? 1 : 0);
+}
+
+Vec2 frame_axis(const ObsSpec& spec, Vec2 position, Vec2 goal) {
+  if (!spec.goal_frame) return {1.0, 0.0};
+  const Vec2 d = goal - position;
+  const double len = norm(d);
+  return len > 1e-9 ? d / len : Vec2{1.0, 0.0};
 }
 
 namespace {
 
 /// Stage-1 tuple of history point p, seen from the current point `now`.
+/// `axis` is the frame's x-axis (frame_axis of `now`).
 void write_tuple(const ObsSpec& spec, const HistoryPoint& p, const HistoryPoint& now, Vec2 goal,
-                 float* tuple) {
+                 Vec2 axis, float* tuple) {
   tuple[0] = spec.time ? static_cast<float>(p.t) : 0.0f;
   if (spec.goal_relative) {
-    tuple[1] = static_cast<float>(p.position.x - now.position.x);
-    tuple[2] = static_cast<float>(p.position.y - now.position.y);
-    tuple[3] = static_cast<float>(goal.x - p.position.x);
-    tuple[4] = static_cast<float>(goal.y - p.position.y);
+    const Vec2 back = to_frame(p.position - now.position, axis);
+    const Vec2 to_goal = to_frame(goal - p.position, axis);
+    tuple[1] = static_cast<float>(back.x);
+    tuple[2] = static_cast<float>(back.y);
+    tuple[3] = static_cast<float>(to_goal.x);
+    tuple[4] = static_cast<float>(to_goal.y);
   } else {
     tuple[1] = static_cast<float>(p.position.x);
     tuple[2] = static_cast<float>(p.position.y);
@@ -35,15 +47,18 @@ void write_tuple(const ObsSpec& spec, const HistoryPoint& p, const HistoryPoint&
 }  // namespace
 
 void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal,
-                       std::span<const Vec2> others, std::span<float> out) {
+                       std::span<const Vec2> others, std::span<float> out,
+                       std::span<const Vec2> others_velocity) {
   assert(static_cast<int>(out.size()) == spec.dim());
+  assert(!spec.neighbour_velocity || others_velocity.size() == others.size());
   assert(!history.empty());
   const HistoryPoint& now = history.back();
+  const Vec2 axis = frame_axis(spec, now.position, goal);
   std::fill(out.begin(), out.end(), 0.0f);
   float* state = out.data();
   // State part: the current tuple, then (stage 3) the K nearest others, nearest first.
   if (spec.stage == 1 || spec.recurrent) {
-    write_tuple(spec, now, now, goal, state);
+    write_tuple(spec, now, now, goal, axis, state);
     state += ObsSpec::kTuple;
   }
   if (spec.stage == 3 && spec.neighbours > 0) {
@@ -54,11 +69,18 @@ void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> histor
              norm_sq(others[static_cast<size_t>(b)] - now.position);
     });
     const int k = std::min<int>(spec.neighbours, static_cast<int>(order.size()));
+    const int per = spec.neighbour_dim();
     for (int j = 0; j < k; ++j) {
-      Vec2 p = others[static_cast<size_t>(order[static_cast<size_t>(j)])];
-      if (spec.goal_relative) p = p - now.position;
-      state[2 * j] = static_cast<float>(p.x);
-      state[2 * j + 1] = static_cast<float>(p.y);
+      const auto i = static_cast<size_t>(order[static_cast<size_t>(j)]);
+      Vec2 p = others[i];
+      if (spec.goal_relative) p = to_frame(p - now.position, axis);
+      state[per * j] = static_cast<float>(p.x);
+      state[per * j + 1] = static_cast<float>(p.y);
+      if (spec.neighbour_velocity) {
+        const Vec2 v = to_frame(others_velocity[i], axis);
+        state[per * j + 2] = static_cast<float>(v.x);
+        state[per * j + 3] = static_cast<float>(v.y);
+      }
     }
   }
   // Window part: slot s (0 = oldest) holds history point (size - n + s); slots before the
@@ -69,8 +91,28 @@ void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> histor
   for (int s = 0; s < n; ++s) {
     const int h = first + s;
     if (h < 0) continue;
-    write_tuple(spec, history[static_cast<size_t>(h)], now, goal, window + s * ObsSpec::kTuple);
+    write_tuple(spec, history[static_cast<size_t>(h)], now, goal, axis, window + s * ObsSpec::kTuple);
   }
+}
+
+void mirror_observation(const ObsSpec& spec, std::span<float> obs) {
+  assert(static_cast<int>(obs.size()) == spec.dim());
+  float* p = obs.data();
+  auto flip_tuple = [](float* tuple) {  // <t, x, y, x_g, y_g>: y and y_g
+    tuple[2] = -tuple[2];
+    tuple[4] = -tuple[4];
+  };
+  if (spec.stage == 1 || spec.recurrent) {
+    flip_tuple(p);
+    p += ObsSpec::kTuple;
+  }
+  if (spec.stage == 3) {
+    const int per = spec.neighbour_dim();  // (x, y[, vx, vy])
+    for (int j = 0; j < spec.neighbours; ++j)
+      for (int c = 1; c < per; c += 2) p[per * j + c] = -p[per * j + c];
+    p += per * spec.neighbours;
+  }
+  for (int s = 0; s < spec.window_len(); ++s) flip_tuple(p + s * ObsSpec::kTuple);
 }
 
 }  // namespace cg::learn

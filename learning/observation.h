@@ -5,14 +5,21 @@
 //            zero-padded before the episode's first step              (n x 5)
 //   stage 3  stage 2 + the other agents' current positions, nearest first,
 //            zero-padded when fewer than `neighbours`                 (n x 5 + 2K)
+//            (+ their velocities with neighbour_velocity, ours: CrowdNav's
+//            observable state; 4 numbers per neighbour               (n x 5 + 4K))
 // Goal-relative (ours): each tuple becomes <t, x_j - x_t, y_j - y_t, x_g - x_j, y_g - y_j>
 // (past positions relative to the current one, goal as a vector) and neighbours are
-// relative to the agent. One function builds every observation, so the demo buffer and
-// the rollouts see exactly the same windows.
+// relative to the agent. Goal frame (ours, on top of goal-relative): every vector is
+// rotated into the agent-centric frame whose x-axis points from the agent's current
+// position to its goal (CrowdNav's `rotate`, as in CADRL/SARL), and the policy's actions
+// are read in that frame too; the policy is then the same in every direction of travel.
+// One function builds every observation, so the demo buffer and the rollouts see exactly
+// the same windows.
 //
 // Layout of the flat vector (the column layout of nn::ObsSpec, state rows first):
 //   [state ; window]  state  = current tuple o_t (stage 1, or when recurrent)
-//                              + K neighbour positions (stage 3), 2 per neighbour
+//                              + K neighbours (stage 3): position (m), and velocity
+//                                (m/s) with neighbour_velocity: 2 or 4 per neighbour
 //                     window = the n tuples, oldest first (stages 2 and 3)
 // A recurrent model (MemoryGAIL, Eq. 3.2-3.4) reads the window with its LSTM and feeds
 // cat(state, h) to its MLP; a feed-forward model (GAIL-PPO-Padding) sees the flattened
@@ -32,17 +39,22 @@ struct ObsSpec {
   bool goal_relative = false;  ///< our variant (see above); false = the paper's absolute form.
   bool recurrent = false;      ///< the model reads the window with an LSTM (see layout).
   bool time = true;            ///< keep t in each tuple (the paper's); false writes 0 there.
+  bool goal_frame = false;     ///< rotate into the goal frame (see above); needs goal_relative.
+  bool neighbour_velocity = false;  ///< stage 3 also sees each neighbour's velocity.
 
   static constexpr int kTuple = 5;  ///< numbers per tuple.
   /// Tuples in the window part: `window` for stages 2/3, 0 for stage 1.
   int window_len() const { return stage == 1 ? 0 : window; }
+  /// Numbers per neighbour in stage 3.
+  int neighbour_dim() const { return neighbour_velocity ? 4 : 2; }
   /// Rows of the state part.
   int state_dim() const {
-    return (stage == 1 || recurrent ? kTuple : 0) + (stage == 3 ? 2 * neighbours : 0);
+    return (stage == 1 || recurrent ? kTuple : 0) + (stage == 3 ? neighbour_dim() * neighbours : 0);
   }
   /// Length of the flat observation vector.
   int dim() const { return state_dim() + window_len() * kTuple; }
-  /// e.g. "stage=2 window=5 neighbours=4 goal_relative=0 recurrent=1 time=1" (checkpoint header).
+  /// e.g. "stage=2 window=5 neighbours=4 goal_relative=0 recurrent=1 time=1 goal_frame=0
+  /// neighbour_velocity=0".
   std::string describe() const;
 };
 
@@ -52,11 +64,27 @@ struct HistoryPoint {
   Vec2 position; ///< m
 };
 
+/// The x-axis of the agent's observation frame: the unit vector from `position` toward
+/// `goal` in the goal frame, (1, 0) otherwise or when the agent stands on its goal.
+Vec2 frame_axis(const ObsSpec& spec, Vec2 position, Vec2 goal);
+/// World vector -> frame with x-axis `axis` (unit), and back.
+inline Vec2 to_frame(Vec2 v, Vec2 axis) { return {v.x * axis.x + v.y * axis.y, -v.x * axis.y + v.y * axis.x}; }
+inline Vec2 from_frame(Vec2 v, Vec2 axis) { return {v.x * axis.x - v.y * axis.y, v.x * axis.y + v.y * axis.x}; }
+
+/// The observation of the mirrored world, in place (obs: spec.dim() numbers): every y
+/// component (relative and goal vectors, neighbour positions and velocities) changes sign,
+/// t and the x components stay. In the goal frame this is the agent's left-right mirror,
+/// under which ORCA and social force are (up to ties) symmetric; the matching action
+/// mirror is (a_x, a_y) -> (a_x, -a_y). Used by the mirror-symmetry loss (trainer).
+void mirror_observation(const ObsSpec& spec, std::span<float> obs);
+
 /// Writes the observation of an agent at its newest history point into `out`
 /// (size spec.dim()). `history` holds the agent's points so far, oldest first (only the
 /// last `window` are used). `others` are the other agents' current positions (m);
-/// only the K nearest are used, nearest first, ties broken by index.
+/// only the K nearest are used, nearest first, ties broken by index. `others_velocity`
+/// (m/s, same order as `others`) is read only with spec.neighbour_velocity.
 void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal,
-                       std::span<const Vec2> others, std::span<float> out);
+                       std::span<const Vec2> others, std::span<float> out,
+                       std::span<const Vec2> others_velocity = {});
 
 }  // namespace cg::learn

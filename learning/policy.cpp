@@ -46,6 +46,8 @@ void NavPolicy::save(nn::Checkpoint& ckpt) const {
   ckpt.set("obs.goal_relative", spec_.goal_relative ? "1" : "0");
   ckpt.set("obs.recurrent", spec_.recurrent ? "1" : "0");
   ckpt.set("obs.time", spec_.time ? "1" : "0");
+  ckpt.set("obs.goal_frame", spec_.goal_frame ? "1" : "0");
+  ckpt.set("obs.neighbour_velocity", spec_.neighbour_velocity ? "1" : "0");
   for (const auto& [k, v] : net_.describe()) ckpt.set("net." + k, v);
   ckpt.put<float>("policy.params", net_.params());
   norm_.save(ckpt, "policy.norm");
@@ -119,6 +121,11 @@ NavPolicy NavPolicy::load(const std::string& path) {
   spec.recurrent = header_int(ckpt, "obs.recurrent", 0, 1, path) == 1;
   // Policies saved before the option existed kept t (the paper's tuple).
   spec.time = !ckpt.find("obs.time") || header_int(ckpt, "obs.time", 0, 1, path) == 1;
+  spec.goal_frame = ckpt.find("obs.goal_frame") && header_int(ckpt, "obs.goal_frame", 0, 1, path) == 1;
+  spec.neighbour_velocity = ckpt.find("obs.neighbour_velocity") &&
+                            header_int(ckpt, "obs.neighbour_velocity", 0, 1, path) == 1;
+  if (spec.goal_frame && !spec.goal_relative)
+    throw InputError({path, 0, 0}, "header obs.goal_frame = 1 needs obs.goal_relative = 1");
   nn::ActorCriticDef def;
   def.obs = network_obs(spec);
   def.action_dim = header_int(ckpt, "net.action_dim", 1, 16, path);

@@ -39,7 +39,12 @@ void PolicyController::act(const World& world, std::span<const int> ids, std::sp
     }
     act_ /= static_cast<float>(samples_);
   }
-  for (Eigen::Index b = 0; b < B; ++b) actions[static_cast<size_t>(b)] = clip_length({act_(0, b), act_(1, b)}, 1.0);
+  for (Eigen::Index b = 0; b < B; ++b) {
+    const int a = ids[static_cast<size_t>(b)];
+    const Vec2 axis = frame_axis(policy_.spec(), history_[static_cast<size_t>(a)].back().position,
+                                 world.agents()[static_cast<size_t>(a)].goal);
+    actions[static_cast<size_t>(b)] = from_frame(clip_length({act_(0, b), act_(1, b)}, 1.0), axis);
+  }
 }
 
 }  // namespace cg::learn

@@ -59,16 +59,18 @@ std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentT
 
 void observe_agent(const World& world, int agent, std::span<const HistoryPoint> history, const ObsSpec& spec,
                    float* out) {
-  thread_local std::vector<Vec2> others;
+  thread_local std::vector<Vec2> others, velocity;
   others.clear();
+  velocity.clear();
   const auto& defs = world.agents();
   for (int j = 0; j < world.num_agents(); ++j) {
     const auto& s = world.states()[static_cast<size_t>(j)];
     if (j == agent || !s.active || !defs[static_cast<size_t>(j)].visible) continue;
     others.push_back(s.position);
+    velocity.push_back(s.velocity);
   }
   build_observation(spec, history, defs[static_cast<size_t>(agent)].goal, others,
-                    std::span<float>(out, static_cast<size_t>(spec.dim())));
+                    std::span<float>(out, static_cast<size_t>(spec.dim())), velocity);
 }
 
 namespace {
@@ -171,8 +173,9 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     if (opt.record_training) net.log_prob(normed, act, logp);
     std::fill(actions.begin(), actions.end(), Vec2{});
     for (Eigen::Index b = 0; b < B; ++b) {
-      const int a = learners[static_cast<size_t>(live[static_cast<size_t>(b)])].agent;
-      actions[static_cast<size_t>(a)] = clip_length({act(0, b), act(1, b)}, 1.0);
+      const Learner& l = learners[static_cast<size_t>(live[static_cast<size_t>(b)])];
+      const Vec2 axis = frame_axis(spec, l.history.back().position, defs[static_cast<size_t>(l.agent)].goal);
+      actions[static_cast<size_t>(l.agent)] = from_frame(clip_length({act(0, b), act(1, b)}, 1.0), axis);
     }
     // Integrate (the second half).
     replay.before_step(world, replay_ids);

@@ -87,6 +87,7 @@ struct PathSpan {
 
 struct Batch {
   Mat raw, obs, act, env_act, finals;  // obs/finals normalised
+  Mat mirrored;                        // normalised mirror of raw (mirror_coef > 0)
   Row logp, values, penalty, rewards, adv, ret, final_values;
   std::vector<PathSpan> paths;
   int reached = 0, collided = 0, goal_paths = 0;
@@ -208,13 +209,22 @@ void load_state(const std::string& dir, State& s) {
   if (const std::string* w = ckpt.find("state.wall_seconds")) s.wall_seconds = std::atof(w->c_str());
 }
 
+/// The normalised mirror images (learning/observation.h) of raw observations (dim x N).
+void normalised_mirror(const NavPolicy& policy, const Mat& raw, Mat& out) {
+  Mat m = raw;
+  for (Eigen::Index k = 0; k < m.cols(); ++k)
+    mirror_observation(policy.spec(), std::span<float>(m.col(k).data(), static_cast<size_t>(m.rows())));
+  policy.normalize(m, out);
+}
+
 // ------------------------------------------------------------------ behaviour cloning
-double bc_epoch(State& s, const SequentialDemoBuffer& demos, const Mat& demo_obs, nn::Adam<float>& adam,
-                nn::Rng& rng) {
+/// `demo_mirror`: the normalised mirror of demo_obs when mirror_coef > 0 (else unused).
+double bc_epoch(State& s, const SequentialDemoBuffer& demos, const Mat& demo_obs, const Mat& demo_mirror,
+                nn::Adam<float>& adam, nn::Rng& rng) {
   auto& net = s.policy.net();
   const auto idx = permutation(demo_obs.cols(), rng);
   const size_t mb = static_cast<size_t>(std::max(1, s.cfg.minibatch));
-  Mat o, a;
+  Mat o, a, m;
   double total = 0;
   int batches = 0;
   for (size_t from = 0; from < idx.size(); from += mb) {
@@ -223,6 +233,10 @@ double bc_epoch(State& s, const SequentialDemoBuffer& demos, const Mat& demo_obs
     gather(demos.actions(), idx, from, count, a);
     net.zero_grad();
     total += net.bc_loss(o, a);
+    if (s.cfg.mirror_coef > 0) {
+      gather(demo_mirror, idx, from, count, m);
+      net.mirror_loss(o, m, static_cast<float>(s.cfg.mirror_coef));
+    }
     if (s.cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(net.grads(), s.cfg.max_grad_norm);
     adam.step(net.params(), net.grads());
     ++batches;
@@ -410,10 +424,12 @@ TrainSummary train(const TrainRequest& req) {
     // Behaviour cloning: the whole of `bc`, a warm start for the GAIL variants.
     if (cfg.bc_epochs > 0) {
       s.policy.normalize(buffer.observations(), demo_obs);
+      Mat demo_mirror;
+      if (cfg.mirror_coef > 0) normalised_mirror(s.policy, buffer.observations(), demo_mirror);
       nn::Adam<float> bc_adam(s.policy.net().size(), nn::AdamConfig{cfg.bc_lr});
       nn::Rng rng(task_seed(cfg.seed, 0xBC));
       double loss = 0;
-      for (int e = 0; e < cfg.bc_epochs; ++e) loss = bc_epoch(s, buffer, demo_obs, bc_adam, rng);
+      for (int e = 0; e < cfg.bc_epochs; ++e) loss = bc_epoch(s, buffer, demo_obs, demo_mirror, bc_adam, rng);
       if (req.progress) std::fprintf(stderr, "bc: %d epochs over %d samples, final NLL %.4f\n", cfg.bc_epochs, buffer.size(), loss);
       // GAIL explores from the cloned mean with the configured action noise.
       if (cfg.algo != Algo::Bc) s.policy.net().log_std().setConstant(static_cast<float>(cfg.init_log_std));
@@ -425,6 +441,7 @@ TrainSummary train(const TrainRequest& req) {
   ro.record_training = true;
   ro.collision_terminal = cfg.collision_terminal;
   ro.comfort_coef = cfg.comfort_coef;
+  if (cfg.comfort_distance >= 0) ro.comfort_override = cfg.comfort_distance;
   ro.collision_penalty = cfg.collision_penalty;
 
   TrainSummary summary;
@@ -452,6 +469,7 @@ TrainSummary train(const TrainRequest& req) {
     const Mat finals_raw = Eigen::Map<Mat>(finals.data(), dim, P);
     s.policy.normalize(b.raw, b.obs);
     s.policy.normalize(finals_raw, b.finals);
+    if (cfg.mirror_coef > 0) normalised_mirror(s.policy, b.raw, b.mirrored);
     b.env_act.resize(2, N);
     for (Eigen::Index k = 0; k < N; ++k) {
       const Vec2 a = clip_length({b.act(0, k), b.act(1, k)}, 1.0);
@@ -534,7 +552,7 @@ TrainSummary train(const TrainRequest& req) {
       pc.value_coef = cfg.value_coef;
       pc.entropy_coef = cfg.entropy_coef;
       const size_t mb = static_cast<size_t>(std::max(1, cfg.minibatch));
-      Mat o, a;
+      Mat o, a, m;
       Row lp, adv, ret, vold;
       int batches = 0;
       for (int e = 0; e < cfg.epochs; ++e) {
@@ -550,6 +568,10 @@ TrainSummary train(const TrainRequest& req) {
           normalise_advantages(adv);
           net.zero_grad();
           const nn::PpoStats st = net.ppo_loss(o, a, lp, adv, ret, vold, pc);
+          if (cfg.mirror_coef > 0) {
+            gather(b.mirrored, idx, from, count, m);
+            net.mirror_loss(o, m, static_cast<float>(cfg.mirror_coef));
+          }
           if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(net.grads(), cfg.max_grad_norm);
           s.adam.step(net.params(), net.grads());
           policy_loss += st.policy_loss;

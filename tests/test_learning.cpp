@@ -102,6 +102,89 @@ TEST_CASE("stage layouts: sizes and the paper's zero padding") {
   CHECK(o[static_cast<size_t>(w + 15 + 1)] == doctest::Approx(-0.5));
 }
 
+TEST_CASE("goal frame: the same observation in every direction of travel, actions turned back") {
+  ObsSpec spec;
+  spec.stage = 3;
+  spec.recurrent = true;
+  spec.window = 3;
+  spec.neighbours = 2;
+  spec.goal_relative = true;
+  spec.goal_frame = true;
+  spec.neighbour_velocity = true;
+  // A scene, and the same scene turned by 0.7 rad about (0.3, -0.2) and shifted.
+  const double th = 0.7;
+  const Vec2 c{0.3, -0.2}, shift{5, -3};
+  auto turn = [&](Vec2 p) {
+    const Vec2 d = p - c;
+    return Vec2{c.x + std::cos(th) * d.x - std::sin(th) * d.y, c.y + std::sin(th) * d.x + std::cos(th) * d.y} + shift;
+  };
+  auto turn_v = [&](Vec2 v) { return Vec2{std::cos(th) * v.x - std::sin(th) * v.y, std::sin(th) * v.x + std::cos(th) * v.y}; };
+  std::vector<HistoryPoint> h{{0.0, {1, 2}}, {0.25, {1.4, 2.1}}, {0.5, {1.7, 2.3}}};
+  const Vec2 goal{4, 1};
+  std::vector<Vec2> others{{3, 3}, {1.5, 1}}, vel{{0.5, -0.2}, {0, 1}};
+  std::vector<HistoryPoint> ht;
+  for (const auto& p : h) ht.push_back({p.t, turn(p.position)});
+  std::vector<Vec2> ot{turn(others[0]), turn(others[1])}, vt{turn_v(vel[0]), turn_v(vel[1])};
+  std::vector<float> a(static_cast<size_t>(spec.dim())), b(a.size());
+  build_observation(spec, h, goal, others, a, vel);
+  build_observation(spec, ht, turn(goal), ot, b, vt);
+  for (size_t r = 0; r < a.size(); ++r) CHECK(a[r] == doctest::Approx(b[r]).epsilon(1e-5));
+  // The current tuple is <t, 0, 0, |g - x|, 0>: the goal lies on the frame's x-axis.
+  CHECK(a[3] == doctest::Approx(norm(goal - h.back().position)));
+  CHECK(a[4] == doctest::Approx(0.0).epsilon(1e-6));
+  // Neighbours carry 4 numbers: the nearest, (1.5, 1), with its velocity (0, 1).
+  CHECK(spec.state_dim() == 5 + 4 * 2);
+  const Vec2 axis = frame_axis(spec, h.back().position, goal);
+  const Vec2 rel = to_frame(others[1] - h.back().position, axis), v = to_frame(vel[1], axis);
+  CHECK(a[5] == doctest::Approx(rel.x));
+  CHECK(a[6] == doctest::Approx(rel.y));
+  CHECK(a[7] == doctest::Approx(v.x));
+  CHECK(a[8] == doctest::Approx(v.y));
+  // An action straight ahead in the frame points at the goal in the world.
+  const Vec2 world = from_frame({1, 0}, axis);
+  const Vec2 want = (goal - h.back().position) / norm(goal - h.back().position);
+  CHECK(world.x == doctest::Approx(want.x));
+  CHECK(world.y == doctest::Approx(want.y));
+  CHECK(norm(to_frame(from_frame({0.3, -0.8}, axis), axis) - Vec2{0.3, -0.8}) < 1e-12);
+  // Off: the identity frame.
+  spec.goal_frame = false;
+  CHECK(frame_axis(spec, {1, 1}, {3, 5}).x == 1.0);
+}
+
+TEST_CASE("mirror_observation is the observation of the mirrored world") {
+  ObsSpec spec;
+  spec.stage = 3;
+  spec.recurrent = true;
+  spec.window = 3;
+  spec.neighbours = 2;
+  spec.goal_relative = true;
+  spec.goal_frame = true;
+  spec.neighbour_velocity = true;
+  // Mirror the world about the line through the agent and its goal (here the x-axis):
+  // the goal frame is unchanged, so the observation's y components change sign.
+  std::vector<HistoryPoint> h{{0.0, {-1, 0.3}}, {0.25, {-0.6, 0.2}}, {0.5, {0, 0}}};
+  std::vector<Vec2> others{{1, 0.5}, {2, -1}}, vel{{-1, 0.2}, {0.3, 0.4}};
+  std::vector<HistoryPoint> hm;
+  for (const auto& p : h) hm.push_back({p.t, {p.position.x, -p.position.y}});
+  std::vector<Vec2> om{{1, -0.5}, {2, 1}}, vm{{-1, -0.2}, {0.3, -0.4}};
+  std::vector<float> a(static_cast<size_t>(spec.dim())), b(a.size());
+  build_observation(spec, h, {3, 0}, others, a, vel);
+  build_observation(spec, hm, {3, 0}, om, b, vm);
+  mirror_observation(spec, a);
+  for (size_t r = 0; r < a.size(); ++r) CHECK(a[r] == doctest::Approx(b[r]));
+  // Stage 2 (a flattened window) and stage 1 too.
+  for (int stage : {1, 2}) {
+    ObsSpec s = spec;
+    s.stage = stage;
+    s.recurrent = false;
+    std::vector<float> x(static_cast<size_t>(s.dim())), y(x.size());
+    build_observation(s, h, {3, 0}, others, x);
+    build_observation(s, hm, {3, 0}, om, y);
+    mirror_observation(s, x);
+    for (size_t r = 0; r < x.size(); ++r) CHECK(x[r] == doctest::Approx(y[r]));
+  }
+}
+
 TEST_CASE("the DemoBuffer holds exactly the rollout's windows and the expert's actions") {
   const TrajectorySet demos = read_trajectory_csv(std::string(CROWDGAIL_TESTS_DIR) + "/data/learn/tiny_demos.csv");
   ObsSpec spec;
@@ -121,6 +204,13 @@ TEST_CASE("the DemoBuffer holds exactly the rollout's windows and the expert's a
   std::vector<float> o(static_cast<size_t>(spec.dim()));
   build_observation(spec, h, {2, 0}, others, o);
   for (int r = 0; r < spec.dim(); ++r) CHECK(buf.observations()(r, 1) == doctest::Approx(o[static_cast<size_t>(r)]));
+  // In the goal frame agent 1's action toward its goal (0, 1) reads (1, 0): straight ahead.
+  spec.goal_relative = true;
+  spec.goal_frame = true;
+  const SequentialDemoBuffer turned(demos, spec, [](int, int agent) { return agent == 0 ? 1.0 : 0.8; });
+  CHECK(turned.actions()(0, 2) == doctest::Approx(1.0));
+  CHECK(turned.actions()(1, 2) == doctest::Approx(0.0));
+  CHECK(turned.actions()(0, 0) == doctest::Approx(1.0));
 }
 
 TEST_CASE("training configuration: TOML round trip and precise errors") {
@@ -146,6 +236,8 @@ TEST_CASE("training configuration: TOML round trip and precise errors") {
   CHECK(error_of("[ppo]\nepochs = -1\n").find("cfg.toml:2:10: epochs = -1 is out of range") == 0);
   CHECK(error_of("[disc]\nreward = \"log\"\n").find("unknown reward 'log'") != std::string::npos);
   CHECK(error_of("[ppo\n").find("cfg.toml:1:") == 0);
+  CHECK(error_of("[obs]\ngoal_relative = false\n").find("cfg.toml:2:17: [obs] goal_frame = true needs goal_relative = true") == 0);
+  CHECK(error_of("[obs]\ngoal_relative = false\ngoal_frame = false\n") == "no error");
 }
 
 TEST_CASE("policy checkpoints: bit-exact round trip, clear errors on bad files") {

@@ -389,7 +389,7 @@ template <class Model> double model_grad_error(Model& m, const std::function<dou
 
 }  // namespace
 
-TEST_CASE("ActorCritic losses (PPO, value, BC, KL) match central differences, with and without LSTM") {
+TEST_CASE("ActorCritic losses (PPO, value, BC, mirror, KL) match central differences, with and without LSTM") {
   for (bool with_lstm : {true, false}) {
     CAPTURE(with_lstm);
     ActorCriticDef def = small_memory_def();
@@ -413,6 +413,8 @@ TEST_CASE("ActorCritic losses (PPO, value, BC, KL) match central differences, wi
     CHECK(model_grad_error(ac, [&] { return ac.surrogate_loss(obs, actions, logp_old, adv, true); }) < kTol);
     CHECK(model_grad_error(ac, [&] { return ac.value_loss(obs, ret); }) < kTol);
     CHECK(model_grad_error(ac, [&] { return ac.bc_loss(obs, actions); }) < kTol);
+    const Md mirrored = random_mat(def.obs.rows(), B, rng);
+    CHECK(model_grad_error(ac, [&] { return ac.mirror_loss(obs, mirrored, 1.7); }) < kTol);
     const Md mean_old = ac.mean(obs) + 0.2 * random_mat(2, B, rng);
     const Vd ls_old = ac.log_std() + Vd::Constant(2, 0.1);
     CHECK(model_grad_error(ac, [&] { return ac.kl_loss(obs, mean_old, ls_old, true); }) < kTol);

@@ -197,6 +197,29 @@ template <class S> double ActorCritic<S>::value_loss(const MatRef<S>& obs, const
   return loss;
 }
 
+template <class S>
+double ActorCritic<S>::mirror_loss(const MatRef<S>& obs, const MatRef<S>& mirrored, S weight) {
+  assert(def_.action_dim == 2 && obs.rows() == mirrored.rows() && obs.cols() == mirrored.cols());
+  const Index B = obs.cols();
+  // One pass over [o | m] (rows x 2B) so one backward serves both evaluations.
+  pair_.resize(obs.rows(), 2 * B);
+  pair_.leftCols(B) = obs;
+  pair_.rightCols(B) = mirrored;
+  forward(pair_);
+  const Mat<S>& mu = mean();
+  // d_b = μ(o_b) − M μ(m_b);  L = w/B Σ_b ‖d_b‖²;  dL/dμ(o_b) = 2w/B d_b, dL/dμ(m_b) = −2w/B M d_b.
+  Mat<S> d = mu.leftCols(B);
+  d.row(0) -= mu.rightCols(B).row(0);
+  d.row(1) += mu.rightCols(B).row(1);
+  const S scale = S(2) * weight / static_cast<S>(B);
+  dmean_.resize(2, 2 * B);
+  dmean_.leftCols(B) = scale * d;
+  dmean_.rightCols(B).row(0) = -scale * d.row(0);
+  dmean_.rightCols(B).row(1) = scale * d.row(1);
+  backward(&dmean_, nullptr);
+  return static_cast<double>(weight * d.squaredNorm() / static_cast<S>(B));
+}
+
 template <class S> double ActorCritic<S>::bc_loss(const MatRef<S>& obs, const MatRef<S>& actions) {
   const Mat<S>& mu = mean(obs);
   const S loss = gaussian_nll_loss<S>(mu, log_std(), actions, dmean_, grad_log_std());

@@ -91,6 +91,10 @@ template <class S> class ActorCritic {
                         const RowRef<S>& adv, bool grad);
   /// Value loss ½ mean (V - R)² alone (TRPO fits the value head with Adam); grad into grads().
   double value_loss(const MatRef<S>& obs, const RowRef<S>& ret);
+  /// Mirror-symmetry loss (Yu, Turk & Liu 2018): weight · mean_b ‖μ(o_b) − M μ(m_b)‖², with
+  /// m_b the mirrored observation of o_b and M = diag(1, -1) the action mirror (A = 2).
+  /// obs, mirrored: rows x B. Gradient (through both evaluations) added into grads().
+  double mirror_loss(const MatRef<S>& obs, const MatRef<S>& mirrored, S weight);
   /// Behaviour cloning: -mean log π(a|s); gradient into grads().
   double bc_loss(const MatRef<S>& obs, const MatRef<S>& actions);
   /// log π(a|s) per column (1 x B) under the current parameters.
@@ -114,7 +118,7 @@ template <class S> class ActorCritic {
   Mlp<S> pi_, v_;
   Index log_std_offset_ = 0, value_offset_ = 0;
   Vec<S> params_, grads_;
-  Mat<S> obs_, feat_, dfeat_, dfeat_v_, dh_, dmean_, dvalue_, tfeat_, tmean_, tmp_;
+  Mat<S> pair_, obs_, feat_, dfeat_, dfeat_v_, dh_, dmean_, dvalue_, tfeat_, tmean_, tmp_;
   Row<S> logp_, dlogp_, dv_;
 };
 
