@@ -1,5 +1,5 @@
-// ETH/UCY reader, importer to trajectory sets, Social-GAN windowing and the
-// constant-velocity predictors (see eth_ucy.h and docs/evaluation.md).
+// ETH/UCY reader, importer to trajectory sets, Social-GAN's and Schöller et al.'s windowing
+// and the constant-velocity predictors (see eth_ucy.h and docs/evaluation.md).
 #include "sim/eth_ucy.h"
 
 #include <algorithm>
@@ -277,6 +277,47 @@ std::vector<SganWindow> sgan_windows(const EthUcyFile& file, const SganOptions& 
   return out;
 }
 
+std::vector<SganWindow> track_windows(const EthUcyFile& file, const TrackWindowOptions& o) {
+  const int len = o.obs_len + o.pred_len;  // Schöller's sequence_length
+  if (o.obs_len < 2 || o.pred_len < 1 || o.min_length <= o.obs_len || o.min_length > len)
+    throw std::invalid_argument("track_windows: need obs_len >= 2, pred_len >= 1, obs_len < min_length <= obs_len + pred_len");
+  std::vector<double> frames;
+  for (const auto& r : file.rows) frames.push_back(r.frame);
+  std::sort(frames.begin(), frames.end());
+  frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
+  auto frame_index = [&](double f) {
+    return static_cast<int>(std::lower_bound(frames.begin(), frames.end(), f) - frames.begin());
+  };
+  auto window = [&](const Track& t, std::size_t first, std::size_t count) {
+    SganWindow w;
+    w.file = file.path;
+    w.start = frame_index(t.rows[first]->frame);
+    SganTrack s;
+    s.ped = t.ped;
+    for (std::size_t k = first; k < first + count; ++k) {
+      w.frames.push_back(t.rows[k]->frame);
+      s.positions.push_back(t.rows[k]->position);
+    }
+    w.tracks.push_back(std::move(s));
+    return w;
+  };
+  std::vector<SganWindow> out;
+  for (const Track& t : tracks_of(file)) {  // by ascending pedestrian id; gaps are InputErrors
+    const std::size_t n = t.rows.size();
+    const auto min_length = static_cast<std::size_t>(o.min_length);
+    const auto seq = static_cast<std::size_t>(len);
+    if (n < min_length) continue;  // too short to give anything
+    if (n <= seq) {                // the whole track is one window
+      out.push_back(window(t, 0, n));
+      continue;
+    }
+    // Sliding windows of up to seq points, step 1; near the end they shrink, and only those
+    // with more than min_length points are kept (starts 0 .. n - min_length - 1).
+    for (std::size_t i = 0; i + min_length < n; ++i) out.push_back(window(t, i, std::min(seq, n - i)));
+  }
+  return out;
+}
+
 std::vector<Vec2> constant_velocity_prediction(const SganTrack& track, int obs_len, int pred_len,
                                                double angle) {
   const Vec2 last = track.positions.at(obs_len - 1);
@@ -289,15 +330,21 @@ std::vector<Vec2> constant_velocity_prediction(const SganTrack& track, int obs_l
   return pred;
 }
 
+int future_steps(const SganTrack& track, int obs_len, int pred_len) {
+  return std::min(pred_len, static_cast<int>(track.positions.size()) - obs_len);
+}
+
 DisplacementErrors prediction_errors(const std::vector<Vec2>& prediction, const SganTrack& track,
                                      int obs_len, int pred_len) {
+  const int steps = future_steps(track, obs_len, pred_len);  // the mask's valid length T
+  if (steps < 1) throw std::invalid_argument("prediction_errors: the track has no point after the observed ones");
   DisplacementErrors e;
-  for (int k = 0; k < pred_len; ++k) {
+  for (int k = 0; k < steps; ++k) {
     const double d = norm(prediction.at(k) - track.positions.at(obs_len + k));
     e.ade += d;
-    if (k == pred_len - 1) e.fde = d;
+    if (k == steps - 1) e.fde = d;
   }
-  e.ade /= pred_len;
+  e.ade /= steps;
   return e;
 }
 
@@ -320,8 +367,8 @@ SganSceneResult evaluate_cvm(const std::vector<SganWindow>& windows, const SganO
         if (k == 0 || e.ade < best.ade) best = e;
         if (k == 0 || e.fde < best_fde.fde) best_fde = e;
       }
-      sum_ade += best.ade;
-      sum_fde += best.fde;
+      sum_ade += best.ade;  // min ADE under either rule
+      sum_fde += cvm.best == BestOfK::Independent ? best_fde.fde : best.fde;
       sum_fde_ind += best_fde.fde;
       ++r.trajectories;
     }

@@ -2,8 +2,9 @@
 // ETH/UCY pedestrian data in Social-GAN's text format (../shared/data/eth_ucy/SOURCE.md):
 // one observation per line, `frame_id ped_id x y` separated by tabs or spaces, x and y in
 // metres, 2.5 annotated frames per second (frame ids step by 10 = 0.4 s).
-// Three uses: the importer to our trajectory format, Social-GAN's windowing of the test
-// split (obs 8 + pred 12 steps), and the constant-velocity predictors evaluated on it.
+// Three uses: the importer to our trajectory format, two windowings of the test split for
+// trajectory prediction (obs 8 + pred 12 steps) -- Social-GAN's frame windows and Schöller
+// et al.'s per-track windows -- and the constant-velocity predictors evaluated on them.
 #include <cstdint>
 #include <string>
 #include <string_view>
@@ -85,13 +86,15 @@ struct SganOptions {
 /// One pedestrian fully present in a window.
 struct SganTrack {
   double ped = 0.0;
-  std::vector<Vec2> positions;  ///< m, obs_len + pred_len points, one per window frame.
+  std::vector<Vec2> positions;  ///< m, one per window frame: obs_len + pred_len (sgan), fewer at a track's end (track).
 };
 
+/// A window of one file: Social-GAN's (every pedestrian fully present in obs_len + pred_len
+/// consecutive frames) or, from track_windows, one piece of one pedestrian's track.
 struct SganWindow {
   std::string file;
   int start = 0;                   ///< index of the window's first frame among the file's distinct frames.
-  std::vector<double> frames;      ///< the window's obs_len + pred_len frame ids.
+  std::vector<double> frames;      ///< the window's frame ids (obs_len + pred_len, or a track window's).
   std::vector<SganTrack> tracks;   ///< by ascending pedestrian id.
 };
 
@@ -102,6 +105,28 @@ struct SganWindow {
 /// that is the same rule on files whose tracks have no gaps, as all of ETH/UCY's.)
 std::vector<SganWindow> sgan_windows(const EthUcyFile& file, const SganOptions& options = {});
 
+// ---- Schöller et al.'s per-track windows (cschoeller/constant_velocity_pedestrian_motion,
+//      ped_dataset.py PedDataset and dataset_utils.py Sample.slice) ----
+
+struct TrackWindowOptions {
+  int obs_len = 8;     ///< observed steps (3.2 s)
+  int pred_len = 12;   ///< predicted steps at most (4.8 s); a window holds at most obs_len + pred_len points
+  /// points: a track with FEWER gives nothing; a track of min_length .. obs_len + pred_len points is one
+  /// window; of a longer track's sliding windows only those with MORE than min_length points are kept.
+  /// (Their `len < min_length` and `len <= min_length` tests, kept as written.)
+  int min_length = 10;
+};
+
+/// Schöller et al.'s windows of one file, one pedestrian each, by ascending pedestrian id and
+/// then start: a track of L points (contiguous, 0.4 s apart; a gap is an InputError at its line)
+/// gives nothing if L < min_length, itself if L <= obs_len + pred_len, else the windows
+/// positions[i : i + obs_len + pred_len] (clipped at the track's end) for i = 0, 1, ... that
+/// have more than min_length points: L - min_length windows, the last ones shorter, so their
+/// future is shorter than pred_len (prediction_errors scores only the steps that exist).
+/// `start` is the index of the window's first frame among the file's distinct frames; windows
+/// ignore who else is present. Needs min_length > obs_len (a future step in every window).
+std::vector<SganWindow> track_windows(const EthUcyFile& file, const TrackWindowOptions& options = {});
+
 /// Constant-velocity prediction (Schöller et al. 2020, "OUR"): the last observed
 /// displacement d = x_{obs-1} - x_{obs-2} per step, rotated by `angle` (rad, counter-
 /// clockwise; 0 for the deterministic model), repeated: x_{obs-1+k} = x_{obs-1} + k R d.
@@ -109,7 +134,14 @@ std::vector<SganWindow> sgan_windows(const EthUcyFile& file, const SganOptions& 
 std::vector<Vec2> constant_velocity_prediction(const SganTrack& track, int obs_len, int pred_len,
                                                double angle = 0.0);
 
-/// ADE and FDE (m) of one prediction against a track's last pred_len positions.
+/// Future steps of a track that can be scored (the mask's length): min(pred_len, points - obs_len).
+/// pred_len for Social-GAN's windows; fewer at the end of a track in Schöller's.
+int future_steps(const SganTrack& track, int obs_len, int pred_len);
+
+/// ADE and FDE (m) of one prediction (pred_len positions) against the track's future, masked to
+/// its T = future_steps(track, obs_len, pred_len) valid steps (Schöller's metrics.py):
+/// ADE = (1/T) sum_{k<T} |pred_k - x_{obs_len+k}|, FDE = |pred_{T-1} - x_{obs_len+T-1}|.
+/// Throws std::invalid_argument when T < 1 (a track with no future).
 struct DisplacementErrors {
   double ade = 0.0, fde = 0.0;
 };
@@ -124,19 +156,28 @@ struct SganSceneResult {
   double ade = 0.0;  ///< m, mean over trajectories of the per-trajectory ADE (NaN if none).
   double fde = 0.0;  ///< m, mean over trajectories of the chosen sample's FDE.
   /// m: best-of-K with ADE and FDE minimised independently per trajectory (Schöller's
-  /// evaluate.py); equals fde when samples == 1.
+  /// evaluate.py); equals fde when samples == 1 or best == BestOfK::Independent.
   double fde_independent_min = 0.0;
+};
+
+/// How best-of-K picks a trajectory's errors among its K samples (both use the ground truth).
+enum class BestOfK {
+  MinAde,       ///< the sample of minimum ADE; FDE is that same sample's.
+  Independent,  ///< min ADE and min FDE each over the K samples, possibly two different samples
+                ///< (Schöller et al.'s evaluate.py: `min(sample_avg_disp)`, `min(sample_final_disp)`).
 };
 
 struct CvmOptions {
   int samples = 1;             ///< 1: deterministic CVM; K > 1: best of K noisy samples (CVM-S).
   double angle_std_deg = 25.0; ///< degrees: std of the Gaussian heading noise of CVM-S.
   std::uint64_t seed = 0;
+  BestOfK best = BestOfK::MinAde;  ///< which FDE `fde` reports when samples > 1.
 };
 
-/// Runs the constant-velocity model on windows. With samples K > 1 each trajectory draws K
-/// headings theta ~ N(0, angle_std^2) and keeps the sample of minimum ADE (its FDE is
-/// reported): an optimistic "oracle" rule, as every best-of-K number is.
+/// Runs the constant-velocity model on windows (either rule's; errors masked to each track's
+/// future_steps). With samples K > 1 each trajectory draws K headings
+/// theta ~ N(0, angle_std^2) and keeps the best by `cvm.best`: an optimistic "oracle" rule, as
+/// every best-of-K number is.
 SganSceneResult evaluate_cvm(const std::vector<SganWindow>& windows, const SganOptions& sgan,
                              const CvmOptions& cvm, const std::string& scene_name);
 

@@ -1,15 +1,24 @@
-// ETH/UCY: reader errors, the importer on a crafted file, Social-GAN's windowing rule on a
-// crafted file, the constant-velocity predictors, and the window/trajectory counts of the
-// real test splits against ../shared/data/eth_ucy/SOURCE.md.
+// ETH/UCY: reader errors, the importer on a crafted file, Social-GAN's and Schöller et al.'s
+// windowing rules on crafted files, the constant-velocity predictors and their masked errors,
+// `crowdgail eval --protocol track` on a crafted dataset, and the window/trajectory counts of
+// the real test splits against ../shared/data/eth_ucy/SOURCE.md.
 #include <doctest/doctest.h>
 
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <numbers>
+#include <sstream>
 #include <string>
 #include <vector>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+#include "sim/atomic_file.h"
 #include "sim/errors.h"
 #include "sim/eth_ucy.h"
 #include "sim/trajectory.h"
@@ -27,6 +36,28 @@ std::string error_of(const std::string& file) {
     return e.what();
   }
   return "";
+}
+
+/// Runs the CLI with stdout and stderr to `log`; returns its exit status.
+int run_cli(const std::string& args, const std::string& log) {
+  const std::string cmd = std::string(CROWDGAIL_BIN) + " " + args + " >" + log + " 2>&1";
+  const int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+/// A file of one pedestrian walking +x at 0.4 m per 0.4 s step for `points` annotations.
+std::string straight_track(int points) {
+  std::string text;
+  for (int k = 0; k < points; ++k)
+    text += std::to_string(10 * k) + "\t1.0\t" + std::to_string(0.4 * k) + "\t0.0\n";
+  return text;
 }
 
 std::string import_error_of(const std::string& file) {
@@ -132,6 +163,95 @@ TEST_CASE("Social-GAN windowing rule on a crafted file") {
   CHECK(cg::sgan_windows(cg::read_eth_ucy(kData + "windows.txt"), o).size() == 4);
 }
 
+TEST_CASE("Schöller's per-track windowing rule on a crafted file") {
+  // tracks.txt: ped 1 has 9 points (frames 0..80), ped 2 10 (20..110), ped 3 15 (40..180),
+  // ped 4 25 (0..240); 25 distinct frames 0, 10, ..., 240, so a frame's index is frame / 10.
+  const auto w = cg::track_windows(cg::read_eth_ucy(kData + "tracks.txt"));
+  // 9 < 10: nothing; 10 and 15 <= 20: one window each, the whole track; 25 > 20: 25 - 10 = 15.
+  REQUIRE(w.size() == 17);
+  CHECK(w[0].tracks.size() == 1);
+  CHECK(w[0].tracks[0].ped == 2);
+  CHECK(w[0].start == 2);
+  CHECK(w[0].frames.size() == 10);
+  CHECK(cg::future_steps(w[0].tracks[0], 8, 12) == 2);  // the mask: 2 of 12 future steps exist
+  CHECK(w[1].tracks[0].ped == 3);
+  CHECK(w[1].frames.front() == 40);
+  CHECK(w[1].frames.back() == 180);
+  CHECK(cg::future_steps(w[1].tracks[0], 8, 12) == 7);
+  // ped 4: starts 0..14; 20 points for starts 0..5, then 19, 18, ..., 11 (a start of 15 would
+  // leave 10 points: not MORE than 10, dropped).
+  for (int i = 0; i < 15; ++i) {
+    const auto& x = w[2 + i];
+    CAPTURE(i);
+    REQUIRE(x.tracks.size() == 1);
+    CHECK(x.tracks[0].ped == 4);
+    CHECK(x.start == i);
+    CHECK(x.frames.front() == 10.0 * i);
+    const int points = std::min(20, 25 - i);
+    CHECK(x.tracks[0].positions.size() == static_cast<std::size_t>(points));
+    CHECK(cg::future_steps(x.tracks[0], 8, 12) == std::min(12, points - 8));
+    CHECK(x.tracks[0].positions.front().x == doctest::Approx(0.4 * i));  // the window starts at point i
+    CHECK(x.tracks[0].positions.front().y == doctest::Approx(i > 12 ? 4 + 0.3 * (i - 12) : 4.0));
+  }
+  CHECK(w.back().frames == std::vector<double>{140, 150, 160, 170, 180, 190, 200, 210, 220, 230, 240});
+  CHECK(cg::future_steps(w.back().tracks[0], 8, 12) == 3);
+
+  // The jump at 20 -> 21 points: a track of 20 is one window, of 21 it is 11 (starts 0..10).
+  CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(20), "t.txt")).size() == 1);
+  CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(21), "t.txt")).size() == 11);
+  CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(10), "t.txt")).size() == 1);
+  CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(9), "t.txt")).empty());
+  cg::TrackWindowOptions o;
+  o.min_length = 12;  // 21 points: starts 0..8
+  CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(21), "t.txt"), o).size() == 9);
+  o.min_length = 8;  // no future point left in a window of 8: rejected
+  CHECK_THROWS_AS(cg::track_windows(cg::parse_eth_ucy(straight_track(21), "t.txt"), o), std::invalid_argument);
+  // A track that skips annotations is an input error at its line, as for the importer.
+  try {
+    cg::track_windows(cg::read_eth_ucy(kData + "gap.txt"));
+    FAIL("no error for a gap");
+  } catch (const cg::InputError& e) {
+    CHECK(std::string(e.what()).starts_with(kData + "gap.txt:3:1: pedestrian 1 goes from frame 10"));
+  }
+}
+
+TEST_CASE("masked ADE/FDE: only the future steps that exist are scored") {
+  // obs 2, pred up to 4, but only 2 future points: CVM predicts (2,0), (3,0), (4,0), (5,0);
+  // errors 0 and |(3,0) - (3,1)| = 1 on the two existing steps.
+  cg::SganTrack t;
+  t.positions = {{0, 0}, {1, 0}, {2, 0}, {3, 1}};
+  CHECK(cg::future_steps(t, 2, 4) == 2);
+  const auto p = cg::constant_velocity_prediction(t, 2, 4);
+  REQUIRE(p.size() == 4);
+  auto e = cg::prediction_errors(p, t, 2, 4);
+  CHECK(e.ade == doctest::Approx(0.5));  // (0 + 1) / 2, not / 4
+  CHECK(e.fde == doctest::Approx(1.0));  // at the last existing step, not step 4
+  // one future point: ADE = FDE = its error
+  t.positions = {{0, 0}, {1, 0}, {2, 2}};
+  e = cg::prediction_errors(cg::constant_velocity_prediction(t, 2, 12), t, 2, 12);
+  CHECK(e.ade == doctest::Approx(2.0));
+  CHECK(e.fde == doctest::Approx(2.0));
+  // no future point: an internal error, not a silent 0
+  t.positions = {{0, 0}, {1, 0}};
+  CHECK_THROWS_AS(cg::prediction_errors(cg::constant_velocity_prediction(t, 2, 12), t, 2, 12), std::invalid_argument);
+
+  // Per scene: the mean over windows of the per-window (masked) means. Two windows: the one
+  // above with ADE 0.5 / FDE 1, and a straight walk predicted exactly (0 / 0).
+  cg::SganWindow a, b;
+  cg::SganTrack ta, tb;
+  ta.positions = {{0, 0}, {1, 0}, {2, 0}, {3, 1}};
+  tb.positions = {{0, 0}, {1, 0}, {2, 0}, {3, 0}, {4, 0}, {5, 0}};
+  a.tracks = {ta};
+  b.tracks = {tb};
+  cg::SganOptions o;
+  o.obs_len = 2;
+  o.pred_len = 4;
+  const auto r = cg::evaluate_cvm({a, b}, o, {}, "x");
+  CHECK(r.trajectories == 2);
+  CHECK(r.ade == doctest::Approx(0.25));
+  CHECK(r.fde == doctest::Approx(0.5));
+}
+
 TEST_CASE("constant-velocity prediction and its errors, by hand") {
   cg::SganTrack t;
   t.positions = {{0, 0}, {1, 0}, {2, 0}, {3, 1}};
@@ -172,6 +292,66 @@ TEST_CASE("best-of-K picks the minimum-ADE sample, reproducibly") {
   CHECK(again.fde == best.fde);
   s.seed = 4;
   CHECK(cg::evaluate_cvm({w}, o, s, "x").ade != best.ade);
+  // Schöller's rule: min ADE and min FDE chosen separately; the ADE is the same either way.
+  s.seed = 3;
+  s.best = cg::BestOfK::Independent;
+  const auto ind = cg::evaluate_cvm({w}, o, s, "x");
+  CHECK(ind.ade == best.ade);
+  CHECK(ind.fde == best.fde_independent_min);
+  CHECK(ind.fde <= best.fde);
+}
+
+TEST_CASE("crowdgail eval --protocol track on a crafted dataset") {
+  const fs::path dir = fs::temp_directory_path() / ("cg_track_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "ds" / "a" / "test");
+  fs::copy_file(kData + "tracks.txt", dir / "ds" / "a" / "test" / "tracks.txt");
+  const std::string ds = (dir / "ds").string(), log = (dir / "log.txt").string(), json = (dir / "t.json").string();
+
+  REQUIRE(run_cli("eval --protocol track --baseline constant_velocity --dataset " + ds + " --json " + json, log) == 0);
+  auto j = nlohmann::json::parse(slurp(json));
+  CHECK(j["protocol"] == "track");
+  CHECK(j["obs_len"] == 8);
+  CHECK(j["pred_len"] == 12);
+  CHECK(j["min_length"] == 10);
+  CHECK(j["windows"] == 17);
+  CHECK(j["trajectories"] == 17);
+  CHECK(j["samples"] == 1);
+  REQUIRE(j["scenes"].size() == 1);
+  CHECK(j["scenes"][0]["scene"] == "a");
+  // the CLI reports what the library computes on the same windows
+  cg::SganOptions lengths;
+  const auto direct = cg::evaluate_cvm(cg::track_windows(cg::read_eth_ucy(kData + "tracks.txt")), lengths, {}, "a");
+  CHECK(j["ade"].get<double>() == doctest::Approx(direct.ade));
+  CHECK(j["fde"].get<double>() == doctest::Approx(direct.fde));
+  CHECK(direct.ade > 0.0);  // ped 4 turns: some windows are mispredicted
+
+  // sampled: Schöller's rule by default, named in the JSON; the same seed gives the same bytes
+  const std::string js = (dir / "s.json").string(), js2 = (dir / "s2.json").string();
+  const std::string sampled = "eval --protocol track --baseline constant_velocity --samples 5 --seed 7 --dataset " + ds;
+  REQUIRE(run_cli(sampled + " --json " + js, log) == 0);
+  REQUIRE(run_cli(sampled + " --json " + js2, log) == 0);
+  CHECK(slurp(js) == slurp(js2));
+  j = nlohmann::json::parse(slurp(js));
+  CHECK(j["best_rule"] == "independent");
+  CHECK(j["scenes"][0]["fde"] == j["scenes"][0]["fde_independent_min"]);
+  REQUIRE(run_cli(sampled + " --best-rule min_ade --json " + js2, log) == 0);
+  CHECK(nlohmann::json::parse(slurp(js2))["best_rule"] == "min_ade");
+
+  // bad input: exit 2 with the allowed values or the file position, nothing written
+  const std::string none = (dir / "none.json").string();
+  CHECK(run_cli("eval --protocol tracks --baseline constant_velocity --dataset " + ds + " --json " + none, log) == 2);
+  CHECK(slurp(log).find("sgan") != std::string::npos);
+  CHECK(slurp(log).find("track") != std::string::npos);
+  CHECK(run_cli("eval --protocol track --baseline constant_velocity --best-rule best --dataset " + ds, log) == 2);
+  CHECK(slurp(log).find("independent") != std::string::npos);
+  CHECK(run_cli("eval --protocol track --baseline orca --dataset " + ds + " --json " + none, log) == 2);
+  CHECK(run_cli("eval --baseline constant_velocity --best-rule min_ade --dataset " + ds, log) == 2);
+  fs::copy_file(kData + "gap.txt", dir / "ds" / "a" / "test" / "zgap.txt");
+  CHECK(run_cli("eval --protocol track --baseline constant_velocity --dataset " + ds + " --json " + none, log) == 2);
+  CHECK(slurp(log).find("zgap.txt:3:1: pedestrian 1 goes from frame 10") != std::string::npos);
+  CHECK_FALSE(fs::exists(none));
+  fs::remove_all(dir);
 }
 
 TEST_CASE("Social-GAN counts of the real test splits match SOURCE.md") {

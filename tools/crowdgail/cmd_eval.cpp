@@ -1,8 +1,9 @@
 // `crowdgail eval`: scores a method in two protocols (docs/evaluation.md).
 //   Goal-conditioned navigation against demonstrations:
 //     crowdgail eval --baseline NAME --scene FILE --demos TEST.csv --json METRICS.json [--out ROLLOUT.csv]
-//   Social-GAN's trajectory-prediction protocol on ETH/UCY (leave-one-scene-out test splits):
-//     crowdgail eval --protocol sgan --dataset DIR --baseline constant_velocity [--samples 20] [--json FILE]
+//   Trajectory prediction on ETH/UCY (leave-one-scene-out test splits), Social-GAN's windows
+//   (sgan) or Schöller et al.'s per-track windows (track):
+//     crowdgail eval --protocol sgan|track --dataset DIR --baseline constant_velocity [--samples 20] [--json FILE]
 #include <algorithm>
 #include <filesystem>
 #include <iomanip>
@@ -30,7 +31,8 @@ namespace fs = std::filesystem;
 struct EvalArgs {
   std::string baseline;
   std::string scene, demos, json, out;
-  std::string protocol;
+  std::string protocol;   // sgan | track: ETH/UCY trajectory prediction
+  std::string best_rule;  // min_ade | independent; empty = the protocol's default
   std::string dataset;
   int samples = 1;
   double angle_std = 25.0;  // degrees
@@ -75,7 +77,7 @@ void run_model(const EvalArgs& a) {
   write_eval(a, cg::learn::evaluate_policy(scene, demos, a.demos, policy, o).report);
 }
 
-// ---------------------------------------------------------------- Social-GAN protocol
+// ---------------------------------------------------------------- trajectory prediction on ETH/UCY
 
 /// Scene folders of a dataset: DIR itself when it has test/, else its subfolders that do.
 std::vector<fs::path> sgan_scenes(const std::string& dir) {
@@ -92,23 +94,43 @@ std::vector<fs::path> sgan_scenes(const std::string& dir) {
   return scenes;
 }
 
-void run_sgan(const EvalArgs& a) {
+/// --protocol values: how a test file is cut into prediction windows.
+const std::vector<std::string>& prediction_protocols() {
+  static const std::vector<std::string> names{"sgan", "track"};
+  return names;
+}
+
+/// --best-rule values (cg::BestOfK).
+cg::BestOfK best_rule_of(const std::string& name) {
+  if (name == "min_ade") return cg::BestOfK::MinAde;
+  if (name == "independent") return cg::BestOfK::Independent;
+  throw cg::InputError({"--best-rule"}, "'" + name + "' is not a rule; allowed: min_ade, independent");
+}
+
+/// --protocol sgan (Social-GAN's frame windows) or track (Schöller et al.'s per-track windows).
+void run_prediction(const EvalArgs& a) {
+  const bool track = a.protocol == "track";
   if (a.baseline != "constant_velocity")
-    throw cg::InputError({"--baseline"}, "'" + a.baseline +
-                                             "' cannot predict without a goal; --protocol sgan supports constant_velocity");
+    throw cg::InputError({"--baseline"}, "'" + a.baseline + "' cannot predict without a goal; --protocol " +
+                                             a.protocol + " supports constant_velocity");
   if (a.samples < 1) throw cg::InputError({"--samples"}, "must be >= 1");
+  // Schöller's evaluate.py minimises ADE and FDE separately; our sgan default keeps one sample.
+  const std::string best_rule = !a.best_rule.empty() ? a.best_rule : track ? "independent" : "min_ade";
   cg::SganOptions sg;
+  cg::TrackWindowOptions tw;
   cg::CvmOptions cvm;
   cvm.samples = a.samples;
   cvm.angle_std_deg = a.angle_std;
   cvm.seed = a.seed;
+  cvm.best = best_rule_of(best_rule);
   const std::string method = a.samples == 1 ? "constant_velocity" : "constant_velocity_sampled";
 
   std::vector<cg::SganSceneResult> results;
   for (const auto& scene_dir : sgan_scenes(a.dataset)) {
     std::vector<cg::SganWindow> windows;
     for (const auto& f : cg::eth_ucy_files((scene_dir / "test").string())) {
-      auto w = cg::sgan_windows(cg::read_eth_ucy(f), sg);
+      const cg::EthUcyFile file = cg::read_eth_ucy(f);
+      auto w = track ? cg::track_windows(file, tw) : cg::sgan_windows(file, sg);
       windows.insert(windows.end(), std::make_move_iterator(w.begin()), std::make_move_iterator(w.end()));
     }
     results.push_back(cg::evaluate_cvm(windows, sg, cvm, scene_dir.filename().string()));
@@ -118,8 +140,11 @@ void run_sgan(const EvalArgs& a) {
   nlohmann::ordered_json scenes = nlohmann::ordered_json::array();
   std::ostringstream table;
   table << std::fixed << std::setprecision(3);
-  table << method << " (obs " << sg.obs_len << ", pred " << sg.pred_len;
-  if (a.samples > 1) table << ", best of " << a.samples << " by ADE, heading noise " << a.angle_std << " deg";
+  table << method << " (" << (track ? "Schöller et al.'s per-track windows, " : "Social-GAN's windows, ") << "obs "
+        << sg.obs_len << ", pred " << (track ? "up to " : "") << sg.pred_len;
+  if (a.samples > 1)
+    table << ", best of " << a.samples << (cvm.best == cg::BestOfK::MinAde ? " by ADE" : ", min ADE and min FDE separately")
+          << ", heading noise " << a.angle_std << " deg";
   table << ")\n  scene      windows  trajectories    ADE (m)  FDE (m)\n";
   for (const auto& r : results) {
     windows += r.windows;
@@ -134,7 +159,7 @@ void run_sgan(const EvalArgs& a) {
   table << "  " << std::left << std::setw(10) << "average" << std::right << std::setw(8) << windows << std::setw(14)
         << trajectories << std::setw(11) << ade << std::setw(9) << fde << "   (mean of the scenes' values)\n";
 
-  nlohmann::ordered_json j{{"protocol", "sgan"},
+  nlohmann::ordered_json j{{"protocol", a.protocol},
                    {"dataset", a.dataset},
                    {"method", method},
                    {"obs_len", sg.obs_len},
@@ -144,12 +169,22 @@ void run_sgan(const EvalArgs& a) {
                    {"ade", ade},
                    {"fde", fde},
                    {"average", "mean over scenes"},
-                   {"samples", a.samples},
-                   {"scenes", scenes}};
+                   {"samples", a.samples}};
+  if (track) {
+    j["min_length"] = tw.min_length;
+    j["windowing"] = "Schöller et al.'s per-track windows: a track of L points gives nothing if L < min_length, "
+                     "itself if L <= obs_len + pred_len, else its sliding windows of up to obs_len + pred_len points "
+                     "with more than min_length points; ADE/FDE over each window's existing future steps";
+  }
+  j["scenes"] = scenes;
   if (a.samples > 1) {
     j["angle_std_deg"] = a.angle_std;
     j["seed"] = a.seed;
-    j["selection"] = "per trajectory, the sample of minimum ADE; fde is that sample's (optimistic: uses the ground truth)";
+    j["best_rule"] = best_rule;
+    j["selection"] = cvm.best == cg::BestOfK::MinAde
+                         ? "per trajectory, the sample of minimum ADE; fde is that sample's (optimistic: uses the ground truth)"
+                         : "per trajectory, min ADE and min FDE over the samples, chosen separately (Schöller et al.'s "
+                           "evaluate.py; optimistic: uses the ground truth)";
   }
   if (!a.json.empty()) cg::write_file_atomic(a.json, j.dump(2) + "\n");
   std::cout << table.str();
@@ -159,7 +194,7 @@ void run_sgan(const EvalArgs& a) {
 
 void add_eval_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("eval", "Score a method: goal-conditioned navigation against demonstrations, "
-                                          "or Social-GAN's protocol on ETH/UCY (--protocol sgan)");
+                                          "or trajectory prediction on ETH/UCY (--protocol sgan|track)");
   static EvalArgs a;
   std::string names;
   for (const auto& n : cg::baseline_names()) names += (names.empty() ? "" : ", ") + n;
@@ -177,28 +212,36 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--demos", a.demos, "test demonstrations CSV (goal-conditioned protocol)")->check(CLI::ExistingFile);
   cmd->add_option("--json", a.json, "metrics JSON to write");
   cmd->add_option("--out", a.out, "rollout trajectory CSV to write (goal-conditioned protocol)");
-  cmd->add_option("--protocol", a.protocol, "sgan: Social-GAN's obs 8 / pred 12 protocol on ETH/UCY")
-      ->check(CLI::IsMember({"sgan"}));
-  cmd->add_option("--dataset", a.dataset, "sgan: a scene folder with test/ (eth_ucy/eth) or the folder of all scenes");
-  cmd->add_option("--samples", a.samples, "sgan: 1 = deterministic; K > 1 = best of K noisy samples (by ADE)")
+  cmd->add_option("--protocol", a.protocol,
+                  "ETH/UCY trajectory prediction (obs 8, pred 12): sgan = Social-GAN's frame windows, "
+                  "track = Schöller et al.'s per-track windows")
+      ->check(CLI::IsMember(prediction_protocols()));
+  cmd->add_option("--dataset", a.dataset, "sgan/track: a scene folder with test/ (eth_ucy/eth) or the folder of all scenes");
+  cmd->add_option("--samples", a.samples, "sgan/track: 1 = deterministic; K > 1 = best of K noisy samples")
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--angle-std", a.angle_std, "sgan: degrees, std of the heading noise of the sampled model")
+  cmd->add_option("--best-rule", a.best_rule,
+                  "sgan/track with --samples K > 1: min_ade = the min-ADE sample's ADE and FDE (sgan's default), "
+                  "independent = min ADE and min FDE chosen separately (track's default, Schöller's rule)")
+      ->check(CLI::IsMember({"min_ade", "independent"}));
+  cmd->add_option("--angle-std", a.angle_std, "sgan/track: degrees, std of the heading noise of the sampled model")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--seed", a.seed, "seed of the sampled model (sgan) or of the policy's samples (--model --rollouts)");
   cmd->callback([] {
     if (a.baseline.empty() && a.model.empty())
       throw cg::InputError({"crowdgail eval"}, "give a method: --baseline NAME or --model MODEL_DIR");
-    if (a.protocol == "sgan") {
+    if (!a.protocol.empty()) {
+      const std::string p = "--protocol " + a.protocol;
       if (!a.model.empty())
-        throw cg::InputError({"--model"}, "--protocol sgan predicts without a goal; our policies are goal-conditioned, "
+        throw cg::InputError({"--model"}, p + " predicts without a goal; our policies are goal-conditioned, "
                                           "so evaluate them with --scene/--demos (goal-conditioned navigation)");
-      if (a.dataset.empty()) throw cg::InputError({"--dataset"}, "required with --protocol sgan");
+      if (a.dataset.empty()) throw cg::InputError({"--dataset"}, "required with " + p);
       if (!a.scene.empty() || !a.demos.empty() || !a.out.empty())
-        throw cg::InputError({"--protocol sgan"}, "takes --dataset, not --scene/--demos/--out");
-      run_sgan(a);
+        throw cg::InputError({p}, "takes --dataset, not --scene/--demos/--out");
+      run_prediction(a);
       return;
     }
-    if (!a.dataset.empty()) throw cg::InputError({"--dataset"}, "only with --protocol sgan");
+    if (!a.dataset.empty()) throw cg::InputError({"--dataset"}, "only with --protocol sgan or track");
+    if (!a.best_rule.empty()) throw cg::InputError({"--best-rule"}, "only with --protocol sgan or track");
     if (a.scene.empty() || a.demos.empty())
       throw cg::InputError({"crowdgail eval"}, "--scene and --demos are required (or --protocol sgan --dataset DIR)");
     if (a.json.empty() && a.out.empty())
