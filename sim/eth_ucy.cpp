@@ -307,13 +307,18 @@ std::vector<SganWindow> track_windows(const EthUcyFile& file, const TrackWindowO
     const auto min_length = static_cast<std::size_t>(o.min_length);
     const auto seq = static_cast<std::size_t>(len);
     if (n < min_length) continue;  // too short to give anything
-    if (n <= seq) {                // the whole track is one window
-      out.push_back(window(t, 0, n));
-      continue;
+    if (o.slicing == TrackSlicing::Initial) {
+      if (n <= seq) {  // the whole track is one window
+        out.push_back(window(t, 0, n));
+        continue;
+      }
+      // Sliding windows of up to seq points, step 1; near the end they shrink, and only those
+      // with MORE than min_length points are kept (starts 0 .. n - min_length - 1).
+      for (std::size_t i = 0; i + min_length < n; ++i) out.push_back(window(t, i, std::min(seq, n - i)));
+    } else {
+      // Every track slides; windows with at least min_length points (starts 0 .. n - min_length).
+      for (std::size_t i = 0; i + min_length <= n; ++i) out.push_back(window(t, i, std::min(seq, n - i)));
     }
-    // Sliding windows of up to seq points, step 1; near the end they shrink, and only those
-    // with more than min_length points are kept (starts 0 .. n - min_length - 1).
-    for (std::size_t i = 0; i + min_length < n; ++i) out.push_back(window(t, i, std::min(seq, n - i)));
   }
   return out;
 }

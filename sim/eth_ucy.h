@@ -108,23 +108,32 @@ std::vector<SganWindow> sgan_windows(const EthUcyFile& file, const SganOptions& 
 // ---- Schöller et al.'s per-track windows (cschoeller/constant_velocity_pedestrian_motion,
 //      ped_dataset.py PedDataset and dataset_utils.py Sample.slice) ----
 
+/// The two versions of their Sample.slice (docs/evaluation.md, "Schöller et al.'s per-track windows").
+enum class TrackSlicing {
+  /// Commit 6592976, after the "data loading fix" their README's 0.39/0.83 and 0.28/0.56 come
+  /// from: every track of at least min_length points slides; windows with at least min_length
+  /// points are kept (L - min_length + 1 windows of a track of L points).
+  Fixed,
+  /// The first commit (27bad15): a track of min_length .. obs_len + pred_len points is one window
+  /// (itself); a longer track slides and keeps windows with MORE than min_length points
+  /// (L - min_length windows).
+  Initial,
+};
+
 struct TrackWindowOptions {
   int obs_len = 8;     ///< observed steps (3.2 s)
   int pred_len = 12;   ///< predicted steps at most (4.8 s); a window holds at most obs_len + pred_len points
-  /// points: a track with FEWER gives nothing; a track of min_length .. obs_len + pred_len points is one
-  /// window; of a longer track's sliding windows only those with MORE than min_length points are kept.
-  /// (Their `len < min_length` and `len <= min_length` tests, kept as written.)
-  int min_length = 10;
+  int min_length = 10; ///< points: a track with fewer gives nothing; see TrackSlicing for windows
+  TrackSlicing slicing = TrackSlicing::Fixed;
 };
 
 /// Schöller et al.'s windows of one file, one pedestrian each, by ascending pedestrian id and
-/// then start: a track of L points (contiguous, 0.4 s apart; a gap is an InputError at its line)
-/// gives nothing if L < min_length, itself if L <= obs_len + pred_len, else the windows
-/// positions[i : i + obs_len + pred_len] (clipped at the track's end) for i = 0, 1, ... that
-/// have more than min_length points: L - min_length windows, the last ones shorter, so their
-/// future is shorter than pred_len (prediction_errors scores only the steps that exist).
+/// then start: the windows positions[i : i + obs_len + pred_len] (clipped at the track's end)
+/// of each track (contiguous, 0.4 s apart; a gap is an InputError at its line) for
+/// i = 0, 1, ..., kept by `options.slicing`'s rule. Windows near a track's end are shorter, so
+/// their future is shorter than pred_len (prediction_errors scores only the steps that exist).
 /// `start` is the index of the window's first frame among the file's distinct frames; windows
-/// ignore who else is present. Needs min_length > obs_len (a future step in every window).
+/// ignore who else is present. Needs obs_len < min_length <= obs_len + pred_len.
 std::vector<SganWindow> track_windows(const EthUcyFile& file, const TrackWindowOptions& options = {});
 
 /// Constant-velocity prediction (Schöller et al. 2020, "OUR"): the last observed

@@ -163,55 +163,75 @@ TEST_CASE("Social-GAN windowing rule on a crafted file") {
   CHECK(cg::sgan_windows(cg::read_eth_ucy(kData + "windows.txt"), o).size() == 4);
 }
 
-TEST_CASE("Schöller's per-track windowing rule on a crafted file") {
+TEST_CASE("Schöller's per-track windowing rules on a crafted file") {
   // tracks.txt: ped 1 has 9 points (frames 0..80), ped 2 10 (20..110), ped 3 15 (40..180),
   // ped 4 25 (0..240); 25 distinct frames 0, 10, ..., 240, so a frame's index is frame / 10.
-  const auto w = cg::track_windows(cg::read_eth_ucy(kData + "tracks.txt"));
-  // 9 < 10: nothing; 10 and 15 <= 20: one window each, the whole track; 25 > 20: 25 - 10 = 15.
-  REQUIRE(w.size() == 17);
-  CHECK(w[0].tracks.size() == 1);
-  CHECK(w[0].tracks[0].ped == 2);
-  CHECK(w[0].start == 2);
-  CHECK(w[0].frames.size() == 10);
-  CHECK(cg::future_steps(w[0].tracks[0], 8, 12) == 2);  // the mask: 2 of 12 future steps exist
-  CHECK(w[1].tracks[0].ped == 3);
-  CHECK(w[1].frames.front() == 40);
-  CHECK(w[1].frames.back() == 180);
-  CHECK(cg::future_steps(w[1].tracks[0], 8, 12) == 7);
-  // ped 4: starts 0..14; 20 points for starts 0..5, then 19, 18, ..., 11 (a start of 15 would
-  // leave 10 points: not MORE than 10, dropped).
-  for (int i = 0; i < 15; ++i) {
-    const auto& x = w[2 + i];
-    CAPTURE(i);
-    REQUIRE(x.tracks.size() == 1);
-    CHECK(x.tracks[0].ped == 4);
-    CHECK(x.start == i);
-    CHECK(x.frames.front() == 10.0 * i);
-    const int points = std::min(20, 25 - i);
-    CHECK(x.tracks[0].positions.size() == static_cast<std::size_t>(points));
-    CHECK(cg::future_steps(x.tracks[0], 8, 12) == std::min(12, points - 8));
-    CHECK(x.tracks[0].positions.front().x == doctest::Approx(0.4 * i));  // the window starts at point i
-    CHECK(x.tracks[0].positions.front().y == doctest::Approx(i > 12 ? 4 + 0.3 * (i - 12) : 4.0));
-  }
-  CHECK(w.back().frames == std::vector<double>{140, 150, 160, 170, 180, 190, 200, 210, 220, 230, 240});
-  CHECK(cg::future_steps(w.back().tracks[0], 8, 12) == 3);
+  const auto file = cg::read_eth_ucy(kData + "tracks.txt");
+  /// Checks the windows of one pedestrian: starts 0..count-1, min(20, L - i) points each.
+  auto check_slides = [](const std::vector<cg::SganWindow>& w, std::size_t first, int count, double ped,
+                         int first_frame_index, int length) {
+    for (int i = 0; i < count; ++i) {
+      CAPTURE(ped);
+      CAPTURE(i);
+      const auto& x = w.at(first + i);
+      REQUIRE(x.tracks.size() == 1);
+      CHECK(x.tracks[0].ped == ped);
+      CHECK(x.start == first_frame_index + i);
+      const int points = std::min(20, length - i);
+      CHECK(x.tracks[0].positions.size() == static_cast<std::size_t>(points));
+      CHECK(x.frames.size() == static_cast<std::size_t>(points));
+      CHECK(cg::future_steps(x.tracks[0], 8, 12) == std::min(12, points - 8));  // the mask's length
+    }
+  };
 
-  // The jump at 20 -> 21 points: a track of 20 is one window, of 21 it is 11 (starts 0..10).
-  CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(20), "t.txt")).size() == 1);
-  CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(21), "t.txt")).size() == 11);
-  CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(10), "t.txt")).size() == 1);
-  CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(9), "t.txt")).empty());
-  cg::TrackWindowOptions o;
-  o.min_length = 12;  // 21 points: starts 0..8
-  CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(21), "t.txt"), o).size() == 9);
-  o.min_length = 8;  // no future point left in a window of 8: rejected
-  CHECK_THROWS_AS(cg::track_windows(cg::parse_eth_ucy(straight_track(21), "t.txt"), o), std::invalid_argument);
-  // A track that skips annotations is an input error at its line, as for the importer.
-  try {
-    cg::track_windows(cg::read_eth_ucy(kData + "gap.txt"));
-    FAIL("no error for a gap");
-  } catch (const cg::InputError& e) {
-    CHECK(std::string(e.what()).starts_with(kData + "gap.txt:3:1: pedestrian 1 goes from frame 10"));
+  SUBCASE("fixed slicing (their current code): every track slides, windows of >= 10 points") {
+    const auto w = cg::track_windows(file);
+    // 9 < 10: nothing; 10: 1 window; 15: 6 (starts 0..5); 25: 16 (starts 0..15).
+    REQUIRE(w.size() == 23);
+    check_slides(w, 0, 1, 2, 2, 10);
+    check_slides(w, 1, 6, 3, 4, 15);
+    check_slides(w, 7, 16, 4, 0, 25);
+    CHECK(cg::future_steps(w[0].tracks[0], 8, 12) == 2);  // 2 of 12 future steps exist
+    CHECK(w.back().frames == std::vector<double>{150, 160, 170, 180, 190, 200, 210, 220, 230, 240});
+    for (int i : {0, 5, 13, 15}) {  // ped 4's window at start i begins at its point i
+      CHECK(w[7 + i].tracks[0].positions.front().x == doctest::Approx(0.4 * i));
+      CHECK(w[7 + i].tracks[0].positions.front().y == doctest::Approx(i > 12 ? 4 + 0.3 * (i - 12) : 4.0));
+    }
+    CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(20), "t.txt")).size() == 11);
+    CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(21), "t.txt")).size() == 12);
+  }
+  SUBCASE("initial slicing (their first commit): short tracks whole, windows of > 10 points") {
+    cg::TrackWindowOptions o;
+    o.slicing = cg::TrackSlicing::Initial;
+    const auto w = cg::track_windows(file, o);
+    // 9 < 10: nothing; 10 and 15 <= 20: the track itself; 25 > 20: 15 (starts 0..14; a start
+    // of 15 leaves 10 points: not MORE than 10).
+    REQUIRE(w.size() == 17);
+    check_slides(w, 0, 1, 2, 2, 10);
+    check_slides(w, 1, 1, 3, 4, 15);
+    check_slides(w, 2, 15, 4, 0, 25);
+    CHECK(cg::future_steps(w[1].tracks[0], 8, 12) == 7);
+    CHECK(w.back().frames == std::vector<double>{140, 150, 160, 170, 180, 190, 200, 210, 220, 230, 240});
+    CHECK(cg::future_steps(w.back().tracks[0], 8, 12) == 3);
+    // the jump at 20 -> 21 points: a track of 20 is one window, of 21 it is 11 (starts 0..10)
+    CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(20), "t.txt"), o).size() == 1);
+    CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(21), "t.txt"), o).size() == 11);
+    CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(10), "t.txt"), o).size() == 1);
+    CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(9), "t.txt"), o).empty());
+    o.min_length = 12;  // 21 points: starts 0..8
+    CHECK(cg::track_windows(cg::parse_eth_ucy(straight_track(21), "t.txt"), o).size() == 9);
+  }
+  SUBCASE("bad options and bad files") {
+    cg::TrackWindowOptions o;
+    o.min_length = 8;  // no future point left in a window of 8: rejected
+    CHECK_THROWS_AS(cg::track_windows(cg::parse_eth_ucy(straight_track(21), "t.txt"), o), std::invalid_argument);
+    // A track that skips annotations is an input error at its line, as for the importer.
+    try {
+      cg::track_windows(cg::read_eth_ucy(kData + "gap.txt"));
+      FAIL("no error for a gap");
+    } catch (const cg::InputError& e) {
+      CHECK(std::string(e.what()).starts_with(kData + "gap.txt:3:1: pedestrian 1 goes from frame 10"));
+    }
   }
 }
 
@@ -314,8 +334,9 @@ TEST_CASE("crowdgail eval --protocol track on a crafted dataset") {
   CHECK(j["obs_len"] == 8);
   CHECK(j["pred_len"] == 12);
   CHECK(j["min_length"] == 10);
-  CHECK(j["windows"] == 17);
-  CHECK(j["trajectories"] == 17);
+  CHECK(j["slicing"] == "fixed");
+  CHECK(j["windows"] == 23);
+  CHECK(j["trajectories"] == 23);
   CHECK(j["samples"] == 1);
   REQUIRE(j["scenes"].size() == 1);
   CHECK(j["scenes"][0]["scene"] == "a");
@@ -325,6 +346,11 @@ TEST_CASE("crowdgail eval --protocol track on a crafted dataset") {
   CHECK(j["ade"].get<double>() == doctest::Approx(direct.ade));
   CHECK(j["fde"].get<double>() == doctest::Approx(direct.fde));
   CHECK(direct.ade > 0.0);  // ped 4 turns: some windows are mispredicted
+  REQUIRE(run_cli("eval --protocol track --slicing initial --baseline constant_velocity --dataset " + ds + " --json " +
+                      json, log) == 0);
+  j = nlohmann::json::parse(slurp(json));
+  CHECK(j["slicing"] == "initial");
+  CHECK(j["windows"] == 17);
 
   // sampled: Schöller's rule by default, named in the JSON; the same seed gives the same bytes
   const std::string js = (dir / "s.json").string(), js2 = (dir / "s2.json").string();
@@ -347,6 +373,9 @@ TEST_CASE("crowdgail eval --protocol track on a crafted dataset") {
   CHECK(slurp(log).find("independent") != std::string::npos);
   CHECK(run_cli("eval --protocol track --baseline orca --dataset " + ds + " --json " + none, log) == 2);
   CHECK(run_cli("eval --baseline constant_velocity --best-rule min_ade --dataset " + ds, log) == 2);
+  CHECK(run_cli("eval --protocol sgan --slicing initial --baseline constant_velocity --dataset " + ds, log) == 2);
+  CHECK(run_cli("eval --protocol track --slicing last --baseline constant_velocity --dataset " + ds, log) == 2);
+  CHECK(slurp(log).find("initial") != std::string::npos);
   fs::copy_file(kData + "gap.txt", dir / "ds" / "a" / "test" / "zgap.txt");
   CHECK(run_cli("eval --protocol track --baseline constant_velocity --dataset " + ds + " --json " + none, log) == 2);
   CHECK(slurp(log).find("zgap.txt:3:1: pedestrian 1 goes from frame 10") != std::string::npos);

@@ -33,6 +33,7 @@ struct EvalArgs {
   std::string scene, demos, json, out;
   std::string protocol;   // sgan | track: ETH/UCY trajectory prediction
   std::string best_rule;  // min_ade | independent; empty = the protocol's default
+  std::string slicing = "fixed";  // track: fixed | initial (the two versions of Schöller's Sample.slice)
   std::string dataset;
   int samples = 1;
   double angle_std = 25.0;  // degrees
@@ -118,6 +119,7 @@ void run_prediction(const EvalArgs& a) {
   const std::string best_rule = !a.best_rule.empty() ? a.best_rule : track ? "independent" : "min_ade";
   cg::SganOptions sg;
   cg::TrackWindowOptions tw;
+  tw.slicing = a.slicing == "initial" ? cg::TrackSlicing::Initial : cg::TrackSlicing::Fixed;
   cg::CvmOptions cvm;
   cvm.samples = a.samples;
   cvm.angle_std_deg = a.angle_std;
@@ -140,7 +142,8 @@ void run_prediction(const EvalArgs& a) {
   nlohmann::ordered_json scenes = nlohmann::ordered_json::array();
   std::ostringstream table;
   table << std::fixed << std::setprecision(3);
-  table << method << " (" << (track ? "Schöller et al.'s per-track windows, " : "Social-GAN's windows, ") << "obs "
+  table << method << " ("
+        << (!track ? "Social-GAN's windows, " : "Schöller et al.'s per-track windows, " + a.slicing + " slicing, ") << "obs "
         << sg.obs_len << ", pred " << (track ? "up to " : "") << sg.pred_len;
   if (a.samples > 1)
     table << ", best of " << a.samples << (cvm.best == cg::BestOfK::MinAde ? " by ADE" : ", min ADE and min FDE separately")
@@ -172,9 +175,16 @@ void run_prediction(const EvalArgs& a) {
                    {"samples", a.samples}};
   if (track) {
     j["min_length"] = tw.min_length;
-    j["windowing"] = "Schöller et al.'s per-track windows: a track of L points gives nothing if L < min_length, "
-                     "itself if L <= obs_len + pred_len, else its sliding windows of up to obs_len + pred_len points "
-                     "with more than min_length points; ADE/FDE over each window's existing future steps";
+    j["slicing"] = a.slicing;
+    j["windowing"] =
+        tw.slicing == cg::TrackSlicing::Fixed
+            ? "Schöller et al.'s per-track windows (fixed slicing): a track of L points gives nothing if "
+              "L < min_length, else its sliding windows of up to obs_len + pred_len points that have at least "
+              "min_length points; ADE/FDE over each window's existing future steps"
+            : "Schöller et al.'s per-track windows (initial slicing): a track of L points gives nothing if "
+              "L < min_length, itself if L <= obs_len + pred_len, else its sliding windows of up to "
+              "obs_len + pred_len points that have more than min_length points; ADE/FDE over each window's "
+              "existing future steps";
   }
   j["scenes"] = scenes;
   if (a.samples > 1) {
@@ -223,6 +233,10 @@ void add_eval_command(CLI::App& app) {
                   "sgan/track with --samples K > 1: min_ade = the min-ADE sample's ADE and FDE (sgan's default), "
                   "independent = min ADE and min FDE chosen separately (track's default, Schöller's rule)")
       ->check(CLI::IsMember({"min_ade", "independent"}));
+  cmd->add_option("--slicing", a.slicing,
+                  "track: fixed = their current Sample.slice (every track slides, windows of >= 10 points), "
+                  "initial = their first version (tracks of 10..20 points whole, windows of > 10 points)")
+      ->check(CLI::IsMember({"fixed", "initial"}));
   cmd->add_option("--angle-std", a.angle_std, "sgan/track: degrees, std of the heading noise of the sampled model")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--seed", a.seed, "seed of the sampled model (sgan) or of the policy's samples (--model --rollouts)");
@@ -237,6 +251,8 @@ void add_eval_command(CLI::App& app) {
       if (a.dataset.empty()) throw cg::InputError({"--dataset"}, "required with " + p);
       if (!a.scene.empty() || !a.demos.empty() || !a.out.empty())
         throw cg::InputError({p}, "takes --dataset, not --scene/--demos/--out");
+      if (a.protocol != "track" && a.slicing != "fixed")
+        throw cg::InputError({"--slicing"}, "only with --protocol track (Social-GAN's windows have one rule)");
       run_prediction(a);
       return;
     }
