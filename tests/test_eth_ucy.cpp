@@ -416,3 +416,39 @@ TEST_CASE("Social-GAN counts of the real test splits match SOURCE.md") {
   CHECK(ade_sum / 5 == doctest::Approx(0.520).epsilon(0.002));
   CHECK(fde_sum / 5 == doctest::Approx(1.141).epsilon(0.002));
 }
+
+TEST_CASE("Schöller's per-track windows of the real test splits: counts and CVM errors") {
+  if (!fs::exists(kShared + "eth/test")) {
+    MESSAGE("ETH/UCY data not found at " << kShared << "; skipped");
+    return;
+  }
+  // Our measured values (docs/evaluation.md), a regression guard. Fixed slicing averages
+  // 0.398/0.831, Schöller et al.'s published OUR 0.39/0.83 (README); the initial slicing is
+  // their first commit's rule. Window counts cross-checked with an independent script.
+  struct Expect { const char* scene; int fixed_windows, initial_windows; double ade, fde; };
+  double ade_sum = 0, fde_sum = 0;
+  cg::TrackWindowOptions initial;
+  initial.slicing = cg::TrackSlicing::Initial;
+  for (const auto& e : {Expect{"eth", 2398, 921, 0.585, 1.159}, Expect{"hotel", 3376, 2252, 0.278, 0.512},
+                        Expect{"univ", 32183, 30818, 0.466, 1.026}, Expect{"zara1", 3821, 3622, 0.346, 0.764},
+                        Expect{"zara2", 7888, 7606, 0.314, 0.695}}) {
+    std::vector<cg::SganWindow> windows;
+    std::size_t initial_windows = 0;
+    for (const auto& f : cg::eth_ucy_files(kShared + e.scene + "/test")) {
+      const auto file = cg::read_eth_ucy(f);
+      auto w = cg::track_windows(file);
+      windows.insert(windows.end(), w.begin(), w.end());
+      initial_windows += cg::track_windows(file, initial).size();
+    }
+    CAPTURE(e.scene);
+    CHECK(static_cast<int>(windows.size()) == e.fixed_windows);
+    CHECK(static_cast<int>(initial_windows) == e.initial_windows);
+    const auto r = cg::evaluate_cvm(windows, {}, {}, e.scene);
+    CHECK(r.ade == doctest::Approx(e.ade).epsilon(0.002));
+    CHECK(r.fde == doctest::Approx(e.fde).epsilon(0.002));
+    ade_sum += r.ade;
+    fde_sum += r.fde;
+  }
+  CHECK(ade_sum / 5 == doctest::Approx(0.398).epsilon(0.002));
+  CHECK(fde_sum / 5 == doctest::Approx(0.831).epsilon(0.002));
+}
