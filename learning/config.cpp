@@ -177,6 +177,7 @@ std::vector<Field> fields(TrainConfig& c) {
       real("episode", "comfort_distance", &c.comfort_distance, -1, 100),
       integer("bc", "epochs", &c.bc_epochs, 0, 100000),
       real("bc", "lr", &c.bc_lr, 0, 1),
+      real("bc", "gail_coef", &c.bc_coef, 0, 1e6),
   };
 }
 
@@ -232,6 +233,8 @@ TrainConfig default_config(Algo algo) {
     case Algo::CrowdGail:
       c.comfort_coef = 1.0;
       c.collision_penalty = 1.0;
+      // Measured (docs/learning.md): ADE 0.692 -> 0.609 m over training seeds 1-3, joint.
+      c.total_steps = 1200000;
       break;
     case Algo::Bc:
       c.bc_epochs = 200;

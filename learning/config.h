@@ -78,6 +78,9 @@ struct TrainConfig {
   // Behaviour cloning (the `bc` algorithm, and a warm start for every GAIL variant).
   int bc_epochs = 200;           ///< passes over the demo buffer before GAIL (bc: the whole run).
   double bc_lr = 1e-3;
+  /// Weight of the BC term -log π(a_E|o_E) on a demo minibatch added to every PPO minibatch
+  /// (the policy mean only; the log-std stays PPO's). 0 = off.
+  double bc_coef = 0.0;
 
   /// The observation layout this algorithm uses.
   ObsSpec obs_spec() const;

@@ -554,6 +554,8 @@ TrainSummary train(const TrainRequest& req) {
       const size_t mb = static_cast<size_t>(std::max(1, cfg.minibatch));
       Mat o, a, m;
       Row lp, adv, ret, vold;
+      Eigen::VectorXf bc_grad;
+      std::vector<Eigen::Index> bc_idx(mb);
       int batches = 0;
       for (int e = 0; e < cfg.epochs; ++e) {
         const auto idx = permutation(N, rng);
@@ -571,6 +573,18 @@ TrainSummary train(const TrainRequest& req) {
           if (cfg.mirror_coef > 0) {
             gather(b.mirrored, idx, from, count, m);
             net.mirror_loss(o, m, static_cast<float>(cfg.mirror_coef));
+          }
+          if (cfg.bc_coef > 0) {
+            // BC on as many demo samples: grads += coef * dNLL/dθ, log-std part excluded.
+            bc_grad = net.grads();
+            net.zero_grad();
+            for (size_t j = 0; j < count; ++j)
+              bc_idx[j] = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(demo_obs.cols()));
+            gather(demo_obs, bc_idx, 0, count, o);
+            gather(buffer.actions(), bc_idx, 0, count, a);
+            net.bc_loss(o, a);
+            net.grad_log_std().setZero();
+            net.grads() = bc_grad + static_cast<float>(cfg.bc_coef) * net.grads();
           }
           if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(net.grads(), cfg.max_grad_norm);
           s.adam.step(net.params(), net.grads());

@@ -56,23 +56,17 @@ constexpr double kEthRadius = 0.25;   // m: pedestrians walk closer than CrowdNa
 constexpr int kEthWindowsQuick = 4, kEthWindowsFull = 12;
 const char* const kEthTestScene = "zara1";  // leave-one-out test recording evaluated
 
-/// A learned variant with its training budgets (env agent-steps; measured in docs/reproduce.md).
+/// A learned variant. Its training budget is its default configuration's total_steps
+/// (learning/config.cpp default_config: 300,000 for the single-agent GAIL variants, at
+/// which a default memorygail run reaches success 0.9 in about 35 s here; 1,200,000 for
+/// crowdgail), the same in --quick and the full run, times --budget-scale.
 struct Variant {
   const char* algo;
   const char* label;
-  long quick_steps;  ///< --quick, one training seed
-  long full_steps;   ///< full run, per training seed
 };
-// Budgets fit --quick in 10 minutes and the full run (3 seeds) in 60 on 2 shared cores;
-// 300,000 is every GAIL variant's default (learning/config.h), at which a default
-// memorygail run reaches success 0.9 in about 45 s here (docs/reproduce.md, measured).
 const Variant kVariants[] = {
-    {"gail-trpo", "GAIL-TRPO", 300000, 300000},
-    {"gail-ppo", "GAIL-PPO", 300000, 300000},
-    {"gail-ppo-padding", "GAIL-PPO-Padding", 300000, 300000},
-    {"memorygail", "MemoryGAIL", 300000, 300000},
-    {"crowdgail", "CrowdGAIL", 300000, 300000},
-    {"bc", "BC", 0, 0},
+    {"gail-trpo", "GAIL-TRPO"}, {"gail-ppo", "GAIL-PPO"},     {"gail-ppo-padding", "GAIL-PPO-Padding"},
+    {"memorygail", "MemoryGAIL"}, {"crowdgail", "CrowdGAIL"}, {"bc", "BC"},
 };
 
 std::string label_of_baseline(const std::string& name) {
@@ -270,9 +264,8 @@ void stage(Run& run, const std::string& name, Done done, Work work) {
   run.say(name + ": done in " + secs(s));
 }
 
-long train_steps(const Run& run, const Variant& v) {
-  const long base = run.opt.quick ? v.quick_steps : v.full_steps;
-  return static_cast<long>(std::llround(base * run.opt.budget_scale));
+long train_steps(const Run& run, const learn::TrainConfig& defaults) {
+  return static_cast<long>(std::llround(static_cast<double>(defaults.total_steps) * run.opt.budget_scale));
 }
 
 int bc_epochs(const Run& run, const learn::TrainConfig& defaults) {
@@ -346,7 +339,7 @@ void train_model(Run& run, const Variant& v, int seed) {
   const int epochs = bc_epochs(run, cfg);
   const bool epochs_changed = epochs != cfg.bc_epochs;
   cfg.bc_epochs = epochs;
-  const long steps = train_steps(run, v);
+  const long steps = train_steps(run, cfg);
   const fs::path done = fs::path(out) / "done.json";
 
   std::string cmd = std::string("crowdgail train --algo ") + v.algo + " --scene " + quote(run.scene_path) + " --demos " +
@@ -441,15 +434,13 @@ void evaluate(Run& run, std::map<std::string, MethodRuns>& into, const std::stri
   std::string cmd = "crowdgail eval ";
   if (learned) {
     cmd += "--model " + quote(model) + " --rollouts " + std::to_string(kEvalRollouts) + " --seed " +
-           std::to_string(kEvalSeed) + (joint ? " --joint" : "") + " --threads " + std::to_string(run.opt.threads);
+           std::to_string(kEvalSeed) + (joint ? " --joint" : key == "crowdgail" ? " --no-joint" : "") + " --threads " +
+           std::to_string(run.opt.threads);
   } else {
     cmd += "--baseline " + key;
   }
   cmd += " --scene " + quote(scene_path) + " --demos " + quote(demos_path) + " --json " + quote(f.json) + " --out " +
          quote(f.rollout);
-  if (learned && !joint && key == "crowdgail")
-    cmd = "# no exact CLI form: `eval --model` always runs crowdgail --joint; reproduce calls evaluate_policy with "
-          "joint = false here\n# " + cmd;
   run.commands.push_back(cmd);
 
   MethodRuns& m = into[key];
