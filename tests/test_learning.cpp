@@ -300,6 +300,54 @@ TEST_CASE("rollouts and training are identical whatever the thread count") {
   fs::remove_all(dir);
 }
 
+TEST_CASE("mirror loss, BC term and neighbour velocities: effective and thread-independent") {
+  const fs::path dir = fresh_dir("options");
+  const std::string demos = make_demos(dir, 2, 0);
+  auto run = [&](Algo algo, int threads, const std::string& name, double mirror, double bc, bool velocity) {
+    TrainRequest r;
+    r.scene_path = scene_path();
+    r.demos_path = demos;
+    r.out_dir = (dir / name).string();
+    r.config = tiny_config(algo);
+    r.config.mirror_coef = mirror;
+    r.config.bc_coef = bc;
+    r.config.neighbour_velocity = velocity;
+    if (algo == Algo::Bc) r.config.bc_epochs = 30;
+    r.threads = threads;
+    r.progress = false;
+    train(r);
+    return NavPolicy::load(r.out_dir + "/model.ckpt");
+  };
+  const NavPolicy a = run(Algo::CrowdGail, 1, "a", 1.0, 1.0, true);
+  const NavPolicy b = run(Algo::CrowdGail, 2, "b", 1.0, 1.0, true);
+  CHECK((a.net().params().array() == b.net().params().array()).all());
+  CHECK(a.spec().neighbour_velocity);
+  CHECK(a.spec().dim() == 5 + 4 * 4 + 5 * 5);
+  const NavPolicy plain = run(Algo::CrowdGail, 1, "plain", 0.0, 0.0, true);
+  CHECK((a.net().params().array() != plain.net().params().array()).any());
+
+  // Behaviour cloning with a strong mirror term: the policy's left and right agree far better.
+  auto asymmetry = [&](const NavPolicy& p) {
+    const SequentialDemoBuffer buf(read_trajectory_csv(demos), p.spec(), [](int, int) { return 1.0; });
+    Eigen::MatrixXf raw = buf.observations(), mirrored = raw, n1, n2;
+    for (Eigen::Index k = 0; k < raw.cols(); ++k)
+      mirror_observation(p.spec(), std::span<float>(mirrored.col(k).data(), static_cast<size_t>(raw.rows())));
+    NavPolicy q = p;
+    q.normalize(raw, n1);
+    q.normalize(mirrored, n2);
+    const Eigen::MatrixXf m1 = q.net().mean(n1);
+    Eigen::MatrixXf m2 = q.net().mean(n2);
+    m2.row(1) *= -1.0f;
+    return (m1 - m2).squaredNorm() / static_cast<float>(raw.cols());
+  };
+  const NavPolicy free_bc = run(Algo::Bc, 1, "bc", 0.0, 0.0, false);
+  const NavPolicy sym_bc = run(Algo::Bc, 1, "bc_sym", 30.0, 0.0, false);
+  CAPTURE(asymmetry(free_bc));
+  CAPTURE(asymmetry(sym_bc));
+  CHECK(asymmetry(sym_bc) < 0.25f * asymmetry(free_bc));
+  fs::remove_all(dir);
+}
+
 TEST_CASE("--resume continues a run exactly where it stopped") {
   const fs::path dir = fresh_dir("resume");
   const std::string demos = make_demos(dir, 1, 3);
