@@ -24,11 +24,17 @@ std::vector<RolloutTask> make_tasks(const TrajectorySet& demos, bool joint) {
   for (int ep : demos.episodes()) {
     const auto trajs = demos.episode(ep);
     if (joint) {
-      RolloutTask t{ep, {}};
+      RolloutTask t;
+      t.episode = ep;
       for (const auto* tr : trajs) t.learned.push_back(tr->agent);
       tasks.push_back(std::move(t));
     } else {
-      for (const auto* tr : trajs) tasks.push_back({ep, {tr->agent}});
+      for (const auto* tr : trajs) {
+        RolloutTask t;
+        t.episode = ep;
+        t.learned = {tr->agent};
+        tasks.push_back(std::move(t));
+      }
     }
   }
   return tasks;
@@ -89,10 +95,12 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
   std::vector<AgentDef> defs = demo_agent_defs(scene, episode);
   const int n = static_cast<int>(defs.size());
   std::vector<char> is_learned(static_cast<size_t>(n), 0);
-  for (int a : task.learned) {
+  for (size_t k = 0; k < task.learned.size(); ++k) {
+    const int a = task.learned[k];
     is_learned[static_cast<size_t>(a)] = 1;
     defs[static_cast<size_t>(a)].controller = "policy";
     defs[static_cast<size_t>(a)].on_goal = OnGoal::Stop;
+    if (!task.v_pref.empty()) defs[static_cast<size_t>(a)].v_pref = task.v_pref.at(k);
   }
   std::vector<AgentTrajectory> recordings;
   std::vector<int> replay_ids;
@@ -109,10 +117,12 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
   const int dim = spec.dim();
   TaskResult result;
   std::vector<Learner> learners;
-  for (int a : task.learned) {
+  for (size_t k = 0; k < task.learned.size(); ++k) {
+    const int a = task.learned[k];
     Learner l;
     l.agent = a;
-    l.history.push_back({world.time(), world.states()[static_cast<size_t>(a)].position});
+    if (!task.history.empty()) l.history = task.history.at(k);
+    l.history.push_back({task.start_time + world.time(), world.states()[static_cast<size_t>(a)].position});
     learners.push_back(std::move(l));
     LearnedPath p;
     p.episode = task.episode;
@@ -218,7 +228,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
         p.penalty.push_back(penalty);
       }
       ++p.steps;
-      l.history.push_back({world.time(), st.position});
+      l.history.push_back({task.start_time + world.time(), st.position});
       p.path.points.push_back({world.step_index(), world.time(), st.position, st.velocity});
       if (st.reached) {
         p.reached = true;

@@ -20,6 +20,18 @@ namespace cg::learn {
 struct RolloutTask {
   int episode = 0;           ///< demo episode id (= the scene seed).
   std::vector<int> learned;  ///< agent ids the policy drives; the others are replayed.
+  // Optional, for starting mid-track (trajectory prediction, learning/prediction.h); the
+  // defaults give the ordinary rollout from the recording's start.
+  /// Per learned agent (in `learned` order), when not empty: its positions before the
+  /// start, oldest first, at times (s) on the policy's clock, so the observation window
+  /// is filled instead of zero-padded.
+  std::vector<std::vector<HistoryPoint>> history;
+  /// m/s, per learned agent (in `learned` order), when not empty: replaces the v_pref
+  /// demo_agent_defs gives.
+  std::vector<double> v_pref;
+  /// s: the policy's clock at the world's start; every new history point (and so the
+  /// observation's t) reads start_time + world.time().
+  double start_time = 0.0;
 };
 
 /// Single-agent: one task per (episode, agent) of `demos`; joint: one per episode with

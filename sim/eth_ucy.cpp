@@ -353,6 +353,102 @@ DisplacementErrors prediction_errors(const std::vector<Vec2>& prediction, const 
   return e;
 }
 
+void add_present_pedestrians(const EthUcyFile& file, std::vector<SganWindow>& windows, int at) {
+  std::map<std::pair<double, double>, Vec2> where;  // (frame, ped) -> position (m)
+  std::map<double, std::vector<double>> peds_at;    // frame -> its pedestrians
+  for (const auto& r : file.rows) {
+    where[{r.frame, r.ped}] = r.position;
+    peds_at[r.frame].push_back(r.ped);
+  }
+  for (auto& [frame, peds] : peds_at) std::sort(peds.begin(), peds.end());
+  for (auto& w : windows) {
+    if (at < 0 || at >= static_cast<int>(w.frames.size()))
+      throw std::invalid_argument("add_present_pedestrians: frame index " + std::to_string(at) + " outside a window of " +
+                                  std::to_string(w.frames.size()) + " frames");
+    w.present.clear();
+    w.present_from = at;
+    const auto it = peds_at.find(w.frames[static_cast<std::size_t>(at)]);
+    if (it == peds_at.end()) continue;
+    for (double ped : it->second) {
+      SganTrack t;
+      t.ped = ped;
+      for (std::size_t k = static_cast<std::size_t>(at); k < w.frames.size(); ++k) {
+        const auto p = where.find({w.frames[k], ped});
+        if (p == where.end()) break;  // the track ended (tracks have no gaps)
+        t.positions.push_back(p->second);
+      }
+      w.present.push_back(std::move(t));
+    }
+  }
+}
+
+double observed_speed(const SganTrack& track, int obs_len) {
+  if (obs_len < 2 || static_cast<int>(track.positions.size()) < obs_len)
+    throw std::invalid_argument("observed_speed: need obs_len >= 2 observed points");
+  double path = 0.0;  // m
+  for (int k = 1; k < obs_len; ++k) path += norm(track.positions[k] - track.positions[k - 1]);
+  return path / ((obs_len - 1) * kDt);
+}
+
+double PredictionSpeed::of(const SganTrack& track, int obs_len) const {
+  return std::clamp(observed_speed(track, obs_len), min, max);
+}
+
+Vec2 true_endpoint(const SganTrack& track, int obs_len, int pred_len) {
+  const int steps = future_steps(track, obs_len, pred_len);
+  if (steps < 1) throw std::invalid_argument("true_endpoint: the track has no point after the observed ones");
+  return track.positions.at(obs_len + steps - 1);
+}
+
+std::vector<Vec2> straight_line_prediction(const SganTrack& track, int obs_len, int pred_len, double speed) {
+  const Vec2 from = track.positions.at(obs_len - 1);
+  const Vec2 to = true_endpoint(track, obs_len, pred_len);
+  const double distance = norm(to - from);  // m
+  const Vec2 dir = distance > 0.0 ? (to - from) / distance : Vec2{};
+  std::vector<Vec2> pred;
+  pred.reserve(pred_len);
+  for (int k = 1; k <= pred_len; ++k) pred.push_back(from + dir * std::min(k * speed * kDt, distance));
+  return pred;
+}
+
+SganSceneResult pool_sample_errors(const std::vector<std::vector<DisplacementErrors>>& samples, BestOfK best,
+                                   int windows, const std::string& scene_name) {
+  SganSceneResult r;
+  r.scene = scene_name;
+  r.windows = windows;
+  double sum_ade = 0.0, sum_fde = 0.0, sum_fde_ind = 0.0;
+  for (const auto& ks : samples) {
+    if (ks.empty()) throw std::invalid_argument("pool_sample_errors: a trajectory without samples");
+    DisplacementErrors by_ade = ks.front(), by_fde = ks.front();
+    for (const auto& e : ks) {
+      if (e.ade < by_ade.ade) by_ade = e;
+      if (e.fde < by_fde.fde) by_fde = e;
+    }
+    sum_ade += by_ade.ade;
+    sum_fde += best == BestOfK::Independent ? by_fde.fde : by_ade.fde;
+    sum_fde_ind += by_fde.fde;
+    ++r.trajectories;
+  }
+  if (r.trajectories == 0) {
+    r.ade = r.fde = r.fde_independent_min = std::numeric_limits<double>::quiet_NaN();  // null in JSON
+  } else {
+    r.ade = sum_ade / r.trajectories;
+    r.fde = sum_fde / r.trajectories;
+    r.fde_independent_min = sum_fde_ind / r.trajectories;
+  }
+  return r;
+}
+
+SganSceneResult evaluate_straight_line(const std::vector<SganWindow>& windows, const SganOptions& sgan,
+                                       const PredictionSpeed& speed, const std::string& scene_name) {
+  std::vector<std::vector<DisplacementErrors>> errors;
+  for (const auto& w : windows)
+    for (const auto& t : w.tracks)
+      errors.push_back({prediction_errors(straight_line_prediction(t, sgan.obs_len, sgan.pred_len, speed.of(t, sgan.obs_len)),
+                                          t, sgan.obs_len, sgan.pred_len)});
+  return pool_sample_errors(errors, BestOfK::MinAde, static_cast<int>(windows.size()), scene_name);
+}
+
 SganSceneResult evaluate_cvm(const std::vector<SganWindow>& windows, const SganOptions& sgan,
                              const CvmOptions& cvm, const std::string& scene_name) {
   if (cvm.samples < 1) throw std::invalid_argument("evaluate_cvm: samples must be >= 1");

@@ -96,7 +96,17 @@ struct SganWindow {
   int start = 0;                   ///< index of the window's first frame among the file's distinct frames.
   std::vector<double> frames;      ///< the window's frame ids (obs_len + pred_len, or a track window's).
   std::vector<SganTrack> tracks;   ///< by ascending pedestrian id.
+  /// Filled by add_present_pedestrians (empty otherwise): every pedestrian of the file with a
+  /// row at the window's frame `present_from`, by ascending id, positions (m) from that frame
+  /// on through the window's frames while its track lasts (positions[0] at frames[present_from]).
+  std::vector<SganTrack> present;
+  int present_from = -1;
 };
+
+/// Fills each window's `present` with the file's pedestrians at frame frames[at] (at < the
+/// window's frame count), the scored ones included: the company a goal-conditioned
+/// prediction replays (learning/prediction.h). `windows` must come from `file`.
+void add_present_pedestrians(const EthUcyFile& file, std::vector<SganWindow>& windows, int at);
 
 /// Social-GAN's windows of one file: the sorted distinct frame ids, a window of
 /// obs_len + pred_len consecutive ones starting at every `skip`-th, the pedestrians with
@@ -143,6 +153,26 @@ std::vector<SganWindow> track_windows(const EthUcyFile& file, const TrackWindowO
 std::vector<Vec2> constant_velocity_prediction(const SganTrack& track, int obs_len, int pred_len,
                                                double angle = 0.0);
 
+/// m/s: mean speed over the observed points, (sum_{k=1}^{obs_len-1} |x_k - x_{k-1}|) / ((obs_len - 1) 0.4 s).
+double observed_speed(const SganTrack& track, int obs_len);
+
+/// Speeds (m/s) a goal-conditioned predictor walks at: the observed speed clamped to [min, max]
+/// (a standing pedestrian still reaches a nearby endpoint; annotation jitter is not a sprint).
+struct PredictionSpeed {
+  double min = 0.2;  ///< m/s
+  double max = 2.0;  ///< m/s
+  double of(const SganTrack& track, int obs_len) const;
+};
+
+/// The true endpoint: the track's position at its last valid future step,
+/// x_{obs_len + T - 1} with T = future_steps(track, obs_len, pred_len). Privileged information.
+Vec2 true_endpoint(const SganTrack& track, int obs_len, int pred_len);
+
+/// Straight line to the true endpoint g (the reference of an oracle-goal predictor): from
+/// x = x_{obs_len-1} at `speed` (m/s) along (g - x)/|g - x|, stopping at g:
+/// pred_k = x + min(k v 0.4 s, |g - x|) (g - x)/|g - x|, k = 1..pred_len. Returns pred_len positions (m).
+std::vector<Vec2> straight_line_prediction(const SganTrack& track, int obs_len, int pred_len, double speed);
+
 /// Future steps of a track that can be scored (the mask's length): min(pred_len, points - obs_len).
 /// pred_len for Social-GAN's windows; fewer at the end of a track in Schöller's.
 int future_steps(const SganTrack& track, int obs_len, int pred_len);
@@ -175,6 +205,15 @@ enum class BestOfK {
   Independent,  ///< min ADE and min FDE each over the K samples, possibly two different samples
                 ///< (Schöller et al.'s evaluate.py: `min(sample_avg_disp)`, `min(sample_final_disp)`).
 };
+
+/// Pools per-trajectory errors into a scene result: samples[i] holds trajectory i's K >= 1
+/// samples' errors; ADE = mean of each trajectory's min ADE, FDE by `best` (see BestOfK).
+SganSceneResult pool_sample_errors(const std::vector<std::vector<DisplacementErrors>>& samples, BestOfK best,
+                                   int windows, const std::string& scene_name);
+
+/// The straight line to the true endpoint on windows, each trajectory at PredictionSpeed::of.
+SganSceneResult evaluate_straight_line(const std::vector<SganWindow>& windows, const SganOptions& sgan,
+                                       const PredictionSpeed& speed, const std::string& scene_name);
 
 struct CvmOptions {
   int samples = 1;             ///< 1: deterministic CVM; K > 1: best of K noisy samples (CVM-S).

@@ -4,10 +4,13 @@
 //   Trajectory prediction on ETH/UCY (leave-one-scene-out test splits), Social-GAN's windows
 //   (sgan) or Schöller et al.'s per-track windows (track):
 //     crowdgail eval --protocol sgan|track --dataset DIR --baseline constant_velocity [--samples 20] [--json FILE]
+//   and, with each pedestrian's TRUE ENDPOINT as the goal (privileged; labelled so everywhere):
+//     crowdgail eval --protocol sgan|track --dataset DIR (--baseline straight_line | --model DIR [--samples K])
 #include <algorithm>
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -16,6 +19,7 @@
 
 #include "learning/evaluate.h"
 #include "learning/policy.h"
+#include "learning/prediction.h"
 #include "sim/atomic_file.h"
 #include "sim/baselines.h"
 #include "sim/errors.h"
@@ -108,13 +112,21 @@ cg::BestOfK best_rule_of(const std::string& name) {
   throw cg::InputError({"--best-rule"}, "'" + name + "' is not a rule; allowed: min_ade, independent");
 }
 
-/// --protocol sgan (Social-GAN's frame windows) or track (Schöller et al.'s per-track windows).
+/// --protocol sgan (Social-GAN's frame windows) or track (Schöller et al.'s per-track windows):
+/// the constant-velocity model, or, with the true endpoint as the goal (privileged), the
+/// straight line to it or a trained policy (learning/prediction.h).
 void run_prediction(const EvalArgs& a) {
   const bool track = a.protocol == "track";
-  if (a.baseline != "constant_velocity")
-    throw cg::InputError({"--baseline"}, "'" + a.baseline + "' cannot predict without a goal; --protocol " +
-                                             a.protocol + " supports constant_velocity");
+  const bool model = !a.model.empty();
+  const bool oracle_goal = model || a.baseline == "straight_line";
+  if (!model && a.baseline != "constant_velocity" && a.baseline != "straight_line")
+    throw cg::InputError({"--baseline"}, "'" + a.baseline + "' cannot predict on --protocol " + a.protocol +
+                                             "; allowed: constant_velocity, straight_line (to the true endpoint), "
+                                             "or --model MODEL_DIR (to the true endpoint)");
   if (a.samples < 1) throw cg::InputError({"--samples"}, "must be >= 1");
+  if (a.baseline == "straight_line" && a.samples > 1)
+    throw cg::InputError({"--samples"}, "straight_line is deterministic; best-of-K sampling needs "
+                                        "--baseline constant_velocity or --model");
   // Schöller's evaluate.py minimises ADE and FDE separately; our sgan default keeps one sample.
   const std::string best_rule = !a.best_rule.empty() ? a.best_rule : track ? "independent" : "min_ade";
   cg::SganOptions sg;
@@ -125,7 +137,18 @@ void run_prediction(const EvalArgs& a) {
   cvm.angle_std_deg = a.angle_std;
   cvm.seed = a.seed;
   cvm.best = best_rule_of(best_rule);
-  const std::string method = a.samples == 1 ? "constant_velocity" : "constant_velocity_sampled";
+  std::optional<cg::learn::NavPolicy> policy;
+  if (model) policy.emplace(cg::learn::NavPolicy::load(a.model + "/model.ckpt"));
+  cg::learn::PredictionOptions po;
+  po.obs_len = sg.obs_len;
+  po.pred_len = sg.pred_len;
+  po.samples = a.samples;
+  po.best = cvm.best;
+  po.seed = a.seed;
+  po.threads = a.threads;
+  const std::string method = model               ? std::string(cg::learn::to_string(policy->algo()))
+                             : !oracle_goal      ? (a.samples == 1 ? "constant_velocity" : "constant_velocity_sampled")
+                                                 : "straight_line";
 
   std::vector<cg::SganSceneResult> results;
   for (const auto& scene_dir : sgan_scenes(a.dataset)) {
@@ -133,9 +156,13 @@ void run_prediction(const EvalArgs& a) {
     for (const auto& f : cg::eth_ucy_files((scene_dir / "test").string())) {
       const cg::EthUcyFile file = cg::read_eth_ucy(f);
       auto w = track ? cg::track_windows(file, tw) : cg::sgan_windows(file, sg);
+      if (model) cg::add_present_pedestrians(file, w, sg.obs_len - 1);
       windows.insert(windows.end(), std::make_move_iterator(w.begin()), std::make_move_iterator(w.end()));
     }
-    results.push_back(cg::evaluate_cvm(windows, sg, cvm, scene_dir.filename().string()));
+    const std::string name = scene_dir.filename().string();
+    if (model) results.push_back(cg::learn::evaluate_policy_prediction(windows, *policy, po, name));
+    else if (oracle_goal) results.push_back(cg::evaluate_straight_line(windows, sg, po.speed, name));
+    else results.push_back(cg::evaluate_cvm(windows, sg, cvm, name));
   }
   int windows = 0, trajectories = 0;
   double ade = 0.0, fde = 0.0;
@@ -145,10 +172,18 @@ void run_prediction(const EvalArgs& a) {
   table << method << " ("
         << (!track ? "Social-GAN's windows, " : "Schöller et al.'s per-track windows, " + a.slicing + " slicing, ") << "obs "
         << sg.obs_len << ", pred " << (track ? "up to " : "") << sg.pred_len;
-  if (a.samples > 1)
-    table << ", best of " << a.samples << (cvm.best == cg::BestOfK::MinAde ? " by ADE" : ", min ADE and min FDE separately")
-          << ", heading noise " << a.angle_std << " deg";
-  table << ")\n  scene      windows  trajectories    ADE (m)  FDE (m)\n";
+  if (a.samples > 1) {
+    table << ", best of " << a.samples << (cvm.best == cg::BestOfK::MinAde ? " by ADE" : ", min ADE and min FDE separately");
+    if (model) table << " of sampled rollouts";
+    else table << ", heading noise " << a.angle_std << " deg";
+  } else if (model) {
+    table << ", mean action";
+  }
+  table << ")\n";
+  if (oracle_goal)
+    table << "  GOAL = THE TRUE ENDPOINT (privileged information, an oracle-endpoint result: not comparable with "
+             "Social-GAN's or the CVM's numbers)\n";
+  table << "  scene      windows  trajectories    ADE (m)  FDE (m)\n";
   for (const auto& r : results) {
     windows += r.windows;
     trajectories += r.trajectories;
@@ -173,6 +208,21 @@ void run_prediction(const EvalArgs& a) {
                    {"fde", fde},
                    {"average", "mean over scenes"},
                    {"samples", a.samples}};
+  if (oracle_goal) {
+    j["goal"] = "true_endpoint";
+    j["goal_note"] =
+        "privileged information: the goal is each pedestrian's true position at its last valid future step "
+        "(as the oracle-endpoint rows of goal-conditioned predictors); not comparable with methods that see no future";
+    std::ostringstream v;
+    v << "observed mean speed over the obs_len points, clamped to [" << po.speed.min << ", " << po.speed.max << "] m/s";
+    j["v_pref"] = v.str();
+  }
+  if (model) {
+    j["model"] = a.model;
+    j["action"] = a.samples == 1 ? "mean" : "sampled";
+    j["dt"] = cg::kEthUcyFrameStep * cg::kEthUcySecondsPerFrame;
+    j["neighbours"] = "pedestrians present at the last observed frame, replayed from their recorded positions";
+  }
   if (track) {
     j["min_length"] = tw.min_length;
     j["slicing"] = a.slicing;
@@ -188,7 +238,7 @@ void run_prediction(const EvalArgs& a) {
   }
   j["scenes"] = scenes;
   if (a.samples > 1) {
-    j["angle_std_deg"] = a.angle_std;
+    if (!model) j["angle_std_deg"] = a.angle_std;
     j["seed"] = a.seed;
     j["best_rule"] = best_rule;
     j["selection"] = cvm.best == cg::BestOfK::MinAde
@@ -217,7 +267,7 @@ void add_eval_command(CLI::App& app) {
   auto* joint = cmd->add_flag("--joint", a.joint, "model: run every agent of an episode with the policy at once (crowdgail's default)");
   cmd->add_flag("--no-joint", a.no_joint, "model: one learned agent per test trajectory, the others replayed (any model)")
       ->excludes(joint);
-  cmd->add_option("--threads", a.threads, "model: rollout threads (results do not depend on it)")->check(CLI::Range(1, 256));
+  cmd->add_option("--threads", a.threads, "model: rollout threads, or windows in parallel with --protocol (results do not depend on it)")->check(CLI::Range(1, 256));
   cmd->add_option("--scene", a.scene, "scene file (goal-conditioned protocol)")->check(CLI::ExistingFile);
   cmd->add_option("--demos", a.demos, "test demonstrations CSV (goal-conditioned protocol)")->check(CLI::ExistingFile);
   cmd->add_option("--json", a.json, "metrics JSON to write");
@@ -227,7 +277,7 @@ void add_eval_command(CLI::App& app) {
                   "track = Schöller et al.'s per-track windows")
       ->check(CLI::IsMember(prediction_protocols()));
   cmd->add_option("--dataset", a.dataset, "sgan/track: a scene folder with test/ (eth_ucy/eth) or the folder of all scenes");
-  cmd->add_option("--samples", a.samples, "sgan/track: 1 = deterministic; K > 1 = best of K noisy samples")
+  cmd->add_option("--samples", a.samples, "sgan/track: 1 = deterministic (a model's mean action); K > 1 = best of K noisy CVM samples or K sampled policy rollouts")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--best-rule", a.best_rule,
                   "sgan/track with --samples K > 1: min_ade = the min-ADE sample's ADE and FDE (sgan's default), "
@@ -239,15 +289,18 @@ void add_eval_command(CLI::App& app) {
       ->check(CLI::IsMember({"fixed", "initial"}));
   cmd->add_option("--angle-std", a.angle_std, "sgan/track: degrees, std of the heading noise of the sampled model")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--seed", a.seed, "seed of the sampled model (sgan) or of the policy's samples (--model --rollouts)");
+  cmd->add_option("--seed", a.seed, "seed of the sampled CVM (sgan/track) or of the policy's samples (--model with --rollouts, or --samples with --protocol)");
   cmd->callback([] {
     if (a.baseline.empty() && a.model.empty())
       throw cg::InputError({"crowdgail eval"}, "give a method: --baseline NAME or --model MODEL_DIR");
     if (!a.protocol.empty()) {
       const std::string p = "--protocol " + a.protocol;
-      if (!a.model.empty())
-        throw cg::InputError({"--model"}, p + " predicts without a goal; our policies are goal-conditioned, "
-                                          "so evaluate them with --scene/--demos (goal-conditioned navigation)");
+      if (a.rollouts > 0)
+        throw cg::InputError({"--rollouts"}, "not with " + p + ": it averages actions in goal-conditioned navigation; "
+                                             "here --samples K runs K sampled rollouts (1 = the mean action)");
+      if (a.joint || a.no_joint)
+        throw cg::InputError({a.joint ? "--joint" : "--no-joint"},
+                             "not with " + p + ": each scored pedestrian is predicted alone, the others replayed");
       if (a.dataset.empty()) throw cg::InputError({"--dataset"}, "required with " + p);
       if (!a.scene.empty() || !a.demos.empty() || !a.out.empty())
         throw cg::InputError({p}, "takes --dataset, not --scene/--demos/--out");
