@@ -47,6 +47,7 @@ struct EvalArgs {
   bool joint = false;  // model: all agents of an episode learned at once
   bool no_joint = false;  // model: one learned agent among replayed ones, even for crowdgail
   int threads = 1;
+  double radius = 0.3;  // m: --model with --protocol, every pedestrian's body
 };
 
 // ---------------------------------------------------------------- goal-conditioned
@@ -146,6 +147,7 @@ void run_prediction(const EvalArgs& a) {
   po.best = cvm.best;
   po.seed = a.seed;
   po.threads = a.threads;
+  po.radius = a.radius;
   const std::string method = model               ? std::string(cg::learn::to_string(policy->algo()))
                              : !oracle_goal      ? (a.samples == 1 ? "constant_velocity" : "constant_velocity_sampled")
                                                  : "straight_line";
@@ -221,6 +223,7 @@ void run_prediction(const EvalArgs& a) {
     j["model"] = a.model;
     j["action"] = a.samples == 1 ? "mean" : "sampled";
     j["dt"] = cg::kEthUcyFrameStep * cg::kEthUcySecondsPerFrame;
+    j["radius"] = a.radius;
     j["neighbours"] = "pedestrians present at the last observed frame, replayed from their recorded positions";
   }
   if (track) {
@@ -287,6 +290,8 @@ void add_eval_command(CLI::App& app) {
                   "track: fixed = their current Sample.slice (every track slides, windows of >= 10 points), "
                   "initial = their first version (tracks of 10..20 points whole, windows of > 10 points)")
       ->check(CLI::IsMember({"fixed", "initial"}));
+  cmd->add_option("--radius", a.radius, "sgan/track with --model: m, every pedestrian's body radius in the World")
+      ->check(CLI::Range(0.01, 2.0));
   cmd->add_option("--angle-std", a.angle_std, "sgan/track: degrees, std of the heading noise of the sampled model")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--seed", a.seed, "seed of the sampled CVM (sgan/track) or of the policy's samples (--model with --rollouts, or --samples with --protocol)");
