@@ -160,7 +160,7 @@ double observed_speed(const SganTrack& track, int obs_len);
 /// (a standing pedestrian still reaches a nearby endpoint; annotation jitter is not a sprint).
 struct PredictionSpeed {
   double min = 0.2;  ///< m/s
-  double max = 2.0;  ///< m/s
+  double max = 3.5;  ///< m/s (ETH's annotated speeds reach 3.3 m/s, its 99th percentile)
   double of(const SganTrack& track, int obs_len) const;
 };
 

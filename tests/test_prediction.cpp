@@ -114,13 +114,13 @@ TEST_CASE("straight line to the true endpoint, by hand") {
   // A standing pedestrian walks at the clamp's minimum; a jittery sprint is capped.
   SganTrack still = observed_then({2.8, 1.0});
   for (int k = 0; k < 8; ++k) still.positions[static_cast<size_t>(k)] = {2.8, 0.0};
-  const PredictionSpeed speed;  // [0.2, 2.0] m/s
+  const PredictionSpeed speed;  // [0.2, 3.5] m/s
   CHECK(observed_speed(still, 8) == 0.0);
   CHECK(speed.of(still, 8) == doctest::Approx(0.2));
   CHECK(speed.of(t, 8) == doctest::Approx(1.0));
   SganTrack sprint = t;
   for (int k = 0; k < 8; ++k) sprint.positions[static_cast<size_t>(k)] = {2.0 * k, 0.0};  // 5 m/s
-  CHECK(speed.of(sprint, 8) == doctest::Approx(2.0));
+  CHECK(speed.of(sprint, 8) == doctest::Approx(3.5));
   const auto s = straight_line_prediction(still, 8, 12, speed.of(still, 8));
   CHECK(s[0].y == doctest::Approx(0.08));  // 0.2 m/s for 0.4 s, straight up
   CHECK(s[11].y == doctest::Approx(0.96));
