@@ -59,6 +59,19 @@ TrainConfig tiny_config(Algo algo) {
   return c;
 }
 
+/// Stage 3 through an LSTM, window 3, 2 neighbours, with every option of ours on.
+ObsSpec every_option_spec() {
+  ObsSpec spec;
+  spec.stage = 3;
+  spec.recurrent = true;
+  spec.window = 3;
+  spec.neighbours = 2;
+  spec.goal_relative = true;
+  spec.goal_frame = true;
+  spec.neighbour_velocity = true;
+  return spec;
+}
+
 }  // namespace
 
 TEST_CASE("stage layouts: sizes and the paper's zero padding") {
@@ -103,14 +116,7 @@ TEST_CASE("stage layouts: sizes and the paper's zero padding") {
 }
 
 TEST_CASE("goal frame: the same observation in every direction of travel, actions turned back") {
-  ObsSpec spec;
-  spec.stage = 3;
-  spec.recurrent = true;
-  spec.window = 3;
-  spec.neighbours = 2;
-  spec.goal_relative = true;
-  spec.goal_frame = true;
-  spec.neighbour_velocity = true;
+  ObsSpec spec = every_option_spec();
   // A scene, and the same scene turned by 0.7 rad about (0.3, -0.2) and shifted.
   const double th = 0.7;
   const Vec2 c{0.3, -0.2}, shift{5, -3};
@@ -152,14 +158,7 @@ TEST_CASE("goal frame: the same observation in every direction of travel, action
 }
 
 TEST_CASE("mirror_observation is the observation of the mirrored world") {
-  ObsSpec spec;
-  spec.stage = 3;
-  spec.recurrent = true;
-  spec.window = 3;
-  spec.neighbours = 2;
-  spec.goal_relative = true;
-  spec.goal_frame = true;
-  spec.neighbour_velocity = true;
+  ObsSpec spec = every_option_spec();
   // Mirror the world about the line through the agent and its goal (here the x-axis):
   // the goal frame is unchanged, so the observation's y components change sign.
   std::vector<HistoryPoint> h{{0.0, {-1, 0.3}}, {0.25, {-0.6, 0.2}}, {0.5, {0, 0}}};
