@@ -101,8 +101,42 @@ EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, c
   EvalReport report;
   report.algo = algo;
   report.rollouts.has_group = demos.has_group;
+  auto record = [&](int episode_id, int agent, const AgentTrajectory& rollout, const AgentTrajectory& expert) {
+    AgentTrajectory out = rollout;
+    out.episode = episode_id;
+    out.agent = agent;
+    out.goal = expert.goal;
+    out.group = expert.group;
+    report.rollouts.trajectories.push_back(std::move(out));
+  };
   for (int episode_id : demos.episodes()) {
     const std::vector<const AgentTrajectory*> episode = demos.episode(episode_id);
+    if (options.joint) {
+      // Everyone starts at their demonstrated start, driven by the method; nobody replayed.
+      std::vector<AgentDef> defs = replay_agents(episode, options.agent_defaults);
+      std::vector<std::unique_ptr<Controller>> methods;
+      std::vector<Controller*> controllers;
+      for (int j = 0; j < static_cast<int>(episode.size()); ++j) {
+        defs[j].controller = "policy";
+        defs[j].v_pref = options.agent_defaults.v_pref;
+        defs[j].on_goal = options.agent_defaults.on_goal;
+        defs[j].comfort_distance = options.agent_defaults.comfort_distance;
+        methods.push_back(factory(scene, episode, j));
+        controllers.push_back(methods.back().get());
+      }
+      World world(scene, defs);
+      const EpisodeResult run = run_world(world, controllers, episode_id);
+      for (int j = 0; j < static_cast<int>(episode.size()); ++j) {
+        std::vector<const AgentTrajectory*> others;
+        for (int k = 0; k < static_cast<int>(run.trajectories.size()); ++k)
+          if (k != j) others.push_back(&run.trajectories[k]);
+        report.items.push_back(score_rollout(episode_id, j, run.trajectories.at(j), *episode[j],
+                                             run.agents.at(j).outcome, run.agents.at(j).time_to_goal, others,
+                                             defs[j].comfort_distance));
+        record(episode_id, j, run.trajectories.at(j), *episode[j]);
+      }
+      continue;
+    }
     for (int agent = 0; agent < static_cast<int>(episode.size()); ++agent) {
       // The evaluated agent starts at its demonstrated start; everyone else is replayed.
       std::vector<AgentDef> defs = replay_agents(episode, options.agent_defaults);
@@ -130,13 +164,7 @@ EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, c
       const TrajectoryMetrics m = score_rollout(episode_id, agent, rollout, expert, run.agents.at(agent).outcome,
                                                 run.agents.at(agent).time_to_goal, others, me.comfort_distance);
       report.items.push_back(m);
-
-      AgentTrajectory out = rollout;
-      out.episode = episode_id;
-      out.agent = agent;
-      out.goal = expert.goal;
-      out.group = expert.group;
-      report.rollouts.trajectories.push_back(std::move(out));
+      record(episode_id, agent, rollout, expert);
     }
   }
   report.summary = summarize(report.items);

@@ -60,6 +60,10 @@ struct EvalOptions {
   /// Defaults for the evaluated agent's fields the CSV lacks (v_pref, comfort distance,
   /// on_goal); radius, start and goal come from the demonstration.
   AgentDef agent_defaults;
+  /// Every agent of an episode driven by the method at once (one controller per agent from
+  /// the factory), nobody replayed: the condition of a joint CrowdGAIL rollout. Each agent
+  /// is scored against its own demonstration.
+  bool joint = false;
 };
 
 struct EvalReport {
@@ -76,7 +80,8 @@ AgentDef eval_agent_defaults(const Scene& scene);
 /// THE ENTRY POINT FOR ANY METHOD (baselines now, learned policies through --model later):
 /// for each demonstrated (episode, agent), runs the World with that agent driven by
 /// factory(...) and the others replayed (ReplayController), until the agent reaches its
-/// goal or scene.time_limit; then scores the rollout against the demonstration. Throws
+/// goal or scene.time_limit; then scores the rollout against the demonstration. With
+/// options.joint, one run per episode with every agent driven by the method. Throws
 /// InputError naming `demos_path` when the demonstrations' time step differs from
 /// scene.time_step (steps are compared by index). Deterministic.
 EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, const std::string& demos_path,

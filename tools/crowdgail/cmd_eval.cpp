@@ -66,6 +66,7 @@ void run_goal_conditioned(const EvalArgs& a, const std::string& algo, const cg::
   if (demos.trajectories.empty()) throw cg::InputError({a.demos}, "no trajectories; give a demonstration CSV");
   cg::EvalOptions o;
   o.agent_defaults = cg::eval_agent_defaults(scene);
+  o.joint = a.joint;  // every agent of an episode driven by the baseline, nobody replayed
   write_eval(a, cg::evaluate_controller(scene, demos, a.demos, algo, factory, o));
 }
 
@@ -267,7 +268,7 @@ void add_eval_command(CLI::App& app) {
   baseline->excludes(model);
   cmd->add_option("--rollouts", a.rollouts, "model: average the actions of K stochastic samples per step (0: mean action)")
       ->check(CLI::Range(0, 1000));
-  auto* joint = cmd->add_flag("--joint", a.joint, "model: run every agent of an episode with the policy at once (crowdgail's default)");
+  auto* joint = cmd->add_flag("--joint", a.joint, "run every agent of an episode with the method at once, nobody replayed (a model's or a baseline's; crowdgail's default)");
   cmd->add_flag("--no-joint", a.no_joint, "model: one learned agent per test trajectory, the others replayed (any model)")
       ->excludes(joint);
   cmd->add_option("--threads", a.threads, "model: rollout threads, or windows in parallel with --protocol (results do not depend on it)")->check(CLI::Range(1, 256));
