@@ -13,6 +13,7 @@
 
 #include "sim/atomic_file.h"
 #include "sim/baselines.h"
+#include "sim/episode.h"
 #include "sim/metrics.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
@@ -207,6 +208,29 @@ TEST_CASE("goal-conditioned evaluation: straight line reproduces a straight demo
   scene.time_step = 0.4;
   CHECK_THROWS_AS(cg::evaluate_controller(scene, demos, "demo.csv", "x", cg::baseline_factory("straight_line"), o),
                   cg::InputError);
+}
+
+TEST_CASE("joint evaluation: ORCA driving everyone replays ORCA's demonstrations exactly") {
+  const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml");
+  cg::EpisodeOptions eo;
+  eo.audit = false;
+  // Through the CSV, as `crowdgail eval` reads demonstrations.
+  const cg::TrajectorySet demos =
+      cg::parse_trajectory_csv(cg::format_trajectory_csv(cg::merge_trajectories(cg::run_episodes(scene, 7, 2, eo, 1))),
+                               "demo.csv");
+  cg::EvalOptions o;
+  o.agent_defaults = cg::eval_agent_defaults(scene);
+  o.joint = true;
+  const auto orca = cg::evaluate_controller(scene, demos, "demo.csv", "orca", cg::baseline_factory("orca"), o);
+  REQUIRE(orca.items.size() == 10);
+  CHECK(orca.summary.success_rate == 1.0);
+  for (const auto& m : orca.items) CHECK(m.ade < 1e-5);
+  // Straight walkers in the same condition meet in the middle: they deviate, nobody is replayed.
+  const auto straight =
+      cg::evaluate_controller(scene, demos, "demo.csv", "straight_line", cg::baseline_factory("straight_line"), o);
+  REQUIRE(straight.items.size() == 10);
+  CHECK(straight.summary.ade.mean > 0.05);
+  CHECK(straight.rollouts.trajectories.size() == 10);
 }
 
 TEST_CASE("constant velocity walks on at the first observed velocity") {
