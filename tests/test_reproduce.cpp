@@ -124,6 +124,7 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   for (int seed : {1, 2})
     evals["memorygail_joint"].push_back(
         check_eval(kOut / "eval/memorygail_joint", "seed_" + std::to_string(seed), test.trajectories.size()));
+  const auto straight_joint = check_eval(kOut / "eval/straight_line_joint", "baseline", test.trajectories.size());
 
   // Table 1: the paper's value beside ours, ours = the mean over seeds of each eval's rate.
   const auto t1 = read_csv(kOut / "table1.csv");
@@ -162,7 +163,14 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   const auto f4 = cg::render::read_chart_csv((kOut / "figure4.csv").string());
   CHECK(f4.size() == 6);  // MemoryGAIL, GAIL-PPO-Padding, GAIL-PPO x ADE, FDE
   const auto social = cg::render::read_chart_csv((kOut / "social.csv").string());
-  CHECK(social.size() == 12);  // with and without x 6 metrics
+  CHECK(social.size() == 18);  // with, without and straight line --joint x 6 metrics
+  bool straight_row = false;
+  for (const auto& bar : social)
+    if (bar.method == "Straight line --joint (same condition)" && bar.metric == "ade") {
+      straight_row = true;
+      CHECK(bar.mean == doctest::Approx(straight_joint["ade"].get<double>()));
+    }
+  CHECK(straight_row);
   const auto f3rows = read_csv(kOut / "figure3.csv");
   CHECK(f3rows[0] == std::vector<std::string>{"method", "metric", "mean", "std", "std_seeds", "cases", "seeds"});
 
@@ -242,7 +250,7 @@ TEST_CASE("reproduce: bit-identical models and evaluations with 1 and 2 threads"
     const fs::path m = fs::path("models") / algo / "seed_1/model.ckpt";
     CHECK(slurp(a / m) == slurp(b / m));
   }
-  CHECK(compared == 11 * 3);  // 4 baselines + 6 variants + memorygail --joint, 3 files each
+  CHECK(compared == 12 * 3);  // 4 baselines + 6 variants + memorygail and straight line --joint, 3 files each
   CHECK(slurp(a / "table1.csv") == slurp(b / "table1.csv"));
   fs::remove_all(a);
   fs::remove_all(b);

@@ -431,13 +431,14 @@ void evaluate(Run& run, std::map<std::string, MethodRuns>& into, const std::stri
               const std::string& stage_prefix) {
   const std::string stem = learned ? "seed_" + std::to_string(seed) : "baseline";
   const EvalFiles f = eval_files(folder / key, stem);
+  const std::string baseline = learned || model.empty() ? key : model;  // a baseline's name, when key is a variant of it
   std::string cmd = "crowdgail eval ";
   if (learned) {
     cmd += "--model " + quote(model) + " --rollouts " + std::to_string(kEvalRollouts) + " --seed " +
            std::to_string(kEvalSeed) + (joint ? " --joint" : key == "crowdgail" ? " --no-joint" : "") + " --threads " +
            std::to_string(run.opt.threads);
   } else {
-    cmd += "--baseline " + key;
+    cmd += "--baseline " + baseline + (joint ? " --joint" : "");
   }
   cmd += " --scene " + quote(scene_path) + " --demos " + quote(demos_path) + " --json " + quote(f.json) + " --out " +
          quote(f.rollout);
@@ -465,7 +466,8 @@ void evaluate(Run& run, std::map<std::string, MethodRuns>& into, const std::stri
         } else {
           EvalOptions o;
           o.agent_defaults = eval_agent_defaults(scene);
-          report = evaluate_controller(scene, demos, demos_path, key, baseline_factory(key), o);
+          o.joint = joint;
+          report = evaluate_controller(scene, demos, demos_path, baseline, baseline_factory(baseline), o);
         }
         write_eval(f, report);
         sr.items = report.items;
@@ -495,6 +497,10 @@ void evaluate_all(Run& run) {
              run.test, run.test_csv, folder, model_dir(run, "memorygail", seed), true, "");
     if (run.stop()) return;
   }
+  // Walking straight in the same condition (every agent at once, nobody replayed): the
+  // like-for-like reference for CrowdGAIL's joint ADE.
+  evaluate(run, run.methods, "straight_line_joint", "Straight line --joint", false, 0, run.scene_path, run.scene,
+           run.test, run.test_csv, folder, "straight_line", true, "");
 }
 
 // ------------------------------------------------------------------ stage 4: ETH/UCY
@@ -652,8 +658,9 @@ const std::vector<std::string> kTable1Keys = {"gail-trpo", "gail-ppo", "gail-ppo
 const std::vector<std::string> kFigure3Keys = {"gail-trpo", "gail-ppo", "straight_line", "constant_velocity", "orca",
                                                "social_force"};
 const std::vector<std::string> kFigure4Keys = {"memorygail", "gail-ppo-padding", "gail-ppo"};
-const std::vector<std::string> kSocialKeys = {"crowdgail", "memorygail_joint"};
-const std::vector<std::string> kSocialLabels = {"CrowdGAIL (with neighbours)", "MemoryGAIL --joint (without)"};
+const std::vector<std::string> kSocialKeys = {"crowdgail", "memorygail_joint", "straight_line_joint"};
+const std::vector<std::string> kSocialLabels = {"CrowdGAIL (with neighbours)", "MemoryGAIL --joint (without)",
+                                                "Straight line --joint (same condition)"};
 const std::vector<std::string> kSocialMetrics = {"collision_rate", "comfort_violation_step_rate", "min_separation",
                                                  "closest_approach", "ade", "success_rate"};
 const std::vector<std::string> kEthKeys = {"straight_line", "constant_velocity", "orca", "social_force", "memorygail",
@@ -693,6 +700,7 @@ Tables write_tables(Run& run) {
   std::vector<std::string> every;
   for (const auto& k : kTable1Keys) every.push_back(k);
   every.push_back("memorygail_joint");
+  every.push_back("straight_line_joint");
   t.metrics_md = metrics_md(pick(run.methods, every));
   if (!run.eth.empty()) {
     const auto e = pick(run.eth, kEthKeys);
