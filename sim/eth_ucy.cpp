@@ -452,36 +452,20 @@ SganSceneResult evaluate_straight_line(const std::vector<SganWindow>& windows, c
 SganSceneResult evaluate_cvm(const std::vector<SganWindow>& windows, const SganOptions& sgan,
                              const CvmOptions& cvm, const std::string& scene_name) {
   if (cvm.samples < 1) throw std::invalid_argument("evaluate_cvm: samples must be >= 1");
-  SganSceneResult r;
-  r.scene = scene_name;
-  r.windows = static_cast<int>(windows.size());
   std::mt19937_64 rng(cvm.seed);
   const double sigma = cvm.angle_std_deg * std::numbers::pi / 180.0;  // rad
-  double sum_ade = 0.0, sum_fde = 0.0, sum_fde_ind = 0.0;
+  std::vector<std::vector<DisplacementErrors>> errors;  // [trajectory][sample]
   for (const auto& w : windows) {
     for (const auto& t : w.tracks) {
-      DisplacementErrors best{}, best_fde{};
+      auto& ks = errors.emplace_back();
       for (int k = 0; k < cvm.samples; ++k) {
         const double angle = cvm.samples == 1 ? 0.0 : sigma * standard_normal(rng);
-        const auto e = prediction_errors(constant_velocity_prediction(t, sgan.obs_len, sgan.pred_len, angle), t,
-                                         sgan.obs_len, sgan.pred_len);
-        if (k == 0 || e.ade < best.ade) best = e;
-        if (k == 0 || e.fde < best_fde.fde) best_fde = e;
+        ks.push_back(prediction_errors(constant_velocity_prediction(t, sgan.obs_len, sgan.pred_len, angle), t,
+                                       sgan.obs_len, sgan.pred_len));
       }
-      sum_ade += best.ade;  // min ADE under either rule
-      sum_fde += cvm.best == BestOfK::Independent ? best_fde.fde : best.fde;
-      sum_fde_ind += best_fde.fde;
-      ++r.trajectories;
     }
   }
-  if (r.trajectories == 0) {
-    r.ade = r.fde = r.fde_independent_min = std::numeric_limits<double>::quiet_NaN();  // null in JSON
-  } else {
-    r.ade = sum_ade / r.trajectories;
-    r.fde = sum_fde / r.trajectories;
-    r.fde_independent_min = sum_fde_ind / r.trajectories;
-  }
-  return r;
+  return pool_sample_errors(errors, cvm.best, static_cast<int>(windows.size()), scene_name);
 }
 
 }  // namespace cg
