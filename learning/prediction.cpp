@@ -2,13 +2,10 @@
 #include "learning/prediction.h"
 
 #include <algorithm>
-#include <atomic>
-#include <exception>
-#include <mutex>
 #include <stdexcept>
-#include <thread>
 
 #include "learning/rollout.h"
+#include "sim/parallel.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 
@@ -111,36 +108,16 @@ SganSceneResult evaluate_policy_prediction(const std::vector<SganWindow>& window
     count += windows[w].tracks.size();
   }
   std::vector<std::vector<std::vector<DisplacementErrors>>> errors(windows.size());  // [window][track][sample]
-  std::atomic<size_t> next{0};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  auto worker = [&] {
-    NavPolicy local = policy;  // networks keep scratch buffers: one copy per thread
-    while (true) {
-      const size_t w = next.fetch_add(1);
-      if (w >= windows.size()) break;
-      try {
+  parallel_for(
+      windows.size(), o.threads, [&] { return NavPolicy(policy); },  // networks keep scratch buffers: a copy per thread
+      [&](NavPolicy& local, size_t w) {
         const auto preds = predict_window(windows[w], local, o, first[w]);
         for (size_t i = 0; i < preds.size(); ++i) {
           std::vector<DisplacementErrors> e;
           for (const auto& p : preds[i]) e.push_back(prediction_errors(p, windows[w].tracks[i], o.obs_len, o.pred_len));
           errors[w].push_back(std::move(e));
         }
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-      }
-    }
-  };
-  const int t = std::max(1, std::min<int>(o.threads, static_cast<int>(windows.size())));
-  if (t == 1) {
-    worker();
-  } else {
-    std::vector<std::thread> pool;
-    for (int i = 0; i < t; ++i) pool.emplace_back(worker);
-    for (auto& th : pool) th.join();
-  }
-  if (error) std::rethrow_exception(error);
+      });
   std::vector<std::vector<DisplacementErrors>> flat;
   for (auto& w : errors)
     for (auto& e : w) flat.push_back(std::move(e));

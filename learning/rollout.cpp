@@ -1,13 +1,10 @@
 #include "learning/rollout.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <exception>
-#include <mutex>
-#include <thread>
 
 #include "sim/experts.h"
+#include "sim/parallel.h"
 #include "sim/world.h"
 
 namespace cg::learn {
@@ -255,32 +252,12 @@ std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos
                                   std::span<const RolloutTask> tasks, const NavPolicy& policy,
                                   const RolloutOptions& options, std::uint64_t seed, int threads) {
   std::vector<TaskResult> results(tasks.size());
-  std::atomic<size_t> next{0};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  auto worker = [&] {
-    NavPolicy local = policy;  // networks keep scratch buffers: one copy per thread
-    while (true) {
-      const size_t k = next.fetch_add(1);
-      if (k >= tasks.size()) break;
-      try {
+  parallel_for(
+      tasks.size(), threads, [&] { return NavPolicy(policy); },  // networks keep scratch buffers: a copy per thread
+      [&](NavPolicy& local, size_t k) {
         nn::Rng rng(task_seed(seed, k));
         results[k] = run_task(scene, demos, tasks[k], local, options, rng);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-      }
-    }
-  };
-  const int t = std::max(1, std::min<int>(threads, static_cast<int>(tasks.size())));
-  if (t == 1) {
-    worker();
-  } else {
-    std::vector<std::thread> pool;
-    for (int i = 0; i < t; ++i) pool.emplace_back(worker);
-    for (auto& th : pool) th.join();
-  }
-  if (error) std::rethrow_exception(error);
+      });
   return results;
 }
 
