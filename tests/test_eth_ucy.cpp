@@ -4,6 +4,8 @@
 // the real test splits against ../shared/data/eth_ucy/SOURCE.md.
 #include <doctest/doctest.h>
 
+#include "cli_util.h"
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -25,6 +27,9 @@
 
 namespace fs = std::filesystem;
 
+using cg::test::run_cli;
+using cg::test::slurp;
+
 namespace {
 const std::string kData = std::string(CROWDGAIL_TESTS_DIR) + "/data/eth_ucy/";
 const std::string kShared = std::string(CROWDGAIL_SHARED_DIR) + "/data/eth_ucy/";
@@ -36,20 +41,6 @@ std::string error_of(const std::string& file) {
     return e.what();
   }
   return "";
-}
-
-/// Runs the CLI with stdout and stderr to `log`; returns its exit status.
-int run_cli(const std::string& args, const std::string& log) {
-  const std::string cmd = std::string(CROWDGAIL_BIN) + " " + args + " >" + log + " 2>&1";
-  const int rc = std::system(cmd.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
 }
 
 /// A file of one pedestrian walking +x at 0.4 m per 0.4 s step for `points` annotations.

@@ -3,6 +3,8 @@
 // episode loop the learner reuses, and `crowdgail expert` end to end.
 #include <doctest/doctest.h>
 
+#include "cli_util.h"
+
 #include <box2d/b2_common.h>
 
 #include <cstdlib>
@@ -25,6 +27,8 @@ namespace fs = std::filesystem;
 using cg::AgentDef;
 using cg::Vec2;
 
+using cg::test::run_cli;
+
 namespace {
 
 const std::string kScenes = CROWDGAIL_SCENES_DIR;
@@ -36,12 +40,6 @@ AgentDef agent(int id, Vec2 start, Vec2 goal, const std::string& controller) {
   a.goal = goal;
   a.controller = controller;
   return a;
-}
-
-int run_cli(const std::string& args) {
-  const std::string cmd = std::string(CROWDGAIL_BIN) + " " + args + " >/dev/null 2>&1";
-  const int rc = std::system(cmd.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
 
 }  // namespace

@@ -2,6 +2,8 @@
 // evaluation loop, and `crowdgail eval` / `crowdgail import` end to end (bad inputs exit 2).
 #include <doctest/doctest.h>
 
+#include "cli_util.h"
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -21,6 +23,9 @@
 
 namespace fs = std::filesystem;
 
+using cg::test::run_cli;
+using cg::test::slurp;
+
 namespace {
 
 cg::AgentTrajectory make_traj(std::initializer_list<cg::Vec2> pts, double dt = 0.25) {
@@ -36,17 +41,6 @@ cg::AgentTrajectory make_traj(std::initializer_list<cg::Vec2> pts, double dt = 0
   }
   if (!t.points.empty()) t.goal = t.points.back().position;
   return t;
-}
-
-int run(const std::string& args, const std::string& log) {
-  const std::string cmd = std::string(CROWDGAIL_BIN) + " " + args + " >" + log + " 2>&1";
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-std::string slurp(const std::string& path) {
-  std::ifstream f(path);
-  return {std::istreambuf_iterator<char>(f), {}};
 }
 
 }  // namespace
@@ -255,22 +249,22 @@ TEST_CASE("crowdgail eval and import end to end") {
 
   // import: good file, then bad lines reported FILE:LINE:COLUMN with exit 2 and no output
   const std::string csv = (dir / "small.csv").string();
-  CHECK(run("import eth-ucy " + data + "small.txt --out " + csv, log) == 0);
+  CHECK(run_cli("import eth-ucy " + data + "small.txt --out " + csv, log) == 0);
   const auto set = cg::read_trajectory_csv(csv);
   CHECK(set.trajectories.size() == 3);
   const std::string bad_out = (dir / "bad.csv").string();
-  CHECK(run("import eth-ucy " + data + "bad_number.txt --out " + bad_out, log) == 2);
+  CHECK(run_cli("import eth-ucy " + data + "bad_number.txt --out " + bad_out, log) == 2);
   CHECK(slurp(log).find("bad_number.txt:2:12:") != std::string::npos);
   CHECK_FALSE(fs::exists(bad_out));
-  CHECK(run("import eth-ucy " + data + "gap.txt --out " + bad_out, log) == 2);
-  CHECK(run("import eth-ucy " + data + "small.txt --out " + bad_out + " --window -1", log) == 2);
+  CHECK(run_cli("import eth-ucy " + data + "gap.txt --out " + bad_out, log) == 2);
+  CHECK(run_cli("import eth-ucy " + data + "small.txt --out " + bad_out + " --window -1", log) == 2);
 
   // eval on the imported pedestrians: scene with the data's 0.4 s step
   const std::string scene = (dir / "eth.toml").string();
   cg::write_file_atomic(scene, "time_step = 0.4\ntime_limit = 10.0\n" + std::string(kOneAgent));
   const std::string json = (dir / "m.json").string();
   const std::string roll = (dir / "roll.csv").string();
-  CHECK(run("eval --baseline straight_line --scene " + scene + " --demos " + csv + " --json " + json + " --out " + roll,
+  CHECK(run_cli("eval --baseline straight_line --scene " + scene + " --demos " + csv + " --json " + json + " --out " + roll,
             log) == 0);
   const auto j = nlohmann::json::parse(slurp(json));
   CHECK(j["algo"] == "straight_line");
@@ -279,17 +273,17 @@ TEST_CASE("crowdgail eval and import end to end") {
 
   // bad inputs: exit 2, nothing written
   const std::string none = (dir / "none.json").string();
-  CHECK(run("eval --baseline teleport --scene " + scene + " --demos " + csv + " --json " + none, log) == 2);
-  CHECK(run("eval --baseline orca --demos " + csv + " --json " + none, log) == 2);  // no --scene
-  CHECK(run("eval --baseline orca --scene " + scene + " --demos " + data + "small.txt --json " + none, log) == 2);
+  CHECK(run_cli("eval --baseline teleport --scene " + scene + " --demos " + csv + " --json " + none, log) == 2);
+  CHECK(run_cli("eval --baseline orca --demos " + csv + " --json " + none, log) == 2);  // no --scene
+  CHECK(run_cli("eval --baseline orca --scene " + scene + " --demos " + data + "small.txt --json " + none, log) == 2);
   const std::string scene25 = (dir / "s25.toml").string();
   cg::write_file_atomic(scene25, "time_step = 0.25\n" + std::string(kOneAgent));
-  CHECK(run("eval --baseline orca --scene " + scene25 + " --demos " + csv + " --json " + none, log) == 2);
+  CHECK(run_cli("eval --baseline orca --scene " + scene25 + " --demos " + csv + " --json " + none, log) == 2);
   CHECK(slurp(log).find("time_step") != std::string::npos);
-  CHECK(run("eval --protocol sgan --baseline orca --dataset " + data, log) == 2);
-  CHECK(run("eval --protocol sgan --baseline constant_velocity --dataset " + (dir / "nowhere").string(), log) == 2);
-  CHECK(run("eval --protocol sgan --baseline constant_velocity --dataset " + data, log) == 2);  // no test/
-  CHECK(run("eval --protocol nope --baseline constant_velocity --dataset " + data, log) == 2);
+  CHECK(run_cli("eval --protocol sgan --baseline orca --dataset " + data, log) == 2);
+  CHECK(run_cli("eval --protocol sgan --baseline constant_velocity --dataset " + (dir / "nowhere").string(), log) == 2);
+  CHECK(run_cli("eval --protocol sgan --baseline constant_velocity --dataset " + data, log) == 2);  // no test/
+  CHECK(run_cli("eval --protocol nope --baseline constant_velocity --dataset " + data, log) == 2);
   CHECK_FALSE(fs::exists(none));
 
   // sgan on a crafted two-scene dataset: averages are the mean of the scenes
@@ -297,7 +291,7 @@ TEST_CASE("crowdgail eval and import end to end") {
   fs::copy_file(data + "windows.txt", dir / "ds" / "a" / "test" / "w.txt");
   fs::copy_file(data + "windows.txt", dir / "ds" / "b" / "test" / "w.txt");
   const std::string sj = (dir / "sgan.json").string();
-  CHECK(run("eval --protocol sgan --baseline constant_velocity --dataset " + (dir / "ds").string() + " --json " + sj,
+  CHECK(run_cli("eval --protocol sgan --baseline constant_velocity --dataset " + (dir / "ds").string() + " --json " + sj,
             log) == 0);
   const auto k = nlohmann::json::parse(slurp(sj));
   CHECK(k["protocol"] == "sgan");

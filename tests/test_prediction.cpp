@@ -5,6 +5,8 @@
 // end to end on a crafted dataset with a tiny untrained policy.
 #include <doctest/doctest.h>
 
+#include "cli_util.h"
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -30,20 +32,10 @@ namespace fs = std::filesystem;
 using namespace cg;
 using namespace cg::learn;
 
+using cg::test::run_cli;
+using cg::test::slurp;
+
 namespace {
-
-int run_cli(const std::string& args, const std::string& log) {
-  const std::string cmd = std::string(CROWDGAIL_BIN) + " " + args + " >" + log + " 2>&1";
-  const int rc = std::system(cmd.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 TrainConfig tiny_config(Algo algo) {
   TrainConfig c = default_config(algo);

@@ -1,6 +1,8 @@
 // Renderer: pixels where the world-to-pixel mapping says, deterministic bytes, PNG and MP4
 // that decode, and the `crowdgail render` commands end to end (small images, < 10 s).
 #include <doctest/doctest.h>
+
+#include "cli_util.h"
 #include <png.h>
 #include <sys/wait.h>
 
@@ -24,6 +26,8 @@
 namespace fs = std::filesystem;
 using namespace cg;
 using namespace cg::render;
+
+using cg::test::slurp;
 
 namespace {
 
@@ -66,13 +70,6 @@ Image decode(const std::string& png_bytes) {
   out.rgba.resize(PNG_IMAGE_SIZE(img));
   REQUIRE(png_image_finish_read(&img, nullptr, out.rgba.data(), 0, nullptr));
   return out;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
 }
 
 int run(const std::string& cmd) {

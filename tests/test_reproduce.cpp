@@ -5,6 +5,8 @@
 // same bytes, and bad flags exit 2.
 #include <doctest/doctest.h>
 
+#include "cli_util.h"
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -20,22 +22,12 @@
 #include "render/figure.h"
 #include "sim/trajectory.h"
 
+using cg::test::run_cli;
+using cg::test::slurp;
+
 namespace {
 
 namespace fs = std::filesystem;
-
-int run_cli(const std::string& args, const std::string& log) {
-  const std::string cmd = std::string(CROWDGAIL_BIN) + " " + args + " > " + log + " 2>&1";
-  const int rc = std::system(cmd.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 nlohmann::json read_json(const fs::path& p) {
   std::ifstream in(p);
