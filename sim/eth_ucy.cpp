@@ -228,14 +228,22 @@ ImportResult import_eth_ucy(const std::vector<EthUcyFile>& files, const ImportOp
   return result;
 }
 
-std::vector<SganWindow> sgan_windows(const EthUcyFile& file, const SganOptions& o) {
-  const int len = o.obs_len + o.pred_len;
-  if (o.obs_len < 2 || o.pred_len < 1 || o.skip < 1)
-    throw std::invalid_argument("sgan_windows: need obs_len >= 2, pred_len >= 1, skip >= 1");
+namespace {
+/// The file's distinct frame ids, ascending.
+std::vector<double> distinct_frames(const EthUcyFile& file) {
   std::vector<double> frames;
   for (const auto& r : file.rows) frames.push_back(r.frame);
   std::sort(frames.begin(), frames.end());
   frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
+  return frames;
+}
+}  // namespace
+
+std::vector<SganWindow> sgan_windows(const EthUcyFile& file, const SganOptions& o) {
+  const int len = o.obs_len + o.pred_len;
+  if (o.obs_len < 2 || o.pred_len < 1 || o.skip < 1)
+    throw std::invalid_argument("sgan_windows: need obs_len >= 2, pred_len >= 1, skip >= 1");
+  const std::vector<double> frames = distinct_frames(file);
   auto frame_index = [&](double f) {
     return static_cast<int>(std::lower_bound(frames.begin(), frames.end(), f) - frames.begin());
   };
@@ -281,10 +289,7 @@ std::vector<SganWindow> track_windows(const EthUcyFile& file, const TrackWindowO
   const int len = o.obs_len + o.pred_len;  // Schöller's sequence_length
   if (o.obs_len < 2 || o.pred_len < 1 || o.min_length <= o.obs_len || o.min_length > len)
     throw std::invalid_argument("track_windows: need obs_len >= 2, pred_len >= 1, obs_len < min_length <= obs_len + pred_len");
-  std::vector<double> frames;
-  for (const auto& r : file.rows) frames.push_back(r.frame);
-  std::sort(frames.begin(), frames.end());
-  frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
+  const std::vector<double> frames = distinct_frames(file);
   auto frame_index = [&](double f) {
     return static_cast<int>(std::lower_bound(frames.begin(), frames.end(), f) - frames.begin());
   };
