@@ -101,70 +101,49 @@ EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, c
   EvalReport report;
   report.algo = algo;
   report.rollouts.has_group = demos.has_group;
-  auto record = [&](int episode_id, int agent, const AgentTrajectory& rollout, const AgentTrajectory& expert) {
-    AgentTrajectory out = rollout;
-    out.episode = episode_id;
-    out.agent = agent;
-    out.goal = expert.goal;
-    out.group = expert.group;
-    report.rollouts.trajectories.push_back(std::move(out));
-  };
   for (int episode_id : demos.episodes()) {
     const std::vector<const AgentTrajectory*> episode = demos.episode(episode_id);
-    if (options.joint) {
-      // Everyone starts at their demonstrated start, driven by the method; nobody replayed.
+    const int n = static_cast<int>(episode.size());
+    // One run per evaluated agent among the replayed others, or (joint) one run with all.
+    for (int first = 0; first < n; first += options.joint ? n : 1) {
+      const int last = options.joint ? n : first + 1;  // evaluated: [first, last)
+      auto evaluated = [&](int j) { return j >= first && j < last; };
+      // Evaluated agents start at their demonstrated starts; everyone else is replayed.
       std::vector<AgentDef> defs = replay_agents(episode, options.agent_defaults);
-      std::vector<std::unique_ptr<Controller>> methods;
-      std::vector<Controller*> controllers;
-      for (int j = 0; j < static_cast<int>(episode.size()); ++j) {
+      std::vector<AgentTrajectory> paths;
+      for (int j = 0; j < n; ++j) {
+        paths.push_back(evaluated(j) ? AgentTrajectory{} : *episode[j]);
+        if (!evaluated(j)) continue;
         defs[j].controller = "policy";
         defs[j].v_pref = options.agent_defaults.v_pref;
         defs[j].on_goal = options.agent_defaults.on_goal;
         defs[j].comfort_distance = options.agent_defaults.comfort_distance;
-        methods.push_back(factory(scene, episode, j));
-        controllers.push_back(methods.back().get());
       }
+      ReplayController replay(std::move(paths));
+      std::vector<std::unique_ptr<Controller>> methods;  // one per evaluated agent
+      std::vector<Controller*> controllers(defs.size(), &replay);
+      for (int j = first; j < last; ++j) {
+        methods.push_back(factory(scene, episode, j));
+        controllers[j] = methods.back().get();
+      }
+
       World world(scene, defs);
       const EpisodeResult run = run_world(world, controllers, episode_id);
-      for (int j = 0; j < static_cast<int>(episode.size()); ++j) {
+      for (int j = first; j < last; ++j) {
+        const AgentTrajectory& rollout = run.trajectories.at(j);
+        const AgentTrajectory& expert = *episode[j];
         std::vector<const AgentTrajectory*> others;
         for (int k = 0; k < static_cast<int>(run.trajectories.size()); ++k)
           if (k != j) others.push_back(&run.trajectories[k]);
-        report.items.push_back(score_rollout(episode_id, j, run.trajectories.at(j), *episode[j],
-                                             run.agents.at(j).outcome, run.agents.at(j).time_to_goal, others,
-                                             defs[j].comfort_distance));
-        record(episode_id, j, run.trajectories.at(j), *episode[j]);
+        report.items.push_back(score_rollout(episode_id, j, rollout, expert, run.agents.at(j).outcome,
+                                             run.agents.at(j).time_to_goal, others, defs[j].comfort_distance));
+        AgentTrajectory out = rollout;
+        out.episode = episode_id;
+        out.agent = j;
+        out.goal = expert.goal;
+        out.group = expert.group;
+        report.rollouts.trajectories.push_back(std::move(out));
       }
-      continue;
-    }
-    for (int agent = 0; agent < static_cast<int>(episode.size()); ++agent) {
-      // The evaluated agent starts at its demonstrated start; everyone else is replayed.
-      std::vector<AgentDef> defs = replay_agents(episode, options.agent_defaults);
-      AgentDef& me = defs[agent];
-      me.controller = "policy";
-      me.v_pref = options.agent_defaults.v_pref;
-      me.on_goal = options.agent_defaults.on_goal;
-      me.comfort_distance = options.agent_defaults.comfort_distance;
-      std::vector<AgentTrajectory> paths;
-      for (int j = 0; j < static_cast<int>(episode.size()); ++j)
-        paths.push_back(j == agent ? AgentTrajectory{} : *episode[j]);
-      ReplayController replay(std::move(paths));
-      std::unique_ptr<Controller> method = factory(scene, episode, agent);
-      std::vector<Controller*> controllers(defs.size(), &replay);
-      controllers[agent] = method.get();
-
-      World world(scene, defs);
-      const EpisodeResult run = run_world(world, controllers, episode_id);
-      const AgentTrajectory& rollout = run.trajectories.at(agent);
-      const AgentTrajectory& expert = *episode[agent];
-
-      std::vector<const AgentTrajectory*> others;
-      for (int j = 0; j < static_cast<int>(run.trajectories.size()); ++j)
-        if (j != agent) others.push_back(&run.trajectories[j]);
-      const TrajectoryMetrics m = score_rollout(episode_id, agent, rollout, expert, run.agents.at(agent).outcome,
-                                                run.agents.at(agent).time_to_goal, others, me.comfort_distance);
-      report.items.push_back(m);
-      record(episode_id, agent, rollout, expert);
     }
   }
   report.summary = summarize(report.items);
