@@ -424,14 +424,17 @@ void write_eval(const EvalFiles& f, const EvalReport& r) {
   write_file_atomic(f.json, eval_json(r).dump(2) + "\n");  // last: it marks the stage done
 }
 
-/// One evaluation stage (a baseline, or one model seed) on `demos`.
+/// One evaluation stage (a baseline, or one model seed) on `demos`, its outputs under
+/// folder/key. `source`: a learned variant's model directory; for a baseline, its name when
+/// it differs from `key` (e.g. "straight_line" for key "straight_line_joint"), else empty.
 void evaluate(Run& run, std::map<std::string, MethodRuns>& into, const std::string& key, const std::string& label,
               bool learned, int seed, const std::string& scene_path, const Scene& scene, const TrajectorySet& demos,
-              const std::string& demos_path, const fs::path& folder, const std::string& model, bool joint,
+              const std::string& demos_path, const fs::path& folder, const std::string& source, bool joint,
               const std::string& stage_prefix) {
   const std::string stem = learned ? "seed_" + std::to_string(seed) : "baseline";
   const EvalFiles f = eval_files(folder / key, stem);
-  const std::string baseline = learned || model.empty() ? key : model;  // a baseline's name, when key is a variant of it
+  const std::string& model = source;
+  const std::string baseline = learned || source.empty() ? key : source;
   std::string cmd = "crowdgail eval ";
   if (learned) {
     cmd += "--model " + quote(model) + " --rollouts " + std::to_string(kEvalRollouts) + " --seed " +
