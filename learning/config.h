@@ -74,6 +74,10 @@ struct TrainConfig {
   double collision_penalty = 0.0;  ///< subtracted from the reward at a collision step.
   double comfort_coef = 0.0;       ///< CrowdGAIL: reward -= coef * (c - d) / c per violation.
   double comfort_distance = -1.0;  ///< m: c of that term; negative = each agent's own (the scene's).
+  /// Joint variants: episodes drawn fresh from the scene's generators for every rollout pass,
+  /// besides the demonstrations' starts (the discriminator still sees only the demos). Their
+  /// seeds have bit 63 set, so they never coincide with an `expert --seed` set. 0 = off.
+  int scene_episodes = 0;
 
   // Behaviour cloning (the `bc` algorithm, and a warm start for every GAIL variant).
   int bc_epochs = 200;           ///< passes over the demo buffer before GAIL (bc: the whole run).

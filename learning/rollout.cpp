@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "sim/experts.h"
 #include "sim/parallel.h"
@@ -88,8 +89,16 @@ struct Learner {
 
 TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const RolloutTask& task,
                     NavPolicy& policy, const RolloutOptions& opt, nn::Rng& rng) {
-  const auto episode = demos.episode(task.episode);
-  std::vector<AgentDef> defs = demo_agent_defs(scene, episode);
+  std::vector<const AgentTrajectory*> episode;
+  std::vector<AgentDef> defs;
+  if (task.scene_seed) {
+    defs = resolve_agents(scene, *task.scene_seed);
+    if (task.learned.size() != defs.size())
+      throw std::invalid_argument("a generated episode has no recordings to replay: every agent must be learned");
+  } else {
+    episode = demos.episode(task.episode);
+    defs = demo_agent_defs(scene, episode);
+  }
   const int n = static_cast<int>(defs.size());
   std::vector<char> is_learned(static_cast<size_t>(n), 0);
   for (size_t k = 0; k < task.learned.size(); ++k) {
@@ -101,9 +110,9 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
   }
   std::vector<AgentTrajectory> recordings;
   std::vector<int> replay_ids;
-  for (int i = 0; i < n; ++i) {
-    recordings.push_back(*episode[static_cast<size_t>(i)]);
-    if (!is_learned[static_cast<size_t>(i)]) replay_ids.push_back(i);
+  for (size_t i = 0; i < episode.size(); ++i) {
+    recordings.push_back(*episode[i]);
+    if (!is_learned[i]) replay_ids.push_back(static_cast<int>(i));
   }
   ReplayController replay(std::move(recordings));
   World world(scene, defs);

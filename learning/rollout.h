@@ -6,6 +6,7 @@
 // single-agent variants the episode's other agents are log-replayed as kinematic bodies,
 // in the joint (CrowdGAIL) form every agent is learned and they all act at once.
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -32,6 +33,9 @@ struct RolloutTask {
   /// s: the policy's clock at the world's start; every new history point (and so the
   /// observation's t) reads start_time + world.time().
   double start_time = 0.0;
+  /// When set, the episode is not a recording: its agents are the scene's for this seed
+  /// (resolve_agents), `episode` is only a label, and every agent must be learned.
+  std::optional<std::uint64_t> scene_seed;
 };
 
 /// Single-agent: one task per (episode, agent) of `demos`; joint: one per episode with

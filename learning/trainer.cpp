@@ -369,6 +369,19 @@ std::string duration(double s) {
   return buf;
 }
 
+/// Appends `count` joint tasks on episodes drawn from the scene's generators; their seeds
+/// come from `pass_seed` with bit 63 set, disjoint from the small seeds of demo sets.
+void add_scene_episodes(const Scene& scene, int count, std::uint64_t pass_seed, std::vector<RolloutTask>& tasks) {
+  for (int k = 0; k < count; ++k) {
+    RolloutTask t;
+    t.scene_seed = task_seed(pass_seed ^ 0x5CE7E5EEDull, static_cast<std::uint64_t>(k)) | (1ull << 63);
+    t.episode = -1 - k;
+    const auto agents = resolve_agents(scene, *t.scene_seed);
+    for (const AgentDef& a : agents) t.learned.push_back(a.id);
+    tasks.push_back(std::move(t));
+  }
+}
+
 }  // namespace
 
 TrainSummary train(const TrainRequest& req) {
@@ -389,6 +402,9 @@ TrainSummary train(const TrainRequest& req) {
   }
   if (req.steps_override >= 0) cfg.total_steps = req.steps_override;
   cfg.threads = req.threads;
+  if (cfg.scene_episodes > 0 && !cfg.joint())
+    throw std::invalid_argument(std::string("[episode] scene_episodes needs a joint algorithm (crowdgail): ") +
+                                to_string(cfg.algo) + " replays the other agents from recordings that generated episodes lack");
   write_file_atomic(req.out_dir + "/config.toml", to_toml(cfg));
 
   State s(cfg);
@@ -453,7 +469,9 @@ TrainSummary train(const TrainRequest& req) {
     std::vector<float> raw, act, logp, values, penalty, finals;
     for (int pass = 0; static_cast<long>(logp.size()) < cfg.steps_per_iter; ++pass) {
       const std::uint64_t seed = task_seed(cfg.seed, static_cast<std::uint64_t>(s.iteration) * 1000 + pass);
-      const auto results = run_tasks(scene, demos, tasks, s.policy, ro, seed, req.threads);
+      std::vector<RolloutTask> pass_tasks = tasks;
+      add_scene_episodes(scene, cfg.scene_episodes, seed, pass_tasks);
+      const auto results = run_tasks(scene, demos, pass_tasks, s.policy, ro, seed, req.threads);
       const size_t before = logp.size();
       append_results(results, dim, raw, act, logp, values, penalty, finals, b);
       if (logp.size() == before) break;  // nothing to learn from (every task ends at once)

@@ -398,6 +398,50 @@ TEST_CASE("joint rollouts drive every agent; single-agent ones replay the others
   fs::remove_all(dir);
 }
 
+TEST_CASE("generated scene episodes: the scene's agents, all learned; training stays thread-independent") {
+  const fs::path dir = fresh_dir("scene_episodes");
+  const std::string demos_path = make_demos(dir, 1, 0);
+  const TrajectorySet demos = read_trajectory_csv(demos_path);
+  const Scene scene = load_scene(scene_path());
+  NavPolicy p(tiny_config(Algo::CrowdGail));
+  RolloutOptions o;
+  o.mode = RolloutOptions::Mode::Mean;
+  o.record_training = false;
+  RolloutTask t;
+  t.scene_seed = (1ull << 63) | 12345u;
+  const auto agents = resolve_agents(scene, *t.scene_seed);
+  for (const auto& a : agents) t.learned.push_back(a.id);
+  nn::Rng rng(1);
+  const TaskResult r = run_task(scene, demos, t, p, o, rng);
+  REQUIRE(r.paths.size() == agents.size());
+  for (const auto& path : r.paths) {
+    CHECK(norm(path.path.points.front().position - agents[static_cast<size_t>(path.agent)].start) < 1e-5);  // Box2D's floats
+    CHECK(path.path.goal == agents[static_cast<size_t>(path.agent)].goal);
+  }
+  t.learned.pop_back();  // nothing to replay the last agent from
+  CHECK_THROWS_AS(run_task(scene, demos, t, p, o, rng), std::invalid_argument);
+
+  auto run = [&](Algo algo, int threads, int episodes, const std::string& name) {
+    TrainRequest req;
+    req.scene_path = scene_path();
+    req.demos_path = demos_path;
+    req.out_dir = (dir / name).string();
+    req.config = tiny_config(algo);
+    req.config.scene_episodes = episodes;
+    req.threads = threads;
+    req.progress = false;
+    train(req);
+    return NavPolicy::load(req.out_dir + "/model.ckpt");
+  };
+  const NavPolicy a = run(Algo::CrowdGail, 1, 2, "a");
+  const NavPolicy b = run(Algo::CrowdGail, 2, 2, "b");
+  CHECK((a.net().params().array() == b.net().params().array()).all());
+  const NavPolicy plain = run(Algo::CrowdGail, 1, 0, "plain");
+  CHECK((a.net().params().array() != plain.net().params().array()).any());
+  CHECK_THROWS_AS(run(Algo::MemoryGail, 1, 2, "single"), std::invalid_argument);
+  fs::remove_all(dir);
+}
+
 TEST_CASE("a trained policy is a Controller: same rollout through run_world, mixes with ORCA") {
   const fs::path dir = fresh_dir("controller");
   const std::string demos_path = make_demos(dir, 1, 11);
