@@ -176,6 +176,7 @@ std::vector<Field> fields(TrainConfig& c) {
       real("episode", "comfort_coef", &c.comfort_coef, 0, kBig),
       real("episode", "comfort_distance", &c.comfort_distance, -1, 100),
       integer("episode", "scene_episodes", &c.scene_episodes, 0, 100000),
+      boolean("demos", "mirror", &c.mirror_demos),
       integer("bc", "epochs", &c.bc_epochs, 0, 100000),
       real("bc", "lr", &c.bc_lr, 0, 1),
       real("bc", "gail_coef", &c.bc_coef, 0, 1e6),

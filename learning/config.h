@@ -79,6 +79,9 @@ struct TrainConfig {
   /// seeds have bit 63 set, so they never coincide with an `expert --seed` set. 0 = off.
   int scene_episodes = 0;
 
+  // Demonstrations.
+  bool mirror_demos = false;     ///< add every demo sample's left-right mirror (SequentialDemoBuffer::add_mirrored).
+
   // Behaviour cloning (the `bc` algorithm, and a warm start for every GAIL variant).
   int bc_epochs = 200;           ///< passes over the demo buffer before GAIL (bc: the whole run).
   double bc_lr = 1e-3;

@@ -70,6 +70,21 @@ SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const Obs
   }
 }
 
+void SequentialDemoBuffer::add_mirrored() {
+  const Eigen::Index n = obs_.cols();
+  obs_.conservativeResize(Eigen::NoChange, 2 * n);
+  actions_.conservativeResize(Eigen::NoChange, 2 * n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    obs_.col(n + k) = obs_.col(k);
+    mirror_observation(spec_, std::span<float>(obs_.col(n + k).data(), static_cast<size_t>(obs_.rows())));
+    actions_(0, n + k) = actions_(0, k);
+    actions_(1, n + k) = -actions_(1, k);
+  }
+  const std::vector<std::uint8_t> ends = reaches_goal_;
+  reaches_goal_.insert(reaches_goal_.end(), ends.begin(), ends.end());
+  goal_endings_ *= 2;
+}
+
 void SequentialDemoBuffer::sample(std::mt19937_64& rng, int batch, Eigen::MatrixXf& obs,
                                   Eigen::MatrixXf& act) const {
   obs.resize(obs_.rows(), batch);

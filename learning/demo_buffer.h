@@ -34,6 +34,12 @@ class SequentialDemoBuffer {
   /// Number of trajectories that end within their radius of the goal.
   int goal_endings() const { return goal_endings_; }
 
+  /// Appends the left-right mirror of every sample (mirror_observation, action
+  /// (a_x, -a_y)): the demonstrations of the mirrored world, which ORCA and social force
+  /// would walk the same way up to ties. Needs the goal frame, where the mirror is the
+  /// agent's own left and right. Doubles size() and goal_endings().
+  void add_mirrored();
+
   /// Draws `batch` samples uniformly with replacement into obs (dim x batch) and act
   /// (2 x batch), resizing them.
   void sample(std::mt19937_64& rng, int batch, Eigen::MatrixXf& obs, Eigen::MatrixXf& act) const;

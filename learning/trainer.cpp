@@ -402,6 +402,8 @@ TrainSummary train(const TrainRequest& req) {
   }
   if (req.steps_override >= 0) cfg.total_steps = req.steps_override;
   cfg.threads = req.threads;
+  if (cfg.mirror_demos && !cfg.goal_frame)
+    throw std::invalid_argument("[demos] mirror = true needs [obs] goal_frame = true (the mirror is the agent's left and right)");
   if (cfg.scene_episodes > 0 && !cfg.joint())
     throw std::invalid_argument(std::string("[episode] scene_episodes needs a joint algorithm (crowdgail): ") +
                                 to_string(cfg.algo) + " replays the other agents from recordings that generated episodes lack");
@@ -423,10 +425,11 @@ TrainSummary train(const TrainRequest& req) {
     const auto defs = demo_agent_defs(scene, trajs);
     for (const auto& d : defs) v_pref[{ep, d.id}] = d.v_pref;
   }
-  const SequentialDemoBuffer buffer(demos, spec, [&](int ep, int agent) {
+  SequentialDemoBuffer buffer(demos, spec, [&](int ep, int agent) {
     auto it = v_pref.find({ep, agent});
     return it == v_pref.end() ? 1.0 : it->second;
   });
+  if (cfg.mirror_demos) buffer.add_mirrored();
   if (buffer.size() == 0) throw InputError({req.demos_path, 0, 0}, "the demonstrations hold no transitions");
 
   const auto t0 = Clock::now();

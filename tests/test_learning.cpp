@@ -210,6 +210,20 @@ TEST_CASE("the DemoBuffer holds exactly the rollout's windows and the expert's a
   CHECK(turned.actions()(0, 2) == doctest::Approx(1.0));
   CHECK(turned.actions()(1, 2) == doctest::Approx(0.0));
   CHECK(turned.actions()(0, 0) == doctest::Approx(1.0));
+
+  // add_mirrored appends each sample's left-right mirror after the originals.
+  SequentialDemoBuffer both(demos, spec, [](int, int agent) { return agent == 0 ? 1.0 : 0.8; });
+  both.add_mirrored();
+  REQUIRE(both.size() == 2 * turned.size());
+  CHECK(both.goal_endings() == 2 * turned.goal_endings());
+  for (int k = 0; k < turned.size(); ++k) {
+    std::vector<float> m(turned.observations().col(k).data(), turned.observations().col(k).data() + spec.dim());
+    mirror_observation(spec, m);
+    for (int r = 0; r < spec.dim(); ++r) CHECK(both.observations()(r, turned.size() + k) == m[static_cast<size_t>(r)]);
+    CHECK(both.actions()(0, turned.size() + k) == turned.actions()(0, k));
+    CHECK(both.actions()(1, turned.size() + k) == -turned.actions()(1, k));
+    CHECK(both.reaches_goal()[static_cast<size_t>(turned.size() + k)] == turned.reaches_goal()[static_cast<size_t>(k)]);
+  }
 }
 
 TEST_CASE("training configuration: TOML round trip and precise errors") {
