@@ -153,6 +153,7 @@ std::vector<Field> fields(TrainConfig& c) {
       real("ppo", "gae_lambda", &c.gae_lambda, 0, 1),
       real("ppo", "clip", &c.clip, 0, 10),
       real("ppo", "lr", &c.lr, 0, 1),
+      boolean("ppo", "lr_anneal", &c.lr_anneal),
       integer("ppo", "epochs", &c.epochs, 0, 1000),
       integer("ppo", "minibatch", &c.minibatch, 1, 1000000),
       real("ppo", "entropy_coef", &c.entropy_coef, -kBig, kBig),
@@ -233,10 +234,14 @@ TrainConfig default_config(Algo algo) {
   c.algo = algo;
   switch (algo) {
     case Algo::CrowdGail:
-      c.comfort_coef = 1.0;
+      c.comfort_coef = 0.3;
       c.collision_penalty = 1.0;
-      // Measured (docs/learning.md): ADE 0.692 -> 0.609 m over training seeds 1-3, joint.
+      // Measured (docs/learning.md, "CrowdGAIL: comfort against ADE"): 1.2M steps, 10
+      // fresh scene episodes per rollout pass, the mirrored demos and the annealed lr take
+      // the joint ADE over training seeds 1-3 from 0.609 to 0.530 m.
       c.total_steps = 1200000;
+      c.scene_episodes = 10;
+      c.lr_anneal = true;
       break;
     case Algo::Bc:
       c.bc_epochs = 200;
@@ -289,6 +294,13 @@ void apply_config_text(const std::string& text, const std::string& path, TrainCo
     if (!n) n = root.at_path("obs.goal_frame").node();
     throw InputError(n ? pos_of(path, n->source()) : SourcePos{path, 0, 0},
                      "[obs] goal_frame = true needs goal_relative = true (the frame turns relative vectors)");
+  }
+  if (work.mirror_demos && !work.goal_frame) {
+    const toml::node* n = root.at_path("obs.goal_frame").node();
+    if (!n) n = root.at_path("demos.mirror").node();
+    throw InputError(n ? pos_of(path, n->source()) : SourcePos{path, 0, 0},
+                     "[demos] mirror = true needs [obs] goal_frame = true (the mirror is the agent's own left and right); "
+                     "set [demos] mirror = false with goal_frame = false");
   }
   if (work.minibatch > work.steps_per_iter)
     work.minibatch = work.steps_per_iter;  // a minibatch cannot exceed the batch

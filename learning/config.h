@@ -52,6 +52,9 @@ struct TrainConfig {
   // PPO (Schulman et al. 2017; Stable-Baselines3 / OpenAI baselines defaults).
   double gamma = 0.99, gae_lambda = 0.95, clip = 0.2;
   double lr = 1e-4;  ///< Adam step of the policy (PPO; TRPO's value fit). Measured: 3e-4 drifts from the BC start.
+  /// false: constant lr; true: lr * (1 - env_steps / total_steps) at each iteration (the
+  /// linear anneal of OpenAI baselines' and Stable-Baselines3's PPO configurations).
+  bool lr_anneal = false;
   int epochs = 10, minibatch = 256;
   double entropy_coef = 0.0, value_coef = 0.5, max_grad_norm = 0.5;
   /// Mirror-symmetry loss weight (Yu et al. 2018) in PPO and BC: the policy's left and right
@@ -80,7 +83,9 @@ struct TrainConfig {
   int scene_episodes = 0;
 
   // Demonstrations.
-  bool mirror_demos = false;     ///< add every demo sample's left-right mirror (SequentialDemoBuffer::add_mirrored).
+  /// Add every demo sample's left-right mirror (SequentialDemoBuffer::add_mirrored); needs
+  /// goal_frame. Measured: memorygail ADE 0.538 -> 0.447 m at seed 1 (docs/learning.md).
+  bool mirror_demos = true;
 
   // Behaviour cloning (the `bc` algorithm, and a warm start for every GAIL variant).
   int bc_epochs = 200;           ///< passes over the demo buffer before GAIL (bc: the whole run).

@@ -467,6 +467,10 @@ TrainSummary train(const TrainRequest& req) {
   const bool gail = cfg.algo != Algo::Bc;
   while (gail && s.env_steps < cfg.total_steps && !interrupt_flag().load()) {
     const auto it_start = Clock::now();
+    if (cfg.lr_anneal) {  // from the counters alone, so a resumed run anneals identically
+      const double left = 1.0 - static_cast<double>(s.env_steps) / static_cast<double>(cfg.total_steps);
+      s.adam.config().lr = s.value_adam.config().lr = cfg.lr * std::max(0.0, left);
+    }
     // 1. Rollouts from every demonstration's start (passes until steps_per_iter).
     Batch b;
     std::vector<float> raw, act, logp, values, penalty, finals;

@@ -250,7 +250,8 @@ TEST_CASE("training configuration: TOML round trip and precise errors") {
   CHECK(error_of("[disc]\nreward = \"log\"\n").find("unknown reward 'log'") != std::string::npos);
   CHECK(error_of("[ppo\n").find("cfg.toml:1:") == 0);
   CHECK(error_of("[obs]\ngoal_relative = false\n").find("cfg.toml:2:17: [obs] goal_frame = true needs goal_relative = true") == 0);
-  CHECK(error_of("[obs]\ngoal_relative = false\ngoal_frame = false\n") == "no error");
+  CHECK(error_of("[obs]\ngoal_relative = false\ngoal_frame = false\n").find("cfg.toml:3:14: [demos] mirror = true needs [obs] goal_frame = true") == 0);
+  CHECK(error_of("[obs]\ngoal_relative = false\ngoal_frame = false\n[demos]\nmirror = false\n") == "no error");
 }
 
 TEST_CASE("policy checkpoints: bit-exact round trip, clear errors on bad files") {
