@@ -371,6 +371,7 @@ TEST_CASE("--resume continues a run exactly where it stopped") {
   r.config = tiny_config(Algo::GailPpo);
   r.config.steps_per_iter = 200;
   r.config.checkpoint_every = 1;
+  r.config.lr_anneal = true;  // the schedule must resume from the counters too
   r.progress = false;
   // One run of 800 steps ...
   r.out_dir = (dir / "whole").string();
@@ -387,6 +388,13 @@ TEST_CASE("--resume continues a run exactly where it stopped") {
   const NavPolicy a = NavPolicy::load((dir / "whole" / "model.ckpt").string());
   const NavPolicy b = NavPolicy::load((dir / "split" / "model.ckpt").string());
   CHECK((a.net().params().array() == b.net().params().array()).all());
+  // ... and the anneal is in effect: without it the same run ends elsewhere.
+  r.resume = false;
+  r.config.lr_anneal = false;
+  r.out_dir = (dir / "constant").string();
+  train(r);
+  const NavPolicy c = NavPolicy::load((dir / "constant" / "model.ckpt").string());
+  CHECK((a.net().params().array() != c.net().params().array()).any());
   fs::remove_all(dir);
 }
 
