@@ -242,6 +242,9 @@ TrainConfig default_config(Algo algo) {
       c.total_steps = 1200000;
       c.scene_episodes = 10;
       c.lr_anneal = true;
+      // Four discriminator passes per iteration (the issue allows 1-5): seeds 1-3 ADE
+      // 0.519 / 0.585 / 0.487 -> 0.519 / 0.511 / 0.543 m (3 averaged rollouts).
+      c.disc_updates = 4;
       break;
     case Algo::Bc:
       c.bc_epochs = 200;
