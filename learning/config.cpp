@@ -238,7 +238,7 @@ TrainConfig default_config(Algo algo) {
       c.collision_penalty = 1.0;
       // Measured (docs/learning.md, "CrowdGAIL: comfort against ADE"): 1.2M steps, 10
       // fresh scene episodes per rollout pass, the mirrored demos and the annealed lr take
-      // the joint ADE over training seeds 1-3 from 0.609 to 0.530 m.
+      // the joint ADE over training seeds 1-3 from 0.609 to 0.530 m (0.525 with the four passes below).
       c.total_steps = 1200000;
       c.scene_episodes = 10;
       c.lr_anneal = true;
