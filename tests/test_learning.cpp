@@ -59,6 +59,24 @@ TrainConfig tiny_config(Algo algo) {
   return c;
 }
 
+/// A quiet request to train tiny_config(algo) on `demos` into `out_dir`.
+TrainRequest tiny_request(const std::string& demos, const fs::path& out_dir, Algo algo, int threads = 1) {
+  TrainRequest r;
+  r.scene_path = scene_path();
+  r.demos_path = demos;
+  r.out_dir = out_dir.string();
+  r.config = tiny_config(algo);
+  r.threads = threads;
+  r.progress = false;
+  return r;
+}
+
+/// Trains `r` and loads the policy it wrote.
+NavPolicy train_and_load(const TrainRequest& r) {
+  train(r);
+  return NavPolicy::load(r.out_dir + "/model.ckpt");
+}
+
 /// Stage 3 through an LSTM, window 3, 2 neighbours, with every option of ours on.
 ObsSpec every_option_spec() {
   ObsSpec spec;
@@ -283,13 +301,7 @@ TEST_CASE("rollouts and training are identical whatever the thread count") {
   const fs::path dir = fresh_dir("determinism");
   const std::string demos = make_demos(dir, 2, 0);
   auto run = [&](int threads, const std::string& name) {
-    TrainRequest r;
-    r.scene_path = scene_path();
-    r.demos_path = demos;
-    r.out_dir = (dir / name).string();
-    r.config = tiny_config(Algo::MemoryGail);
-    r.threads = threads;
-    r.progress = false;
+    const TrainRequest r = tiny_request(demos, dir / name, Algo::MemoryGail, threads);
     const TrainSummary s = train(r);
     CHECK(s.env_steps >= 600);
     return NavPolicy::load(r.out_dir + "/model.ckpt");
@@ -318,19 +330,12 @@ TEST_CASE("mirror loss, BC term and neighbour velocities: effective and thread-i
   const fs::path dir = fresh_dir("options");
   const std::string demos = make_demos(dir, 2, 0);
   auto run = [&](Algo algo, int threads, const std::string& name, double mirror, double bc, bool velocity) {
-    TrainRequest r;
-    r.scene_path = scene_path();
-    r.demos_path = demos;
-    r.out_dir = (dir / name).string();
-    r.config = tiny_config(algo);
+    TrainRequest r = tiny_request(demos, dir / name, algo, threads);
     r.config.mirror_coef = mirror;
     r.config.bc_coef = bc;
     r.config.neighbour_velocity = velocity;
     if (algo == Algo::Bc) r.config.bc_epochs = 30;
-    r.threads = threads;
-    r.progress = false;
-    train(r);
-    return NavPolicy::load(r.out_dir + "/model.ckpt");
+    return train_and_load(r);
   };
   const NavPolicy a = run(Algo::CrowdGail, 1, "a", 1.0, 1.0, true);
   const NavPolicy b = run(Algo::CrowdGail, 2, "b", 1.0, 1.0, true);
@@ -365,16 +370,11 @@ TEST_CASE("mirror loss, BC term and neighbour velocities: effective and thread-i
 TEST_CASE("--resume continues a run exactly where it stopped") {
   const fs::path dir = fresh_dir("resume");
   const std::string demos = make_demos(dir, 1, 3);
-  TrainRequest r;
-  r.scene_path = scene_path();
-  r.demos_path = demos;
-  r.config = tiny_config(Algo::GailPpo);
+  TrainRequest r = tiny_request(demos, dir / "whole", Algo::GailPpo);
   r.config.steps_per_iter = 200;
   r.config.checkpoint_every = 1;
   r.config.lr_anneal = true;  // the schedule must resume from the counters too
-  r.progress = false;
   // One run of 800 steps ...
-  r.out_dir = (dir / "whole").string();
   r.steps_override = 800;
   train(r);
   // ... equals 400 steps, then resumed to 800.
@@ -392,8 +392,7 @@ TEST_CASE("--resume continues a run exactly where it stopped") {
   r.resume = false;
   r.config.lr_anneal = false;
   r.out_dir = (dir / "constant").string();
-  train(r);
-  const NavPolicy c = NavPolicy::load((dir / "constant" / "model.ckpt").string());
+  const NavPolicy c = train_and_load(r);
   CHECK((a.net().params().array() != c.net().params().array()).any());
   fs::remove_all(dir);
 }
@@ -445,16 +444,9 @@ TEST_CASE("generated scene episodes: the scene's agents, all learned; training s
   CHECK_THROWS_AS(run_task(scene, demos, t, p, o, rng), std::invalid_argument);
 
   auto run = [&](Algo algo, int threads, int episodes, const std::string& name) {
-    TrainRequest req;
-    req.scene_path = scene_path();
-    req.demos_path = demos_path;
-    req.out_dir = (dir / name).string();
-    req.config = tiny_config(algo);
+    TrainRequest req = tiny_request(demos_path, dir / name, algo, threads);
     req.config.scene_episodes = episodes;
-    req.threads = threads;
-    req.progress = false;
-    train(req);
-    return NavPolicy::load(req.out_dir + "/model.ckpt");
+    return train_and_load(req);
   };
   const NavPolicy a = run(Algo::CrowdGail, 1, 2, "a");
   const NavPolicy b = run(Algo::CrowdGail, 2, 2, "b");
