@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "sim/episode.h"
-#include "sim/experts.h"
+#include "sim/experts/experts.h"
 #include "sim/scene.h"
 #include "sim/world.h"
 

@@ -11,9 +11,9 @@
 
 #include <toml++/toml.h>
 
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
-#include "sim/suggest.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
+#include "sim/util/suggest.h"
 
 namespace cg::learn {
 

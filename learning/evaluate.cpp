@@ -2,8 +2,8 @@
 
 #include <cmath>
 
-#include "sim/errors.h"
-#include "sim/metrics.h"
+#include "sim/util/errors.h"
+#include "sim/eval/metrics.h"
 
 namespace cg::learn {
 

@@ -1,5 +1,5 @@
 #pragma once
-// Evaluating a trained policy exactly as the baselines are evaluated (sim/baselines.h):
+// Evaluating a trained policy exactly as the baselines are evaluated (sim/eval/baselines.h):
 // from every test trajectory's start to its goal, scored against the demonstration with
 // the same metrics (ADE, FDE, success, collisions, comfort, ...), into the same report.
 #include <cstdint>
@@ -7,7 +7,7 @@
 
 #include "learning/policy.h"
 #include "learning/rollout.h"
-#include "sim/baselines.h"
+#include "sim/eval/baselines.h"
 
 namespace cg::learn {
 

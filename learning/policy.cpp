@@ -3,7 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "sim/errors.h"
+#include "sim/util/errors.h"
 
 namespace cg::learn {
 

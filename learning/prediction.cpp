@@ -5,7 +5,7 @@
 #include <stdexcept>
 
 #include "learning/rollout.h"
-#include "sim/parallel.h"
+#include "sim/util/parallel.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 

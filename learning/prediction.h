@@ -1,5 +1,5 @@
 #pragma once
-// Goal-conditioned trajectory prediction on the ETH/UCY windows (sim/eth_ucy.h), with the
+// Goal-conditioned trajectory prediction on the ETH/UCY windows (sim/eval/eth_ucy.h), with the
 // TRUE ENDPOINT as the goal: privileged information, as in the "oracle endpoint" rows of
 // goal-conditioned predictors (PECNet, Y-Net). Not comparable with Social-GAN's or the
 // constant-velocity model's numbers, which see no future (docs/evaluation.md, section 5).
@@ -18,7 +18,7 @@
 #include <vector>
 
 #include "learning/policy.h"
-#include "sim/eth_ucy.h"
+#include "sim/eval/eth_ucy.h"
 
 namespace cg::learn {
 

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "sim/experts.h"
-#include "sim/parallel.h"
+#include "sim/experts/experts.h"
+#include "sim/util/parallel.h"
 #include "sim/world.h"
 
 namespace cg::learn {

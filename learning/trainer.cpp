@@ -18,8 +18,8 @@
 #include "learning/nn/optim.h"
 #include "learning/policy.h"
 #include "learning/rollout.h"
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 

@@ -9,8 +9,8 @@
 #include <set>
 #include <string_view>
 
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 
 namespace cg::render {
 

@@ -13,7 +13,7 @@
 #include <stdexcept>
 #include <thread>
 
-#include "sim/atomic_file.h"
+#include "sim/util/atomic_file.h"
 
 namespace cg::render {
 

@@ -17,8 +17,8 @@ extern "C" {
 #include <stdexcept>
 #include <thread>
 
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 
 namespace cg::render {
 namespace {

@@ -25,7 +25,7 @@
 
 #include <fcl/fcl.h>
 
-#include "sim/atomic_file.h"
+#include "sim/util/atomic_file.h"
 
 namespace cg {
 namespace {

@@ -8,8 +8,8 @@
 #include <stdexcept>
 #include <thread>
 
-#include "sim/errors.h"
-#include "sim/experts.h"
+#include "sim/util/errors.h"
+#include "sim/experts/experts.h"
 
 namespace cg {
 namespace {

@@ -19,14 +19,14 @@
 
 #include "sim/audit.h"
 #include "sim/controller.h"
-#include "sim/metrics.h"
+#include "sim/eval/metrics.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 #include "sim/world.h"
 
 namespace cg {
 
-/// How one agent's episode ended. Outcome follows CrowdNav's order (sim/metrics.h): a
+/// How one agent's episode ended. Outcome follows CrowdNav's order (sim/eval/metrics.h): a
 /// collision first, then success (goal reached within the time limit), else timeout.
 struct AgentOutcome {
   int agent = 0;

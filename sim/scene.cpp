@@ -14,9 +14,9 @@
 
 #include <toml++/toml.h>
 
-#include "sim/atomic_file.h"
+#include "sim/util/atomic_file.h"
 #include "sim/scene.h"
-#include "sim/suggest.h"
+#include "sim/util/suggest.h"
 #include "sim/scene_geometry.h"
 
 namespace cg {

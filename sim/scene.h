@@ -8,8 +8,8 @@
 #include <string_view>
 #include <vector>
 
-#include "sim/errors.h"
-#include "sim/expert_params.h"
+#include "sim/util/errors.h"
+#include "sim/experts/expert_params.h"
 #include "sim/vec2.h"
 
 namespace cg {

@@ -12,7 +12,7 @@
 #include <unordered_map>
 #include <vector>
 
-#include "sim/numpy_random.h"
+#include "sim/util/numpy_random.h"
 #include "sim/scene.h"
 #include "sim/scene_geometry.h"
 

@@ -16,8 +16,8 @@
 #include <string_view>
 #include <tuple>
 
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 
 namespace cg {
 namespace {

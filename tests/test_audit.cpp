@@ -18,7 +18,7 @@
 #include <tuple>
 #include <vector>
 
-#include "sim/atomic_file.h"
+#include "sim/util/atomic_file.h"
 #include "sim/audit.h"
 #include "sim/trajectory.h"
 

@@ -4,8 +4,8 @@
 #include <filesystem>
 #include <fstream>
 
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 #include "sim/vec2.h"
 
 namespace fs = std::filesystem;

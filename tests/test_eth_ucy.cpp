@@ -20,9 +20,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
-#include "sim/eth_ucy.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
+#include "sim/eval/eth_ucy.h"
 #include "sim/trajectory.h"
 
 namespace fs = std::filesystem;

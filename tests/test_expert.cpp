@@ -16,9 +16,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sim/atomic_file.h"
+#include "sim/util/atomic_file.h"
 #include "sim/episode.h"
-#include "sim/experts.h"
+#include "sim/experts/experts.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 #include "sim/world.h"

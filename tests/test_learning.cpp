@@ -15,8 +15,8 @@
 #include "learning/rollout.h"
 #include "learning/trainer.h"
 #include "sim/episode.h"
-#include "sim/experts.h"
-#include "sim/errors.h"
+#include "sim/experts/experts.h"
+#include "sim/util/errors.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 

@@ -13,10 +13,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sim/atomic_file.h"
-#include "sim/baselines.h"
+#include "sim/util/atomic_file.h"
+#include "sim/eval/baselines.h"
 #include "sim/episode.h"
-#include "sim/metrics.h"
+#include "sim/eval/metrics.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 #include "sim/world.h"

@@ -18,8 +18,8 @@
 #include "learning/nn/models.h"
 #include "learning/nn/normalizer.h"
 #include "learning/nn/optim.h"
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 
 using namespace cg::nn;
 using Md = Mat<double>;

@@ -11,8 +11,8 @@
 #include <random>
 #include <vector>
 
-#include "sim/errors.h"
-#include "sim/orca.h"
+#include "sim/util/errors.h"
+#include "sim/experts/orca.h"
 #include "sim/scene.h"
 
 using cg::Obstacle;

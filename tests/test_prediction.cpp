@@ -24,7 +24,7 @@
 #include "learning/policy.h"
 #include "learning/prediction.h"
 #include "learning/rollout.h"
-#include "sim/eth_ucy.h"
+#include "sim/eval/eth_ucy.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 

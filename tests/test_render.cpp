@@ -19,8 +19,8 @@
 #include "render/figure.h"
 #include "render/image.h"
 #include "render/video.h"
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 #include "sim/trajectory.h"
 
 namespace fs = std::filesystem;

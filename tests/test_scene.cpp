@@ -19,9 +19,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
-#include "sim/numpy_random.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
+#include "sim/util/numpy_random.h"
 #include "sim/scene.h"
 #include "sim/scene_geometry.h"
 

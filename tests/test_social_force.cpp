@@ -8,8 +8,8 @@
 #include <random>
 #include <vector>
 
-#include "sim/errors.h"
-#include "sim/social_force.h"
+#include "sim/util/errors.h"
+#include "sim/experts/social_force.h"
 
 using cg::Obstacle;
 using cg::SocialForceAgent;

@@ -10,8 +10,8 @@
 #include <random>
 #include <string>
 
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 #include "sim/trajectory.h"
 
 namespace fs = std::filesystem;

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <cstring>
 
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 
 namespace cg::nn {
 

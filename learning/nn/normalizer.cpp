@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "sim/errors.h"
+#include "sim/util/errors.h"
 
 namespace cg::nn {
 

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "sim/audit.h"
-#include "sim/errors.h"
+#include "sim/util/errors.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 #include "tools/crowdgail/command.h"

@@ -8,9 +8,9 @@
 #include <memory>
 #include <string>
 
-#include "sim/atomic_file.h"
+#include "sim/util/atomic_file.h"
 #include "sim/episode.h"
-#include "sim/errors.h"
+#include "sim/util/errors.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 #include "tools/crowdgail/command.h"

@@ -1,11 +1,11 @@
 // `crowdgail import eth-ucy PATH --out TRAJ.csv [--window SECONDS] [--radius M]`: ETH/UCY
-// pedestrian files (Social-GAN's text format) to our trajectory CSV (sim/eth_ucy.h).
+// pedestrian files (Social-GAN's text format) to our trajectory CSV (sim/eval/eth_ucy.h).
 #include <cmath>
 #include <iostream>
 #include <string>
 
-#include "sim/errors.h"
-#include "sim/eth_ucy.h"
+#include "sim/util/errors.h"
+#include "sim/eval/eth_ucy.h"
 #include "sim/trajectory.h"
 #include "tools/crowdgail/command.h"
 

@@ -10,7 +10,7 @@
 #include "learning/policy.h"
 #include "learning/rollout.h"
 #include "learning/trainer.h"
-#include "sim/errors.h"
+#include "sim/util/errors.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 #include "tools/crowdgail/command.h"

@@ -17,7 +17,7 @@
 #include "render/image.h"
 #include "render/video.h"
 #include "sim/audit.h"
-#include "sim/errors.h"
+#include "sim/util/errors.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 #include "tools/crowdgail/command.h"

@@ -10,7 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sim/errors.h"
+#include "sim/util/errors.h"
 #include "sim/scene.h"
 #include "tools/crowdgail/command.h"
 

@@ -5,7 +5,7 @@
 #include <vector>
 #include <algorithm>
 
-#include "sim/errors.h"
+#include "sim/util/errors.h"
 #include "tools/crowdgail/command.h"
 
 namespace cg::cli {

@@ -2,7 +2,7 @@
 // Tables of `crowdgail reproduce`: per-test-case metric files, aggregation across test cases
 // and across training seeds, and the CSV / Markdown the report is made of.
 //
-// Statistics (all population standard deviations, as sim/metrics.h):
+// Statistics (all population standard deviations, as sim/eval/metrics.h):
 //   per seed s:   v_s = the seed's summary value (ADE mean over its test cases, success
 //                 rate, step-weighted comfort rate, minimum separation, ...);
 //   mean        = (1/K) sum_s v_s                 (= the pooled mean for per-case means,
@@ -18,7 +18,7 @@
 #include <string_view>
 #include <vector>
 
-#include "sim/metrics.h"
+#include "sim/eval/metrics.h"
 
 namespace cg::reproduce {
 

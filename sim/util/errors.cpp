@@ -1,4 +1,4 @@
-#include "sim/errors.h"
+#include "sim/util/errors.h"
 
 namespace cg {
 

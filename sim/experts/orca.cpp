@@ -6,7 +6,7 @@
 // of the agent constraints while keeping the obstacle ones hard (Sec. 5.2, the 3-D LP).
 // Agent neighbours come from a k-d tree built per call; obstacle neighbours from a uniform
 // grid over obstacle edges (exact range query, see docs/experts.md for why not RVO2's BSP).
-#include "sim/orca.h"
+#include "sim/experts/orca.h"
 
 #include <algorithm>
 #include <cassert>

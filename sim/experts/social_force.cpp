@@ -1,7 +1,7 @@
 // Social force model (Helbing & Molnar 1995) with PySocialForce's force definitions and
 // default factors; equation numbers refer to HM95. Gradients are analytic (PySocialForce
 // uses forward differences with delta 1e-3; the difference is below 1e-3 relative).
-#include "sim/social_force.h"
+#include "sim/experts/social_force.h"
 
 #include <algorithm>
 #include <cassert>

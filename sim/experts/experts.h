@@ -1,6 +1,6 @@
 #pragma once
 // Controllers for the hand-crafted experts and for log replay. Each adapts a pure model
-// (sim/orca.h, sim/social_force.h) or a recording to the Controller interface, so any mix
+// (sim/experts/orca.h, sim/experts/social_force.h) or a recording to the Controller interface, so any mix
 // of them can drive one World. One controller object serves one World at a time (it keeps
 // scratch buffers); make one per thread.
 #include <memory>
@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "sim/controller.h"
-#include "sim/orca.h"
+#include "sim/experts/orca.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 

@@ -1,6 +1,6 @@
 // Evaluation metrics: displacement errors, path length, time to goal, separation, and
 // their aggregation (definitions in metrics.h and docs/evaluation.md).
-#include "sim/metrics.h"
+#include "sim/eval/metrics.h"
 
 #include <cmath>
 #include <set>

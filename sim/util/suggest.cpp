@@ -1,4 +1,4 @@
-#include "sim/suggest.h"
+#include "sim/util/suggest.h"
 
 #include <algorithm>
 #include <vector>

@@ -1,6 +1,6 @@
 // ETH/UCY reader, importer to trajectory sets, Social-GAN's and Schöller et al.'s windowing
 // and the constant-velocity predictors (see eth_ucy.h and docs/evaluation.md).
-#include "sim/eth_ucy.h"
+#include "sim/eval/eth_ucy.h"
 
 #include <algorithm>
 #include <charconv>
@@ -14,8 +14,8 @@
 #include <stdexcept>
 #include <utility>
 
-#include "sim/atomic_file.h"
-#include "sim/errors.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 
 namespace cg {
 namespace {

@@ -1,4 +1,4 @@
-#include "sim/atomic_file.h"
+#include "sim/util/atomic_file.h"
 
 #include <unistd.h>
 
@@ -9,7 +9,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "sim/errors.h"
+#include "sim/util/errors.h"
 
 namespace cg {
 

@@ -3,7 +3,7 @@
 // evaluation that runs any controller against demonstrations (docs/evaluation.md):
 // each demonstrated (episode, agent) is simulated in the Box2D World from its start toward
 // its goal while the episode's other agents are log-replayed as kinematic bodies, and the
-// rollout is compared with the demonstration (sim/metrics.h).
+// rollout is compared with the demonstration (sim/eval/metrics.h).
 #include <functional>
 #include <memory>
 #include <span>
@@ -13,7 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "sim/controller.h"
-#include "sim/metrics.h"
+#include "sim/eval/metrics.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 

@@ -9,7 +9,7 @@
 #include <memory>
 #include <span>
 
-#include "sim/expert_params.h"
+#include "sim/experts/expert_params.h"
 #include "sim/scene.h"
 #include "sim/vec2.h"
 

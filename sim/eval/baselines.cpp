@@ -1,5 +1,5 @@
-// Baseline controllers and the goal-conditioned evaluation loop (sim/baselines.h).
-#include "sim/baselines.h"
+// Baseline controllers and the goal-conditioned evaluation loop (sim/eval/baselines.h).
+#include "sim/eval/baselines.h"
 
 #include <cassert>
 #include <cmath>
@@ -8,8 +8,8 @@
 #include <stdexcept>
 
 #include "sim/episode.h"
-#include "sim/errors.h"
-#include "sim/experts.h"
+#include "sim/util/errors.h"
+#include "sim/experts/experts.h"
 #include "sim/world.h"
 
 namespace cg {

@@ -23,7 +23,7 @@ struct SocialForceParams {
   double fov_degrees = 200.0;    ///< full field-of-view angle, degrees.
   double fov_weight = 0.5;       ///< weight of forces from outside the field of view.
   double max_speed_factor = 1.3; ///< speed is clipped to this multiple of v_pref.
-  // Added with sim/social_force.h (PySocialForce default.toml values unless noted):
+  // Added with sim/experts/social_force.h (PySocialForce default.toml values unless noted):
   double agent_factor = 1.5;     ///< ped_repulsive_force.factor: multiplies the agent force.
   double wall_factor = 3.0;      ///< space_repulsive_force.factor: multiplies the obstacle force.
   double neighbor_dist = 5.0;    ///< m: agents/obstacles farther are ignored (force < 1e-5 m/s^2 there; ours).

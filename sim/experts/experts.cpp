@@ -1,12 +1,12 @@
 // Controller adapters: ORCA, social force, replay, idle.
-#include "sim/experts.h"
+#include "sim/experts/experts.h"
 
 #include <algorithm>
 #include <cassert>
 #include <stdexcept>
 
-#include "sim/errors.h"
-#include "sim/social_force.h"
+#include "sim/util/errors.h"
+#include "sim/experts/social_force.h"
 #include "sim/world.h"
 
 namespace cg {
