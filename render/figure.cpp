@@ -10,6 +10,7 @@
 #include <string_view>
 
 #include "sim/util/atomic_file.h"
+#include "sim/util/csv.h"
 #include "sim/util/errors.h"
 
 namespace cg::render {
@@ -572,90 +573,45 @@ void draw_episode_frame(Canvas& c, const Scene* scene, const std::vector<Layer>&
 
 // ---- charts ----------------------------------------------------------------------------
 
-namespace {
-
-std::vector<std::string_view> split_csv(std::string_view line, std::vector<int>& columns) {
-  std::vector<std::string_view> out;
-  columns.clear();
-  std::size_t start = 0;
-  while (true) {
-    std::size_t end = line.find(',', start);
-    if (end == std::string_view::npos) end = line.size();
-    std::size_t b = start, e = end;
-    while (b < e && (line[b] == ' ' || line[b] == '\t')) ++b;
-    while (e > b && (line[e - 1] == ' ' || line[e - 1] == '\t' || line[e - 1] == '\r')) --e;
-    out.push_back(line.substr(b, e - b));
-    columns.push_back(static_cast<int>(b + 1));
-    if (end == line.size()) break;
-    start = end + 1;
-  }
-  return out;
-}
-
-}  // namespace
-
 std::vector<ChartBar> read_chart_csv(const std::string& path) {
   const std::string text = read_file(path);
+  CsvReader csv(text, path);
   std::vector<ChartBar> bars;
-  std::vector<int> cols;
   int idx[4] = {-1, -1, -1, -1};
   static constexpr std::string_view kNames[4] = {"method", "metric", "mean", "std"};
-  bool header = false;
-  std::size_t pos = 0;
-  int line_no = 0;
-  if (text.compare(0, 3, "\xEF\xBB\xBF") == 0) pos = 3;
-  while (pos <= text.size()) {
-    std::size_t end = text.find('\n', pos);
-    if (end == std::string::npos) end = text.size();
-    const std::string_view line(text.data() + pos, end - pos);
-    ++line_no;
-    pos = end + 1;
-    if (line.find_first_not_of(" \t\r") == std::string_view::npos) {
-      if (end == text.size()) break;
-      continue;
-    }
-    const auto fields = split_csv(line, cols);
-    if (!header) {
-      for (std::size_t i = 0; i < fields.size(); ++i)
-        for (int k = 0; k < 4; ++k)
-          if (fields[i] == kNames[k]) idx[k] = static_cast<int>(i);
-      for (int k = 0; k < 4; ++k)
-        if (idx[k] < 0) {
-          throw InputError({path, line_no, 1}, "header has no column '" + std::string(kNames[k]) +
-                                                   "'; a chart CSV needs the columns method,metric,mean,std");
-        }
-      header = true;
-      continue;
-    }
+  if (!csv.next()) throw InputError({path, 1, 1}, "empty file; a chart CSV starts with the header method,metric,mean,std");
+  for (std::size_t i = 0; i < csv.fields().size(); ++i)
+    for (int k = 0; k < 4; ++k)
+      if (csv.fields()[i].text == kNames[k]) idx[k] = static_cast<int>(i);
+  for (int k = 0; k < 4; ++k)
+    if (idx[k] < 0)
+      csv.fail(1, "header has no column '" + std::string(kNames[k]) + "'; a chart CSV needs the columns method,metric,mean,std");
+  while (csv.next()) {
+    const std::vector<CsvField>& fields = csv.fields();
     ChartBar bar;
     for (int k = 0; k < 4; ++k) {
-      if (idx[k] >= static_cast<int>(fields.size())) {
-        throw InputError({path, line_no, static_cast<int>(line.size()) + 1},
-                         "row has " + std::to_string(fields.size()) + " fields, the header names column '" +
-                             std::string(kNames[k]) + "' at position " + std::to_string(idx[k] + 1));
-      }
-      const std::string_view v = fields[idx[k]];
-      const int col = cols[idx[k]];
+      if (idx[k] >= static_cast<int>(fields.size()))
+        csv.fail(csv.end_column(), "row has " + std::to_string(fields.size()) + " fields, the header names column '" +
+                                       std::string(kNames[k]) + "' at position " + std::to_string(idx[k] + 1));
+      const std::string_view v = fields[idx[k]].text;
+      const int col = fields[idx[k]].column;
       if (k < 2) {
-        if (v.empty()) throw InputError({path, line_no, col}, "empty " + std::string(kNames[k]) + "; a name is required");
+        if (v.empty()) csv.fail(col, "empty " + std::string(kNames[k]) + "; a name is required");
         (k == 0 ? bar.method : bar.metric) = std::string(v);
       } else {
         const std::string s(v);
         char* stop = nullptr;
         const double d = s.empty() ? NAN : std::strtod(s.c_str(), &stop);
         if (s.empty() || stop != s.c_str() + s.size() || !std::isfinite(d) || (k == 3 && d < 0)) {
-          throw InputError({path, line_no, col}, "'" + s + "' is not a valid " + std::string(kNames[k]) +
-                                                     (k == 3 ? "; a finite number >= 0 is allowed"
-                                                             : "; a finite number is allowed"));
+          csv.fail(col, "'" + s + "' is not a valid " + std::string(kNames[k]) +
+                            (k == 3 ? "; a finite number >= 0 is allowed" : "; a finite number is allowed"));
         }
         (k == 2 ? bar.mean : bar.std) = d;
       }
     }
     bars.push_back(std::move(bar));
-    if (end == text.size()) break;
   }
-  if (!header) throw InputError({path, 1, 1}, "empty file; a chart CSV starts with the header method,metric,mean,std");
-  if (bars.empty()) throw InputError({path, line_no, 1}, "no data rows after the header");
+  if (bars.empty()) throw InputError({path, csv.end_line(), 1}, "no data rows after the header");
   return bars;
 }
 

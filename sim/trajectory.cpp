@@ -1,6 +1,7 @@
 // Trajectory CSV reader and writer (sim/trajectory.h).
-// Reader: the header names the columns in any order; unknown columns are ignored so files
-// from other tools load; blank lines are skipped; a UTF-8 byte-order mark is skipped. Every
+// Reader (lines and fields: sim/util/csv.h): the header names the columns in any order;
+// unknown columns are ignored so files from other tools load; blank lines and a UTF-8
+// byte-order mark are skipped. Every
 // problem is an InputError at "FILE:LINE:COLUMN" where COLUMN is the 1-based byte column of
 // the offending field. Writer: shortest round-trip decimal (std::to_chars), so a written set
 // reads back bit-identical; rows ordered by (episode, step, agent).
@@ -17,6 +18,7 @@
 #include <tuple>
 
 #include "sim/util/atomic_file.h"
+#include "sim/util/csv.h"
 #include "sim/util/errors.h"
 
 namespace cg {
@@ -27,31 +29,6 @@ constexpr std::array<std::string_view, kNumCols> kColNames = {
     "episode", "agent", "step", "t", "x", "y", "vx", "vy", "goal_x", "goal_y", "radius", "group"};
 constexpr int kNumRequired = kGroup;  // every column but `group` is required.
 constexpr std::string_view kRequiredList = "episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius";
-
-/// A field of a line: its text (trimmed of blanks) and 1-based column of its first byte.
-struct Field {
-  std::string_view text;
-  int column = 1;
-};
-
-bool is_blank(char c) { return c == ' ' || c == '\t'; }
-
-/// Splits `line` on commas, trimming spaces and tabs around each field.
-void split_fields(std::string_view line, std::vector<Field>& out) {
-  out.clear();
-  std::size_t start = 0;
-  while (true) {
-    std::size_t end = line.find(',', start);
-    if (end == std::string_view::npos) end = line.size();
-    std::size_t b = start, e = end;
-    while (b < e && is_blank(line[b])) ++b;
-    while (e > b && is_blank(line[e - 1])) --e;
-    // An all-blank field points where it starts.
-    out.push_back({line.substr(b, e - b), static_cast<int>((b < end ? b : start) + 1)});
-    if (end == line.size()) break;
-    start = end + 1;
-  }
-}
 
 /// Text safe to quote in a message: printable ASCII, others as \xHH, at most 40 bytes.
 std::string quote(std::string_view s) {
@@ -74,7 +51,7 @@ std::string quote(std::string_view s) {
 
 class Parser {
  public:
-  Parser(const std::string& text, const std::string& path) : text_(text), path_(path) {}
+  Parser(const std::string& text, const std::string& path) : csv_(text, path) {}
 
   TrajectorySet run();
 
@@ -91,74 +68,51 @@ class Parser {
   };
 
   [[noreturn]] void fail(int line, int column, const std::string& msg) const {
-    throw InputError({path_, line, column}, msg);
+    throw InputError({csv_.path(), line, column}, msg);
   }
-  /// Next non-blank line into `line`; false at end of text.
-  bool next_line(std::string_view& line);
-  double number(const Field& f, int col) const;
-  int integer(const Field& f, int col, int min_value) const;
+  double number(const CsvField& f, int col) const;
+  int integer(const CsvField& f, int col, int min_value) const;
 
-  std::string_view text_;
-  std::string path_;
-  std::size_t pos_ = 0;
-  int line_no_ = 0;
+  CsvReader csv_;
 };
 
-bool Parser::next_line(std::string_view& line) {
-  while (pos_ < text_.size()) {
-    std::size_t end = text_.find('\n', pos_);
-    if (end == std::string_view::npos) end = text_.size();
-    line = text_.substr(pos_, end - pos_);
-    pos_ = end + 1;
-    ++line_no_;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-    if (line_no_ == 1 && line.starts_with("\xEF\xBB\xBF")) line.remove_prefix(3);
-    bool blank = true;
-    for (char c : line) blank = blank && is_blank(c);
-    if (!blank) return true;
-  }
-  return false;
-}
-
-double Parser::number(const Field& f, int col) const {
+double Parser::number(const CsvField& f, int col) const {
   const std::string_view name = kColNames[col];
-  if (f.text.empty()) fail(line_no_, f.column, "empty value in column '" + std::string(name) + "'; expected a number");
+  if (f.text.empty()) fail(csv_.line(), f.column, "empty value in column '" + std::string(name) + "'; expected a number");
   std::string_view s = f.text;
   if (s.front() == '+') s.remove_prefix(1);  // from_chars rejects a leading '+'
   double v = 0;
   const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
   if (ec == std::errc::result_out_of_range) {
-    fail(line_no_, f.column, quote(f.text) + " in column '" + std::string(name) +
+    fail(csv_.line(), f.column, quote(f.text) + " in column '" + std::string(name) +
                                  "' is out of range; expected a finite number");
   }
   if (ec != std::errc() || ptr != s.data() + s.size() || s.empty()) {
-    fail(line_no_, f.column, quote(f.text) + " in column '" + std::string(name) + "' is not a number");
+    fail(csv_.line(), f.column, quote(f.text) + " in column '" + std::string(name) + "' is not a number");
   }
   if (!std::isfinite(v)) {
-    fail(line_no_, f.column, quote(f.text) + " in column '" + std::string(name) +
+    fail(csv_.line(), f.column, quote(f.text) + " in column '" + std::string(name) +
                                  "' is not finite; expected a finite number");
   }
   return v;
 }
 
-int Parser::integer(const Field& f, int col, int min_value) const {
+int Parser::integer(const CsvField& f, int col, int min_value) const {
   const double v = number(f, col);
   const std::string_view name = kColNames[col];
   if (v != std::floor(v) || v < min_value || v > INT_MAX) {
-    fail(line_no_, f.column, quote(f.text) + " in column '" + std::string(name) +
+    fail(csv_.line(), f.column, quote(f.text) + " in column '" + std::string(name) +
                                  "' is not allowed; expected an integer >= " + std::to_string(min_value));
   }
   return static_cast<int>(v);
 }
 
 TrajectorySet Parser::run() {
-  std::string_view line;
-  if (!next_line(line)) fail(1, 1, "empty file; expected the header " + std::string(kRequiredList) + "[,group]");
+  if (!csv_.next()) fail(1, 1, "empty file; expected the header " + std::string(kRequiredList) + "[,group]");
 
   // Header: map each known column name to its field index.
-  std::vector<Field> fields;
-  split_fields(line, fields);
-  const int header_line = line_no_;
+  const std::vector<CsvField> fields = csv_.fields();
+  const int header_line = csv_.line();
   const int num_fields = static_cast<int>(fields.size());
   std::array<int, kNumCols> index;
   index.fill(-1);
@@ -191,20 +145,18 @@ TrajectorySet Parser::run() {
   // Rows, grouped by (episode, agent).
   std::map<std::pair<int, int>, std::vector<Row>> groups;
   int rows = 0;
-  while (next_line(line)) {
-    split_fields(line, fields);
-    if (static_cast<int>(fields.size()) != num_fields) {
-      const int col = static_cast<int>(fields.size()) > num_fields
-                          ? fields[num_fields].column
-                          : static_cast<int>(line.size()) + 1;
-      fail(line_no_, col, "row has " + std::to_string(fields.size()) + " fields; the header has " +
+  while (csv_.next()) {
+    const std::vector<CsvField>& row = csv_.fields();
+    if (static_cast<int>(row.size()) != num_fields) {
+      const int col = static_cast<int>(row.size()) > num_fields ? row[num_fields].column : csv_.end_column();
+      fail(csv_.line(), col, "row has " + std::to_string(row.size()) + " fields; the header has " +
                               std::to_string(num_fields));
     }
     Row r;
     std::array<double, kNumCols> v{};
     for (int j = 0; j < num_known; ++j) {
       const int c = by_field_order[j];
-      const Field& f = fields[index[c]];
+      const CsvField& f = row[index[c]];
       switch (c) {
         case kEpisode: v[c] = integer(f, c, 0); break;
         case kAgent: v[c] = integer(f, c, 0); break;
@@ -212,7 +164,7 @@ TrajectorySet Parser::run() {
         case kGroup: v[c] = integer(f, c, -1); break;
         case kRadius: {
           v[c] = number(f, c);
-          if (!(v[c] > 0)) fail(line_no_, f.column, quote(f.text) + " in column 'radius' is not allowed; expected a radius > 0 (m)");
+          if (!(v[c] > 0)) fail(csv_.line(), f.column, quote(f.text) + " in column 'radius' is not allowed; expected a radius > 0 (m)");
           break;
         }
         default: v[c] = number(f, c); break;
@@ -227,13 +179,13 @@ TrajectorySet Parser::run() {
     r.group = has_group ? static_cast<int>(v[kGroup]) : -1;
     r.episode = static_cast<int>(v[kEpisode]);
     r.agent = static_cast<int>(v[kAgent]);
-    r.line = line_no_;
-    r.step_column = fields[index[kStep]].column;
+    r.line = csv_.line();
+    r.step_column = row[index[kStep]].column;
     groups[{r.episode, r.agent}].push_back(r);
     ++rows;
   }
   if (rows == 0) {
-    fail(line_no_ + 1, 1, "no data rows; expected one row per agent per step after the header");
+    fail(csv_.line() + 1, 1, "no data rows; expected one row per agent per step after the header");
   }
 
   // Sort each agent's rows by step; report the earliest-in-file duplicate (episode, agent, step).

@@ -1,10 +1,13 @@
-// Shared sim utilities: error positions and atomic output files.
+// Shared sim utilities: error positions, atomic output files and the CSV reader.
 #include <doctest/doctest.h>
 
 #include <filesystem>
 #include <fstream>
+#include <string>
+#include <vector>
 
 #include "sim/util/atomic_file.h"
+#include "sim/util/csv.h"
 #include "sim/util/errors.h"
 #include "sim/vec2.h"
 
@@ -39,4 +42,68 @@ TEST_CASE("Vec2 helpers") {
   CHECK(cg::clip_length({3, 4}, 1.0).x == doctest::Approx(0.6));
   CHECK(cg::clip_length({0.3, 0.4}, 1.0) == cg::Vec2{0.3, 0.4});
   CHECK(cg::det({1, 0}, {0, 1}) == 1.0);
+}
+
+namespace {
+
+/// Every non-blank line of `text` as "LINE: text@column|text@column...".
+std::vector<std::string> csv_lines(const std::string& text, char delimiter = ',') {
+  cg::CsvReader csv(text, "t.csv", delimiter);
+  std::vector<std::string> out;
+  while (csv.next()) {
+    std::string l = std::to_string(csv.line()) + ":";
+    for (const cg::CsvField& f : csv.fields()) l += " " + std::string(f.text) + "@" + std::to_string(f.column);
+    out.push_back(l);
+  }
+  return out;
+}
+
+std::string csv_error(const std::string& text) {
+  try {
+    csv_lines(text);
+  } catch (const cg::InputError& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+}  // namespace
+
+TEST_CASE("CsvReader: fields with their columns; blank lines, CRLF and a byte-order mark") {
+  using V = std::vector<std::string>;
+  // Fields are trimmed of spaces and tabs; an empty field points where it starts.
+  CHECK(csv_lines("a, b ,\tc\n") == V{"1: a@1 b@4 c@8"});
+  CHECK(csv_lines("a,,  ,d") == V{"1: a@1 @3 @4 d@7"});
+  // Blank lines are skipped but counted; '\r' before '\n' ends the line; a BOM is skipped.
+  CHECK(csv_lines("\xEF\xBB\xBFx,y\r\n\r\n \t\n1,2\r\n") == V{"1: x@1 y@3", "4: 1@1 2@3"});
+  CHECK(csv_lines("").empty());
+  // Runs of spaces, tabs and CRs separate the fields of ETH/UCY files; none is empty.
+  CHECK(csv_lines("  10\t 1.5  -2 \r\n\t\n3 4", cg::CsvReader::kBlankRuns) == V{"1: 10@3 1.5@7 -2@12", "3: 3@1 4@3"});
+  // Quotes are not special.
+  CHECK(csv_lines("\"a,b\"") == V{"1: \"a@1 b\"@4"});
+}
+
+TEST_CASE("CsvReader: end positions, and limits against hostile files") {
+  cg::CsvReader csv("a,b\nccc\n\n", "t.csv");
+  REQUIRE(csv.next());
+  CHECK(csv.end_column() == 4);
+  REQUIRE(csv.next());
+  CHECK(csv.line_text() == "ccc");
+  CHECK_FALSE(csv.next());
+  CHECK(csv.line() == 3);      // the last line read, blank or not
+  CHECK(csv.end_line() == 4);  // the text ends after a newline
+  CHECK(cg::CsvReader("a\nb", "t.csv").end_line() == 2);
+  CHECK(cg::CsvReader("", "t.csv").end_line() == 1);
+
+  const std::string many(2 * cg::CsvReader::kMaxFields, ',');
+  CHECK(csv_error("x\n" + many) ==
+        "t.csv:2:" + std::to_string(cg::CsvReader::kMaxFields + 1) + ": line has more than " +
+            std::to_string(cg::CsvReader::kMaxFields) + " fields; at most " +
+            std::to_string(cg::CsvReader::kMaxFields) + " are allowed");
+  const std::string longest(cg::CsvReader::kMaxLineBytes, '7');
+  CHECK(csv_lines(longest).size() == 1);
+  CHECK(csv_error("\n" + longest + "7") == "t.csv:2:" + std::to_string(cg::CsvReader::kMaxLineBytes + 1) +
+                                             ": line is " + std::to_string(cg::CsvReader::kMaxLineBytes + 1) +
+                                             " bytes long; at most " + std::to_string(cg::CsvReader::kMaxLineBytes) +
+                                             " are allowed");
 }

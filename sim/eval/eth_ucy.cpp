@@ -15,6 +15,7 @@
 #include <utility>
 
 #include "sim/util/atomic_file.h"
+#include "sim/util/csv.h"
 #include "sim/util/errors.h"
 
 namespace cg {
@@ -28,26 +29,7 @@ std::string fmt(double v) {
   return s.str();
 }
 
-/// A whitespace-separated field of a line and its 1-based column.
-struct Field {
-  std::string_view text;
-  int column = 0;
-};
-
-std::vector<Field> split_fields(std::string_view line) {
-  std::vector<Field> out;
-  std::size_t i = 0;
-  while (i < line.size()) {
-    while (i < line.size() && (line[i] == ' ' || line[i] == '\t' || line[i] == '\r')) ++i;
-    if (i >= line.size()) break;
-    const std::size_t start = i;
-    while (i < line.size() && line[i] != ' ' && line[i] != '\t' && line[i] != '\r') ++i;
-    out.push_back({line.substr(start, i - start), static_cast<int>(start) + 1});
-  }
-  return out;
-}
-
-double parse_number(const Field& f, const char* name, const std::string& path, int line) {
+double parse_number(const CsvField& f, const char* name, const std::string& path, int line) {
   double v = 0.0;
   const char* first = f.text.data();
   const char* last = first + f.text.size();
@@ -141,20 +123,14 @@ EthUcyFile parse_eth_ucy(std::string_view text, const std::string& path) {
   EthUcyFile file;
   file.path = path;
   std::map<std::pair<double, double>, int> seen;  // (frame, ped) -> line
-  int line_no = 0;
-  std::size_t pos = 0;
-  while (pos < text.size()) {
-    std::size_t end = text.find('\n', pos);
-    if (end == std::string_view::npos) end = text.size();
-    const std::string_view line = text.substr(pos, end - pos);
-    pos = end + 1;
-    ++line_no;
-    const auto fields = split_fields(line);
-    if (fields.empty()) continue;
+  CsvReader csv(text, path, CsvReader::kBlankRuns);
+  while (csv.next()) {
+    const int line_no = csv.line();
+    const std::vector<CsvField>& fields = csv.fields();
     if (fields.size() != 4)
-      throw InputError({path, line_no, fields.size() > 4 ? fields[4].column : static_cast<int>(line.size()) + 1},
-                       "expected 4 fields, found " + std::to_string(fields.size()) +
-                           "; each line is `frame_id ped_id x y` separated by tabs or spaces");
+      csv.fail(fields.size() > 4 ? fields[4].column : csv.end_column(),
+               "expected 4 fields, found " + std::to_string(fields.size()) +
+                   "; each line is `frame_id ped_id x y` separated by tabs or spaces");
     EthUcyRow r;
     r.line = line_no;
     r.frame = parse_number(fields[0], "frame_id", path, line_no);
@@ -163,9 +139,9 @@ EthUcyFile parse_eth_ucy(std::string_view text, const std::string& path) {
     r.position.y = parse_number(fields[3], "y", path, line_no);
     const auto [it, inserted] = seen.emplace(std::make_pair(r.frame, r.ped), line_no);
     if (!inserted)
-      throw InputError({path, line_no, fields[1].column},
-                       "pedestrian " + fmt(r.ped) + " appears twice in frame " + fmt(r.frame) + " (first on line " +
-                           std::to_string(it->second) + "); one row per pedestrian per frame is allowed");
+      csv.fail(fields[1].column, "pedestrian " + fmt(r.ped) + " appears twice in frame " + fmt(r.frame) +
+                                     " (first on line " + std::to_string(it->second) +
+                                     "); one row per pedestrian per frame is allowed");
     file.rows.push_back(r);
   }
   return file;

@@ -10,6 +10,9 @@
 #include <iterator>
 #include <stdexcept>
 
+#include "sim/util/csv.h"
+#include "sim/util/errors.h"
+
 namespace cg::reproduce {
 namespace {
 
@@ -78,25 +81,15 @@ std::string mean_pm(const Stat& s, int digits = 3, bool cases = true) {
   return r;
 }
 
-std::vector<std::string> split(std::string_view line, char sep) {
-  std::vector<std::string> out;
-  std::size_t from = 0;
-  while (true) {
-    const std::size_t at = line.find(sep, from);
-    out.emplace_back(line.substr(from, at == std::string_view::npos ? std::string_view::npos : at - from));
-    if (at == std::string_view::npos) return out;
-    from = at + 1;
-  }
-}
-
-bool parse_double(const std::string& s, double& v) {
+bool parse_double(std::string_view text, double& v) {
+  const std::string s(text);
   if (s.empty()) return false;
   char* end = nullptr;
   v = std::strtod(s.c_str(), &end);
   return end == s.c_str() + s.size();
 }
 
-bool parse_int(const std::string& s, int& v) {
+bool parse_int(std::string_view s, int& v) {
   double d = 0;
   if (!parse_double(s, d) || d != std::floor(d) || std::abs(d) > 2e9) return false;
   v = static_cast<int>(d);
@@ -139,36 +132,32 @@ std::string items_csv(const std::vector<TrajectoryMetrics>& items) {
 }
 
 std::optional<std::vector<TrajectoryMetrics>> parse_items_csv(std::string_view text) {
+  if (text.empty() || text.back() != '\n') return std::nullopt;  // every line ends in '\n'
   std::vector<TrajectoryMetrics> items;
-  std::size_t from = 0;
-  bool header = true;
-  while (from < text.size()) {
-    std::size_t nl = text.find('\n', from);
-    if (nl == std::string_view::npos) return std::nullopt;  // every line ends in '\n'
-    const std::string_view line = text.substr(from, nl - from);
-    from = nl + 1;
-    if (header) {
-      if (line != kItemsHeader) return std::nullopt;
-      header = false;
-      continue;
+  try {
+    CsvReader csv(text, "items.csv");
+    if (!csv.next() || csv.line_text() != kItemsHeader) return std::nullopt;
+    while (csv.next()) {
+      const std::vector<CsvField>& f = csv.fields();
+      if (f.size() != 13) return std::nullopt;
+      TrajectoryMetrics t;
+      bool ok = parse_int(f[0].text, t.episode) && parse_int(f[1].text, t.agent);
+      if (f[2].text == to_string(Outcome::Success)) t.outcome = Outcome::Success;
+      else if (f[2].text == to_string(Outcome::Collision)) t.outcome = Outcome::Collision;
+      else if (f[2].text == to_string(Outcome::Timeout)) t.outcome = Outcome::Timeout;
+      else ok = false;
+      ok = ok && parse_double(f[3].text, t.ade) && parse_double(f[4].text, t.fde) && parse_double(f[5].text, t.mse) &&
+           parse_double(f[6].text, t.path_length_ratio) && parse_double(f[7].text, t.time_to_goal) &&
+           parse_double(f[8].text, t.expert_time_to_goal) && parse_int(f[9].text, t.separation.steps) &&
+           parse_int(f[10].text, t.separation.violation_steps) &&
+           parse_int(f[11].text, t.separation.collision_steps) && parse_double(f[12].text, t.separation.min_separation);
+      if (!ok) return std::nullopt;
+      items.push_back(t);
     }
-    const auto f = split(line, ',');
-    if (f.size() != 13) return std::nullopt;
-    TrajectoryMetrics t;
-    bool ok = parse_int(f[0], t.episode) && parse_int(f[1], t.agent);
-    if (f[2] == to_string(Outcome::Success)) t.outcome = Outcome::Success;
-    else if (f[2] == to_string(Outcome::Collision)) t.outcome = Outcome::Collision;
-    else if (f[2] == to_string(Outcome::Timeout)) t.outcome = Outcome::Timeout;
-    else ok = false;
-    ok = ok && parse_double(f[3], t.ade) && parse_double(f[4], t.fde) && parse_double(f[5], t.mse) &&
-         parse_double(f[6], t.path_length_ratio) && parse_double(f[7], t.time_to_goal) &&
-         parse_double(f[8], t.expert_time_to_goal) && parse_int(f[9], t.separation.steps) &&
-         parse_int(f[10], t.separation.violation_steps) && parse_int(f[11], t.separation.collision_steps) &&
-         parse_double(f[12], t.separation.min_separation);
-    if (!ok) return std::nullopt;
-    items.push_back(t);
+  } catch (const InputError&) {
+    return std::nullopt;  // a line too long or with too many fields
   }
-  if (header || items.empty()) return std::nullopt;
+  if (items.empty()) return std::nullopt;
   return items;
 }
 
