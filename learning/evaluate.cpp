@@ -1,19 +1,14 @@
 #include "learning/evaluate.h"
 
-#include <cmath>
+#include <vector>
 
-#include "sim/util/errors.h"
 #include "sim/eval/metrics.h"
 
 namespace cg::learn {
 
 PolicyEval evaluate_policy(const Scene& scene, const TrajectorySet& demos, const std::string& demos_path,
                            const NavPolicy& policy, const PolicyEvalOptions& options) {
-  const double dt = demos.time_step();
-  if (dt > 0.0 && std::abs(dt - scene.time_step) > 1e-9 * scene.time_step)
-    throw InputError({demos_path, 0, 0}, "demonstrations advance " + std::to_string(dt) + " s per step but scene '" +
-                                             scene.name + "' has time_step " + std::to_string(scene.time_step) +
-                                             " s; evaluation compares step by step, so the two must be equal");
+  check_demo_time_step(scene, demos, demos_path);
   const auto tasks = make_tasks(demos, options.joint);
   RolloutOptions ro;
   ro.record_training = false;

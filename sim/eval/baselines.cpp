@@ -90,14 +90,18 @@ AgentDef eval_agent_defaults(const Scene& scene) {
   return d;
 }
 
-EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, const std::string& demos_path,
-                               const std::string& algo, const ControllerFactory& factory,
-                               const EvalOptions& options) {
+void check_demo_time_step(const Scene& scene, const TrajectorySet& demos, const std::string& demos_path) {
   const double dt = demos.time_step();
   if (dt > 0.0 && std::abs(dt - scene.time_step) > 1e-9 * scene.time_step)
     throw InputError({demos_path}, "demonstrations advance " + fmt_time_step(dt) + " s per step but scene '" + scene.name +
                                        "' has time_step " + fmt_time_step(scene.time_step) +
                                        " s; evaluation compares step by step, so the two must be equal");
+}
+
+EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, const std::string& demos_path,
+                               const std::string& algo, const ControllerFactory& factory,
+                               const EvalOptions& options) {
+  check_demo_time_step(scene, demos, demos_path);
   EvalReport report;
   report.algo = algo;
   report.rollouts.has_group = demos.has_group;

@@ -77,13 +77,17 @@ struct EvalReport {
 /// explicit agent, else AgentDef{}; comfort distance the scene's.
 AgentDef eval_agent_defaults(const Scene& scene);
 
+/// Throws InputError naming `demos_path` when the demonstrations advance by another time
+/// step than scene.time_step (TrajectorySet::time_step; none known is accepted): evaluation
+/// compares a rollout with its demonstration step by step.
+void check_demo_time_step(const Scene& scene, const TrajectorySet& demos, const std::string& demos_path);
+
 /// THE ENTRY POINT FOR ANY METHOD (baselines now, learned policies through --model later):
 /// for each demonstrated (episode, agent), runs the World with that agent driven by
 /// factory(...) and the others replayed (ReplayController), until the agent reaches its
 /// goal or scene.time_limit; then scores the rollout against the demonstration. With
 /// options.joint, one run per episode with every agent driven by the method. Throws
-/// InputError naming `demos_path` when the demonstrations' time step differs from
-/// scene.time_step (steps are compared by index). Deterministic.
+/// check_demo_time_step's InputError first. Deterministic.
 EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, const std::string& demos_path,
                                const std::string& algo, const ControllerFactory& factory,
                                const EvalOptions& options = {});
