@@ -1,0 +1,109 @@
+#include "learning/gail/collect.h"
+
+#include <cstdint>
+#include <stdexcept>
+#include <vector>
+
+namespace cg::learn {
+namespace {
+
+using Mat = Eigen::MatrixXf;
+using Row = Eigen::RowVectorXf;
+
+/// The rollouts of training: stochastic samples with log-probabilities, values and the
+/// configured social penalties.
+RolloutOptions training_rollouts(const TrainConfig& cfg) {
+  RolloutOptions ro;
+  ro.mode = RolloutOptions::Mode::Sample;
+  ro.record_training = true;
+  ro.collision_terminal = cfg.collision_terminal;
+  ro.comfort_coef = cfg.comfort_coef;
+  if (cfg.comfort_distance >= 0) ro.comfort_override = cfg.comfort_distance;
+  ro.collision_penalty = cfg.collision_penalty;
+  return ro;
+}
+
+/// Appends `count` joint tasks on episodes drawn from the scene's generators; their seeds
+/// come from `pass_seed` with bit 63 set, disjoint from the small seeds of demo sets.
+void add_scene_episodes(const Scene& scene, int count, std::uint64_t pass_seed, std::vector<RolloutTask>& tasks) {
+  for (int k = 0; k < count; ++k) {
+    RolloutTask t;
+    t.scene_seed = task_seed(pass_seed ^ 0x5CE7E5EEDull, static_cast<std::uint64_t>(k)) | (1ull << 63);
+    t.episode = -1 - k;
+    const auto agents = resolve_agents(scene, *t.scene_seed);
+    for (const AgentDef& a : agents) t.learned.push_back(a.id);
+    tasks.push_back(std::move(t));
+  }
+}
+
+void append_results(const std::vector<TaskResult>& results, int dim, std::vector<float>& raw,
+                    std::vector<float>& act, std::vector<float>& logp, std::vector<float>& values,
+                    std::vector<float>& penalty, std::vector<float>& finals, Batch& b) {
+  for (const TaskResult& r : results) {
+    for (const LearnedPath& p : r.paths) {
+      if (p.steps == 0) continue;
+      PathSpan span;
+      span.begin = static_cast<Eigen::Index>(logp.size());
+      span.length = p.steps;
+      span.end = p.end;
+      b.paths.push_back(span);
+      raw.insert(raw.end(), p.obs.begin(), p.obs.end());
+      act.insert(act.end(), p.actions.begin(), p.actions.end());
+      logp.insert(logp.end(), p.logp.begin(), p.logp.end());
+      values.insert(values.end(), p.values.begin(), p.values.end());
+      penalty.insert(penalty.end(), p.penalty.begin(), p.penalty.end());
+      if (p.final_obs.size() == static_cast<size_t>(dim)) finals.insert(finals.end(), p.final_obs.begin(), p.final_obs.end());
+      else finals.insert(finals.end(), static_cast<size_t>(dim), 0.0f);
+      b.reached += p.reached ? 1 : 0;
+      b.collided += p.collided ? 1 : 0;
+      b.goal_paths += p.end == EndKind::Goal ? 1 : 0;
+    }
+  }
+}
+
+}  // namespace
+
+void normalised_mirror(const NavPolicy& policy, const Mat& raw, Mat& out) {
+  Mat m = raw;
+  for (Eigen::Index k = 0; k < m.cols(); ++k)
+    mirror_observation(policy.spec(), std::span<float>(m.col(k).data(), static_cast<size_t>(m.rows())));
+  policy.normalize(m, out);
+}
+
+Batch collect_rollouts(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> demo_tasks,
+                       const TrainConfig& cfg, const NavPolicy& policy, int iteration, int threads) {
+  const int dim = cfg.obs_spec().dim();
+  const RolloutOptions ro = training_rollouts(cfg);
+  Batch b;
+  std::vector<float> raw, act, logp, values, penalty, finals;
+  for (int pass = 0; static_cast<long>(logp.size()) < cfg.steps_per_iter; ++pass) {
+    const std::uint64_t seed = task_seed(cfg.seed, static_cast<std::uint64_t>(iteration) * 1000 + pass);
+    std::vector<RolloutTask> pass_tasks(demo_tasks.begin(), demo_tasks.end());
+    add_scene_episodes(scene, cfg.scene_episodes, seed, pass_tasks);
+    const auto results = run_tasks(scene, demos, pass_tasks, policy, ro, seed, threads);
+    const size_t before = logp.size();
+    append_results(results, dim, raw, act, logp, values, penalty, finals, b);
+    if (logp.size() == before) break;  // nothing to learn from (every task ends at once)
+  }
+  const auto N = static_cast<Eigen::Index>(logp.size());
+  if (N == 0) throw std::runtime_error("rollouts produced no samples");
+  b.raw = Eigen::Map<Mat>(raw.data(), dim, N);
+  b.act = Eigen::Map<Mat>(act.data(), 2, N);
+  b.logp = Eigen::Map<Row>(logp.data(), N);
+  b.values = Eigen::Map<Row>(values.data(), N);
+  b.penalty = Eigen::Map<Row>(penalty.data(), N);
+  const auto P = static_cast<Eigen::Index>(b.paths.size());
+  const Mat finals_raw = Eigen::Map<Mat>(finals.data(), dim, P);
+  policy.normalize(b.raw, b.obs);
+  policy.normalize(finals_raw, b.finals);
+  if (cfg.mirror_coef > 0) normalised_mirror(policy, b.raw, b.mirrored);
+  b.env_act.resize(2, N);
+  for (Eigen::Index k = 0; k < N; ++k) {
+    const Vec2 a = clip_length({b.act(0, k), b.act(1, k)}, 1.0);
+    b.env_act(0, k) = static_cast<float>(a.x);
+    b.env_act(1, k) = static_cast<float>(a.y);
+  }
+  return b;
+}
+
+}  // namespace cg::learn

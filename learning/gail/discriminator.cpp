@@ -1,0 +1,99 @@
+#include "learning/gail/discriminator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+namespace cg::learn {
+namespace {
+
+using Mat = Eigen::MatrixXf;
+
+/// Column `out_col` of `out` from observation column `obs` (normalised) and action `act`.
+void put_disc_column(const ObsSpec& spec, bool absorbing, const float* obs, const float* act,
+                     Mat& out, Eigen::Index out_col) {
+  const int sd = spec.state_dim(), wd = spec.window_len() * ObsSpec::kTuple;
+  float* o = out.col(out_col).data();
+  std::copy(obs, obs + sd, o);
+  int r = sd;
+  if (absorbing) o[r++] = 0.0f;
+  std::copy(obs + sd, obs + sd + wd, o + r);
+  r += wd;
+  o[r] = act[0];
+  o[r + 1] = act[1];
+}
+
+void put_absorbing_column(Mat& out, Eigen::Index out_col, int state_dim) {
+  out.col(out_col).setZero();
+  out(state_dim, out_col) = 1.0f;
+}
+
+/// Reward of a discriminator logit l, D = sigmoid(l) (numerically stable forms).
+float reward_of(RewardKind kind, float l) {
+  auto softplus = [](float x) { return x > 0 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x)); };
+  switch (kind) {
+    case RewardKind::NegLog1mD: return softplus(l);    // -log(1 - D)
+    case RewardKind::LogD: return -softplus(-l);       // log D
+    case RewardKind::Logit: return l;                  // log D - log(1 - D)
+  }
+  return l;
+}
+
+}  // namespace
+
+nn::DiscriminatorDef disc_def(const TrainConfig& cfg) {
+  nn::DiscriminatorDef d;
+  d.obs = network_obs(cfg.obs_spec());
+  if (cfg.absorbing) d.obs.state_dim += 1;
+  d.action_dim = 2;
+  d.lstm_hidden = cfg.disc_lstm_hidden;
+  d.hidden.assign(cfg.disc_hidden.begin(), cfg.disc_hidden.end());
+  return d;
+}
+
+nn::DiscStats update_discriminator(nn::Discriminator<float>& disc, nn::Adam<float>& adam, const TrainConfig& cfg,
+                                   const SequentialDemoBuffer& demos, const Mat& demo_obs, const Batch& b,
+                                   nn::Rng& rng) {
+  const ObsSpec spec = cfg.obs_spec();
+  const int sd = spec.state_dim();
+  const Eigen::Index N = b.size();
+  const Eigen::Index expert_pool = demos.size() + (cfg.absorbing ? demos.goal_endings() : 0);
+  const Eigen::Index policy_pool = N + (cfg.absorbing ? b.goal_paths : 0);
+  Mat ein(disc.input_rows(), cfg.disc_batch), pin(disc.input_rows(), cfg.disc_batch);
+  nn::DiscStats ds;
+  const long steps = static_cast<long>(cfg.disc_updates) * ((N + cfg.disc_batch - 1) / cfg.disc_batch);
+  for (long u = 0; u < steps; ++u) {
+    for (int j = 0; j < cfg.disc_batch; ++j) {
+      const auto e = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(expert_pool));
+      if (e < demos.size()) put_disc_column(spec, cfg.absorbing, demo_obs.col(e).data(), demos.actions().col(e).data(), ein, j);
+      else put_absorbing_column(ein, j, sd);
+      const auto p = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(policy_pool));
+      if (p < N) put_disc_column(spec, cfg.absorbing, b.obs.col(p).data(), b.env_act.col(p).data(), pin, j);
+      else put_absorbing_column(pin, j, sd);
+    }
+    disc.zero_grad();
+    ds = disc.loss(ein, pin, cfg.gp_lambda, rng);
+    if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(disc.grads(), 10.0 * cfg.max_grad_norm);
+    adam.step(disc.params(), disc.grads());
+  }
+  return ds;
+}
+
+void compute_rewards(nn::Discriminator<float>& disc, const TrainConfig& cfg, Batch& b) {
+  const ObsSpec spec = cfg.obs_spec();
+  const Eigen::Index N = b.size();
+  Mat all(disc.input_rows(), N);
+  for (Eigen::Index k = 0; k < N; ++k) put_disc_column(spec, cfg.absorbing, b.obs.col(k).data(), b.env_act.col(k).data(), all, k);
+  const Mat logits = disc.logits(all);
+  b.rewards.resize(N);
+  for (Eigen::Index k = 0; k < N; ++k) b.rewards(k) = reward_of(cfg.reward, logits(0, k)) - b.penalty(k);
+}
+
+float absorbing_state_value(nn::Discriminator<float>& disc, const TrainConfig& cfg) {
+  if (!cfg.absorbing) return 0.0f;
+  Mat in(disc.input_rows(), 1);
+  put_absorbing_column(in, 0, cfg.obs_spec().state_dim());
+  return reward_of(cfg.reward, disc.logits(in)(0, 0)) / static_cast<float>(1.0 - cfg.gamma);
+}
+
+}  // namespace cg::learn

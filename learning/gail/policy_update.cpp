@@ -1,0 +1,201 @@
+#include "learning/gail/policy_update.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <numeric>
+#include <vector>
+
+namespace cg::learn {
+namespace {
+
+using Mat = Eigen::MatrixXf;
+using Row = Eigen::RowVectorXf;
+
+/// Random permutation of 0..n-1 (Fisher-Yates on the rng's engine: portable).
+std::vector<Eigen::Index> permutation(Eigen::Index n, nn::Rng& rng) {
+  std::vector<Eigen::Index> idx(static_cast<size_t>(n));
+  std::iota(idx.begin(), idx.end(), Eigen::Index{0});
+  for (Eigen::Index i = n - 1; i > 0; --i) {
+    const auto j = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(i + 1));
+    std::swap(idx[static_cast<size_t>(i)], idx[static_cast<size_t>(j)]);
+  }
+  return idx;
+}
+
+void gather(const Mat& src, const std::vector<Eigen::Index>& idx, size_t from, size_t count, Mat& dst) {
+  dst.resize(src.rows(), static_cast<Eigen::Index>(count));
+  for (size_t k = 0; k < count; ++k) dst.col(static_cast<Eigen::Index>(k)) = src.col(idx[from + k]);
+}
+void gather(const Row& src, const std::vector<Eigen::Index>& idx, size_t from, size_t count, Row& dst) {
+  dst.resize(static_cast<Eigen::Index>(count));
+  for (size_t k = 0; k < count; ++k) dst(static_cast<Eigen::Index>(k)) = src(idx[from + k]);
+}
+
+void normalise_advantages(Row& a) {
+  if (a.size() < 2) return;
+  const float mean = a.mean();
+  const float var = (a.array() - mean).square().mean();
+  a = (a.array() - mean) / (std::sqrt(var) + 1e-8f);
+}
+
+}  // namespace
+
+double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const SequentialDemoBuffer& demos,
+                const Mat& demo_obs, const Mat& demo_mirror, nn::Rng& rng) {
+  auto& net = policy.net();
+  const auto idx = permutation(demo_obs.cols(), rng);
+  const size_t mb = static_cast<size_t>(std::max(1, cfg.minibatch));
+  Mat o, a, m;
+  double total = 0;
+  int batches = 0;
+  for (size_t from = 0; from < idx.size(); from += mb) {
+    const size_t count = std::min(mb, idx.size() - from);
+    gather(demo_obs, idx, from, count, o);
+    gather(demos.actions(), idx, from, count, a);
+    net.zero_grad();
+    total += net.bc_loss(o, a);
+    if (cfg.mirror_coef > 0) {
+      gather(demo_mirror, idx, from, count, m);
+      net.mirror_loss(o, m, static_cast<float>(cfg.mirror_coef));
+    }
+    if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(net.grads(), cfg.max_grad_norm);
+    adam.step(net.params(), net.grads());
+    ++batches;
+  }
+  return batches ? total / batches : 0.0;
+}
+
+UpdateStats trpo_update(NavPolicy& policy, const TrainConfig& cfg, const Batch& b) {
+  auto& net = policy.net();
+  const Eigen::Index P = net.policy_size(), N = net.size();
+  Row adv = b.adv;
+  normalise_advantages(adv);
+  UpdateStats st;
+  net.zero_grad();
+  const double surrogate_before = net.surrogate_loss(b.obs, b.act, b.logp, adv, true);
+  st.policy_loss = surrogate_before;
+  const Eigen::VectorXf g = net.grads().head(P);
+  const Mat mean_old = net.mean(b.obs);
+  const Eigen::VectorXf log_std_old = net.log_std();
+  // Conjugate gradient on F x = -g (F: the KL Hessian, by Fisher-vector products).
+  Eigen::VectorXf full = Eigen::VectorXf::Zero(N), fv(N);
+  auto fvp = [&](const Eigen::VectorXf& v) {
+    full.head(P) = v;
+    net.fisher_vector_product(b.obs, full, static_cast<float>(cfg.cg_damping), fv);
+    return Eigen::VectorXf(fv.head(P));
+  };
+  Eigen::VectorXf x = Eigen::VectorXf::Zero(P), r = -g, p = r;
+  float rr = r.dot(r);
+  for (int k = 0; k < cfg.cg_iters && rr > 1e-10f; ++k) {
+    const Eigen::VectorXf Ap = fvp(p);
+    const float alpha = rr / std::max(p.dot(Ap), 1e-12f);
+    x += alpha * p;
+    r -= alpha * Ap;
+    const float rr_new = r.dot(r);
+    p = r + (rr_new / rr) * p;
+    rr = rr_new;
+  }
+  const float shs = 0.5f * x.dot(fvp(x));
+  if (!(shs > 0) || !std::isfinite(shs)) {
+    st.policy_loss = 0;  // no usable direction: the policy stays, the log shows 0
+    return st;
+  }
+  const Eigen::VectorXf step = x * std::sqrt(static_cast<float>(cfg.max_kl) / shs);
+  const Eigen::VectorXf theta0 = net.params().head(P);
+  for (int k = 0; k < cfg.line_search_steps; ++k) {
+    net.params().head(P) = theta0 + std::ldexp(1.0f, -k) * step;
+    const double loss = net.surrogate_loss(b.obs, b.act, b.logp, adv, false);
+    const double kl = net.kl_loss(b.obs, mean_old, log_std_old, false);
+    if (std::isfinite(loss) && kl <= cfg.accept_kl_ratio * cfg.max_kl && loss < surrogate_before) {
+      st.policy_loss = loss;
+      st.kl = kl;
+      return st;
+    }
+  }
+  net.params().head(P) = theta0;  // no step satisfied the trust region
+  return st;
+}
+
+double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConfig& cfg, const Batch& b,
+                 nn::Rng& rng) {
+  auto& net = policy.net();
+  const Eigen::Index P = net.policy_size(), V = net.size() - P;
+  const size_t mb = static_cast<size_t>(std::max(1, cfg.minibatch));
+  Mat o;
+  Row ret;
+  double total = 0;
+  int batches = 0;
+  for (int e = 0; e < cfg.value_epochs; ++e) {
+    const auto idx = permutation(b.size(), rng);
+    for (size_t from = 0; from < idx.size(); from += mb) {
+      const size_t count = std::min(mb, idx.size() - from);
+      gather(b.obs, idx, from, count, o);
+      gather(b.ret, idx, from, count, ret);
+      net.zero_grad();
+      total += net.value_loss(o, ret);
+      Eigen::Ref<Eigen::VectorXf> gv = net.grads().tail(V);
+      if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(gv, cfg.max_grad_norm);
+      value_adam.step(net.params().tail(V), gv);
+      ++batches;
+    }
+  }
+  return batches ? total / batches : 0.0;
+}
+
+UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const Batch& b,
+                       const SequentialDemoBuffer& demos, const Mat& demo_obs, nn::Rng& rng) {
+  auto& net = policy.net();
+  nn::PpoConfig pc;
+  pc.clip = cfg.clip;
+  pc.value_coef = cfg.value_coef;
+  pc.entropy_coef = cfg.entropy_coef;
+  const size_t mb = static_cast<size_t>(std::max(1, cfg.minibatch));
+  Mat o, a, m;
+  Row lp, adv, ret, vold;
+  Eigen::VectorXf bc_grad;
+  std::vector<Eigen::Index> bc_idx(mb);
+  UpdateStats sum;
+  int batches = 0;
+  for (int e = 0; e < cfg.epochs; ++e) {
+    const auto idx = permutation(b.size(), rng);
+    for (size_t from = 0; from < idx.size(); from += mb) {
+      const size_t count = std::min(mb, idx.size() - from);
+      gather(b.obs, idx, from, count, o);
+      gather(b.act, idx, from, count, a);
+      gather(b.logp, idx, from, count, lp);
+      gather(b.adv, idx, from, count, adv);
+      gather(b.ret, idx, from, count, ret);
+      gather(b.values, idx, from, count, vold);
+      normalise_advantages(adv);
+      net.zero_grad();
+      const nn::PpoStats st = net.ppo_loss(o, a, lp, adv, ret, vold, pc);
+      if (cfg.mirror_coef > 0) {
+        gather(b.mirrored, idx, from, count, m);
+        net.mirror_loss(o, m, static_cast<float>(cfg.mirror_coef));
+      }
+      if (cfg.bc_coef > 0) {
+        // BC on as many demo samples: grads += coef * dNLL/dθ, log-std part excluded.
+        bc_grad = net.grads();
+        net.zero_grad();
+        for (size_t j = 0; j < count; ++j)
+          bc_idx[j] = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(demo_obs.cols()));
+        gather(demo_obs, bc_idx, 0, count, o);
+        gather(demos.actions(), bc_idx, 0, count, a);
+        net.bc_loss(o, a);
+        net.grad_log_std().setZero();
+        net.grads() = bc_grad + static_cast<float>(cfg.bc_coef) * net.grads();
+      }
+      if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(net.grads(), cfg.max_grad_norm);
+      adam.step(net.params(), net.grads());
+      sum.policy_loss += st.policy_loss;
+      sum.value_loss += st.value_loss;
+      sum.kl += st.approx_kl;
+      ++batches;
+    }
+  }
+  if (batches) sum.policy_loss /= batches, sum.value_loss /= batches, sum.kl /= batches;
+  return sum;
+}
+
+}  // namespace cg::learn

@@ -1,0 +1,46 @@
+#pragma once
+// Steps 5 and 6 of a GAIL iteration: the policy update, PPO-clip (Eq. 4.2; stable-baselines3's
+// PPO.train) or TRPO (Schulman et al. 2015), and the value fit; and the behaviour-cloning
+// epoch of `bc` and of every variant's warm start.
+#include <Eigen/Core>
+
+#include "learning/config.h"
+#include "learning/demo_buffer.h"
+#include "learning/gail/batch.h"
+#include "learning/nn/optim.h"
+#include "learning/policy.h"
+
+namespace cg::learn {
+
+/// Averages over the update's minibatches (TRPO: of its one step).
+struct UpdateStats {
+  double policy_loss = 0, value_loss = 0, kl = 0;
+};
+
+/// PPO: cfg.epochs passes over the batch in random minibatches of cfg.minibatch, each one
+/// Adam step on the clipped surrogate + value loss (+ the mirror loss, + cfg.bc_coef times
+/// the BC loss on as many demo samples drawn from `demo_obs`, the normalised demo buffer).
+/// Advantages are normalised per minibatch.
+UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const Batch& b,
+                       const SequentialDemoBuffer& demos, const Eigen::MatrixXf& demo_obs, nn::Rng& rng);
+
+/// TRPO's policy step: the natural gradient by cfg.cg_iters conjugate-gradient iterations
+/// on Fisher-vector products, scaled to the KL radius cfg.max_kl, then a backtracking line
+/// search that accepts the first step improving the surrogate within
+/// cfg.accept_kl_ratio * max_kl. No acceptable step leaves the policy as it was. Fills
+/// policy_loss and kl.
+UpdateStats trpo_update(NavPolicy& policy, const TrainConfig& cfg, const Batch& b);
+
+/// TRPO's value fit: cfg.value_epochs passes of Adam steps on the value head alone (the
+/// parameters after the policy's) toward b.ret. Returns the mean value loss.
+double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConfig& cfg, const Batch& b,
+                 nn::Rng& rng);
+
+/// One behaviour-cloning pass over the demo buffer in random minibatches (maximum
+/// likelihood of the expert's actions, + the mirror loss when cfg.mirror_coef > 0).
+/// `demo_obs`: the buffer's observations, normalised; `demo_mirror`: their normalised
+/// mirror (used only when mirror_coef > 0). Returns the mean negative log-likelihood.
+double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const SequentialDemoBuffer& demos,
+                const Eigen::MatrixXf& demo_obs, const Eigen::MatrixXf& demo_mirror, nn::Rng& rng);
+
+}  // namespace cg::learn
