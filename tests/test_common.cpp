@@ -52,7 +52,12 @@ std::vector<std::string> csv_lines(const std::string& text, char delimiter = ','
   std::vector<std::string> out;
   while (csv.next()) {
     std::string l = std::to_string(csv.line()) + ":";
-    for (const cg::CsvField& f : csv.fields()) l += " " + std::string(f.text) + "@" + std::to_string(f.column);
+    for (const cg::CsvField& f : csv.fields()) {
+      l += ' ';
+      l += f.text;
+      l += '@';
+      l += std::to_string(f.column);
+    }
     out.push_back(l);
   }
   return out;
@@ -95,14 +100,16 @@ TEST_CASE("CsvReader: end positions, and limits against hostile files") {
   CHECK(cg::CsvReader("a\nb", "t.csv").end_line() == 2);
   CHECK(cg::CsvReader("", "t.csv").end_line() == 1);
 
-  const std::string many(2 * cg::CsvReader::kMaxFields, ',');
-  CHECK(csv_error("x\n" + many) ==
+  std::string many = "x\n";
+  many.append(2 * cg::CsvReader::kMaxFields, ',');
+  CHECK(csv_error(many) ==
         "t.csv:2:" + std::to_string(cg::CsvReader::kMaxFields + 1) + ": line has more than " +
             std::to_string(cg::CsvReader::kMaxFields) + " fields; at most " +
             std::to_string(cg::CsvReader::kMaxFields) + " are allowed");
-  const std::string longest(cg::CsvReader::kMaxLineBytes, '7');
-  CHECK(csv_lines(longest).size() == 1);
-  CHECK(csv_error("\n" + longest + "7") == "t.csv:2:" + std::to_string(cg::CsvReader::kMaxLineBytes + 1) +
+  CHECK(csv_lines(std::string(cg::CsvReader::kMaxLineBytes, '7')).size() == 1);
+  std::string longer(cg::CsvReader::kMaxLineBytes + 2, '7');  // one byte too many on line 2
+  longer[0] = '\n';
+  CHECK(csv_error(longer) == "t.csv:2:" + std::to_string(cg::CsvReader::kMaxLineBytes + 1) +
                                              ": line is " + std::to_string(cg::CsvReader::kMaxLineBytes + 1) +
                                              " bytes long; at most " + std::to_string(cg::CsvReader::kMaxLineBytes) +
                                              " are allowed");
