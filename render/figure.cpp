@@ -579,13 +579,15 @@ std::vector<ChartBar> read_chart_csv(const std::string& path) {
   std::vector<ChartBar> bars;
   int idx[4] = {-1, -1, -1, -1};
   static constexpr std::string_view kNames[4] = {"method", "metric", "mean", "std"};
-  if (!csv.next()) throw InputError({path, 1, 1}, "empty file; a chart CSV starts with the header method,metric,mean,std");
+  if (!csv.next())
+    throw InputError({path, 1, 1}, "empty file; a chart CSV starts with the header method,metric,mean,std");
   for (std::size_t i = 0; i < csv.fields().size(); ++i)
     for (int k = 0; k < 4; ++k)
       if (csv.fields()[i].text == kNames[k]) idx[k] = static_cast<int>(i);
   for (int k = 0; k < 4; ++k)
     if (idx[k] < 0)
-      csv.fail(1, "header has no column '" + std::string(kNames[k]) + "'; a chart CSV needs the columns method,metric,mean,std");
+      csv.fail(1, "header has no column '" + std::string(kNames[k]) +
+                      "'; a chart CSV needs the columns method,metric,mean,std");
   while (csv.next()) {
     const std::vector<CsvField>& fields = csv.fields();
     ChartBar bar;

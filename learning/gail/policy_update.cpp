@@ -32,6 +32,19 @@ void gather(const Row& src, const std::vector<Eigen::Index>& idx, size_t from, s
   for (size_t k = 0; k < count; ++k) dst(static_cast<Eigen::Index>(k)) = src(idx[from + k]);
 }
 
+/// Calls step(idx, from, count) for every minibatch of `epochs` passes over n samples, each
+/// pass in a new random order drawn from `rng` just before it. Returns the minibatch count.
+template <class Step>
+int for_each_minibatch(int epochs, Eigen::Index n, int minibatch, nn::Rng& rng, Step&& step) {
+  const size_t mb = static_cast<size_t>(std::max(1, minibatch));
+  int batches = 0;
+  for (int e = 0; e < epochs; ++e) {
+    const auto idx = permutation(n, rng);
+    for (size_t from = 0; from < idx.size(); from += mb, ++batches) step(idx, from, std::min(mb, idx.size() - from));
+  }
+  return batches;
+}
+
 void normalise_advantages(Row& a) {
   if (a.size() < 2) return;
   const float mean = a.mean();
@@ -44,13 +57,9 @@ void normalise_advantages(Row& a) {
 double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const SequentialDemoBuffer& demos,
                 const Mat& demo_obs, const Mat& demo_mirror, nn::Rng& rng) {
   auto& net = policy.net();
-  const auto idx = permutation(demo_obs.cols(), rng);
-  const size_t mb = static_cast<size_t>(std::max(1, cfg.minibatch));
   Mat o, a, m;
   double total = 0;
-  int batches = 0;
-  for (size_t from = 0; from < idx.size(); from += mb) {
-    const size_t count = std::min(mb, idx.size() - from);
+  auto minibatch_step = [&](const std::vector<Eigen::Index>& idx, size_t from, size_t count) {
     gather(demo_obs, idx, from, count, o);
     gather(demos.actions(), idx, from, count, a);
     net.zero_grad();
@@ -61,8 +70,8 @@ double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg
     }
     if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(net.grads(), cfg.max_grad_norm);
     adam.step(net.params(), net.grads());
-    ++batches;
-  }
+  };
+  const int batches = for_each_minibatch(1, demo_obs.cols(), cfg.minibatch, rng, minibatch_step);
   return batches ? total / batches : 0.0;
 }
 
@@ -121,25 +130,19 @@ double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConf
                  nn::Rng& rng) {
   auto& net = policy.net();
   const Eigen::Index P = net.policy_size(), V = net.size() - P;
-  const size_t mb = static_cast<size_t>(std::max(1, cfg.minibatch));
   Mat o;
   Row ret;
   double total = 0;
-  int batches = 0;
-  for (int e = 0; e < cfg.value_epochs; ++e) {
-    const auto idx = permutation(b.size(), rng);
-    for (size_t from = 0; from < idx.size(); from += mb) {
-      const size_t count = std::min(mb, idx.size() - from);
-      gather(b.obs, idx, from, count, o);
-      gather(b.ret, idx, from, count, ret);
-      net.zero_grad();
-      total += net.value_loss(o, ret);
-      Eigen::Ref<Eigen::VectorXf> gv = net.grads().tail(V);
-      if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(gv, cfg.max_grad_norm);
-      value_adam.step(net.params().tail(V), gv);
-      ++batches;
-    }
-  }
+  auto minibatch_step = [&](const std::vector<Eigen::Index>& idx, size_t from, size_t count) {
+    gather(b.obs, idx, from, count, o);
+    gather(b.ret, idx, from, count, ret);
+    net.zero_grad();
+    total += net.value_loss(o, ret);
+    Eigen::Ref<Eigen::VectorXf> gv = net.grads().tail(V);
+    if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(gv, cfg.max_grad_norm);
+    value_adam.step(net.params().tail(V), gv);
+  };
+  const int batches = for_each_minibatch(cfg.value_epochs, b.size(), cfg.minibatch, rng, minibatch_step);
   return batches ? total / batches : 0.0;
 }
 
@@ -150,50 +153,44 @@ UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConf
   pc.clip = cfg.clip;
   pc.value_coef = cfg.value_coef;
   pc.entropy_coef = cfg.entropy_coef;
-  const size_t mb = static_cast<size_t>(std::max(1, cfg.minibatch));
   Mat o, a, m;
   Row lp, adv, ret, vold;
   Eigen::VectorXf bc_grad;
-  std::vector<Eigen::Index> bc_idx(mb);
+  std::vector<Eigen::Index> bc_idx(static_cast<size_t>(std::max(1, cfg.minibatch)));
   UpdateStats sum;
-  int batches = 0;
-  for (int e = 0; e < cfg.epochs; ++e) {
-    const auto idx = permutation(b.size(), rng);
-    for (size_t from = 0; from < idx.size(); from += mb) {
-      const size_t count = std::min(mb, idx.size() - from);
-      gather(b.obs, idx, from, count, o);
-      gather(b.act, idx, from, count, a);
-      gather(b.logp, idx, from, count, lp);
-      gather(b.adv, idx, from, count, adv);
-      gather(b.ret, idx, from, count, ret);
-      gather(b.values, idx, from, count, vold);
-      normalise_advantages(adv);
-      net.zero_grad();
-      const nn::PpoStats st = net.ppo_loss(o, a, lp, adv, ret, vold, pc);
-      if (cfg.mirror_coef > 0) {
-        gather(b.mirrored, idx, from, count, m);
-        net.mirror_loss(o, m, static_cast<float>(cfg.mirror_coef));
-      }
-      if (cfg.bc_coef > 0) {
-        // BC on as many demo samples: grads += coef * dNLL/dθ, log-std part excluded.
-        bc_grad = net.grads();
-        net.zero_grad();
-        for (size_t j = 0; j < count; ++j)
-          bc_idx[j] = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(demo_obs.cols()));
-        gather(demo_obs, bc_idx, 0, count, o);
-        gather(demos.actions(), bc_idx, 0, count, a);
-        net.bc_loss(o, a);
-        net.grad_log_std().setZero();
-        net.grads() = bc_grad + static_cast<float>(cfg.bc_coef) * net.grads();
-      }
-      if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(net.grads(), cfg.max_grad_norm);
-      adam.step(net.params(), net.grads());
-      sum.policy_loss += st.policy_loss;
-      sum.value_loss += st.value_loss;
-      sum.kl += st.approx_kl;
-      ++batches;
+  auto minibatch_step = [&](const std::vector<Eigen::Index>& idx, size_t from, size_t count) {
+    gather(b.obs, idx, from, count, o);
+    gather(b.act, idx, from, count, a);
+    gather(b.logp, idx, from, count, lp);
+    gather(b.adv, idx, from, count, adv);
+    gather(b.ret, idx, from, count, ret);
+    gather(b.values, idx, from, count, vold);
+    normalise_advantages(adv);
+    net.zero_grad();
+    const nn::PpoStats st = net.ppo_loss(o, a, lp, adv, ret, vold, pc);
+    if (cfg.mirror_coef > 0) {
+      gather(b.mirrored, idx, from, count, m);
+      net.mirror_loss(o, m, static_cast<float>(cfg.mirror_coef));
     }
-  }
+    if (cfg.bc_coef > 0) {
+      // BC on as many demo samples: grads += coef * dNLL/dθ, log-std part excluded.
+      bc_grad = net.grads();
+      net.zero_grad();
+      for (size_t j = 0; j < count; ++j)
+        bc_idx[j] = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(demo_obs.cols()));
+      gather(demo_obs, bc_idx, 0, count, o);
+      gather(demos.actions(), bc_idx, 0, count, a);
+      net.bc_loss(o, a);
+      net.grad_log_std().setZero();
+      net.grads() = bc_grad + static_cast<float>(cfg.bc_coef) * net.grads();
+    }
+    if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(net.grads(), cfg.max_grad_norm);
+    adam.step(net.params(), net.grads());
+    sum.policy_loss += st.policy_loss;
+    sum.value_loss += st.value_loss;
+    sum.kl += st.approx_kl;
+  };
+  const int batches = for_each_minibatch(cfg.epochs, b.size(), cfg.minibatch, rng, minibatch_step);
   if (batches) sum.policy_loss /= batches, sum.value_loss /= batches, sum.kl /= batches;
   return sum;
 }

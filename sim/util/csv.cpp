@@ -70,6 +70,8 @@ void CsvReader::split() {
 
 int CsvReader::end_line() const { return static_cast<int>(std::count(text_.begin(), text_.end(), '\n')) + 1; }
 
-void CsvReader::fail(int column, const std::string& message) const { throw InputError({path_, line_, column}, message); }
+void CsvReader::fail(int column, const std::string& message) const {
+  throw InputError({path_, line_, column}, message);
+}
 
 }  // namespace cg
