@@ -97,6 +97,9 @@ TEST_CASE("CsvReader: end positions, and limits against hostile files") {
   CHECK_FALSE(csv.next());
   CHECK(csv.line() == 3);      // the last line read, blank or not
   CHECK(csv.end_line() == 4);  // the text ends after a newline
+  cg::CsvReader crlf("a,b\r\n", "t.csv");
+  REQUIRE(crlf.next());
+  CHECK(crlf.end_column() == 4);  // the '\r' belongs to the line ending
   CHECK(cg::CsvReader("a\nb", "t.csv").end_line() == 2);
   CHECK(cg::CsvReader("", "t.csv").end_line() == 1);
 

@@ -2,6 +2,7 @@
 // training configuration, policy checkpoints, rollouts and training determinism.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -16,6 +17,7 @@
 #include "learning/trainer.h"
 #include "sim/episode.h"
 #include "sim/experts/experts.h"
+#include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
@@ -388,6 +390,23 @@ TEST_CASE("--resume continues a run exactly where it stopped") {
   const NavPolicy a = NavPolicy::load((dir / "whole" / "model.ckpt").string());
   const NavPolicy b = NavPolicy::load((dir / "split" / "model.ckpt").string());
   CHECK((a.net().params().array() == b.net().params().array()).all());
+  // Both logs hold a row per iteration (the resumed one: those before the stop, read back).
+  auto lines = [](const fs::path& p) {
+    const std::string t = cg::read_file(p.string());
+    return std::count(t.begin(), t.end(), '\n');
+  };
+  CHECK(lines(dir / "split" / "train_log.csv") == lines(dir / "whole" / "train_log.csv"));
+  CHECK(lines(dir / "whole" / "train_log.csv") == 1 + s.iterations);
+  // Every input is read before any output is written: a bad state.ckpt leaves the model
+  // directory as it was.
+  fs::copy(dir / "split", dir / "broken");
+  cg::write_file_atomic((dir / "broken" / "state.ckpt").string(), "not a checkpoint");
+  const std::string saved_config = cg::read_file((dir / "broken" / "config.toml").string());
+  TrainRequest broken = r;
+  broken.out_dir = (dir / "broken").string();
+  broken.steps_override = 1200;
+  CHECK_THROWS_AS(train(broken), cg::InputError);
+  CHECK(cg::read_file((dir / "broken" / "config.toml").string()) == saved_config);
   // ... and the anneal is in effect: without it the same run ends elsewhere.
   r.resume = false;
   r.config.lr_anneal = false;
