@@ -3,7 +3,8 @@
 // every demonstration's start, update the discriminator on policy vs expert
 // (observation, action) pairs (Eq. 4.1), turn it into rewards, estimate advantages with
 // GAE, and improve the policy with PPO-clip (Eq. 4.2) or TRPO. `bc` and the optional
-// warm start fit the policy to the Sequential DemoBuffer by maximum likelihood.
+// warm start fit the policy to the Sequential DemoBuffer by maximum likelihood. The steps
+// of an iteration are the functions of learning/gail/ (docs/learning.md lists them).
 //
 // MODEL_DIR holds: config.toml (the resolved configuration), model.ckpt (the policy),
 // state.ckpt (optimisers, discriminator, counters: what --resume needs), train_log.csv.
