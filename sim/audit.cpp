@@ -14,6 +14,11 @@
 // episode's minimum separation), while far pairs are pruned: O(n log n) per step.
 // Candidates get fcl::distance; a non-positive answer (FCL's specialised sphere routines
 // return -1 on contact) is replaced by -penetration depth from fcl::collide's contact.
+//
+// Swept (between samples): an agent that moved m metres since the previous step can have
+// touched, in between, only what is now within m of it (two agents: within the sum of both
+// moves), so the traversal's floor grows by twice the largest move of the step and the
+// candidates get the exact closest approach of their linear motions.
 #include "sim/audit.h"
 
 #include <algorithm>
@@ -25,6 +30,7 @@
 
 #include <fcl/fcl.h>
 
+#include "sim/scene_geometry.h"
 #include "sim/util/atomic_file.h"
 
 namespace cg {
@@ -145,9 +151,61 @@ struct Pending {
   int i = 0;
   int j = 0;
   double distance = 0;
+  double t = 0;  ///< s
 };
 
+/// The first s in (0, s_neg] where a convex f, >= 0 at 0 and < 0 at s_neg, becomes < 0
+/// (bisection to 2^-60).
+template <class F>
+double first_negative(F f, double s_neg) {
+  double lo = 0.0, hi = s_neg;
+  for (int it = 0; it < 60; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (f(mid) < 0.0 ? hi : lo) = mid;
+  }
+  return hi;
+}
+
 }  // namespace
+
+std::optional<SweptContact> swept_disc_contact(Vec2 a0, Vec2 a1, double ra, Vec2 b0, Vec2 b1, double rb) {
+  // Relative centre d(s) = d0 + s e, s in [0, 1]; contact when |d(s)| < R = ra + rb.
+  const Vec2 d0 = b0 - a0, e = (b1 - b0) - (a1 - a0);
+  const double R = ra + rb;
+  if (norm(d0) - R < 0.0) return std::nullopt;  // already in contact: the previous step's
+  const double ee = norm_sq(e);
+  if (ee == 0.0) return std::nullopt;  // no relative motion: as at s = 0
+  const double s_min = std::clamp(-dot(d0, e) / ee, 0.0, 1.0);  // closest approach
+  const double closest = norm(d0 + s_min * e) - R;
+  if (!(closest < 0.0)) return std::nullopt;
+  // |d0 + s e|^2 = R^2: the smaller root (ee s^2 + 2 b s + c = 0, c >= 0, b < 0 here).
+  const double b = dot(d0, e), c = norm_sq(d0) - R * R;
+  const double s = std::clamp(c / (-b + std::sqrt(std::max(0.0, b * b - ee * c))), 0.0, s_min);
+  return SweptContact{s, closest};
+}
+
+std::optional<SweptContact> swept_obstacle_contact(Vec2 p0, Vec2 p1, double r, const Obstacle& obstacle) {
+  const auto f = [&](double s) { return obstacle_signed_distance(obstacle, p0 + s * (p1 - p0)) - r; };
+  if (f(0.0) < 0.0) return std::nullopt;
+  // Golden-section search for the minimum of the convex f on [0, 1].
+  constexpr double kInvPhi = 0.6180339887498949;
+  double lo = 0.0, hi = 1.0;
+  double x1 = hi - kInvPhi * (hi - lo), x2 = lo + kInvPhi * (hi - lo);
+  double f1 = f(x1), f2 = f(x2);
+  while (hi - lo > 1e-12) {
+    if (f1 <= f2) {
+      hi = x2, x2 = x1, f2 = f1;
+      x1 = hi - kInvPhi * (hi - lo), f1 = f(x1);
+    } else {
+      lo = x1, x1 = x2, f1 = f2;
+      x2 = lo + kInvPhi * (hi - lo), f2 = f(x2);
+    }
+  }
+  double s_min = 0.5 * (lo + hi), closest = f(s_min);
+  if (const double end = f(1.0); end < closest) s_min = 1.0, closest = end;
+  if (!(closest < 0.0)) return std::nullopt;
+  return SweptContact{first_negative(f, s_min), closest};
+}
 
 struct ComfortAudit::Impl {
   std::vector<std::unique_ptr<CollisionObjectd>> obstacle_objects;
@@ -158,16 +216,50 @@ struct ComfortAudit::Impl {
   std::vector<std::unique_ptr<CollisionObjectd>> agent_objects;
   fcl::DynamicAABBTreeCollisionManagerd agent_manager;
   std::optional<double> comfort_override;
+  /// The obstacles as given (polygons counter-clockwise), for the swept check.
+  std::vector<Obstacle> obstacles;
+  bool swept = true;
+
+  /// The previous check_step of the same episode (swept check).
+  int prev_episode = -1;
+  double prev_t = 0;                ///< s
+  std::vector<Vec2> prev_pos;       ///< m, per agent index
+  std::vector<char> prev_present;   ///< per agent index: audited in the previous step
+  std::vector<double> moved;        ///< m, per agent index: distance since then (0 if absent)
 
   // Per-step inputs and scratch, read by the FCL callbacks.
   std::span<const char> active;
+  std::span<const Vec2> pos;
+  double t = 0;                ///< s: this step's time
+  double sweep_margin = 0;     ///< m: twice the largest move since the previous step
   double floor_threshold = 0;  ///< m: largest comfort distance of the step (> 0).
   double best_separation = kInf;
+  /// m: smallest distance of an agent-agent event, collisions between samples included.
+  double best_swept = kInf;
   std::vector<double> comfort_buf;
   std::vector<Pending> pending;
   std::vector<AuditEvent> events;
 
   bool is_active(int i) const { return active.empty() || active[i] != 0; }
+  bool was_present(int i) const { return swept && i < static_cast<int>(prev_present.size()) && prev_present[i]; }
+  /// A collision between the previous step and this one, of agents i and j, apart at both.
+  std::optional<SweptContact> swept_agents(int i, int j) const {
+    if (!was_present(i) || !was_present(j)) return std::nullopt;
+    return swept_disc_contact(prev_pos[i], pos[i], spheres[i]->radius, prev_pos[j], pos[j], spheres[j]->radius);
+  }
+  std::optional<SweptContact> swept_obstacle(int i, int k) const {
+    if (!was_present(i) || moved[i] == 0.0) return std::nullopt;
+    return swept_obstacle_contact(prev_pos[i], pos[i], spheres[i]->radius, obstacles[k]);
+  }
+  /// The pending event of a candidate pair at surface distance d (m) now: a collision now,
+  /// else one between samples, else a comfort violation; nullopt when none.
+  template <class Swept>
+  std::optional<Pending> classify(int i, int j, double d, double comfort, Swept swept_contact) const {
+    if (d >= 0.0)
+      if (const auto hit = swept_contact()) return Pending{i, j, hit->distance, prev_t + hit->s * (t - prev_t)};
+    if (d < comfort) return Pending{i, j, d, t};
+    return std::nullopt;
+  }
   double comfort_of(int i) const { return comfort_buf[i]; }
 
   bool needs_build = true;  ///< the agent tree must be built from the current poses.
@@ -231,7 +323,12 @@ struct ComfortAudit::Impl {
       if (o1->getAABB().distance(o2->getAABB()) < threshold) {
         const double d = exact_distance(o1, o2);
         self->best_separation = std::min(self->best_separation, d);
-        if (d < std::max(self->comfort_of(i), self->comfort_of(j))) self->pending.push_back({i, j, d});
+        const double comfort = std::max(self->comfort_of(i), self->comfort_of(j));
+        const auto p = self->classify(i, j, d, comfort, [&] { return self->swept_agents(i, j); });
+        if (p) {
+          self->pending.push_back(*p);
+          self->best_swept = std::min(self->best_swept, p->distance);
+        }
       }
     }
     dist = std::max(self->best_separation, self->floor_threshold);
@@ -243,7 +340,7 @@ struct ComfortAudit::Impl {
     int i = untag(o1), k = untag(o2);
     if (i < 0) std::swap(i, k);
     // At least 1e-9 m, so an overlap is visited even with a comfort distance of 0.
-    const double reach = std::max(self->comfort_of(i), 1e-9);
+    const double reach = std::max({self->comfort_of(i), self->was_present(i) ? self->moved[i] : 0.0, 1e-9});
     if (self->is_active(i) && o1->getAABB().distance(o2->getAABB()) < reach) {
       const CollisionObjectd* agent = untag(o1) >= 0 ? o1 : o2;
       double d = exact_distance(o1, o2);
@@ -252,7 +349,9 @@ struct ComfortAudit::Impl {
         const Vector3d c = agent->getTranslation();
         d = disc_polygon_distance({c.x(), c.y()}, self->spheres[i]->radius, poly);
       }
-      if (d < self->comfort_of(i)) self->pending.push_back({i, k, d});
+      const int index = -1 - k;
+      const auto p = self->classify(i, k, d, self->comfort_of(i), [&] { return self->swept_obstacle(i, index); });
+      if (p) self->pending.push_back(*p);
     }
     dist = self->floor_threshold;
     return false;
@@ -262,6 +361,9 @@ struct ComfortAudit::Impl {
 ComfortAudit::ComfortAudit(std::span<const Obstacle> obstacles) : impl_(std::make_unique<Impl>()) {
   std::vector<CollisionObjectd*> objs;
   for (std::size_t k = 0; k < obstacles.size(); ++k) {
+    Obstacle ob = obstacles[k];
+    if (ob.vertices.size() > 2) ob.vertices = counter_clockwise(std::move(ob.vertices));
+    impl_->obstacles.push_back(std::move(ob));
     auto o = make_obstacle(obstacles[k]);
     o->setUserData(tag(obstacle_code(static_cast<int>(k))));
     const bool convex = o->getObjectType() == fcl::OT_GEOM && o->getNodeType() == fcl::GEOM_CONVEX;
@@ -282,6 +384,8 @@ void ComfortAudit::set_comfort_override(std::optional<double> d) {
   if (d && !(std::isfinite(*d) && *d >= 0)) throw std::invalid_argument("audit: comfort distance must be finite and >= 0");
   impl_->comfort_override = d;
 }
+
+void ComfortAudit::set_swept(bool swept) { impl_->swept = swept; }
 
 void ComfortAudit::check_step(int episode, int step, double t, std::span<const Vec2> pos,
                               std::span<const double> radius, std::span<const double> comfort,
@@ -316,9 +420,22 @@ void ComfortAudit::check_step(int episode, int step, double t, std::span<const V
   }
   m.build_or_update();
 
+  // Moves since the previous step of this episode (a new episode starts afresh).
+  if (episode != m.prev_episode) m.prev_present.clear();
+  m.moved.assign(n, 0.0);
+  double max_moved = 0;
+  for (int i = 0; i < n; ++i) {
+    if (!m.was_present(i) || !m.is_active(i)) continue;
+    m.moved[i] = norm(pos[i] - m.prev_pos[i]);
+    max_moved = std::max(max_moved, m.moved[i]);
+  }
+  m.pos = pos;
+  m.t = t;
+
   // Strictly positive, so overlapping AABBs (distance 0) are never pruned.
-  m.floor_threshold = std::max(cmax, 1e-9);
+  m.floor_threshold = std::max({cmax, 2.0 * max_moved, 1e-9});
   m.best_separation = kInf;
+  m.best_swept = kInf;
   m.pending.clear();
   m.agent_manager.distance(&m, &Impl::agent_agent);
   if (!m.obstacle_objects.empty()) m.agent_manager.distance(&m.obstacle_manager, &m, &Impl::agent_obstacle);
@@ -328,7 +445,7 @@ void ComfortAudit::check_step(int episode, int step, double t, std::span<const V
   std::vector<AuditEvent>& events = m.events;
   events.clear();
   for (const Pending& p : m.pending) {
-    AuditEvent e{episode, step, t, id_of(p.i), 0, p.distance};
+    AuditEvent e{episode, step, p.t, id_of(p.i), 0, p.distance};
     if (p.j >= 0) {
       e.b = id_of(p.j);
       if (e.b < e.a) std::swap(e.a, e.b);
@@ -369,8 +486,14 @@ void ComfortAudit::check_step(int episode, int step, double t, std::span<const V
   }
   ep.collision_steps += any_collision;
   ep.violation_steps += any_violation;
-  ep.min_separation = std::min(ep.min_separation, m.best_separation);
+  ep.min_separation = std::min({ep.min_separation, m.best_separation, m.best_swept});
   report.agents = std::max(report.agents, n);
+
+  m.prev_episode = episode;
+  m.prev_t = t;
+  m.prev_pos.assign(pos.begin(), pos.end());
+  m.prev_present.resize(n);
+  for (int i = 0; i < n; ++i) m.prev_present[i] = m.is_active(i);
 }
 
 int AuditReport::num_steps() const {
@@ -459,10 +582,12 @@ std::string AuditReport::to_text() const {
 
 void AuditReport::write_json(const std::string& path) const { write_file_atomic(path, to_json().dump(2) + "\n"); }
 
-AuditReport audit_trajectories(const TrajectorySet& set, std::span<const Obstacle> obstacles, double comfort) {
+AuditReport audit_trajectories(const TrajectorySet& set, std::span<const Obstacle> obstacles, double comfort,
+                               bool swept) {
   if (!(std::isfinite(comfort) && comfort >= 0)) throw std::invalid_argument("audit: comfort distance must be finite and >= 0");
   ComfortAudit audit(obstacles);
   audit.set_comfort_override(comfort);
+  audit.set_swept(swept);
   AuditReport report;
   std::vector<Vec2> pos;
   std::vector<double> radius;

@@ -2,8 +2,10 @@
 // Collision and comfort audit on FCL (docs/audit.md). For every control step it finds each
 // pair closer than its comfort distance, agent-agent and agent-obstacle, with FCL's
 // DynamicAABBTreeCollisionManager as broad phase and fcl::distance on candidate pairs.
-//   collision:          surface distance d < 0               (d = -penetration depth)
-//   comfort violation:  0 <= d < comfort distance of the pair
+//   collision:          surface distance d < 0 at the step   (d = -penetration depth),
+//                       or (swept, the default) the discs, moving linearly from the
+//                       previous step's positions, overlap at some moment in between
+//   comfort violation:  0 <= d < comfort distance of the pair, at the step
 // A pair's comfort distance is the larger of the two agents' (CrowdNav's discomfort_dist,
 // 0.2 m, by default); an agent-obstacle pair uses the agent's. A pair counts once per step.
 // Usable inside a simulation loop: FCL objects persist between steps, a 6-agent step costs
@@ -26,18 +28,19 @@ namespace cg {
 /// CrowdNav's discomfort distance (m), the default comfort distance.
 inline constexpr double kDefaultComfortDistance = 0.2;
 
-/// Encodes obstacle k (index into the obstacle list) as an event's `b`: -1 - k.
-constexpr int obstacle_code(int k) { return -1 - k; }
-
 /// One collision or comfort violation of one pair at one step.
 struct AuditEvent {
   int episode = 0;
   int step = 0;
-  double t = 0.0;         ///< s
+  /// s: the step's time; for a collision found between samples (swept), the moment of
+  /// first contact after the previous step.
+  double t = 0.0;
   int a = 0;              ///< agent id; the smaller id of an agent-agent pair.
   int b = 0;              ///< agent id (> a), or obstacle_code(k) < 0 for obstacle k.
                           ///< JSON writes an obstacle as the string "obstacle:K".
-  double distance = 0.0;  ///< m: surface distance, negative = penetration depth.
+  /// m: surface distance, negative = penetration depth; for a collision between samples,
+  /// the minimum over the motion since the previous step.
+  double distance = 0.0;
 
   bool with_obstacle() const { return b < 0; }
   int obstacle_index() const { return -1 - b; }  ///< valid when with_obstacle().
@@ -51,7 +54,8 @@ struct EpisodeAudit {
   int violation_steps = 0;       ///< steps with >= 1 comfort violation.
   int collision_steps = 0;       ///< steps with >= 1 collision.
   /// m: minimum agent-agent surface distance over all steps (obstacles excluded; negative
-  /// when agents overlapped); +infinity when no step had two active agents.
+  /// when agents overlapped, at a step or between samples); +infinity when no step had two
+  /// active agents.
   double min_separation = std::numeric_limits<double>::infinity();
 };
 
@@ -97,12 +101,17 @@ class ComfortAudit {
 
   /// When set, every agent's comfort distance (m) is replaced by `d` (the --comfort flag).
   void set_comfort_override(std::optional<double> d);
+  /// true (default): collisions also between samples, on the linear motion from the
+  /// previous check_step of the same episode; false: at the samples only (--sampled).
+  void set_swept(bool swept);
 
   /// Audits one step of `n = pos.size()` agents. radius (m) and comfort (m) have n entries
   /// (comfort may be empty: kDefaultComfortDistance, or the override); active may be empty
   /// (all active) or have n entries (0 = removed, ignored). ids may be empty (agent i is
   /// id i) or give each agent's id. Events are appended to `report`; the step is counted in
-  /// the episode `episode` (a new EpisodeAudit when it differs from the last one).
+  /// the episode `episode` (a new EpisodeAudit when it differs from the last one). Swept:
+  /// agent index i must be the same agent as in the previous call of the same episode;
+  /// a pair present in both calls and apart at both is checked over the motion between.
   /// Throws std::invalid_argument on mismatched sizes or non-finite inputs.
   void check_step(int episode, int step, double t, std::span<const Vec2> pos,
                   std::span<const double> radius, std::span<const double> comfort,
@@ -115,8 +124,24 @@ class ComfortAudit {
 };
 
 /// Audits every step of every episode in `set`. A step's agents are those with a row at
-/// that step. Comfort distance `comfort` (m) for every agent.
+/// that step. Comfort distance `comfort` (m) for every agent. `swept`: ComfortAudit::set_swept.
 AuditReport audit_trajectories(const TrajectorySet& set, std::span<const Obstacle> obstacles = {},
-                               double comfort = kDefaultComfortDistance);
+                               double comfort = kDefaultComfortDistance, bool swept = true);
+
+/// A contact between two samples: the fraction s in (0, 1] of the interval at which the
+/// surfaces first touch, and the minimum surface distance (m, < 0) over the interval.
+struct SweptContact {
+  double s = 0.0;
+  double distance = 0.0;
+};
+/// Two discs moving linearly over one interval, a from a0 to a1 and b from b0 to b1 (m),
+/// radii ra and rb (m): the exact closest approach. nullopt unless the discs are apart (or
+/// touching) at s = 0 and overlap (surface distance < 0) at some s in (0, 1]; touching
+/// without overlap (a tangent pass) is not a contact.
+std::optional<SweptContact> swept_disc_contact(Vec2 a0, Vec2 a1, double ra, Vec2 b0, Vec2 b1, double rb);
+/// A disc of radius r (m) moving linearly from p0 to p1 against a static obstacle (segment,
+/// or convex counter-clockwise polygon), same contract: the signed distance along the motion
+/// is convex, minimised by golden-section search to 1e-12 of the interval.
+std::optional<SweptContact> swept_obstacle_contact(Vec2 p0, Vec2 p1, double r, const Obstacle& obstacle);
 
 }  // namespace cg

@@ -118,6 +118,7 @@ EpisodeResult run_world(World& world, std::span<Controller* const> controllers, 
     if (hook) hook(world, actions);
   }
   result.steps = world.step_index();
+  result.contacts = world.contacts();
 
   result.agents.resize(n);
   const double limit = world.scene().time_limit;

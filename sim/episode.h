@@ -41,6 +41,7 @@ struct EpisodeResult {
   int steps = 0;                           ///< control steps taken.
   std::vector<AgentTrajectory> trajectories;  ///< by agent id (empty when not recorded).
   std::vector<AgentOutcome> agents;        ///< by agent id.
+  std::vector<Contact> contacts;           ///< every contact the World resolved (World::contacts).
   AuditReport audit;                       ///< this episode's audit (empty when off).
 };
 

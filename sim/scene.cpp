@@ -38,7 +38,7 @@ constexpr std::string_view kTopKeys[] = {"name",   "time_step",    "time_limit",
 constexpr std::string_view kBoundsKeys[] = {"xmin", "ymin", "xmax", "ymax"};
 constexpr std::string_view kObstacleTypes[] = {"segment", "box", "polygon"};
 constexpr std::string_view kOrcaKeys[] = {"neighbor_dist", "max_neighbors", "time_horizon", "time_horizon_obst",
-                            "radius_margin"};
+                            "radius_margin", "stopped_as_obstacle"};
 constexpr std::string_view kSocialForceKeys[] = {"relaxation_time", "agent_strength", "agent_range",
                                    "wall_strength",   "wall_range",     "fov_degrees",
                                    "fov_weight",      "max_speed_factor"};
@@ -387,6 +387,7 @@ OrcaParams read_orca(const Reader& r, const toml::table& t) {
   p.time_horizon = r.number(t, "time_horizon", p.time_horizon, Sign::Positive, "s");
   p.time_horizon_obst = r.number(t, "time_horizon_obst", p.time_horizon_obst, Sign::Positive, "s");
   p.radius_margin = r.number(t, "radius_margin", p.radius_margin, Sign::NonNegative, "m");
+  p.stopped_as_obstacle = r.boolean(t, "stopped_as_obstacle", p.stopped_as_obstacle);
   return p;
 }
 

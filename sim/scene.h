@@ -30,6 +30,10 @@ struct Obstacle {
   SourcePos where;  ///< where it was defined, for error messages.
 };
 
+/// Encodes obstacle k (index into Scene::obstacles) where an agent id is expected, as the
+/// `b` of a contact or audit event: -1 - k.
+constexpr int obstacle_code(int k) { return -1 - k; }
+
 /// Axis-aligned world bounds (metres).
 struct Bounds {
   double xmin = 0, ymin = 0, xmax = 0, ymax = 0;

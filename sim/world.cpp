@@ -1,6 +1,8 @@
 // The World on Box2D 2.4: agents are circle bodies driven by velocity, obstacles static
 // bodies; contacts are resolved by Box2D's solver (with continuous collision between
-// agents), so nothing passes through anything else.
+// agents), so nothing passes through anything else. Every shape is the true one (agent
+// radius; obstacle polygons and edges without Box2D's 0.01 m polygon skin), and after every
+// substep the overlapping pairs are recorded as contacts with their exact depth.
 #include "sim/world.h"
 
 #include <box2d/box2d.h>
@@ -8,8 +10,12 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <string>
+#include <tuple>
+
+#include "sim/scene_geometry.h"
 
 namespace cg {
 namespace {
@@ -51,20 +57,23 @@ double twice_area(const std::vector<Vec2>& v) {
   return a;
 }
 
-/// Adds one static fixture per convex piece of `ob` to `body`.
-void add_obstacle(b2Body* body, const Obstacle& ob) {
+/// Adds one static fixture per convex piece of `ob` to `body`; each fixture's user data is
+/// the obstacle's index `k`.
+void add_obstacle(b2Body* body, const Obstacle& ob, int k) {
   const auto& v = ob.vertices;
   for (const Vec2& p : v)
     if (!is_finite(p)) throw InputError(ob.where, "obstacle vertex is not finite; coordinates must be finite numbers");
   b2FixtureDef fd;
   fd.friction = 0.0f;
   fd.restitution = 0.0f;
+  fd.userData.pointer = static_cast<uintptr_t>(k);
   if (ob.kind == Obstacle::Kind::Segment) {
     if (v.size() != 2) throw InputError(ob.where, "a segment needs exactly 2 end points");
     if (norm(v[1] - v[0]) < b2_linearSlop)
       throw InputError(ob.where, "segment end points coincide; they must be at least 0.005 m apart");
     b2EdgeShape edge;
     edge.SetTwoSided(to_b2(v[0]), to_b2(v[1]));
+    edge.m_radius = 0.0f;  // the true segment: contact means a true overlap
     fd.shape = &edge;
     body->CreateFixture(&fd);
     return;
@@ -83,10 +92,23 @@ void add_obstacle(b2Body* body, const Obstacle& ob) {
     for (std::size_t i = first; i <= last; ++i) pts[n++] = to_b2(v[i]);
     b2PolygonShape poly;
     poly.Set(pts, n);
+    poly.m_radius = 0.0f;  // the true polygon, without Box2D's 0.01 m skin
     fd.shape = &poly;
     body->CreateFixture(&fd);
   }
 }
+
+/// Orders contacts by (step, a, b), agents before obstacles, then by time.
+auto contact_key(const Contact& c) { return std::make_tuple(c.step, c.a, c.b < 0, c.b < 0 ? -c.b : c.b, c.t); }
+
+/// Collects the fixtures whose (fat) AABB overlaps a query box.
+struct FixtureQuery : b2QueryCallback {
+  std::vector<b2Fixture*> found;
+  bool ReportFixture(b2Fixture* f) override {
+    found.push_back(f);
+    return true;
+  }
+};
 
 }  // namespace
 
@@ -100,8 +122,92 @@ struct World::Impl {
   std::vector<char> has_replay_target;
   std::vector<char> is_replay;
   std::vector<b2Vec2> command;        ///< m/s, per agent, for the current step.
+  b2Body* walls = nullptr;            ///< the static body of all obstacles (or nullptr).
+  std::vector<Contact> contacts;      ///< every step's, see World::contacts().
+  std::vector<Contact> step_overlaps; ///< this step's, one per pair and substep.
+  /// Overlaps of a stopped agent with a wall or another stopped agent: Box2D builds no
+  /// contact between such bodies, and neither moves again, so each lasts to the end.
+  std::vector<Contact> resting;
   int step_index = 0;
   double time = 0.0;
+
+  /// The agent id of an agent's fixture, obstacle_code(k) of obstacle k's.
+  int code_of(b2Fixture* f) const {
+    if (f->GetBody() == walls) return obstacle_code(static_cast<int>(f->GetUserData().pointer));
+    return static_cast<int>(f->GetBody()->GetUserData().pointer);
+  }
+  /// Surface distance (m) of agent i to agent or obstacle `code`, in double from Box2D's
+  /// positions: negative = overlap. Agent pairs as the audit computes them (sim/audit.h).
+  double surface_distance(int i, int code) const {
+    const Vec2 p = from_b2(bodies[i]->GetPosition());
+    if (code < 0) return obstacle_signed_distance(scene->obstacles[-1 - code], p) - agents[i].radius;
+    return norm(from_b2(bodies[code]->GetPosition()) - p) - (agents[i].radius + agents[code].radius);
+  }
+  /// The overlap of fixtures f and g (if any) as a contact at time t (s) of the next step.
+  std::optional<Contact> overlap(b2Fixture* f, b2Fixture* g, double t) const {
+    int a = code_of(f), b = code_of(g);
+    if (a < 0) std::swap(a, b);
+    if (a < 0 || a == b) return std::nullopt;  // two wall pieces, or the agent itself
+    if (b >= 0 && b < a) std::swap(a, b);
+    const double d = surface_distance(a, b);
+    if (!(d < 0.0)) return std::nullopt;
+    return Contact{step_index + 1, t, a, b, -d};
+  }
+  /// Fixtures overlapping agent i's disc (a box query of Box2D's broad phase).
+  std::vector<b2Fixture*> query_near(int i) const {
+    FixtureQuery q;
+    const b2Vec2 c = bodies[i]->GetPosition();
+    const float r = static_cast<float>(agents[i].radius);
+    b2AABB box;
+    box.lowerBound = c - b2Vec2(r, r);
+    box.upperBound = c + b2Vec2(r, r);
+    world->QueryAABB(&q, box);
+    return q.found;
+  }
+  bool is_dynamic(b2Fixture* f) const { return f->GetBody()->GetType() == b2_dynamicBody; }
+  /// After each substep (ending at time t, s): every overlapping pair, from Box2D's contact
+  /// list (pairs with a dynamic body) and, for a replay agent, an AABB query against the
+  /// bodies Box2D does not collide it with (kinematic agents, walls); plus the resting ones.
+  void find_overlaps(double t) {
+    for (b2Contact* c = world->GetContactList(); c != nullptr; c = c->GetNext())
+      if (auto o = overlap(c->GetFixtureA(), c->GetFixtureB(), t)) step_overlaps.push_back(*o);
+    for (int i = 0; i < static_cast<int>(bodies.size()); ++i) {
+      if (bodies[i] == nullptr || !is_replay[i]) continue;
+      b2Fixture* self = bodies[i]->GetFixtureList();
+      for (b2Fixture* g : query_near(i))
+        if (!is_dynamic(g))
+          if (auto o = overlap(self, g, t)) step_overlaps.push_back(*o);
+    }
+    for (Contact c : resting) {
+      c.step = step_index + 1;
+      c.t = t;
+      step_overlaps.push_back(c);
+    }
+  }
+  /// Agent i has just stopped (turned kinematic, never to move again): its overlaps with
+  /// walls and other stopped agents become resting contacts.
+  void add_resting(int i) {
+    b2Fixture* self = bodies[i]->GetFixtureList();
+    for (b2Fixture* g : query_near(i)) {
+      const int code = code_of(g);
+      if (is_dynamic(g) || (code >= 0 && is_replay[code])) continue;  // found every substep
+      if (auto o = overlap(self, g, 0.0)) resting.push_back(*o);
+    }
+  }
+  /// Merges this step's overlaps into one contact per pair (first time, deepest depth).
+  void close_step() {
+    std::sort(step_overlaps.begin(), step_overlaps.end(),
+              [](const Contact& x, const Contact& y) { return contact_key(x) < contact_key(y); });
+    for (const Contact& c : step_overlaps) {
+      Contact* last = contacts.empty() ? nullptr : &contacts.back();
+      if (last != nullptr && last->step == c.step && last->a == c.a && last->b == c.b) {
+        last->depth = std::max(last->depth, c.depth);
+      } else {
+        contacts.push_back(c);
+      }
+    }
+    step_overlaps.clear();
+  }
 
   bool agent_done(int i) const {
     const AgentState& s = states[i];
@@ -128,8 +234,8 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
   if (!scene.obstacles.empty()) {
     b2BodyDef bd;
     bd.type = b2_staticBody;
-    b2Body* walls = m.world->CreateBody(&bd);
-    for (const Obstacle& ob : scene.obstacles) add_obstacle(walls, ob);
+    m.walls = m.world->CreateBody(&bd);
+    for (int k = 0; k < static_cast<int>(scene.obstacles.size()); ++k) add_obstacle(m.walls, scene.obstacles[k], k);
   }
 
   m.bodies.resize(n, nullptr);
@@ -153,7 +259,7 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
     bd.userData.pointer = static_cast<uintptr_t>(i);
     b2Body* body = m.world->CreateBody(&bd);
     b2CircleShape circle;
-    circle.m_radius = static_cast<float>(a.radius + World::kContactSkin);
+    circle.m_radius = static_cast<float>(a.radius);
     b2FixtureDef fd;
     fd.shape = &circle;
     fd.density = kAgentDensity;
@@ -171,6 +277,8 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
       if (a.on_goal == OnGoal::Stop && !replay) body->SetType(b2_kinematicBody);
     }
   }
+  for (int i = 0; i < n; ++i)
+    if (m.bodies[i]->GetType() == b2_kinematicBody && !m.is_replay[i]) m.add_resting(i);
 }
 
 World::~World() = default;
@@ -183,6 +291,7 @@ const std::vector<AgentState>& World::states() const { return impl_->states; }
 int World::num_agents() const { return static_cast<int>(impl_->agents.size()); }
 double World::time() const { return impl_->time; }
 int World::step_index() const { return impl_->step_index; }
+const std::vector<Contact>& World::contacts() const { return impl_->contacts; }
 
 void World::set_replay_target(int agent, Vec2 position) {
   Impl& m = *impl_;
@@ -231,7 +340,9 @@ void World::step(std::span<const Vec2> actions) {
       }
     }
     m.world->Step(sub_dt, kVelocityIterations, kPositionIterations);
+    m.find_overlaps(m.time + dt * (k + 1) / sc.substeps);
   }
+  m.close_step();
 
   ++m.step_index;
   m.time = m.step_index * dt;
@@ -260,6 +371,7 @@ void World::step(std::span<const Vec2> actions) {
       body->SetType(b2_kinematicBody);
       body->SetLinearVelocity(b2Vec2(0.0f, 0.0f));
       m.command[i] = b2Vec2(0.0f, 0.0f);
+      m.add_resting(i);
     }
     if (s.reached && a.on_goal == OnGoal::Remove) {
       m.world->DestroyBody(body);

@@ -3,6 +3,9 @@
 // bodies for agents and walls. A step has two halves: controllers observe the World and
 // choose actions, then World::step integrates them with Box2D over `scene.substeps`
 // substeps, resolving contacts, so bodies never pass through each other or walls.
+// Box2D's shapes are the true ones (agent radius, obstacle surface, no skin): a contact
+// Box2D resolves is a true overlap (its linear slop, 0.005 m, keeps touching bodies that
+// deep), and the World records each one (World::contacts, docs/simulation.md).
 #include <memory>
 #include <span>
 #include <vector>
@@ -13,6 +16,19 @@
 namespace cg {
 
 /// What moves: one agent's state during an episode.
+/// One pair in contact during one control step: their true shapes overlapped (surface
+/// distance < 0) at the end of at least one Box2D substep of it.
+struct Contact {
+  int step = 0;      ///< the control step (1 = the first World::step) it happened in.
+  double t = 0.0;    ///< s: end of the first substep of that step with the overlap.
+  int a = 0;         ///< agent id; the smaller id of an agent-agent pair.
+  int b = 0;         ///< agent id (> a), or obstacle_code(k) < 0 for obstacle k.
+  double depth = 0;  ///< m (> 0): deepest overlap over the step's substeps.
+
+  bool with_obstacle() const { return b < 0; }
+  bool operator==(const Contact&) const = default;
+};
+
 struct AgentState {
   Vec2 position;          ///< m
   Vec2 velocity;          ///< m/s, as integrated by Box2D during the last step.
@@ -30,11 +46,6 @@ class World {
   World(World&&) noexcept;
   World& operator=(World&&) noexcept;
 
-  /// m: each agent's Box2D circle is this much larger than its radius, so contacts engage
-  /// before the true surfaces meet (Box2D lets touching shapes sink in by up to its linear
-  /// slop, 0.005 m). Obstacles carry Box2D's own polygon skin (0.01 m). Additive, world.cpp.
-  static constexpr double kContactSkin = 0.01;
-
   const Scene& scene() const;
   const std::vector<AgentDef>& agents() const;
   const std::vector<AgentState>& states() const;
@@ -49,6 +60,12 @@ class World {
   /// Moves a kinematic ("replay") agent so that it is at `position` (m) at the end of the
   /// next step(); its action in step() is ignored.
   void set_replay_target(int agent, Vec2 position);
+  /// Every contact so far, one per (pair, step), ordered by step, then a, then b (agents
+  /// before obstacles). Found after every substep from Box2D's contact list (pairs with a
+  /// dynamic body) and, for bodies Box2D does not collide with each other (kinematic agents:
+  /// replayed, or stopped at their goal; and those against walls), by an AABB query;
+  /// depths are exact, in double, from the positions Box2D reports.
+  const std::vector<Contact>& contacts() const;
   /// True when every agent is done (reached with on_goal stop/remove, or inactive) or
   /// time() >= scene.time_limit.
   bool done() const;

@@ -95,6 +95,7 @@ TEST_CASE("FCL sphere distances equal analytic circle distances (random pairs, 1
   std::uniform_real_distribution<double> xy(-1.5, 1.5), rad(0.05, 0.6);
   cg::ComfortAudit audit;
   audit.set_comfort_override(100.0);  // every pair within 100 m is reported
+  audit.set_swept(false);             // unrelated configurations, not a motion
   int collisions = 0, separated = 0;
   for (int k = 0; k < 2000; ++k) {
     const Vec2 pos[] = {{xy(rng), xy(rng)}, {xy(rng), xy(rng)}};
@@ -133,6 +134,7 @@ TEST_CASE("agent-box, agent-segment and agent-polygon distances equal analytic o
     const std::vector<cg::Obstacle> obstacles = {ob};
     cg::ComfortAudit audit(obstacles);
     audit.set_comfort_override(100.0);
+    audit.set_swept(false);  // unrelated configurations, not a motion
     Vec2 lo = ob.vertices[0], hi = ob.vertices[0];
     for (Vec2 v : ob.vertices) lo = {std::min(lo.x, v.x), std::min(lo.y, v.y)}, hi = {std::max(hi.x, v.x), std::max(hi.y, v.y)};
     int inside = 0, overlapping = 0, clear = 0;
@@ -160,11 +162,14 @@ TEST_CASE("agent-box, agent-segment and agent-polygon distances equal analytic o
 }
 
 TEST_CASE("the broad phase finds exactly the brute-force events, with motion, removals and ids") {
+ for (const bool swept : {true, false}) {
+  CAPTURE(swept);
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> xy(-6.0, 6.0), rad(0.15, 0.4), com(0.0, 0.5), step(-0.3, 0.3);
   const std::vector<cg::Obstacle> obstacles = {segment({-6, -6.5}, {6, -6.5}), box({0, 0}, {1.5, 0.8}, 20),
                                                box({3, 3}, {0.5, 2.0}, 0), segment({-4, 2}, {-2, 5})};
   cg::ComfortAudit audit(obstacles);
+  audit.set_swept(swept);
   for (int n : {300, 40, 2, 120}) {
     CAPTURE(n);
     std::vector<Vec2> pos(n);
@@ -178,6 +183,8 @@ TEST_CASE("the broad phase finds exactly the brute-force events, with motion, re
       ids[i] = 1000 - 3 * i;  // ids in decreasing order: a < b must use ids, not indices
     }
     cg::AuditReport report;
+    std::vector<Vec2> prev = pos;
+    std::vector<char> prev_active(n, 0);  // nobody before step 0 of this episode
     for (int s = 0; s < 15; ++s) {
       for (int i = 0; i < n; ++i) {
         // Jitter plus a drift of 0.2 m/step in one of three directions: agents cross
@@ -191,31 +198,50 @@ TEST_CASE("the broad phase finds exactly the brute-force events, with motion, re
       }
       cg::AuditReport step_report;
       audit.check_step(n, s, 0.25 * s, pos, radius, comfort, active, step_report, ids);
-      std::vector<std::tuple<int, int, double>> expected;
+      // Brute force: every pair at the sample; pairs apart there and present at the
+      // previous sample also over the motion in between (swept).
+      std::vector<std::tuple<int, int, double, double>> expected;  // a, b, distance, t
       double min_sep = INFINITY;
+      const double t = 0.25 * s, t_prev = 0.25 * (s - 1);
       for (int i = 0; i < n; ++i) {
         if (!active[i]) continue;
+        const bool moved = swept && prev_active[i];
         for (int j = i + 1; j < n; ++j) {
           if (!active[j]) continue;
           const double d = norm(pos[i] - pos[j]) - radius[i] - radius[j];
           min_sep = std::min(min_sep, d);
-          if (d < std::max(comfort[i], comfort[j])) expected.emplace_back(std::min(ids[i], ids[j]), std::max(ids[i], ids[j]), d);
+          const int a = std::min(ids[i], ids[j]), b = std::max(ids[i], ids[j]);
+          const auto hit = moved && prev_active[j] && d >= 0
+                               ? cg::swept_disc_contact(prev[i], pos[i], radius[i], prev[j], pos[j], radius[j])
+                               : std::nullopt;
+          if (hit) {
+            expected.emplace_back(a, b, hit->distance, t_prev + 0.25 * hit->s);
+            min_sep = std::min(min_sep, hit->distance);
+          } else if (d < std::max(comfort[i], comfort[j])) {
+            expected.emplace_back(a, b, d, t);
+          }
         }
         for (int k = 0; k < static_cast<int>(obstacles.size()); ++k) {
           const auto& o = obstacles[k];
           const double d = o.kind == cg::Obstacle::Kind::Segment ? point_segment(pos[i], o.vertices[0], o.vertices[1]) - radius[i]
                                                                  : disc_polygon(pos[i], radius[i], o.vertices);
-          if (d < comfort[i]) expected.emplace_back(ids[i], cg::obstacle_code(k), d);
+          const auto hit = moved && d >= 0 ? cg::swept_obstacle_contact(prev[i], pos[i], radius[i], o) : std::nullopt;
+          if (hit) {
+            expected.emplace_back(ids[i], cg::obstacle_code(k), hit->distance, t_prev + 0.25 * hit->s);
+          } else if (d < comfort[i]) {
+            expected.emplace_back(ids[i], cg::obstacle_code(k), d, t);
+          }
         }
       }
-      std::vector<std::tuple<int, int, double>> got;
+      prev = pos;
+      prev_active = active;
+      std::vector<std::tuple<int, int, double, double>> got;
       for (const auto* list : {&step_report.collisions, &step_report.comfort_violations}) {
         for (const auto& e : *list) {
           CHECK(e.episode == n);
           CHECK(e.step == s);
-          CHECK(e.t == 0.25 * s);
           CHECK((e.distance < 0) == (list == &step_report.collisions));
-          got.emplace_back(e.a, e.b, e.distance);
+          got.emplace_back(e.a, e.b, e.distance, e.t);
         }
       }
       std::sort(expected.begin(), expected.end());
@@ -225,6 +251,7 @@ TEST_CASE("the broad phase finds exactly the brute-force events, with motion, re
         CHECK(std::get<0>(got[k]) == std::get<0>(expected[k]));
         CHECK(std::get<1>(got[k]) == std::get<1>(expected[k]));
         CHECK(std::abs(std::get<2>(got[k]) - std::get<2>(expected[k])) < 1e-9);
+        CHECK(std::abs(std::get<3>(got[k]) - std::get<3>(expected[k])) < 1e-9);
       }
       REQUIRE(step_report.episodes.size() == 1);
       if (std::isinf(min_sep)) {
@@ -234,6 +261,7 @@ TEST_CASE("the broad phase finds exactly the brute-force events, with motion, re
       }
     }
   }
+ }
 }
 
 TEST_CASE("check_step rejects mismatched or non-finite inputs") {
@@ -401,5 +429,102 @@ TEST_CASE("auditing an expert's trajectory file agrees with the audit run during
   CHECK(s.comfort_violation_count > 0);  // the corridor's walls and opposing flows
   CHECK(sim["comfort_violation_step_rate"].get<double>() == doctest::Approx(s.comfort_violation_step_rate));
   CHECK(sim["min_separation"].get<double>() == doctest::Approx(s.min_separation));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("swept: the exact closest approach of two discs and of a disc and a wall") {
+  using cg::swept_disc_contact;
+  using cg::swept_obstacle_contact;
+  // Head-on through each other: centres 2 m apart at both ends, R = 0.6 m; the gap
+  // 2 - 4s closes to R at s = 0.35 and the centres meet at s = 0.5.
+  auto hit = swept_disc_contact({-1, 0}, {1, 0}, 0.3, {1, 0}, {-1, 0}, 0.3);
+  REQUIRE(hit);
+  CHECK(hit->s == doctest::Approx(0.35).epsilon(1e-14));
+  CHECK(hit->distance == doctest::Approx(-0.6).epsilon(1e-14));
+  // Offset 0.5 m: a graze, closest 0.5 - 0.6 = -0.1 m at s = 0.5; contact from
+  // (2 - 4s)^2 + 0.25 = 0.36, s = (2 - sqrt(0.11)) / 4.
+  hit = swept_disc_contact({-1, 0}, {1, 0}, 0.3, {1, 0.5}, {-1, 0.5}, 0.3);
+  REQUIRE(hit);
+  CHECK(hit->s == doctest::Approx((2.0 - std::sqrt(0.11)) / 4.0).epsilon(1e-12));
+  CHECK(hit->distance == doctest::Approx(-0.1).epsilon(1e-12));
+  // Offset 0.6 m = R: a tangent pass touches (distance 0) without overlapping.
+  CHECK_FALSE(swept_disc_contact({-1, 0}, {1, 0}, 0.3, {1, 0.6}, {-1, 0.6}, 0.3));
+  // Moving apart, or in contact already at s = 0: nothing new in this interval.
+  CHECK_FALSE(swept_disc_contact({0, 0}, {-1, 0}, 0.3, {1, 0}, {2, 0}, 0.3));
+  CHECK_FALSE(swept_disc_contact({0, 0}, {1, 0}, 0.3, {0.5, 0}, {3, 0}, 0.3));
+  // Only one moves: the same relative motion gives the same answer.
+  hit = swept_disc_contact({0, 0}, {0, 0}, 0.3, {2, 0}, {-2, 0}, 0.3);
+  REQUIRE(hit);
+  CHECK(hit->s == doctest::Approx(0.35).epsilon(1e-14));
+
+  const cg::Obstacle wall = segment({-1, 0}, {1, 0});
+  hit = swept_obstacle_contact({0, -1}, {0, 1}, 0.3, wall);  // straight through the wall
+  REQUIRE(hit);
+  CHECK(hit->s == doctest::Approx(0.35).epsilon(1e-9));
+  CHECK(hit->distance == doctest::Approx(-0.3).epsilon(1e-9));
+  CHECK_FALSE(swept_obstacle_contact({-2, 0.3}, {2, 0.3}, 0.3, wall));  // along it, touching
+  hit = swept_obstacle_contact({-2, 0.2}, {2, 0.2}, 0.3, wall);         // along it, 0.1 m in
+  REQUIRE(hit);
+  CHECK(hit->distance == doctest::Approx(-0.1).epsilon(1e-9));
+  CHECK(hit->s == doctest::Approx((2.0 - 1.0 - std::sqrt(0.3 * 0.3 - 0.2 * 0.2)) / 4.0).epsilon(1e-9));
+  // A thin box (0.2 m thick) crossed between samples: deepest at its middle, 0.1 + 0.3 in.
+  hit = swept_obstacle_contact({0, -1}, {0, 1}, 0.3, box({0, 0}, {1, 0.2}, 0));
+  REQUIRE(hit);
+  CHECK(hit->distance == doctest::Approx(-0.4).epsilon(1e-9));
+  CHECK(hit->s == doctest::Approx((1.0 - 0.1 - 0.3) / 2.0).epsilon(1e-9));
+}
+
+TEST_CASE("swept audit of a file: contacts between samples, the sampled check behind a flag") {
+  // Episode 0: agents 0 and 1 swap places through each other between steps 0 and 1 (both
+  // samples 1.4 m apart). Episode 1: a tangent pass (0.6 m offset). Episode 2: agent 0
+  // crosses the wall y = 0 between samples. Episode 3: a pair in contact at step 0 that
+  // separates by step 1 (one event, at step 0).
+  const cg::TrajectorySet set = cg::parse_trajectory_csv(
+      "episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius\n"
+      "0,0,0,0,-1,0,0,0,1,0,0.3\n0,1,0,0,1,0,0,0,-1,0,0.3\n"
+      "0,0,1,0.25,1,0,0,0,1,0,0.3\n0,1,1,0.25,-1,0,0,0,-1,0,0.3\n"
+      "1,0,0,0,-1,0,0,0,1,0,0.3\n1,1,0,0,1,0.6,0,0,-1,0.6,0.3\n"
+      "1,0,1,0.25,1,0,0,0,1,0,0.3\n1,1,1,0.25,-1,0.6,0,0,-1,0.6,0.3\n"
+      "2,0,0,0,50,-1,0,0,50,1,0.3\n2,0,1,0.25,50,1,0,0,50,1,0.3\n"
+      "3,0,0,0,20,0,0,0,20,0,0.3\n3,1,0,0,20.5,0,0,0,23,0,0.3\n"
+      "3,0,1,0.25,20,0,0,0,20,0,0.3\n3,1,1,0.25,23,0,0,0,23,0,0.3\n",
+      "swept.csv");
+  const std::vector<cg::Obstacle> wall = {segment({49, 0}, {51, 0})};
+  const cg::AuditReport swept = cg::audit_trajectories(set, wall, 0.2);
+  REQUIRE(swept.collisions.size() == 3);
+  const cg::AuditEvent& pass = swept.collisions[0];
+  CHECK(pass.episode == 0);
+  CHECK(pass.step == 1);
+  CHECK(pass.t == doctest::Approx(0.35 * 0.25).epsilon(1e-12));  // time of first contact
+  CHECK(pass.distance == doctest::Approx(-0.6).epsilon(1e-12));
+  CHECK(swept.collisions[1].episode == 2);
+  CHECK(swept.collisions[1].b == cg::obstacle_code(0));
+  CHECK(swept.collisions[1].t == doctest::Approx(0.35 * 0.25).epsilon(1e-9));
+  CHECK(swept.collisions[1].distance == doctest::Approx(-0.3).epsilon(1e-9));
+  CHECK(swept.collisions[2].episode == 3);
+  CHECK(swept.collisions[2].step == 0);
+  CHECK(swept.collisions[2].distance == doctest::Approx(-0.1).epsilon(1e-12));
+  // The minimum separation sees the pass-through; the tangent pass stays at its samples'.
+  CHECK(swept.episodes[0].min_separation == doctest::Approx(-0.6).epsilon(1e-12));
+  CHECK(swept.episodes[1].min_separation == doctest::Approx(std::sqrt(4.36) - 0.6).epsilon(1e-12));
+
+  const cg::AuditReport sampled = cg::audit_trajectories(set, wall, 0.2, false);
+  REQUIRE(sampled.collisions.size() == 1);
+  CHECK(sampled.collisions[0] == swept.collisions[2]);
+  CHECK(sampled.episodes[0].min_separation == doctest::Approx(1.4).epsilon(1e-12));
+
+  // The CLI: swept by default, --sampled for the samples only.
+  const fs::path dir = fresh_dir("crowdgail_test_audit_swept");
+  const std::string csv = (dir / "swept.csv").string(), scene = (dir / "wall.toml").string();
+  const std::string json = (dir / "r.json").string();
+  cg::write_trajectory_csv(csv, set);
+  cg::write_file_atomic(scene, "name = \"wall\"\ntime_step = 0.25\ntime_limit = 1.0\n"
+                               "[[obstacles]]\ntype = \"segment\"\nfrom = [49.0, 0.0]\nto = [51.0, 0.0]\n"
+                               "[[agents]]\nstart = [0.0, 3.0]\ngoal = [0.0, 4.0]\n");
+  const std::string bin = CROWDGAIL_BIN;
+  REQUIRE(run(bin + " audit " + csv + " --scene " + scene + " --json " + json + " > /dev/null") == 0);
+  CHECK(nlohmann::json::parse(cg::read_file(json))["summary"]["collision_count"] == 3);
+  REQUIRE(run(bin + " audit " + csv + " --scene " + scene + " --sampled --json " + json + " > /dev/null") == 0);
+  CHECK(nlohmann::json::parse(cg::read_file(json))["summary"]["collision_count"] == 1);
   fs::remove_all(dir);
 }

@@ -1,5 +1,6 @@
 // The Box2D World: velocity actions, contacts that never let bodies pass through each
-// other or through walls, goal handling, replay bodies. Scenes are built in code here.
+// other or through walls (and are all recorded), goal handling, replay bodies. Scenes are
+// built in code here.
 #include <doctest/doctest.h>
 
 #include <box2d/b2_common.h>
@@ -19,8 +20,9 @@ using cg::Scene;
 using cg::Vec2;
 using cg::World;
 
-/// Deepest allowed overlap (m): Box2D's linear slop plus float rounding.
-constexpr double kMinSurface = -b2_linearSlop + 1e-4;
+/// Deepest overlap (m) of bodies in contact: Box2D's time of impact parks bullets up to
+/// 3 linear slops deep (b2_linearSlop = 0.005 m), plus float rounding.
+constexpr double kMinSurface = -3.0 * b2_linearSlop - 1e-4;
 
 AgentDef agent(int id, Vec2 start, Vec2 goal, double radius = 0.3, double v_pref = 1.0) {
   AgentDef a;
@@ -52,6 +54,31 @@ double min_pair_surface(const World& w) {
       best = std::min(best, cg::norm(st[i].position - st[j].position) - ag[i].radius - ag[j].radius);
     }
   return best;
+}
+
+/// Checks that every overlap of two active agents at the end of the last step is one of
+/// the World's contacts of that step, at least as deep; returns how many there were.
+int check_overlaps_recorded(const World& w) {
+  int overlaps = 0;
+  const auto& st = w.states();
+  const auto& ag = w.agents();
+  for (int i = 0; i < w.num_agents(); ++i)
+    for (int j = i + 1; j < w.num_agents(); ++j) {
+      if (!st[i].active || !st[j].active) continue;
+      const double d = cg::norm(st[j].position - st[i].position) - (ag[i].radius + ag[j].radius);
+      if (!(d < 0.0)) continue;
+      ++overlaps;
+      const auto& c = w.contacts();
+      const auto it = std::find_if(c.begin(), c.end(), [&](const cg::Contact& k) {
+        return k.step == w.step_index() && k.a == i && k.b == j;
+      });
+      CAPTURE(i);
+      CAPTURE(j);
+      CAPTURE(w.step_index());
+      REQUIRE(it != c.end());
+      CHECK(it->depth >= -d - 1e-12);
+    }
+  return overlaps;
 }
 
 /// Distance (m) from point p to segment ab.
@@ -94,12 +121,15 @@ TEST_CASE("agents driven head-on into each other never sink in beyond Box2D's sl
     World w(s, {agent(0, {-3, 0}, {3, 0}), agent(1, {3, 0}, {-3, 0}, 0.3, 1.7),
                 agent(2, {-3, 2}, {3, 2.3}, 0.4), agent(3, {3, 2.3}, {-3, 2}, 0.25)});
     double worst = std::numeric_limits<double>::infinity();
+    int overlaps = 0;
     for (int k = 0; k < 60; ++k) {
       w.step(toward_goals(w));
       worst = std::min(worst, min_pair_surface(w));
+      overlaps += check_overlaps_recorded(w);
     }
     CHECK(worst >= kMinSurface);
-    CHECK(worst < 0.05);  // they did meet: the test would catch a pass-through
+    CHECK(worst < 0.0);  // they did meet, and touching bodies overlap: a contact
+    CHECK(overlaps > 0);
     // Nobody tunnelled: the head-on pair keeps its order along x.
     CHECK(w.states()[0].position.x < w.states()[1].position.x);
   }
@@ -116,14 +146,14 @@ TEST_CASE("a crowd pushed into one point never overlaps") {
   for (int k = 0; k < 80; ++k) {
     w.step(toward_goals(w));
     worst = std::min(worst, min_pair_surface(w));
+    check_overlaps_recorded(w);
   }
   // Every agent re-imposes its velocity before each substep (an unbounded push), and the
   // first to reach (0, 0) stops there as an immovable kinematic body, so a sustained crush
-  // sinks in deeper than a head-on pair (about 1.5 cm with the World's 16 velocity / 6
-  // position iterations, 5 cm with Box2D's default 8 / 3); the position solver removes it
-  // once they stop pushing.
+  // sinks in deeper than a head-on pair (3.3 cm with the World's 16 velocity / 6 position
+  // iterations and true radii); the position solver removes it once they stop pushing.
   MESSAGE("crush: deepest overlap " << worst << " m");
-  CHECK(worst >= -0.025);
+  CHECK(worst >= -0.04);
   CHECK(worst < 0.02);
   const std::vector<Vec2> rest(w.num_agents());
   for (int k = 0; k < 8; ++k) w.step(rest);
@@ -249,4 +279,82 @@ TEST_CASE("bad agent definitions are rejected") {
   World w(s, {agent(0, {0, 0}, {1, 0})});
   const std::vector<Vec2> two(2);
   CHECK_THROWS_AS(w.step(two), std::invalid_argument);
+}
+
+TEST_CASE("contacts: the World records each overlap with its step, first time and depth") {
+  SUBCASE("two agents meeting head-on") {
+    Scene s = open_scene();  // 4 substeps of 0.0625 s
+    World w(s, {agent(0, {-1, 0}, {5, 0}), agent(1, {1, 0}, {-5, 0})});
+    for (int k = 0; k < 3; ++k) w.step(toward_goals(w));
+    // 1.4 m apart closing at 2 m/s: they touch at 0.7 s, in step 3 (0.5 .. 0.75 s).
+    REQUIRE_FALSE(w.contacts().empty());
+    const cg::Contact& c = w.contacts().front();
+    CHECK(c.step == 3);
+    CHECK(c.t == doctest::Approx(0.75));  // the end of the first substep past 0.7 s
+    CHECK(c.a == 0);
+    CHECK(c.b == 1);
+    CHECK(c.depth > 0.0);
+    CHECK(c.depth <= -kMinSurface);
+    CHECK_FALSE(c.with_obstacle());
+    CHECK(check_overlaps_recorded(w) == 1);
+  }
+  SUBCASE("an agent walked into a wall: the true segment, no skin") {
+    Scene s = open_scene();
+    Obstacle wall;
+    wall.kind = Obstacle::Kind::Segment;
+    wall.vertices = {{1, -2}, {1, 2}};
+    s.obstacles = {wall};
+    World w(s, {agent(0, {0, 0}, {3, 0})});
+    for (int k = 0; k < 8; ++k) w.step(toward_goals(w));
+    REQUIRE_FALSE(w.contacts().empty());
+    for (const cg::Contact& c : w.contacts()) {
+      CHECK(c.b == cg::obstacle_code(0));
+      // The depth is the true one: radius minus the centre's distance to the wall.
+      CHECK(c.depth > 0.0);
+      CHECK(c.depth <= -kMinSurface);
+    }
+    const double d = (1.0 - w.states()[0].position.x) - 0.3;
+    CHECK(d < 0.0);
+    CHECK(w.contacts().back().step == 8);
+    CHECK(w.contacts().back().depth >= -d);  // the deepest of the step's substeps
+  }
+  SUBCASE("an agent that stops pressed against a stopped one: a contact at every later step") {
+    Scene s = open_scene();
+    AgentDef still = agent(0, {0, 0}, {0, 0});    // stopped from the start
+    AgentDef late = agent(1, {2, 0}, {0.3, 0});  // reached (within 0.3 m) only when in contact
+    World w(s, {still, late});
+    for (int k = 0; k < 12; ++k) w.step(toward_goals(w));
+    REQUIRE(w.states()[1].reached);
+    REQUIRE(min_pair_surface(w) < 0.0);  // Box2D left them overlapping by its slop
+    // Neither moves again and Box2D does not collide two kinematic bodies; the World
+    // still records the overlap at every step.
+    const std::size_t before = w.contacts().size();
+    for (int k = 0; k < 3; ++k) {
+      w.step(toward_goals(w));
+      CHECK(check_overlaps_recorded(w) == 1);
+    }
+    CHECK(w.contacts().size() == before + 3);
+    CHECK(w.contacts().back().depth == doctest::Approx(-min_pair_surface(w)).epsilon(1e-12));
+  }
+  SUBCASE("a replayed agent walking through a stopped one (kinematic bodies do not collide)") {
+    Scene s = open_scene();
+    AgentDef r = agent(0, {-2, 0}, {5, 0});
+    r.controller = "replay";
+    World w(s, {r, agent(1, {0, 0}, {0, 0})});
+    const std::vector<Vec2> none(2, Vec2{});
+    int overlaps = 0;
+    for (int k = 1; k <= 16; ++k) {
+      w.set_replay_target(0, {-2.0 + 0.25 * k, 0.0});
+      w.step(none);
+      overlaps += check_overlaps_recorded(w);
+    }
+    CHECK(overlaps > 0);
+    // Substep m ends at x = -2 + 0.0625 m: overlapping from m = 23 (x = -0.5625, t =
+    // 1.4375 s) while |x| < 0.6, 0.6 m deep at x = 0.
+    REQUIRE_FALSE(w.contacts().empty());
+    CHECK(w.contacts().front().t == doctest::Approx(23 * 0.0625));
+    double deepest = 0.0;
+    for (const cg::Contact& c : w.contacts()) deepest = std::max(deepest, c.depth);
+    CHECK(deepest == doctest::Approx(0.6).epsilon(1e-5));
+  }
 }

@@ -11,6 +11,11 @@ struct OrcaParams {
   double time_horizon = 5.0;       ///< s: horizon for agent-agent avoidance.
   double time_horizon_obst = 5.0;  ///< s: horizon for agent-obstacle avoidance.
   double radius_margin = 0.01;     ///< m: added to every radius (CrowdNav: radius + 0.01).
+  /// A neighbour that will not move (OrcaAgent::stopped: at its goal with on_goal = "stop",
+  /// or idle) is avoided as a static obstacle is: velocity 0 and the agent takes the whole
+  /// correction u, not half (Eq. 5 assumes the other takes its half, which a stopped agent
+  /// does not). false: RVO2's rule, half of u against everyone (CrowdNav mode).
+  bool stopped_as_obstacle = true;
 };
 
 /// Social force (Helbing & Molnar 1995) in PySocialForce / libpedsim form.

@@ -42,6 +42,8 @@ void OrcaController::act(const World& world, std::span<const int> ids, std::span
     o.radius = a.radius;
     o.max_speed = a.v_pref;
     o.visible = a.visible;
+    // The World ignores the actions of an agent stopped at its goal; an idle one never moves.
+    o.stopped = (s.reached && a.on_goal == OnGoal::Stop && a.controller != "replay") || a.controller == "idle";
     view_of_[i] = static_cast<int>(view_.size());
     view_.push_back(o);
   }

@@ -584,6 +584,8 @@ void OrcaSolver::Impl::obstacle_lines(const OrcaAgent& agent, double radius, Scr
 
 // Agent half-planes (paper Sec. 4: u is the smallest change of the relative velocity that
 // leaves the truncated velocity obstacle VO^tau, Eq. 3-4; each agent takes half, Eq. 5).
+// A neighbour that will not move (stopped_as_obstacle) has velocity 0 and leaves all of u
+// to the agent, as a static obstacle does.
 void OrcaSolver::Impl::agent_lines(std::span<const OrcaAgent> agents, int self, double time_step,
                                    Scratch& s) const {
   const OrcaAgent& a = agents[self];
@@ -591,8 +593,9 @@ void OrcaSolver::Impl::agent_lines(std::span<const OrcaAgent> agents, int self, 
   const double inv_th = 1.0 / params.time_horizon;
   for (const auto& [dist_sq, j] : s.neighbors.items) {
     const OrcaAgent& b = agents[j];
+    const bool b_static = b.stopped && params.stopped_as_obstacle;
     const Vec2 rel_pos = b.position - a.position;
-    const Vec2 rel_vel = a.velocity - b.velocity;
+    const Vec2 rel_vel = b_static ? a.velocity : a.velocity - b.velocity;
     const double combined_radius = radius + b.radius + params.radius_margin;
     const double combined_radius_sq = sqr(combined_radius);
     Line line;
@@ -639,7 +642,7 @@ void OrcaSolver::Impl::agent_lines(std::span<const OrcaAgent> agents, int self, 
       line.direction = {unit_w.y, -unit_w.x};
       u = (combined_radius * inv_dt - w_length) * unit_w;
     }
-    line.point = a.velocity + 0.5 * u;
+    line.point = a.velocity + (b_static ? 1.0 : 0.5) * u;
     s.lines.push_back(line);
   }
 }

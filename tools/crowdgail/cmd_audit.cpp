@@ -1,6 +1,7 @@
-// `crowdgail audit TRAJ.csv [--comfort D] [--scene FILE] [--json REPORT.json]`: audits any
-// trajectory file for collisions and comfort violations with FCL (sim/audit.h,
-// docs/audit.md), prints a summary and optionally writes the JSON report atomically.
+// `crowdgail audit TRAJ.csv [--comfort D] [--scene FILE] [--sampled] [--json REPORT.json]`:
+// audits any trajectory file for collisions (between samples too, unless --sampled) and
+// comfort violations with FCL (sim/audit.h, docs/audit.md), prints a summary and optionally
+// writes the JSON report atomically.
 #include <cmath>
 #include <iostream>
 #include <memory>
@@ -22,6 +23,7 @@ struct AuditOptions {
   std::optional<double> comfort;  ///< m
   std::string scene;
   std::string json;
+  bool sampled = false;  ///< collisions at the samples only, not between them
 };
 
 void run_audit(const AuditOptions& o) {
@@ -39,8 +41,9 @@ void run_audit(const AuditOptions& o) {
     comfort = scene.comfort_distance;
   }
   if (o.comfort) comfort = *o.comfort;
-  const cg::AuditReport report = cg::audit_trajectories(set, obstacles, comfort);
-  std::cout << o.trajectory << ": comfort distance " << comfort << " m, " << obstacles.size() << " obstacles\n"
+  const cg::AuditReport report = cg::audit_trajectories(set, obstacles, comfort, !o.sampled);
+  std::cout << o.trajectory << ": comfort distance " << comfort << " m, " << obstacles.size() << " obstacles, "
+            << (o.sampled ? "collisions at the samples only" : "collisions swept between samples") << "\n"
             << report.to_text();
   if (!o.json.empty()) report.write_json(o.json);
 }
@@ -54,6 +57,9 @@ void add_audit_command(CLI::App& app) {
                   "Comfort distance in m for every agent (default: the scene's, else 0.2, CrowdNav's)");
   cmd->add_option("--scene", opts->scene, "Scene TOML whose obstacles are audited too");
   cmd->add_option("--json", opts->json, "Write the JSON report here (atomically)");
+  cmd->add_flag("--sampled", opts->sampled,
+                "Collisions at the samples only (default: also between samples, on the linear motion from one "
+                "row to the next)");
   cmd->callback([opts] { run_audit(*opts); });
 }
 
