@@ -195,6 +195,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     }
     // Integrate (the second half).
     replay.before_step(world, replay_ids);
+    const size_t first_contact = world.contacts().size();
     world.step(actions);
     for (int i = 0; i < n; ++i) {
       positions[static_cast<size_t>(i)] = world.states()[static_cast<size_t>(i)].position;
@@ -215,6 +216,8 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
         const AuditEvent& ev = result.audit.collisions[e];
         if (ev.a == l.agent || ev.b == l.agent) collided_now = true;
       }
+      for (size_t c = first_contact; c < world.contacts().size(); ++c)  // between samples too
+        if (world.contacts()[c].a == l.agent || world.contacts()[c].b == l.agent) collided_now = true;
       for (size_t e = first_violation; e < result.audit.comfort_violations.size(); ++e) {
         const AuditEvent& ev = result.audit.comfort_violations[e];
         if (ev.a != l.agent && ev.b != l.agent) continue;

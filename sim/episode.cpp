@@ -134,6 +134,10 @@ EpisodeResult run_world(World& world, std::span<Controller* const> controllers, 
     if (!e.with_obstacle()) result.agents.at(e.b).collided = true;
   };
   for (const AuditEvent& e : result.audit.collisions) mark(e);
+  for (const Contact& c : result.contacts) {
+    for (int id : {c.a, c.b})
+      if (id >= 0) result.agents.at(id).collided = result.agents.at(id).contact = true;
+  }
   for (AgentOutcome& o : result.agents) o.outcome = classify_outcome(o.collided, o.time_to_goal, limit);
   return result;
 }
@@ -216,6 +220,7 @@ EpisodeSummary summarize(std::span<const EpisodeResult> results, bool audited) {
   double ttg = 0.0;
   for (const EpisodeResult& r : results) {
     s.max_agents = std::max(s.max_agents, static_cast<int>(r.agents.size()));
+    s.world_contact_count += static_cast<int>(r.contacts.size());
     for (const AgentOutcome& o : r.agents) {
       ++s.agent_episodes;
       success += o.outcome == Outcome::Success;
@@ -260,6 +265,7 @@ nlohmann::json EpisodeSummary::to_json() const {
   j["max_agents_per_episode"] = max_agents;
   j["collision_count"] = collision_count;
   j["comfort_violation_count"] = comfort_violation_count;
+  j["world_contact_count"] = world_contact_count;
   j["audited"] = audited;
   return j;
 }
@@ -274,8 +280,9 @@ std::string EpisodeSummary::to_text() const {
   std::snprintf(buf, sizeof buf, "mean time to goal %.3f s\n", mean_time_to_goal);
   out << buf;
   if (audited) {
-    std::snprintf(buf, sizeof buf, "comfort violations: %d pair-steps, step rate %.4f; collisions: %d pair-steps\n",
-                  comfort_violation_count, comfort_violation_step_rate, collision_count);
+    std::snprintf(buf, sizeof buf,
+                  "comfort violations: %d pair-steps, step rate %.4f; collisions: %d pair-steps (audit), %d (World)\n",
+                  comfort_violation_count, comfort_violation_step_rate, collision_count, world_contact_count);
     out << buf;
     std::snprintf(buf, sizeof buf, "min separation %.4f m\n", min_separation);
     out << buf;

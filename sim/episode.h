@@ -31,7 +31,10 @@ namespace cg {
 struct AgentOutcome {
   int agent = 0;
   bool reached = false;       ///< got within its radius of its goal before the time limit.
-  bool collided = false;      ///< in at least one audit collision (agent or obstacle).
+  /// in at least one collision (agent or obstacle): a World contact (World::contacts) or
+  /// an audit collision (the audit of the recorded steps, between them too).
+  bool collided = false;
+  bool contact = false;       ///< in at least one World contact.
   double time_to_goal = -1;   ///< s: first reach time, -1 if never.
   Outcome outcome = Outcome::Timeout;
 };
@@ -91,6 +94,7 @@ struct EpisodeSummary {
   double comfort_violation_step_rate = 0;  ///< steps with a violation / steps (sim/audit.h).
   double min_separation = std::numeric_limits<double>::infinity();      ///< m, agent-agent.
   int collision_count = 0;         ///< audit collision events (pair-steps).
+  int world_contact_count = 0;     ///< World contacts (pair-steps, World::contacts).
   int comfort_violation_count = 0; ///< audit comfort events (pair-steps).
   bool audited = true;
 

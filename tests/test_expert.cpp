@@ -7,11 +7,14 @@
 
 #include <box2d/b2_common.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <set>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -45,13 +48,16 @@ AgentDef agent(int id, Vec2 start, Vec2 goal, const std::string& controller) {
 }  // namespace
 
 TEST_CASE("ORCA on circle_crossing.toml: 500 seeds, zero collisions, every agent home in time") {
+  // With true radii, RVO2's rule (a stopped agent still counted on for half the avoidance)
+  // touches in 42 of these 500 episodes (52 pair-steps); stopped_as_obstacle removes them.
   const cg::Scene scene = cg::load_scene(kScenes + "/circle_crossing.toml");
+  REQUIRE(scene.orca.stopped_as_obstacle);
   const auto results = cg::run_episodes(scene, 0, 500, {}, 2);
   REQUIRE(results.size() == 500);
   int collisions = 0, late = 0;
   double worst = std::numeric_limits<double>::infinity();
   for (const auto& r : results) {
-    collisions += static_cast<int>(r.audit.collisions.size());
+    collisions += static_cast<int>(r.audit.collisions.size() + r.contacts.size());
     for (const auto& o : r.agents) {
       CAPTURE(r.episode);
       CAPTURE(o.agent);
@@ -127,12 +133,18 @@ TEST_CASE("one world mixes ORCA, social force and replay agents") {
     CAPTURE(p.step);
     CHECK(p.position.y == doctest::Approx(replay.position_at(4, p.step).y).epsilon(1e-6));
   }
-  // Everyone else got home without a collision.
+  // Everyone else got home. Social force (PySocialForce's parameters) brushes bodies, the
+  // others and the replay (contacts of up to 1.5 cm, steps 17-24); the two ORCA agents never
+  // touch each other, and every audit collision is one of the World's contacts.
   for (int i = 0; i < 4; ++i) {
     CAPTURE(i);
     CHECK(r.agents[i].reached);
   }
-  CHECK(r.audit.collisions.empty());
+  CHECK_FALSE(r.contacts.empty());
+  for (const auto& c : r.contacts) CHECK_FALSE((c.a == 0 && c.b == 1));
+  for (const auto& e : r.audit.collisions)
+    CHECK(std::any_of(r.contacts.begin(), r.contacts.end(),
+                      [&](const cg::Contact& c) { return c.step == e.step && c.a == e.a && c.b == e.b; }));
   CHECK(r.audit.num_steps() == r.steps + 1);  // step 0 is audited too
 }
 
@@ -203,9 +215,15 @@ TEST_CASE("social force on circle_crossing gets people home") {
   opt.expert_override = "social_force";
   const auto results = cg::run_episodes(scene, 0, 20, opt, 1);
   const cg::EpisodeSummary s = cg::summarize(results);
-  MESSAGE("social force, 20 seeds: success " << s.success_rate << ", collision " << s.collision_rate
+  int reached = 0;
+  for (const auto& r : results)
+    for (const auto& o : r.agents) reached += o.reached;
+  // Home, but not without touching: its people brush each other (collision 0.75 with true
+  // radii; 0 while the 1 cm skin hid the contacts).
+  MESSAGE("social force, 20 seeds: reached " << reached << " of " << s.agent_episodes << ", success "
+                                             << s.success_rate << ", collision " << s.collision_rate
                                              << ", min separation " << s.min_separation);
-  CHECK(s.success_rate >= 0.9);
+  CHECK(reached >= 0.9 * s.agent_episodes);
 }
 
 TEST_CASE("crowdgail expert writes trajectories and the summary; thread count changes nothing") {
@@ -235,4 +253,45 @@ TEST_CASE("crowdgail expert writes trajectories and the summary; thread count ch
   CHECK(run_cli("expert --scene " + scene + " --episodes 2 --seed -1 --out " + c) == 2);
   CHECK_FALSE(fs::exists(c));
   fs::remove_all(dir);
+}
+
+TEST_CASE("the audit's collisions are among the World's contacts; the World sees substeps too") {
+  // ORCA with RVO2's rule (stopped neighbours take half) touches: contacts to compare.
+  // The audit sees the recorded steps and the linear motion between them; the World each
+  // of the 4 substeps, so it also finds brushes that end before the step does.
+  cg::Scene scene = cg::load_scene(kScenes + "/circle_crossing.toml");
+  scene.orca.stopped_as_obstacle = false;
+  const auto results = cg::run_episodes(scene, 0, 500, {}, 2);
+  int world_steps = 0, audit_steps = 0, same_steps = 0, world_pairs = 0, audit_pairs = 0, same_pairs = 0;
+  for (const auto& r : results) {
+    std::set<std::tuple<int, int, int>> w, a;
+    std::set<std::pair<int, int>> wp, ap;
+    for (const auto& c : r.contacts) w.insert({c.step, c.a, c.b}), wp.insert({c.a, c.b});
+    for (const auto& e : r.audit.collisions) a.insert({e.step, e.a, e.b}), ap.insert({e.a, e.b});
+    world_steps += w.size(), audit_steps += a.size(), world_pairs += wp.size(), audit_pairs += ap.size();
+    for (const auto& k : w) same_steps += a.count(k);
+    for (const auto& k : wp) same_pairs += ap.count(k);
+    for (const auto& e : r.audit.collisions) {
+      // The World's contact of that pair and step is at least as deep as the sample shows
+      // (a collision between samples may be deeper on the chord than on Box2D's path).
+      const auto it = std::find_if(r.contacts.begin(), r.contacts.end(), [&](const cg::Contact& c) {
+        return c.step == e.step && c.a == e.a && c.b == e.b;
+      });
+      CAPTURE(r.episode);
+      CAPTURE(e.step);
+      REQUIRE(it != r.contacts.end());
+      if (e.t == e.step * scene.time_step) CHECK(it->depth >= -e.distance - 1e-12);  // at the sample
+    }
+    for (const auto& o : r.agents) CHECK(o.collided == (o.contact || std::any_of(r.audit.collisions.begin(),
+        r.audit.collisions.end(), [&](const cg::AuditEvent& e) { return e.a == o.agent || e.b == o.agent; })));
+  }
+  MESSAGE("pair-steps: world " << world_steps << ", audit " << audit_steps << ", both " << same_steps
+                               << "; pair-episodes: world " << world_pairs << ", audit " << audit_pairs << ", both "
+                               << same_pairs);
+  // Measured: World 77 pair-steps in 44 pair-episodes, audit 52 in 42, every one the World's.
+  CHECK(audit_pairs > 0);
+  CHECK(same_steps == audit_steps);
+  CHECK(same_pairs == audit_pairs);
+  CHECK(world_pairs >= audit_pairs);
+  CHECK(world_pairs <= audit_pairs + audit_pairs / 10);
 }

@@ -9,13 +9,16 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <set>
 #include <string>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
 #include "sim/util/atomic_file.h"
 #include "sim/eval/baselines.h"
 #include "sim/episode.h"
+#include "sim/experts/experts.h"
 #include "sim/eval/metrics.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
@@ -299,4 +302,60 @@ TEST_CASE("crowdgail eval and import end to end") {
   CHECK(k["windows"] == 0);  // the crafted file is too short for 20-frame windows
   CHECK(k["scenes"].size() == 2);
   fs::remove_all(dir);
+}
+
+TEST_CASE("five straight walkers through the centre collide: the World, eval and the file audit agree") {
+  // The check: `crowdgail expert --scene circle_crossing.toml --episodes 10 --seed
+  // 100`, then `crowdgail eval --baseline straight_line --joint`. With the old 1 cm contact
+  // skin all three said 0 collisions (the bodies pushed through each other 4-7 mm apart).
+  const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml");
+  const cg::TrajectorySet demos = cg::parse_trajectory_csv(
+      cg::format_trajectory_csv(cg::merge_trajectories(cg::run_episodes(scene, 100, 10, {}, 1))), "demo.csv");
+  cg::EvalOptions o;
+  o.agent_defaults = cg::eval_agent_defaults(scene);
+  o.joint = true;
+  const auto r = cg::evaluate_controller(scene, demos, "demo.csv", "straight_line", cg::baseline_factory("straight_line"), o);
+  REQUIRE(r.items.size() == 50);
+  // eval: most walkers collide (measured: all 50).
+  CHECK(r.summary.collision_rate >= 0.5);
+  CHECK(cg::eval_json(r)["collision_rate"].get<double>() == r.summary.collision_rate);
+  // The file audit of the rollouts: a collision in most episodes (measured: all 10), and
+  // every walker eval counts as collided is in one of them.
+  const cg::AuditReport file = cg::audit_trajectories(
+      cg::parse_trajectory_csv(cg::format_trajectory_csv(r.rollouts), "rollouts.csv"), scene.obstacles,
+      scene.comfort_distance);
+  CHECK(file.summary().collision_episode_rate >= 0.5);
+  std::set<std::pair<int, int>> audited;  // (episode, agent) in an audit collision
+  for (const auto& e : file.collisions) audited.insert({e.episode, e.a}), audited.insert({e.episode, e.b});
+  int collided = 0;
+  for (const auto& m : r.items) {
+    collided += m.outcome == cg::Outcome::Collision;
+    CHECK((m.outcome == cg::Outcome::Collision) == (audited.count({m.episode, m.agent}) == 1));
+  }
+  // The World: the same runs, every agent straight at its goal, nobody replayed.
+  int world_episodes = 0;
+  for (int episode : demos.episodes()) {
+    std::vector<cg::AgentDef> defs = cg::replay_agents(demos.episode(episode), o.agent_defaults);
+    for (auto& d : defs) {
+      d.controller = "policy";
+      d.v_pref = o.agent_defaults.v_pref;
+      d.on_goal = o.agent_defaults.on_goal;
+      d.comfort_distance = o.agent_defaults.comfort_distance;
+    }
+    cg::World world(scene, defs);
+    cg::StraightLineController straight;
+    std::vector<cg::Controller*> controllers(defs.size(), &straight);
+    const cg::EpisodeResult run = cg::run_world(world, controllers, episode);
+    world_episodes += !run.contacts.empty();
+    // The in-simulation audit is the file audit's, event for event.
+    std::vector<cg::AuditEvent> from_file;
+    for (const auto& e : file.collisions)
+      if (e.episode == episode) from_file.push_back(e);
+    CHECK(run.audit.collisions == from_file);
+  }
+  CHECK(world_episodes >= 5);  // measured: 10 of 10
+  MESSAGE("straight line --joint: eval collision rate " << r.summary.collision_rate << " (" << collided
+          << " of 50), audit: " << file.collisions.size() << " pair-steps in "
+          << file.summary().collision_episode_rate * 10 << " of 10 episodes, World: contacts in " << world_episodes
+          << " of 10");
 }
