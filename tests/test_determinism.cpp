@@ -61,14 +61,14 @@ std::string hex(std::uint64_t h) {
 /// Expected hash of seeds 0..2 of each scenes/*.toml with its own controllers (audit off,
 /// it does not move anything), and of circle_crossing under --policy social_force.
 const std::map<std::string, std::uint64_t> kExpected = {
-    {"bottleneck.toml", 0x685a8d1398927e7aull},
-    {"circle_crossing.toml", 0xe44c60d99384066full},
-    {"circle_crossing.toml+social_force", 0x2f41771f71df911eull},
-    {"corridor.toml", 0xdafbb5cfdd937c0dull},
-    {"crowdnav_circle_crossing.toml", 0xee747da0db14c7d7ull},
+    {"bottleneck.toml", 0xda3216833bc85b0full},
+    {"circle_crossing.toml", 0xbf5691c44008f355ull},
+    {"circle_crossing.toml+social_force", 0xcde5ae6f30d82cadull},
+    {"corridor.toml", 0x63750e2a36fd91aeull},
+    {"crowdnav_circle_crossing.toml", 0xb17ca9eabb65e175ull},
     {"eth_ucy_open.toml", 0x4c541c8eb87f7dd5ull},
-    {"group_crossing.toml", 0xeebf523ba0a5dda6ull},
-    {"square_crossing.toml", 0x84ce4d56c97c8c0bull},
+    {"group_crossing.toml", 0x6d63ebda2a2571b7ull},
+    {"square_crossing.toml", 0xac16140c222fd849ull},
 };
 
 std::vector<fs::path> shipped_scenes() {

@@ -43,7 +43,9 @@ void OrcaController::act(const World& world, std::span<const int> ids, std::span
     o.max_speed = a.v_pref;
     o.visible = a.visible;
     // The World ignores the actions of an agent stopped at its goal; an idle one never moves.
-    o.stopped = (s.reached && a.on_goal == OnGoal::Stop && a.controller != "replay") || a.controller == "idle";
+    // A replayed agent at its goal under on_goal = "stop" counts as stopped too: its
+    // recording (an expert's, made under that rule) stands still from there.
+    o.stopped = (s.reached && a.on_goal == OnGoal::Stop) || a.controller == "idle";
     view_of_[i] = static_cast<int>(view_.size());
     view_.push_back(o);
   }
