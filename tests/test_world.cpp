@@ -135,7 +135,7 @@ TEST_CASE("agents driven head-on into each other never sink in beyond Box2D's sl
   }
 }
 
-TEST_CASE("a crowd pushed into one point never overlaps") {
+TEST_CASE("a crowd pushed into one point sinks in at most 4 cm and separates when it stops") {
   Scene s = open_scene();
   std::vector<AgentDef> agents;
   int id = 0;
