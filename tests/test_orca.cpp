@@ -533,3 +533,40 @@ TEST_CASE("bad obstacles and parameters are InputErrors with a position") {
   p.time_horizon = 0.0;
   CHECK_THROWS_WITH_AS(OrcaSolver(p, {}), doctest::Contains("orca.time_horizon"), cg::InputError);
 }
+
+TEST_CASE("stopped_as_obstacle: a neighbour that will not move gets the whole correction") {
+  // A walks at 1 m/s straight at B, who stands 2 m ahead (centres; radii 0.3 + margin).
+  // Against a static obstacle the new velocity must keep A outside B for the whole
+  // horizon: |p_B - v t| >= R for t in [0, tau]. Half the correction (RVO2's rule, which
+  // counts on B taking the other half) leaves A inside B's truncated velocity obstacle.
+  OrcaAgent a, b;
+  a.position = {0, 0};
+  a.velocity = {1, 0};
+  a.pref_velocity = {1, 0};
+  b.position = {2, 0.05};
+  b.velocity = {0.4, 0};  // the step it stopped in: its last velocity says nothing of the next
+  b.pref_velocity = {0, 0};
+  b.stopped = true;
+  const std::vector<OrcaAgent> agents = {a, b};
+  const std::vector<int> ids = {0};
+  // Closest approach (m) over [0, tau] of A moving at v toward B standing still.
+  auto clearance = [&](Vec2 v, double tau) {
+    const Vec2 rel = b.position - a.position;
+    const double t = std::clamp(cg::dot(rel, v) / cg::norm_sq(v), 0.0, tau);
+    return cg::norm(rel - v * t);
+  };
+  for (const bool rule : {true, false}) {
+    CAPTURE(rule);
+    OrcaParams p;
+    p.stopped_as_obstacle = rule;
+    const OrcaSolver solver(p, {});
+    Vec2 v[1];
+    solver.compute(agents, ids, 0.25, v);
+    const double R = 0.3 + 0.3 + 2 * p.radius_margin;
+    if (rule) {
+      CHECK(clearance(v[0], p.time_horizon) >= R - 1e-9);
+    } else {
+      CHECK(clearance(v[0], p.time_horizon) < R - 0.01);
+    }
+  }
+}

@@ -571,3 +571,13 @@ TEST_CASE("crowdgail scene check and show, end to end") {
   CHECK(run(bin + " scene show " + bad + " > " + out + " 2>&1") == 2);
   fs::remove_all(dir);
 }
+
+TEST_CASE("[orca] stopped_as_obstacle: on by default, off in the CrowdNav-compatible scene") {
+  const std::string agent = "[[agents]]\nstart = [0.0, 0.0]\ngoal = [1.0, 0.0]\n";
+  CHECK(cg::parse_scene(agent, "t.toml").orca.stopped_as_obstacle);
+  CHECK_FALSE(cg::parse_scene("[orca]\nstopped_as_obstacle = false\n" + agent, "t.toml").orca.stopped_as_obstacle);
+  CHECK(parse_error("[orca]\nstopped_as_obstacle = 1\n" + agent).find("stopped_as_obstacle must be true or false") !=
+        std::string::npos);
+  CHECK(cg::load_scene(scene_path("circle_crossing")).orca.stopped_as_obstacle);
+  CHECK_FALSE(cg::load_scene(scene_path("crowdnav_circle_crossing")).orca.stopped_as_obstacle);
+}
