@@ -63,6 +63,27 @@ void record_step(const World& world, int episode, StepBuffers& buf, std::vector<
   if (audit != nullptr) audit->check_step(episode, step, t, buf.pos, buf.radius, buf.comfort, buf.present, result.audit);
 }
 
+/// The robot's outcome under episode_end = "crowdnav_robot": CrowdNav's info at its last
+/// step (a success's time is the time after that step, CrowdNav's global_time).
+void apply_crowdnav_end(const World& world, AgentOutcome& robot) {
+  switch (world.crowdnav_end()) {
+    case CrowdNavEnd::ReachGoal:
+      robot.reached = true;
+      robot.time_to_goal = world.time();
+      robot.outcome = Outcome::Success;
+      return;
+    case CrowdNavEnd::Collision:
+      robot.outcome = Outcome::Collision;
+      break;
+    case CrowdNavEnd::Timeout:
+    case CrowdNavEnd::None:  // the scene's time limit came first
+      robot.outcome = Outcome::Timeout;
+      break;
+  }
+  robot.reached = false;
+  robot.time_to_goal = -1.0;
+}
+
 }  // namespace
 
 EpisodeResult run_world(World& world, std::span<Controller* const> controllers, int episode,
@@ -125,6 +146,7 @@ EpisodeResult run_world(World& world, std::span<Controller* const> controllers, 
     const AgentState& s = world.states()[i];
     AgentOutcome& o = result.agents[i];
     o.agent = i;
+    o.role = agents[i].role;
     o.reached = s.reached && s.reach_time <= limit + 1e-9;
     o.time_to_goal = o.reached ? s.reach_time : -1.0;
   }
@@ -134,6 +156,7 @@ EpisodeResult run_world(World& world, std::span<Controller* const> controllers, 
   };
   for (const AuditEvent& e : result.audit.collisions) mark(e);
   for (AgentOutcome& o : result.agents) o.outcome = classify_outcome(o.collided, o.time_to_goal, limit);
+  if (world.scene().episode_end == EpisodeEnd::CrowdNavRobot) apply_crowdnav_end(world, result.agents.at(world.robot()));
   return result;
 }
 
@@ -226,6 +249,9 @@ EpisodeSummary summarize(std::span<const EpisodeResult> results, bool audited) {
       }
     }
   }
+  s.successes = success;
+  s.collisions = collision;
+  s.timeouts = timeout;
   if (s.agent_episodes > 0) {
     s.success_rate = static_cast<double>(success) / s.agent_episodes;
     s.collision_rate = static_cast<double>(collision) / s.agent_episodes;
@@ -245,6 +271,26 @@ EpisodeSummary summarize(std::span<const EpisodeResult> results, bool audited) {
 namespace {
 nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 }  // namespace
+
+nlohmann::json summarize_role(std::span<const EpisodeResult> results, const std::string& role) {
+  std::vector<EpisodeResult> only(results.size());
+  for (std::size_t k = 0; k < results.size(); ++k) {
+    only[k].episode = results[k].episode;
+    for (const AgentOutcome& o : results[k].agents)
+      if (o.role == role) only[k].agents.push_back(o);
+  }
+  const EpisodeSummary s = summarize(only, false);
+  return {{"role", role},
+          {"episodes", s.episodes},
+          {"agents", s.agent_episodes},
+          {"success", s.successes},
+          {"collision", s.collisions},
+          {"timeout", s.timeouts},
+          {"success_rate", s.success_rate},
+          {"collision_rate", s.collision_rate},
+          {"timeout_rate", s.timeout_rate},
+          {"mean_time_to_goal", finite_or_null(s.mean_time_to_goal)}};
+}
 
 nlohmann::json EpisodeSummary::to_json() const {
   nlohmann::json j;

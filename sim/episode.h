@@ -27,9 +27,12 @@
 namespace cg {
 
 /// How one agent's episode ended. Outcome follows CrowdNav's order (sim/eval/metrics.h): a
-/// collision first, then success (goal reached within the time limit), else timeout.
+/// collision first, then success (goal reached within the time limit), else timeout. Under
+/// episode_end = "crowdnav_robot" the robot's outcome and time are CrowdNav's end test
+/// (World::crowdnav_end); `collided` stays what the audit saw.
 struct AgentOutcome {
   int agent = 0;
+  std::string role = "human";  ///< the agent's role ("human" or "robot").
   bool reached = false;       ///< got within its radius of its goal before the time limit.
   bool collided = false;      ///< in at least one audit collision (agent or obstacle).
   double time_to_goal = -1;   ///< s: first reach time, -1 if never.
@@ -89,6 +92,7 @@ struct EpisodeSummary {
   double mean_time_to_goal = std::numeric_limits<double>::quiet_NaN();  ///< s, successes only.
   double comfort_violation_step_rate = 0;  ///< steps with a violation / steps (sim/audit.h).
   double min_separation = std::numeric_limits<double>::infinity();      ///< m, agent-agent.
+  int successes = 0, collisions = 0, timeouts = 0;  ///< agent-episodes with each outcome.
   int collision_count = 0;         ///< audit collision events (pair-steps).
   int comfort_violation_count = 0; ///< audit comfort events (pair-steps).
   bool audited = true;
@@ -101,6 +105,9 @@ struct EpisodeSummary {
 };
 
 EpisodeSummary summarize(std::span<const EpisodeResult> results, bool audited = true);
+/// The outcomes of the agents with role `role` only: episodes, agent-episodes, the outcome
+/// counts and rates and the mean time to goal of the successes (audit fields left unset).
+nlohmann::json summarize_role(std::span<const EpisodeResult> results, const std::string& role);
 /// Every recorded trajectory, by (episode, agent).
 TrajectorySet merge_trajectories(std::span<const EpisodeResult> results);
 /// One report over all episodes, in order.

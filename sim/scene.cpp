@@ -33,12 +33,16 @@ constexpr std::size_t kMaxPolygonVertices = 8;
 constexpr double kMinEdge = 0.01;
 
 constexpr std::string_view kTopKeys[] = {"name",   "time_step",    "time_limit",     "substeps",
+                           "physics", "episode_end",
                            "comfort_distance", "bounds", "obstacles", "orca",
                            "social_force", "agent_defaults", "agents", "generators"};
 constexpr std::string_view kBoundsKeys[] = {"xmin", "ymin", "xmax", "ymax"};
 constexpr std::string_view kObstacleTypes[] = {"segment", "box", "polygon"};
 constexpr std::string_view kOrcaKeys[] = {"neighbor_dist", "max_neighbors", "time_horizon", "time_horizon_obst",
-                            "radius_margin"};
+                            "radius_margin", "arithmetic"};
+constexpr std::string_view kPhysics[] = {"box2d", "kinematic"};
+constexpr std::string_view kEpisodeEnds[] = {"all_agents", "crowdnav_robot"};
+constexpr std::string_view kArithmetic[] = {"double", "float"};
 constexpr std::string_view kSocialForceKeys[] = {"relaxation_time", "agent_strength", "agent_range",
                                    "wall_strength",   "wall_range",     "fov_degrees",
                                    "fov_weight",      "max_speed_factor"};
@@ -387,6 +391,7 @@ OrcaParams read_orca(const Reader& r, const toml::table& t) {
   p.time_horizon = r.number(t, "time_horizon", p.time_horizon, Sign::Positive, "s");
   p.time_horizon_obst = r.number(t, "time_horizon_obst", p.time_horizon_obst, Sign::Positive, "s");
   p.radius_margin = r.number(t, "radius_margin", p.radius_margin, Sign::NonNegative, "m");
+  p.float_arithmetic = r.choice(t, "arithmetic", kArithmetic, "double") == "float";
   return p;
 }
 
@@ -536,6 +541,21 @@ void check_explicit_agents(const Reader& r, const Scene& s, const std::vector<co
   }
 }
 
+/// episode_end = "crowdnav_robot" needs exactly one robot in every episode: an explicit
+/// agent with role "robot" or a crowdnav_circle_crossing generator that includes its robot.
+void check_one_robot(const Reader& r, const Scene& s, const toml::node& key) {
+  int robots = 0;
+  for (const AgentDef& a : s.agents) robots += a.role == "robot";
+  for (const GeneratorDef& g : s.generators) {
+    robots += g.kind == "crowdnav_circle_crossing" && g.include_robot;
+    if (g.agent.role == "robot") robots += g.num_agents;  // agent_defaults role = "robot"
+  }
+  if (robots != 1)
+    r.fail(key, "episode_end = \"crowdnav_robot\" needs exactly one robot (an agent with role = \"robot\" or a "
+                "crowdnav_circle_crossing generator with include_robot = true); the scene has " +
+                    std::to_string(robots));
+}
+
 Scene parse_table(const Reader& r, const toml::table& root, const std::string& path) {
   r.check_keys(root, kTopKeys, "the top level");
   Scene s;
@@ -552,6 +572,10 @@ Scene parse_table(const Reader& r, const toml::table& root, const std::string& p
            "time_limit (" + fmt(s.time_limit) + " s) must be at least time_step (" + fmt(s.time_step) + " s)");
   s.substeps = r.integer(root, "substeps", s.substeps, 1, 1000);
   s.comfort_distance = r.number(root, "comfort_distance", s.comfort_distance, Sign::NonNegative, "m");
+  s.physics = r.choice(root, "physics", kPhysics, "box2d") == "kinematic" ? Physics::Kinematic : Physics::Box2D;
+  s.episode_end = r.choice(root, "episode_end", kEpisodeEnds, "all_agents") == "crowdnav_robot"
+                      ? EpisodeEnd::CrowdNavRobot
+                      : EpisodeEnd::AllAgents;
   if (const toml::node* n = root.get("bounds")) s.bounds = read_bounds(r, r.table(*n, "bounds"));
   if (const toml::node* n = root.get("obstacles"))
     for (const toml::table* t : r.tables(*n, "obstacles")) s.obstacles.push_back(read_obstacle(r, *t));
@@ -579,6 +603,7 @@ Scene parse_table(const Reader& r, const toml::table& root, const std::string& p
       s.generators.push_back(read_generator(r, *t, defaults, defaults_set));
   if (s.agents.empty() && s.generators.empty())
     throw InputError({path, 1, 1}, "the scene has no agents; add [[agents]] or [[generators]] tables");
+  if (s.episode_end == EpisodeEnd::CrowdNavRobot) check_one_robot(r, s, *root.get("episode_end"));
   return s;
 }
 
@@ -596,6 +621,10 @@ Scene parse_scene(std::string_view text, const std::string& path) {
 }
 
 Scene load_scene(const std::string& path) { return parse_scene(read_file(path), path); }
+
+const char* to_string(Physics p) { return p == Physics::Kinematic ? "kinematic" : "box2d"; }
+
+const char* to_string(EpisodeEnd e) { return e == EpisodeEnd::CrowdNavRobot ? "crowdnav_robot" : "all_agents"; }
 
 const char* to_string(OnGoal g) {
   switch (g) {

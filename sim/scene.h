@@ -21,6 +21,18 @@ enum class OnGoal {
   Remove,    ///< it leaves the world.
 };
 
+/// How the World moves the agents (scene key `physics`, docs/simulation.md).
+enum class Physics {
+  Box2D,      ///< rigid Box2D bodies, contacts resolved: bodies never pass through each other.
+  Kinematic,  ///< CrowdNav's model: x += v * dt in double, bodies pass through each other.
+};
+
+/// When an episode ends (scene key `episode_end`).
+enum class EpisodeEnd {
+  AllAgents,      ///< every agent is done, or the time limit.
+  CrowdNavRobot,  ///< the robot's episode ends it, by CrowdNav's rules (sim/world.h).
+};
+
 /// A static obstacle; every kind is stored as a vertex list (metres).
 struct Obstacle {
   enum class Kind { Segment, Box, Polygon };
@@ -81,6 +93,8 @@ struct Scene {
   double time_step = 0.25;          ///< s: control step (CrowdNav's).
   double time_limit = 25.0;         ///< s: episode length limit.
   int substeps = 4;                 ///< Box2D steps per control step.
+  Physics physics = Physics::Box2D;
+  EpisodeEnd episode_end = EpisodeEnd::AllAgents;
   double comfort_distance = 0.2;    ///< m: default comfort distance (CrowdNav's discomfort_dist).
   std::optional<Bounds> bounds;
   std::vector<Obstacle> obstacles;
@@ -99,5 +113,7 @@ Scene parse_scene(std::string_view text, const std::string& path);
 std::vector<AgentDef> resolve_agents(const Scene& scene, std::uint64_t seed);
 
 const char* to_string(OnGoal g);
+const char* to_string(Physics p);
+const char* to_string(EpisodeEnd e);
 
 }  // namespace cg

@@ -1,6 +1,8 @@
-// The World on Box2D 2.4: agents are circle bodies driven by velocity, obstacles static
-// bodies; contacts are resolved by Box2D's solver (with continuous collision between
-// agents), so nothing passes through anything else.
+// The World. box2d physics, on Box2D 2.4: agents are circle bodies driven by velocity,
+// obstacles static bodies; contacts are resolved by Box2D's solver (with continuous
+// collision between agents), so nothing passes through anything else. kinematic physics:
+// CrowdNav's x += v * dt in double, no bodies. CrowdNav's end rule for its robot is here
+// too (crowdnav_robot_end), since it reads the state before the move.
 #include "sim/world.h"
 
 #include <box2d/box2d.h>
@@ -21,6 +23,13 @@ constexpr float kAgentDensity = 80.0f / (3.14159265f * 0.3f * 0.3f);
 /// cost nothing measurable when agents do not touch (each isolated body is its own island).
 constexpr int kVelocityIterations = 16;
 constexpr int kPositionIterations = 6;
+/// Kinematic physics: actions up to this much longer than 1 pass unclipped. RVO2's float
+/// linear programs return speeds up to 0.53% above max_speed (CrowdNav's 500 test cases),
+/// and CrowdNav applies them as they are.
+constexpr double kKinematicSpeedSlack = 0.05;
+/// s: CrowdNav's robot times out at the step that starts at time_limit - 1 s or later
+/// (CrowdSim.step: `global_time >= time_limit - 1`).
+constexpr double kCrowdNavTimeoutMargin = 1.0;
 
 b2Vec2 to_b2(Vec2 v) { return b2Vec2(static_cast<float>(v.x), static_cast<float>(v.y)); }
 Vec2 from_b2(b2Vec2 v) { return Vec2(v.x, v.y); }
@@ -88,7 +97,50 @@ void add_obstacle(b2Body* body, const Obstacle& ob) {
   }
 }
 
+/// CrowdNav's point_to_segment_dist (crowd_sim/envs/utils/utils.py), the same arithmetic:
+/// distance (m) from (x3, y3) to the segment (x1, y1)-(x2, y2).
+double point_to_segment_dist(double x1, double y1, double x2, double y2, double x3, double y3) {
+  const double px = x2 - x1, py = y2 - y1;
+  if (px == 0.0 && py == 0.0) return std::sqrt((x3 - x1) * (x3 - x1) + (y3 - y1) * (y3 - y1));
+  const double u = std::clamp(((x3 - x1) * px + (y3 - y1) * py) / (px * px + py * py), 0.0, 1.0);
+  const double x = x1 + u * px, y = y1 + u * py;
+  return std::sqrt((x - x3) * (x - x3) + (y - y3) * (y - y3));
+}
+
+/// CrowdSim.step's end test for robot `r`, before the move: `command` (m/s) is what every
+/// agent will move at during this step, `states` their state now, `time` (s) now.
+CrowdNavEnd crowdnav_robot_end(const std::vector<AgentDef>& agents, const std::vector<AgentState>& states,
+                               const std::vector<Vec2>& command, int r, double time, double time_limit, double dt) {
+  if (time >= time_limit - kCrowdNavTimeoutMargin) return CrowdNavEnd::Timeout;
+  const AgentState& robot = states[r];
+  const Vec2 v = command[r];
+  for (int i = 0; i < static_cast<int>(agents.size()); ++i) {
+    if (i == r || !states[i].active) continue;
+    // The other agent's motion relative to the robot over the step, from its current
+    // (previous step's) velocity: closest distance of that segment to the robot's centre.
+    const double px = states[i].position.x - robot.position.x, py = states[i].position.y - robot.position.y;
+    const double vx = states[i].velocity.x - v.x, vy = states[i].velocity.y - v.y;
+    const double ex = px + vx * dt, ey = py + vy * dt;
+    if (point_to_segment_dist(px, py, ex, ey, 0.0, 0.0) - agents[i].radius - agents[r].radius < 0.0)
+      return CrowdNavEnd::Collision;
+  }
+  const double ex = robot.position.x + v.x * dt - agents[r].goal.x;
+  const double ey = robot.position.y + v.y * dt - agents[r].goal.y;
+  if (std::sqrt(ex * ex + ey * ey) < agents[r].radius) return CrowdNavEnd::ReachGoal;
+  return CrowdNavEnd::None;
+}
+
 }  // namespace
+
+const char* to_string(CrowdNavEnd e) {
+  switch (e) {
+    case CrowdNavEnd::None: return "none";
+    case CrowdNavEnd::Timeout: return "timeout";
+    case CrowdNavEnd::Collision: return "collision";
+    case CrowdNavEnd::ReachGoal: return "reach_goal";
+  }
+  return "none";
+}
 
 struct World::Impl {
   const Scene* scene = nullptr;
@@ -99,9 +151,16 @@ struct World::Impl {
   std::vector<Vec2> replay_target;    ///< m, per agent (replay agents only).
   std::vector<char> has_replay_target;
   std::vector<char> is_replay;
-  std::vector<b2Vec2> command;        ///< m/s, per agent, for the current step.
+  std::vector<b2Vec2> command;        ///< m/s, per agent, for the current step (Box2D's float).
+  std::vector<Vec2> velocity;         ///< m/s, per agent, for the current step (kinematic).
   int step_index = 0;
   double time = 0.0;
+  int robot = -1;                     ///< the agent with role "robot", -1 if none.
+  CrowdNavEnd end = CrowdNavEnd::None;
+
+  void build_box2d();
+  void integrate_box2d(double dt);
+  void integrate_kinematic(double dt);
 
   bool agent_done(int i) const {
     const AgentState& s = states[i];
@@ -119,18 +178,15 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
   m.agents = std::move(agents);
   const int n = static_cast<int>(m.agents.size());
   for (int i = 0; i < n; ++i) validate_agent(m.agents[i], i);
-
-  m.world = std::make_unique<b2World>(b2Vec2(0.0f, 0.0f));
-  // Controllers command velocities every substep; sleeping would freeze slow agents.
-  m.world->SetAllowSleeping(false);
-  m.world->SetContinuousPhysics(true);
-
-  if (!scene.obstacles.empty()) {
-    b2BodyDef bd;
-    bd.type = b2_staticBody;
-    b2Body* walls = m.world->CreateBody(&bd);
-    for (const Obstacle& ob : scene.obstacles) add_obstacle(walls, ob);
-  }
+  int robots = 0;
+  for (int i = 0; i < n; ++i)
+    if (m.agents[i].role == "robot") {
+      if (m.robot < 0) m.robot = i;
+      ++robots;
+    }
+  if (scene.episode_end == EpisodeEnd::CrowdNavRobot && robots != 1)
+    throw InputError({scene.path}, "episode_end = \"crowdnav_robot\" needs exactly one agent with role \"robot\"; "
+                                   "this episode has " + std::to_string(robots));
 
   m.bodies.resize(n, nullptr);
   m.states.resize(n);
@@ -138,10 +194,38 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
   m.has_replay_target.assign(n, 0);
   m.is_replay.assign(n, 0);
   m.command.assign(n, b2Vec2(0.0f, 0.0f));
+  m.velocity.assign(n, Vec2{});
+  for (int i = 0; i < n; ++i) m.is_replay[i] = m.agents[i].controller == "replay";
+  if (scene.physics == Physics::Box2D) m.build_box2d();
   for (int i = 0; i < n; ++i) {
     const AgentDef& a = m.agents[i];
-    const bool replay = a.controller == "replay";
-    m.is_replay[i] = replay;
+    AgentState& s = m.states[i];
+    s.position = m.bodies[i] != nullptr ? from_b2(m.bodies[i]->GetPosition()) : a.start;
+    s.velocity = Vec2{};
+    s.active = true;
+    if (norm(s.position - a.goal) < a.radius) {
+      s.reached = true;
+      s.reach_time = 0.0;
+      if (a.on_goal == OnGoal::Stop && m.bodies[i] != nullptr && !m.is_replay[i]) m.bodies[i]->SetType(b2_kinematicBody);
+    }
+  }
+}
+
+void World::Impl::build_box2d() {
+  world = std::make_unique<b2World>(b2Vec2(0.0f, 0.0f));
+  // Controllers command velocities every substep; sleeping would freeze slow agents.
+  world->SetAllowSleeping(false);
+  world->SetContinuousPhysics(true);
+
+  if (!scene->obstacles.empty()) {
+    b2BodyDef bd;
+    bd.type = b2_staticBody;
+    b2Body* walls = world->CreateBody(&bd);
+    for (const Obstacle& ob : scene->obstacles) add_obstacle(walls, ob);
+  }
+  for (int i = 0; i < static_cast<int>(agents.size()); ++i) {
+    const AgentDef& a = agents[i];
+    const bool replay = is_replay[i];
     b2BodyDef bd;
     bd.type = replay ? b2_kinematicBody : b2_dynamicBody;
     bd.position = to_b2(a.start);
@@ -151,7 +235,7 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
     // otherwise): head-on approaches at 2 v_pref cannot tunnel or sink in within a substep.
     bd.bullet = !replay;
     bd.userData.pointer = static_cast<uintptr_t>(i);
-    b2Body* body = m.world->CreateBody(&bd);
+    b2Body* body = world->CreateBody(&bd);
     b2CircleShape circle;
     circle.m_radius = static_cast<float>(a.radius + World::kContactSkin);
     b2FixtureDef fd;
@@ -160,16 +244,7 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
     fd.friction = 0.0f;  // people slide past each other and along walls
     fd.restitution = 0.0f;
     body->CreateFixture(&fd);
-    m.bodies[i] = body;
-    AgentState& s = m.states[i];
-    s.position = from_b2(body->GetPosition());
-    s.velocity = Vec2{};
-    s.active = true;
-    if (norm(s.position - a.goal) < a.radius) {
-      s.reached = true;
-      s.reach_time = 0.0;
-      if (a.on_goal == OnGoal::Stop && !replay) body->SetType(b2_kinematicBody);
-    }
+    bodies[i] = body;
   }
 }
 
@@ -200,78 +275,120 @@ void World::step(std::span<const Vec2> actions) {
     throw std::invalid_argument("World::step: " + std::to_string(actions.size()) + " actions for " + std::to_string(n) + " agents");
   const Scene& sc = *m.scene;
   const double dt = sc.time_step;
-  const float sub_dt = static_cast<float>(dt / sc.substeps);
+  const bool kinematic = sc.physics == Physics::Kinematic;
 
   // First half: turn actions into commanded velocities (m/s) held for the whole step.
   for (int i = 0; i < n; ++i) {
-    b2Body* body = m.bodies[i];
-    if (body == nullptr) continue;
+    if (!m.states[i].active || m.is_replay[i]) continue;  // replay: moved to its target below
     const AgentDef& a = m.agents[i];
-    if (m.is_replay[i]) continue;  // commanded per substep below
     Vec2 v{};
     const bool stopped = m.states[i].reached && a.on_goal == OnGoal::Stop;
-    if (!stopped && is_finite(actions[i])) v = clip_length(actions[i], 1.0) * a.v_pref;
+    if (!stopped && is_finite(actions[i])) v = clip_length(actions[i], kinematic ? 1.0 + kKinematicSpeedSlack : 1.0) * a.v_pref;
+    m.velocity[i] = v;
     m.command[i] = to_b2(v);
   }
+  if (sc.episode_end == EpisodeEnd::CrowdNavRobot && m.end == CrowdNavEnd::None)
+    m.end = crowdnav_robot_end(m.agents, m.states, m.velocity, m.robot, m.time, sc.time_limit, dt);
 
-  // Second half: Box2D integrates over the substeps; velocities are re-imposed before
-  // every substep because contact impulses change them.
-  for (int k = 0; k < sc.substeps; ++k) {
-    const float remaining = static_cast<float>(dt - k * static_cast<double>(sub_dt));
-    for (int i = 0; i < n; ++i) {
-      b2Body* body = m.bodies[i];
-      if (body == nullptr) continue;
-      if (m.is_replay[i]) {
-        // Kinematic: the velocity that reaches the target at the end of the step.
-        b2Vec2 v(0.0f, 0.0f);
-        if (m.has_replay_target[i]) v = (1.0f / remaining) * (to_b2(m.replay_target[i]) - body->GetPosition());
-        body->SetLinearVelocity(v);
-      } else {
-        body->SetLinearVelocity(m.command[i]);
-      }
-    }
-    m.world->Step(sub_dt, kVelocityIterations, kPositionIterations);
+  // Second half: move.
+  if (kinematic) {
+    m.integrate_kinematic(dt);
+  } else {
+    m.integrate_box2d(dt);
   }
-
   ++m.step_index;
   m.time = m.step_index * dt;
   for (int i = 0; i < n; ++i) {
-    b2Body* body = m.bodies[i];
     AgentState& s = m.states[i];
-    if (body == nullptr) {
-      s.velocity = Vec2{};
-      continue;
-    }
-    if (m.is_replay[i] && m.has_replay_target[i]) {
-      // Snap away the float rounding of the kinematic integration.
-      body->SetTransform(to_b2(m.replay_target[i]), 0.0f);
-      m.has_replay_target[i] = 0;
-    }
-    const Vec2 p = from_b2(body->GetPosition());
-    s.velocity = (p - s.position) / dt;  // the step's mean velocity, contacts included
-    s.position = p;
+    if (!s.active) continue;
     const AgentDef& a = m.agents[i];
-    if (!s.reached && norm(p - a.goal) < a.radius) {  // CrowdNav's reaching rule
+    b2Body* body = m.bodies[i];
+    if (!s.reached && norm(s.position - a.goal) < a.radius) {  // CrowdNav's reaching rule
       s.reached = true;
       s.reach_time = m.time;
     }
-    if (s.reached && a.on_goal == OnGoal::Stop && !m.is_replay[i] && body->GetType() == b2_dynamicBody) {
+    if (s.reached && a.on_goal == OnGoal::Stop && body != nullptr && !m.is_replay[i] &&
+        body->GetType() == b2_dynamicBody) {
       // It stays where it stopped, an obstacle the others cannot push away.
       body->SetType(b2_kinematicBody);
       body->SetLinearVelocity(b2Vec2(0.0f, 0.0f));
       m.command[i] = b2Vec2(0.0f, 0.0f);
     }
     if (s.reached && a.on_goal == OnGoal::Remove) {
-      m.world->DestroyBody(body);
+      if (body != nullptr) m.world->DestroyBody(body);
       m.bodies[i] = nullptr;
       s.active = false;
     }
   }
 }
 
+void World::Impl::integrate_box2d(double dt) {
+  // Box2D integrates over the substeps; velocities are re-imposed before every substep
+  // because contact impulses change them.
+  const int n = static_cast<int>(agents.size());
+  const int substeps = scene->substeps;
+  const float sub_dt = static_cast<float>(dt / substeps);
+  for (int k = 0; k < substeps; ++k) {
+    const float remaining = static_cast<float>(dt - k * static_cast<double>(sub_dt));
+    for (int i = 0; i < n; ++i) {
+      b2Body* body = bodies[i];
+      if (body == nullptr) continue;
+      if (is_replay[i]) {
+        // Kinematic: the velocity that reaches the target at the end of the step.
+        b2Vec2 v(0.0f, 0.0f);
+        if (has_replay_target[i]) v = (1.0f / remaining) * (to_b2(replay_target[i]) - body->GetPosition());
+        body->SetLinearVelocity(v);
+      } else {
+        body->SetLinearVelocity(command[i]);
+      }
+    }
+    world->Step(sub_dt, kVelocityIterations, kPositionIterations);
+  }
+  for (int i = 0; i < n; ++i) {
+    b2Body* body = bodies[i];
+    AgentState& s = states[i];
+    if (body == nullptr) {
+      s.velocity = Vec2{};
+      continue;
+    }
+    if (is_replay[i] && has_replay_target[i]) {
+      // Snap away the float rounding of the kinematic integration.
+      body->SetTransform(to_b2(replay_target[i]), 0.0f);
+      has_replay_target[i] = 0;
+    }
+    const Vec2 p = from_b2(body->GetPosition());
+    s.velocity = (p - s.position) / dt;  // the step's mean velocity, contacts included
+    s.position = p;
+  }
+}
+
+void World::Impl::integrate_kinematic(double dt) {
+  // CrowdNav's Agent.step: x += v * dt in double, each agent on its own; nothing pushes.
+  for (int i = 0; i < static_cast<int>(agents.size()); ++i) {
+    AgentState& s = states[i];
+    if (!s.active) {
+      s.velocity = Vec2{};
+      continue;
+    }
+    if (is_replay[i]) {
+      const Vec2 p = has_replay_target[i] ? replay_target[i] : s.position;
+      has_replay_target[i] = 0;
+      s.velocity = (p - s.position) / dt;
+      s.position = p;
+      continue;
+    }
+    s.position = s.position + velocity[i] * dt;
+    s.velocity = velocity[i];
+  }
+}
+
+CrowdNavEnd World::crowdnav_end() const { return impl_->end; }
+int World::robot() const { return impl_->robot; }
+
 bool World::done() const {
   const Impl& m = *impl_;
   if (m.time >= m.scene->time_limit - 1e-9 * m.scene->time_step) return true;
+  if (m.scene->episode_end == EpisodeEnd::CrowdNavRobot) return m.end != CrowdNavEnd::None;
   for (int i = 0; i < num_agents(); ++i)
     if (!m.agent_done(i)) return false;
   return true;

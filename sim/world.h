@@ -1,8 +1,11 @@
 #pragma once
-// The mutable state of one episode (MuJoCo's mjData beside the Scene's mjModel): Box2D
-// bodies for agents and walls. A step has two halves: controllers observe the World and
-// choose actions, then World::step integrates them with Box2D over `scene.substeps`
-// substeps, resolving contacts, so bodies never pass through each other or walls.
+// The mutable state of one episode (MuJoCo's mjData beside the Scene's mjModel). A step has
+// two halves: controllers observe the World and choose actions, then World::step integrates
+// them. scene.physics chooses how (docs/simulation.md):
+//  - box2d: Box2D bodies for agents and walls, `scene.substeps` substeps per step, contacts
+//    resolved, so bodies never pass through each other or walls;
+//  - kinematic: CrowdNav's model, x += v * dt in double; bodies pass through each other and
+//    through walls (the audit detects it), no contact forces.
 #include <memory>
 #include <span>
 #include <vector>
@@ -21,10 +24,16 @@ struct AgentState {
   double reach_time = -1; ///< s: first time it reached the goal, -1 if never.
 };
 
+/// Why the robot's episode ended under EpisodeEnd::CrowdNavRobot (CrowdNav's `info`).
+enum class CrowdNavEnd { None, Timeout, Collision, ReachGoal };
+const char* to_string(CrowdNavEnd e);
+
 class World {
  public:
-  /// Builds the Box2D world: a dynamic circle body per agent (kinematic for "replay"
-  /// agents), static bodies for the scene's obstacles. `scene` must outlive the World.
+  /// box2d physics: builds the Box2D world, a dynamic circle body per agent (kinematic for
+  /// "replay" agents), static bodies for the scene's obstacles. kinematic physics: no bodies.
+  /// `scene` must outlive the World. Throws InputError when scene.episode_end is
+  /// crowdnav_robot and `agents` does not hold exactly one agent with role "robot".
   World(const Scene& scene, std::vector<AgentDef> agents);
   ~World();
   World(World&&) noexcept;
@@ -43,15 +52,27 @@ class World {
   int step_index() const; ///< control steps taken.
 
   /// One control step. actions[i] is agent i's normalised velocity: scaled by its
-  /// v_pref and clipped to the unit disc, held for scene.time_step seconds.
+  /// v_pref and clipped to the unit disc (kinematic: a disc of radius 1.05, so RVO2's float
+  /// velocities, up to 0.53% past max speed, pass unchanged), held for scene.time_step seconds.
   /// Inactive agents and agents that stopped at their goal ignore their action.
+  /// Under EpisodeEnd::CrowdNavRobot the robot's end test runs first, on the state before
+  /// the move (see crowdnav_end()); the agents move on that last step too, as in CrowdNav.
   void step(std::span<const Vec2> actions);
   /// Moves a kinematic ("replay") agent so that it is at `position` (m) at the end of the
   /// next step(); its action in step() is ignored.
   void set_replay_target(int agent, Vec2 position);
-  /// True when every agent is done (reached with on_goal stop/remove, or inactive) or
-  /// time() >= scene.time_limit.
+  /// True when time() >= scene.time_limit, or (all_agents) every agent is done (reached
+  /// with on_goal stop/remove, or inactive), or (crowdnav_robot) the robot's episode ended.
   bool done() const;
+  /// EpisodeEnd::CrowdNavRobot: how the robot's episode ended, None while it runs. CrowdNav's
+  /// CrowdSim.step order, tested before the agents move at each step: Timeout when
+  /// time() >= time_limit - 1 s; else Collision when some other agent's disc, moving for one
+  /// step at its current velocity relative to the robot's commanded one, comes closer than the
+  /// sum of radii to the robot's; else ReachGoal when the robot's end position x + v dt lies
+  /// within its radius of its goal. The episode ends at that step (time() after it).
+  CrowdNavEnd crowdnav_end() const;
+  /// Index of the agent with role "robot", -1 when there is none.
+  int robot() const;
 
  private:
   struct Impl;

@@ -11,6 +11,9 @@ struct OrcaParams {
   double time_horizon = 5.0;       ///< s: horizon for agent-agent avoidance.
   double time_horizon_obst = 5.0;  ///< s: horizon for agent-obstacle avoidance.
   double radius_margin = 0.01;     ///< m: added to every radius (CrowdNav: radius + 0.01).
+  /// Solve in float as RVO2 does (its Vector2 is float): positions, velocities and radii are
+  /// rounded to float and every agent operation and linear program runs in float. false: double.
+  bool float_arithmetic = false;
 };
 
 /// Social force (Helbing & Molnar 1995) in PySocialForce / libpedsim form.

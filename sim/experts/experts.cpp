@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cassert>
+#include <limits>
 #include <stdexcept>
 
 #include "sim/util/errors.h"
@@ -12,10 +13,11 @@
 namespace cg {
 namespace {
 
-/// velocity (m/s) / v_pref, clipped to the unit disc; (0, 0) for an agent with v_pref 0.
-Vec2 normalised_action(Vec2 velocity, double v_pref) {
+/// velocity (m/s) / v_pref, clipped to the disc of radius max_len; (0, 0) for an agent with
+/// v_pref 0.
+Vec2 normalised_action(Vec2 velocity, double v_pref, double max_len = 1.0) {
   if (!(v_pref > 0.0)) return Vec2{};
-  return clip_length(velocity / v_pref, 1.0);
+  return clip_length(velocity / v_pref, max_len);
 }
 
 }  // namespace
@@ -49,8 +51,10 @@ void OrcaController::act(const World& world, std::span<const int> ids, std::span
   for (int id : ids) query_.push_back(view_of_.at(id) >= 0 ? view_of_[id] : 0);
   velocity_.assign(ids.size(), Vec2{});
   if (!view_.empty()) solver_.compute(view_, query_, world.scene().time_step, velocity_);
+  // RVO2's float speeds can round past v_pref; CrowdNav applies them unclipped.
+  const double max_len = solver_.params().float_arithmetic ? std::numeric_limits<double>::infinity() : 1.0;
   for (std::size_t k = 0; k < ids.size(); ++k)
-    actions[k] = view_of_[ids[k]] >= 0 ? normalised_action(velocity_[k], agents[ids[k]].v_pref) : Vec2{};
+    actions[k] = view_of_[ids[k]] >= 0 ? normalised_action(velocity_[k], agents[ids[k]].v_pref, max_len) : Vec2{};
 }
 
 // -------------------------------------------------------------------- social force

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -23,14 +24,44 @@ constexpr double kEpsilon = 1e-5;  // RVO_EPSILON: parallel-line test in the LPs
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr int kMaxLeafSize = 10;   // RVO2's MAX_LEAF_SIZE.
 
-double sqr(double x) { return x * x; }
+template <class T>
+T sqr(T x) { return x * x; }
+
+/// RVO2's Vector2 (OrcaParams::float_arithmetic): float coordinates, and division as a
+/// multiplication by the reciprocal, as RVO2 divides. The LPs and agent half-planes below
+/// are templates over this and Vec2 (double), so both run the same steps.
+struct Vec2f {
+  float x = 0.0f;
+  float y = 0.0f;
+  Vec2f operator+(Vec2f o) const { return {x + o.x, y + o.y}; }
+  Vec2f operator-(Vec2f o) const { return {x - o.x, y - o.y}; }
+  Vec2f operator-() const { return {-x, -y}; }
+  Vec2f operator*(float s) const { return {x * s, y * s}; }
+  Vec2f operator/(float s) const {
+    const float inv = 1.0f / s;
+    return {x * inv, y * inv};
+  }
+};
+Vec2f operator*(float s, Vec2f v) { return {s * v.x, s * v.y}; }
+float dot(Vec2f a, Vec2f b) { return a.x * b.x + a.y * b.y; }
+float det(Vec2f a, Vec2f b) { return a.x * b.y - a.y * b.x; }
+float norm_sq(Vec2f v) { return dot(v, v); }
+float norm(Vec2f v) { return std::sqrt(dot(v, v)); }
+Vec2f normalized(Vec2f v) { return v / norm(v); }
+Vec2f to_float(Vec2 v) { return {static_cast<float>(v.x), static_cast<float>(v.y)}; }
+
+/// The scalar of a vector type: double for Vec2, float for Vec2f.
+template <class V>
+using Scalar = decltype(V::x);
 
 /// ORCA half-plane: velocities v with det(direction, v - point) <= 0, i.e. on the left of
 /// the directed line through `point` along the unit vector `direction`.
-struct Line {
-  Vec2 point;      ///< m/s
-  Vec2 direction;  ///< unit
+template <class V>
+struct LineT {
+  V point;      ///< m/s
+  V direction;  ///< unit
 };
+using Line = LineT<Vec2>;
 
 /// One vertex of an obstacle polygon, as RVO2's Obstacle: the edge from this vertex to
 /// `next` has the obstacle on its left (CCW polygons; a segment is seen from both sides).
@@ -61,27 +92,28 @@ double dist_sq_point_segment(Vec2 a, Vec2 b, Vec2 p) {
 /// Solves the 1-D LP on line `line_no` subject to lines [0, line_no) and the speed disc of
 /// radius `radius`. directionOpt: maximise along opt_velocity (a unit vector) instead of
 /// minimising the distance to it. Returns false when infeasible.
-bool linear_program1(const std::vector<Line>& lines, std::size_t line_no, double radius,
-                     Vec2 opt_velocity, bool direction_opt, Vec2& result) {
-  const Line& line = lines[line_no];
-  const double dot_product = dot(line.point, line.direction);
-  const double discriminant = sqr(dot_product) + sqr(radius) - norm_sq(line.point);
+template <class V, class T = Scalar<V>>
+bool linear_program1(const std::vector<LineT<V>>& lines, std::size_t line_no, std::type_identity_t<T> radius,
+                     V opt_velocity, bool direction_opt, V& result) {
+  const LineT<V>& line = lines[line_no];
+  const T dot_product = dot(line.point, line.direction);
+  const T discriminant = sqr(dot_product) + sqr(radius) - norm_sq(line.point);
   // Max speed circle fully invalidates line line_no.
-  if (discriminant < 0.0) return false;
-  const double sqrt_discriminant = std::sqrt(discriminant);
-  double t_left = -dot_product - sqrt_discriminant;
-  double t_right = -dot_product + sqrt_discriminant;
+  if (discriminant < T(0)) return false;
+  const T sqrt_discriminant = std::sqrt(discriminant);
+  T t_left = -dot_product - sqrt_discriminant;
+  T t_right = -dot_product + sqrt_discriminant;
 
   for (std::size_t i = 0; i < line_no; ++i) {
-    const double denominator = det(line.direction, lines[i].direction);
-    const double numerator = det(lines[i].direction, line.point - lines[i].point);
-    if (std::fabs(denominator) <= kEpsilon) {
+    const T denominator = det(line.direction, lines[i].direction);
+    const T numerator = det(lines[i].direction, line.point - lines[i].point);
+    if (std::fabs(denominator) <= T(kEpsilon)) {
       // Lines line_no and i are (almost) parallel.
-      if (numerator < 0.0) return false;
+      if (numerator < T(0)) return false;
       continue;
     }
-    const double t = numerator / denominator;
-    if (denominator >= 0.0) {
+    const T t = numerator / denominator;
+    if (denominator >= T(0)) {
       t_right = std::min(t_right, t);  // Line i bounds line line_no on the right.
     } else {
       t_left = std::max(t_left, t);    // Line i bounds line line_no on the left.
@@ -91,10 +123,10 @@ bool linear_program1(const std::vector<Line>& lines, std::size_t line_no, double
 
   if (direction_opt) {
     // Optimise direction: take the extreme along opt_velocity.
-    result = line.point + (dot(opt_velocity, line.direction) > 0.0 ? t_right : t_left) * line.direction;
+    result = line.point + (dot(opt_velocity, line.direction) > T(0) ? t_right : t_left) * line.direction;
   } else {
     // Optimise closest point.
-    const double t = dot(line.direction, opt_velocity - line.point);
+    const T t = dot(line.direction, opt_velocity - line.point);
     result = line.point + std::clamp(t, t_left, t_right) * line.direction;
   }
   return true;
@@ -104,8 +136,9 @@ bool linear_program1(const std::vector<Line>& lines, std::size_t line_no, double
 /// every line that is closest to opt_velocity (or, with direction_opt, farthest along the
 /// unit vector opt_velocity). Returns lines.size() on success, else the index of the line
 /// where it failed (result then holds the best velocity for lines before it).
-std::size_t linear_program2(const std::vector<Line>& lines, double radius, Vec2 opt_velocity,
-                            bool direction_opt, Vec2& result) {
+template <class V, class T = Scalar<V>>
+std::size_t linear_program2(const std::vector<LineT<V>>& lines, std::type_identity_t<T> radius, V opt_velocity,
+                            bool direction_opt, V& result) {
   if (direction_opt) {
     result = opt_velocity * radius;              // opt_velocity is a unit vector here.
   } else if (norm_sq(opt_velocity) > sqr(radius)) {
@@ -114,9 +147,9 @@ std::size_t linear_program2(const std::vector<Line>& lines, double radius, Vec2 
     result = opt_velocity;                       // Closest point, inside the circle.
   }
   for (std::size_t i = 0; i < lines.size(); ++i) {
-    if (det(lines[i].direction, lines[i].point - result) > 0.0) {
+    if (det(lines[i].direction, lines[i].point - result) > T(0)) {
       // The result violates constraint i: the new optimum lies on line i.
-      const Vec2 temp = result;
+      const V temp = result;
       if (!linear_program1(lines, i, radius, opt_velocity, direction_opt, result)) {
         result = temp;
         return i;
@@ -130,21 +163,22 @@ std::size_t linear_program2(const std::vector<Line>& lines, double radius, Vec2 
 /// half-planes [num_obst_lines, end) starting at begin_line, with the obstacle lines
 /// [0, num_obst_lines) kept as hard constraints, by projecting each violated constraint's
 /// neighbours onto it and solving a direction-optimising 2-D LP.
-void linear_program3(const std::vector<Line>& lines, std::size_t num_obst_lines,
-                     std::size_t begin_line, double radius, Vec2& result,
-                     std::vector<Line>& proj_lines) {
-  double distance = 0.0;
+template <class V, class T = Scalar<V>>
+void linear_program3(const std::vector<LineT<V>>& lines, std::size_t num_obst_lines,
+                     std::size_t begin_line, std::type_identity_t<T> radius, V& result,
+                     std::vector<LineT<V>>& proj_lines) {
+  T distance = T(0);
   for (std::size_t i = begin_line; i < lines.size(); ++i) {
     if (det(lines[i].direction, lines[i].point - result) <= distance) continue;
     // The result does not satisfy constraint i by more than the current distance.
     proj_lines.assign(lines.begin(), lines.begin() + static_cast<std::ptrdiff_t>(num_obst_lines));
     for (std::size_t j = num_obst_lines; j < i; ++j) {
-      Line line;
-      const double determinant = det(lines[i].direction, lines[j].direction);
-      if (std::fabs(determinant) <= kEpsilon) {
+      LineT<V> line;
+      const T determinant = det(lines[i].direction, lines[j].direction);
+      if (std::fabs(determinant) <= T(kEpsilon)) {
         // Lines i and j are parallel.
-        if (dot(lines[i].direction, lines[j].direction) > 0.0) continue;  // Same direction.
-        line.point = 0.5 * (lines[i].point + lines[j].point);             // Opposite.
+        if (dot(lines[i].direction, lines[j].direction) > T(0)) continue;  // Same direction.
+        line.point = T(0.5) * (lines[i].point + lines[j].point);           // Opposite.
       } else {
         line.point = lines[i].point +
                      (det(lines[j].direction, lines[i].point - lines[j].point) / determinant) *
@@ -153,8 +187,8 @@ void linear_program3(const std::vector<Line>& lines, std::size_t num_obst_lines,
       line.direction = normalized(lines[j].direction - lines[i].direction);
       proj_lines.push_back(line);
     }
-    const Vec2 temp = result;
-    const Vec2 outward{-lines[i].direction.y, lines[i].direction.x};
+    const V temp = result;
+    const V outward{-lines[i].direction.y, lines[i].direction.x};
     if (linear_program2(proj_lines, radius, outward, true, result) < proj_lines.size()) {
       // In principle impossible (the result is feasible by construction); floating-point
       // error: keep the current result.
@@ -367,6 +401,9 @@ class EdgeGrid {
 struct Scratch {
   std::vector<Line> lines;
   std::vector<Line> proj_lines;
+  std::vector<LineT<Vec2f>> lines_f;       // float_arithmetic
+  std::vector<LineT<Vec2f>> proj_lines_f;  // float_arithmetic
+  std::vector<std::pair<float, int>> neighbors_f;  // float_arithmetic: (m^2, agent index)
   NeighborList neighbors;
   std::vector<std::pair<double, int>> obstacle_neighbors;  // (m^2, vertex index)
   std::vector<unsigned> seen;                              // per edge: last query stamp
@@ -388,6 +425,10 @@ struct OrcaSolver::Impl {
   void add_obstacle(const Obstacle& ob);
   void obstacle_lines(const OrcaAgent& agent, double radius, Scratch& s, unsigned stamp) const;
   void agent_lines(std::span<const OrcaAgent> agents, int self, double time_step, Scratch& s) const;
+  /// params.float_arithmetic: agent `self`'s new velocity (m/s) as RVO2 computes it in float,
+  /// with the first `num_obst_lines` of s.lines (obstacles, double) rounded to float.
+  Vec2 solve_float(std::span<const OrcaAgent> agents, int self, double time_step, std::size_t num_obst_lines,
+                   Scratch& s) const;
 };
 
 void OrcaSolver::Impl::add_obstacle(const Obstacle& ob) {
@@ -476,13 +517,13 @@ void OrcaSolver::Impl::obstacle_lines(const OrcaAgent& agent, double radius, Scr
     Line line;
     if (t_seg < 0.0 && dist_sq1 <= radius_sq) {
       // Collision with the left vertex; ignored if non-convex.
-      if (ob1->convex) s.lines.push_back({{0, 0}, normalized({-rel1.y, rel1.x})});
+      if (ob1->convex) s.lines.push_back({{0, 0}, normalized(Vec2{-rel1.y, rel1.x})});
       continue;
     }
     if (t_seg > 1.0 && dist_sq2 <= radius_sq) {
       // Collision with the right vertex; ignored if non-convex or if the neighbouring edge
       // will take care of it.
-      if (ob2->convex && det(rel2, ob2->unit_dir) >= 0.0) s.lines.push_back({{0, 0}, normalized({-rel2.y, rel2.x})});
+      if (ob2->convex && det(rel2, ob2->unit_dir) >= 0.0) s.lines.push_back({{0, 0}, normalized(Vec2{-rel2.y, rel2.x})});
       continue;
     }
     if (t_seg >= 0.0 && t_seg < 1.0 && dist_sq_line <= radius_sq) {
@@ -584,64 +625,106 @@ void OrcaSolver::Impl::obstacle_lines(const OrcaAgent& agent, double radius, Scr
 
 // Agent half-planes (paper Sec. 4: u is the smallest change of the relative velocity that
 // leaves the truncated velocity obstacle VO^tau, Eq. 3-4; each agent takes half, Eq. 5).
+
+/// The half-plane agent `a` gets from neighbour `b`: rel_pos = p_b - p_a (m), rel_vel =
+/// v_a - v_b (m/s), dist_sq = |rel_pos|^2, combined_radius (m), inv_th = 1 / time_horizon,
+/// inv_dt = 1 / time_step (1/s). Sets the line's direction and u, the smallest change of
+/// the relative velocity that leaves VO^tau; the caller puts the line at v_a + u / 2.
+/// a_first: a's index is below b's (only for coincident centres).
+template <class V, class T = Scalar<V>>
+void agent_half_plane(V rel_pos, V rel_vel, std::type_identity_t<T> dist_sq, std::type_identity_t<T> combined_radius,
+                      std::type_identity_t<T> inv_th, std::type_identity_t<T> inv_dt, bool a_first, V& direction, V& u) {
+  const T combined_radius_sq = sqr(combined_radius);
+  if (dist_sq > combined_radius_sq) {
+    // No collision. w: from the cut-off centre to the relative velocity.
+    const V w = rel_vel - inv_th * rel_pos;
+    const T w_length_sq = norm_sq(w);
+    const T dot1 = dot(w, rel_pos);
+    if (dot1 < T(0) && sqr(dot1) > combined_radius_sq * w_length_sq) {
+      // Project on the cut-off circle.
+      const T w_length = std::sqrt(w_length_sq);
+      const V unit_w = w / w_length;
+      direction = V{unit_w.y, -unit_w.x};
+      u = (combined_radius * inv_th - w_length) * unit_w;
+    } else {
+      // Project on the legs.
+      const T leg = std::sqrt(dist_sq - combined_radius_sq);
+      if (det(rel_pos, w) > T(0)) {
+        // Project on the left leg.
+        direction = V{rel_pos.x * leg - rel_pos.y * combined_radius,
+                      rel_pos.x * combined_radius + rel_pos.y * leg} / dist_sq;
+      } else {
+        // Project on the right leg.
+        direction = -(V{rel_pos.x * leg + rel_pos.y * combined_radius,
+                        -rel_pos.x * combined_radius + rel_pos.y * leg} / dist_sq);
+      }
+      u = dot(rel_vel, direction) * direction - rel_vel;
+    }
+    return;
+  }
+  // Collision: project on the cut-off circle of time time_step,
+  // u = (combinedRadius * invTimeStep) * w_hat - w.
+  const V w = rel_vel - inv_dt * rel_pos;
+  const T w_length = norm(w);
+  V unit_w;
+  if (w_length > T(0)) {
+    unit_w = w / w_length;
+  } else if (norm_sq(rel_pos) > T(0)) {
+    unit_w = -normalized(rel_pos);  // Degenerate w: push straight apart.
+  } else {
+    unit_w = V{a_first ? T(-1) : T(1), T(0)};  // Coincident centres: opposite pushes.
+  }
+  direction = V{unit_w.y, -unit_w.x};
+  u = (combined_radius * inv_dt - w_length) * unit_w;
+}
+
 void OrcaSolver::Impl::agent_lines(std::span<const OrcaAgent> agents, int self, double time_step,
                                    Scratch& s) const {
   const OrcaAgent& a = agents[self];
   const double radius = a.radius + params.radius_margin;
   const double inv_th = 1.0 / params.time_horizon;
+  const double inv_dt = 1.0 / time_step;
   for (const auto& [dist_sq, j] : s.neighbors.items) {
     const OrcaAgent& b = agents[j];
-    const Vec2 rel_pos = b.position - a.position;
-    const Vec2 rel_vel = a.velocity - b.velocity;
-    const double combined_radius = radius + b.radius + params.radius_margin;
-    const double combined_radius_sq = sqr(combined_radius);
     Line line;
     Vec2 u;
-    if (dist_sq > combined_radius_sq) {
-      // No collision. w: from the cut-off centre to the relative velocity.
-      const Vec2 w = rel_vel - inv_th * rel_pos;
-      const double w_length_sq = norm_sq(w);
-      const double dot1 = dot(w, rel_pos);
-      if (dot1 < 0.0 && sqr(dot1) > combined_radius_sq * w_length_sq) {
-        // Project on the cut-off circle.
-        const double w_length = std::sqrt(w_length_sq);
-        const Vec2 unit_w = w / w_length;
-        line.direction = {unit_w.y, -unit_w.x};
-        u = (combined_radius * inv_th - w_length) * unit_w;
-      } else {
-        // Project on the legs.
-        const double leg = std::sqrt(dist_sq - combined_radius_sq);
-        if (det(rel_pos, w) > 0.0) {
-          // Project on the left leg.
-          line.direction = Vec2{rel_pos.x * leg - rel_pos.y * combined_radius,
-                                rel_pos.x * combined_radius + rel_pos.y * leg} / dist_sq;
-        } else {
-          // Project on the right leg.
-          line.direction = -Vec2{rel_pos.x * leg + rel_pos.y * combined_radius,
-                                 -rel_pos.x * combined_radius + rel_pos.y * leg} / dist_sq;
-        }
-        u = dot(rel_vel, line.direction) * line.direction - rel_vel;
-      }
-    } else {
-      // Collision: project on the cut-off circle of time time_step,
-      // u = (combinedRadius * invTimeStep) * w_hat - w.
-      const double inv_dt = 1.0 / time_step;
-      const Vec2 w = rel_vel - inv_dt * rel_pos;
-      const double w_length = norm(w);
-      Vec2 unit_w;
-      if (w_length > 0.0) {
-        unit_w = w / w_length;
-      } else if (norm_sq(rel_pos) > 0.0) {
-        unit_w = -normalized(rel_pos);  // Degenerate w: push straight apart.
-      } else {
-        unit_w = Vec2{self < j ? -1.0 : 1.0, 0.0};  // Coincident centres: opposite pushes.
-      }
-      line.direction = {unit_w.y, -unit_w.x};
-      u = (combined_radius * inv_dt - w_length) * unit_w;
-    }
+    agent_half_plane(b.position - a.position, a.velocity - b.velocity, dist_sq, radius + b.radius + params.radius_margin,
+                     inv_th, inv_dt, self < j, line.direction, u);
     line.point = a.velocity + 0.5 * u;
     s.lines.push_back(line);
   }
+}
+
+Vec2 OrcaSolver::Impl::solve_float(std::span<const OrcaAgent> agents, int self, double time_step,
+                                   std::size_t num_obst_lines, Scratch& s) const {
+  // As RVO2 sees the agents: every input rounded to float, then float arithmetic only.
+  const OrcaAgent& a = agents[self];
+  const Vec2f pos = to_float(a.position), vel = to_float(a.velocity);
+  const float radius = static_cast<float>(a.radius + params.radius_margin);
+  const float inv_th = 1.0f / static_cast<float>(params.time_horizon);
+  const float inv_dt = 1.0f / static_cast<float>(time_step);
+  s.lines_f.clear();
+  for (std::size_t k = 0; k < num_obst_lines; ++k) s.lines_f.push_back({to_float(s.lines[k].point), to_float(s.lines[k].direction)});
+  // RVO2's neighbour order: float distance, ties in agent order.
+  s.neighbors_f.clear();
+  for (const auto& [unused_dist_sq, j] : s.neighbors.items) s.neighbors_f.emplace_back(norm_sq(pos - to_float(agents[j].position)), j);
+  std::sort(s.neighbors_f.begin(), s.neighbors_f.end());
+  for (const auto& [unused_dist_sq, j] : s.neighbors_f) {
+    const OrcaAgent& b = agents[j];
+    const Vec2f rel_pos = to_float(b.position) - pos;
+    LineT<Vec2f> line;
+    Vec2f u;
+    agent_half_plane(rel_pos, vel - to_float(b.velocity), norm_sq(rel_pos),
+                     radius + static_cast<float>(b.radius + params.radius_margin), inv_th, inv_dt, self < j,
+                     line.direction, u);
+    line.point = vel + 0.5f * u;
+    s.lines_f.push_back(line);
+  }
+  const float max_speed = static_cast<float>(a.max_speed);
+  Vec2f v;
+  const std::size_t fail = linear_program2(s.lines_f, max_speed, to_float(a.pref_velocity), false, v);
+  if (fail < s.lines_f.size()) linear_program3(s.lines_f, num_obst_lines, fail, max_speed, v, s.proj_lines_f);
+  return {v.x, v.y};
 }
 
 OrcaSolver::OrcaSolver(const OrcaParams& params, std::span<const Obstacle> obstacles)
@@ -701,6 +784,10 @@ void OrcaSolver::compute(std::span<const OrcaAgent> agents, std::span<const int>
 
     s.neighbors.reset(static_cast<std::size_t>(m.params.max_neighbors), neighbor_dist_sq);
     tree.query(id, a.position, s.neighbors);
+    if (m.params.float_arithmetic) {
+      out[k] = m.solve_float(agents, id, time_step, num_obst_lines, s);
+      continue;
+    }
     m.agent_lines(agents, id, time_step, s);
 
     Vec2 v;

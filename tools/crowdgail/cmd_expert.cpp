@@ -3,6 +3,7 @@
 // (scene seeds S, S+1, ...), writes every agent's trajectory (episode id = the scene seed),
 // prints a summary and optionally writes it as JSON. Outputs are written atomically.
 #include <cstdint>
+#include <cstdio>
 #include <iostream>
 #include <limits>
 #include <memory>
@@ -36,18 +37,34 @@ void run_expert(const ExpertOptions& o) {
                                          "' is not allowed; seeds (episode ids) S..S+N-1 must lie in 0..2147483647");
   if (o.threads < 1)
     throw cg::InputError({"--threads"}, "'" + std::to_string(o.threads) + "' is not allowed; expected at least 1");
+  if (o.out.empty() && o.json.empty())
+    throw cg::InputError({"--out"}, "nothing to write; give --out TRAJ.csv, --json SUMMARY.json or both");
   const cg::Scene scene = cg::load_scene(o.scene);
   cg::EpisodeOptions opt;
   opt.audit = !o.no_audit;
   opt.expert_override = o.policy;
   const auto results = cg::run_episodes(scene, static_cast<std::uint64_t>(o.seed), o.episodes, opt, o.threads);
-  cg::write_trajectory_csv(o.out, cg::merge_trajectories(results));
+  if (!o.out.empty()) cg::write_trajectory_csv(o.out, cg::merge_trajectories(results));
   const cg::EpisodeSummary summary = cg::summarize(results, opt.audit);
+  // The robot's outcome apart from the humans' (CrowdNav reports the robot's only).
+  const nlohmann::json robot = cg::summarize_role(results, "robot"), humans = cg::summarize_role(results, "human");
   std::cout << scene.name << " (" << o.scene << "), seeds " << o.seed << ".." << o.seed + o.episodes - 1
             << (o.policy.empty() ? std::string() : ", policy " + o.policy) << "\n"
-            << summary.to_text() << "trajectories: " << o.out << "\n";
+            << summary.to_text();
+  for (const nlohmann::json* r : {&robot, &humans}) {
+    if ((*r)["agents"].get<int>() == 0) continue;
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "%-6s success %d (%.4f)  collision %d (%.4f)  timeout %d (%.4f)  mean time to goal %s s\n",
+                  (*r)["role"].get<std::string>().c_str(), (*r)["success"].get<int>(), (*r)["success_rate"].get<double>(),
+                  (*r)["collision"].get<int>(), (*r)["collision_rate"].get<double>(), (*r)["timeout"].get<int>(),
+                  (*r)["timeout_rate"].get<double>(), (*r)["mean_time_to_goal"].dump().c_str());
+    std::cout << buf;
+  }
+  if (!o.out.empty()) std::cout << "trajectories: " << o.out << "\n";
   if (!o.json.empty()) {
     nlohmann::json j = summary.to_json();
+    j["robot"] = robot;
+    j["humans"] = humans;
     j["scene"] = scene.name;
     j["first_seed"] = o.seed;
     j["policy"] = o.policy.empty() ? nlohmann::json(nullptr) : nlohmann::json(o.policy);
@@ -63,7 +80,7 @@ void add_expert_command(CLI::App& app) {
   cmd->add_option("--seed", opts->seed, "First scene seed S; episode i uses seed S+i and has id S+i (default 0)");
   cmd->add_option("--policy", opts->policy, "Run every orca/social_force/policy agent with this expert")
       ->check(CLI::IsMember({"orca", "social_force"}));
-  cmd->add_option("--out", opts->out, "Trajectory CSV to write (atomically)")->required();
+  cmd->add_option("--out", opts->out, "Trajectory CSV to write (atomically); --out, --json or both");
   cmd->add_option("--json", opts->json, "Summary JSON to write (atomically)");
   cmd->add_option("--threads", opts->threads, "Episodes run in parallel; results do not depend on it (default 1)");
   cmd->add_flag("--no-audit", opts->no_audit, "Skip the FCL audit (faster; collisions and comfort not measured)");
