@@ -65,7 +65,7 @@ const std::map<std::string, std::uint64_t> kExpected = {
     {"circle_crossing.toml", 0xe44c60d99384066full},
     {"circle_crossing.toml+social_force", 0x2f41771f71df911eull},
     {"corridor.toml", 0xdafbb5cfdd937c0dull},
-    {"crowdnav_circle_crossing.toml", 0xee747da0db14c7d7ull},
+    {"crowdnav_circle_crossing.toml", 0xd0b50ca1db196becull},  // kinematic, float ORCA, robot end (issue 10)
     {"eth_ucy_open.toml", 0x4c541c8eb87f7dd5ull},
     {"group_crossing.toml", 0xeebf523ba0a5dda6ull},
     {"square_crossing.toml", 0x84ce4d56c97c8c0bull},
