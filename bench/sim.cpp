@@ -3,8 +3,10 @@
 // Times are the thread's CPU time (the machine is shared). One JSON object per line:
 //   {"bench":"sim","case":"orca_6","metric":"agent_steps_per_s","value":..,"unit":"agent-steps/s","agents":6,"audit":true}
 //   {"bench":"sim","case":"orca_6","metric":"step_latency_us","value":..,"unit":"us","agents":6,"audit":true}
-// Cases: 6 agents = CrowdNav's circle crossing (scenes/crowdnav_circle_crossing.toml: robot
-// + 5 humans, the setting of CrowdNav's 40,000 agent-steps/s); 50, 500, 5000 agents = a
+// Cases: orca_6 = CrowdNav's circle crossing (scenes/crowdnav_circle_crossing.toml: robot
+// + 5 humans, the setting of CrowdNav's 40,000 agent-steps/s) on Box2D physics, ending when
+// every agent is home; crowdnav_6 = that scene as shipped (kinematic physics, float ORCA,
+// the episode ends with the robot's, as in CrowdNav); 50, 500, 5000 agents = a
 // jittered grid crowd made here at constant density (one person per 2.25 m^2), each walking
 // 6 m in a random direction, so cost per agent-step can be compared across sizes.
 // Usage: sim [--quick] [--case NAME] (--quick: fewer repetitions, for smoke tests; --case:
@@ -115,17 +117,24 @@ int main(int argc, char** argv) {
     } else if (std::strcmp(argv[i], "--case") == 0 && i + 1 < argc) {
       only = argv[++i];
     } else {
-      std::fprintf(stderr, "usage: sim [--quick] [--case orca_6|orca_50|orca_500|orca_5000]\n");
+      std::fprintf(stderr, "usage: sim [--quick] [--case orca_6|crowdnav_6|orca_50|orca_500|orca_5000]\n");
       return 2;
     }
   }
   auto wanted = [&](const std::string& name) { return only.empty() || only == name; };
-  // 6 agents: CrowdNav's scene, 100 steps per episode, many seeds.
-  if (wanted("orca_6")) {
-    const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml");
+  // 6 agents: CrowdNav's scene, many seeds; on Box2D (about 100 steps per episode) and as
+  // shipped (CrowdNav's model: about 40 steps, the robot's episode).
+  for (const char* name : {"orca_6", "crowdnav_6"}) {
+    if (!wanted(name)) continue;
+    cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml");
+    if (std::strcmp(name, "orca_6") == 0) {
+      scene.physics = cg::Physics::Box2D;
+      scene.episode_end = cg::EpisodeEnd::AllAgents;
+      scene.orca.float_arithmetic = false;
+    }
     std::vector<std::vector<cg::AgentDef>> eps;
     for (int s = 0; s < (quick ? 20 : 400); ++s) eps.push_back(cg::resolve_agents(scene, s));
-    for (bool audit : {true, false}) report("orca_6", 6, audit, run(scene, eps, audit));
+    for (bool audit : {true, false}) report(name, 6, audit, run(scene, eps, audit));
   }
   // 50, 500, 5000 agents: the grid crowd, 10 s (40 steps), same agent-steps budget each.
   for (int n : {50, 500, 5000}) {
