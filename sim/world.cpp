@@ -132,16 +132,6 @@ CrowdNavEnd crowdnav_robot_end(const std::vector<AgentDef>& agents, const std::v
 
 }  // namespace
 
-const char* to_string(CrowdNavEnd e) {
-  switch (e) {
-    case CrowdNavEnd::None: return "none";
-    case CrowdNavEnd::Timeout: return "timeout";
-    case CrowdNavEnd::Collision: return "collision";
-    case CrowdNavEnd::ReachGoal: return "reach_goal";
-  }
-  return "none";
-}
-
 struct World::Impl {
   const Scene* scene = nullptr;
   std::vector<AgentDef> agents;
@@ -152,15 +142,15 @@ struct World::Impl {
   std::vector<char> has_replay_target;
   std::vector<char> is_replay;
   std::vector<b2Vec2> command;        ///< m/s, per agent, for the current step (Box2D's float).
-  std::vector<Vec2> velocity;         ///< m/s, per agent, for the current step (kinematic).
+  std::vector<Vec2> velocity;         ///< m/s, per agent, for the current step, in double (kinematic, robot end).
   int step_index = 0;
   double time = 0.0;
   int robot = -1;                     ///< the agent with role "robot", -1 if none.
   CrowdNavEnd end = CrowdNavEnd::None;
 
   void build_box2d();
-  void integrate_box2d(double dt);
-  void integrate_kinematic(double dt);
+  /// The second half of World::step under kinematic physics.
+  void step_kinematic(double dt);
 
   bool agent_done(int i) const {
     const AgentState& s = states[i];
@@ -212,20 +202,22 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
 }
 
 void World::Impl::build_box2d() {
-  world = std::make_unique<b2World>(b2Vec2(0.0f, 0.0f));
+  Impl& m = *this;
+  const Scene& scene = *m.scene;
+  m.world = std::make_unique<b2World>(b2Vec2(0.0f, 0.0f));
   // Controllers command velocities every substep; sleeping would freeze slow agents.
-  world->SetAllowSleeping(false);
-  world->SetContinuousPhysics(true);
+  m.world->SetAllowSleeping(false);
+  m.world->SetContinuousPhysics(true);
 
-  if (!scene->obstacles.empty()) {
+  if (!scene.obstacles.empty()) {
     b2BodyDef bd;
     bd.type = b2_staticBody;
-    b2Body* walls = world->CreateBody(&bd);
-    for (const Obstacle& ob : scene->obstacles) add_obstacle(walls, ob);
+    b2Body* walls = m.world->CreateBody(&bd);
+    for (const Obstacle& ob : scene.obstacles) add_obstacle(walls, ob);
   }
-  for (int i = 0; i < static_cast<int>(agents.size()); ++i) {
-    const AgentDef& a = agents[i];
-    const bool replay = is_replay[i];
+  for (int i = 0; i < static_cast<int>(m.agents.size()); ++i) {
+    const AgentDef& a = m.agents[i];
+    const bool replay = m.is_replay[i];
     b2BodyDef bd;
     bd.type = replay ? b2_kinematicBody : b2_dynamicBody;
     bd.position = to_b2(a.start);
@@ -235,7 +227,7 @@ void World::Impl::build_box2d() {
     // otherwise): head-on approaches at 2 v_pref cannot tunnel or sink in within a substep.
     bd.bullet = !replay;
     bd.userData.pointer = static_cast<uintptr_t>(i);
-    b2Body* body = world->CreateBody(&bd);
+    b2Body* body = m.world->CreateBody(&bd);
     b2CircleShape circle;
     circle.m_radius = static_cast<float>(a.radius + World::kContactSkin);
     b2FixtureDef fd;
@@ -244,7 +236,7 @@ void World::Impl::build_box2d() {
     fd.friction = 0.0f;  // people slide past each other and along walls
     fd.restitution = 0.0f;
     body->CreateFixture(&fd);
-    bodies[i] = body;
+    m.bodies[i] = body;
   }
 }
 
@@ -275,12 +267,14 @@ void World::step(std::span<const Vec2> actions) {
     throw std::invalid_argument("World::step: " + std::to_string(actions.size()) + " actions for " + std::to_string(n) + " agents");
   const Scene& sc = *m.scene;
   const double dt = sc.time_step;
+  const float sub_dt = static_cast<float>(dt / sc.substeps);
   const bool kinematic = sc.physics == Physics::Kinematic;
 
   // First half: turn actions into commanded velocities (m/s) held for the whole step.
   for (int i = 0; i < n; ++i) {
-    if (!m.states[i].active || m.is_replay[i]) continue;  // replay: moved to its target below
+    if (!m.states[i].active) continue;
     const AgentDef& a = m.agents[i];
+    if (m.is_replay[i]) continue;  // commanded per substep below
     Vec2 v{};
     const bool stopped = m.states[i].reached && a.on_goal == OnGoal::Stop;
     if (!stopped && is_finite(actions[i])) v = clip_length(actions[i], kinematic ? 1.0 + kKinematicSpeedSlack : 1.0) * a.v_pref;
@@ -289,81 +283,70 @@ void World::step(std::span<const Vec2> actions) {
   }
   if (sc.episode_end == EpisodeEnd::CrowdNavRobot && m.end == CrowdNavEnd::None)
     m.end = crowdnav_robot_end(m.agents, m.states, m.velocity, m.robot, m.time, sc.time_limit, dt);
-
-  // Second half: move.
   if (kinematic) {
-    m.integrate_kinematic(dt);
-  } else {
-    m.integrate_box2d(dt);
+    m.step_kinematic(dt);
+    return;
   }
+
+  // Second half: Box2D integrates over the substeps; velocities are re-imposed before
+  // every substep because contact impulses change them.
+  for (int k = 0; k < sc.substeps; ++k) {
+    const float remaining = static_cast<float>(dt - k * static_cast<double>(sub_dt));
+    for (int i = 0; i < n; ++i) {
+      b2Body* body = m.bodies[i];
+      if (body == nullptr) continue;
+      if (m.is_replay[i]) {
+        // Kinematic: the velocity that reaches the target at the end of the step.
+        b2Vec2 v(0.0f, 0.0f);
+        if (m.has_replay_target[i]) v = (1.0f / remaining) * (to_b2(m.replay_target[i]) - body->GetPosition());
+        body->SetLinearVelocity(v);
+      } else {
+        body->SetLinearVelocity(m.command[i]);
+      }
+    }
+    m.world->Step(sub_dt, kVelocityIterations, kPositionIterations);
+  }
+
   ++m.step_index;
   m.time = m.step_index * dt;
   for (int i = 0; i < n; ++i) {
-    AgentState& s = m.states[i];
-    if (!s.active) continue;
-    const AgentDef& a = m.agents[i];
     b2Body* body = m.bodies[i];
-    if (!s.reached && norm(s.position - a.goal) < a.radius) {  // CrowdNav's reaching rule
+    AgentState& s = m.states[i];
+    if (body == nullptr) {
+      s.velocity = Vec2{};
+      continue;
+    }
+    if (m.is_replay[i] && m.has_replay_target[i]) {
+      // Snap away the float rounding of the kinematic integration.
+      body->SetTransform(to_b2(m.replay_target[i]), 0.0f);
+      m.has_replay_target[i] = 0;
+    }
+    const Vec2 p = from_b2(body->GetPosition());
+    s.velocity = (p - s.position) / dt;  // the step's mean velocity, contacts included
+    s.position = p;
+    const AgentDef& a = m.agents[i];
+    if (!s.reached && norm(p - a.goal) < a.radius) {  // CrowdNav's reaching rule
       s.reached = true;
       s.reach_time = m.time;
     }
-    if (s.reached && a.on_goal == OnGoal::Stop && body != nullptr && !m.is_replay[i] &&
-        body->GetType() == b2_dynamicBody) {
+    if (s.reached && a.on_goal == OnGoal::Stop && !m.is_replay[i] && body->GetType() == b2_dynamicBody) {
       // It stays where it stopped, an obstacle the others cannot push away.
       body->SetType(b2_kinematicBody);
       body->SetLinearVelocity(b2Vec2(0.0f, 0.0f));
       m.command[i] = b2Vec2(0.0f, 0.0f);
     }
     if (s.reached && a.on_goal == OnGoal::Remove) {
-      if (body != nullptr) m.world->DestroyBody(body);
+      m.world->DestroyBody(body);
       m.bodies[i] = nullptr;
       s.active = false;
     }
   }
 }
 
-void World::Impl::integrate_box2d(double dt) {
-  // Box2D integrates over the substeps; velocities are re-imposed before every substep
-  // because contact impulses change them.
-  const int n = static_cast<int>(agents.size());
-  const int substeps = scene->substeps;
-  const float sub_dt = static_cast<float>(dt / substeps);
-  for (int k = 0; k < substeps; ++k) {
-    const float remaining = static_cast<float>(dt - k * static_cast<double>(sub_dt));
-    for (int i = 0; i < n; ++i) {
-      b2Body* body = bodies[i];
-      if (body == nullptr) continue;
-      if (is_replay[i]) {
-        // Kinematic: the velocity that reaches the target at the end of the step.
-        b2Vec2 v(0.0f, 0.0f);
-        if (has_replay_target[i]) v = (1.0f / remaining) * (to_b2(replay_target[i]) - body->GetPosition());
-        body->SetLinearVelocity(v);
-      } else {
-        body->SetLinearVelocity(command[i]);
-      }
-    }
-    world->Step(sub_dt, kVelocityIterations, kPositionIterations);
-  }
-  for (int i = 0; i < n; ++i) {
-    b2Body* body = bodies[i];
-    AgentState& s = states[i];
-    if (body == nullptr) {
-      s.velocity = Vec2{};
-      continue;
-    }
-    if (is_replay[i] && has_replay_target[i]) {
-      // Snap away the float rounding of the kinematic integration.
-      body->SetTransform(to_b2(replay_target[i]), 0.0f);
-      has_replay_target[i] = 0;
-    }
-    const Vec2 p = from_b2(body->GetPosition());
-    s.velocity = (p - s.position) / dt;  // the step's mean velocity, contacts included
-    s.position = p;
-  }
-}
-
-void World::Impl::integrate_kinematic(double dt) {
+void World::Impl::step_kinematic(double dt) {
   // CrowdNav's Agent.step: x += v * dt in double, each agent on its own; nothing pushes.
+  ++step_index;
+  time = step_index * dt;
   for (int i = 0; i < static_cast<int>(agents.size()); ++i) {
     AgentState& s = states[i];
     if (!s.active) {
@@ -375,10 +358,16 @@ void World::Impl::integrate_kinematic(double dt) {
       has_replay_target[i] = 0;
       s.velocity = (p - s.position) / dt;
       s.position = p;
-      continue;
+    } else {
+      s.position = s.position + velocity[i] * dt;
+      s.velocity = velocity[i];
     }
-    s.position = s.position + velocity[i] * dt;
-    s.velocity = velocity[i];
+    const AgentDef& a = agents[i];
+    if (!s.reached && norm(s.position - a.goal) < a.radius) {  // CrowdNav's reaching rule
+      s.reached = true;
+      s.reach_time = time;
+    }
+    if (s.reached && a.on_goal == OnGoal::Remove) s.active = false;  // (stop: commanded 0 from now on)
   }
 }
 

@@ -26,7 +26,6 @@ struct AgentState {
 
 /// Why the robot's episode ended under EpisodeEnd::CrowdNavRobot (CrowdNav's `info`).
 enum class CrowdNavEnd { None, Timeout, Collision, ReachGoal };
-const char* to_string(CrowdNavEnd e);
 
 class World {
  public:
