@@ -2,6 +2,8 @@
 // ORCA: Optimal Reciprocal Collision Avoidance (van den Berg, Guy, Lin, Manocha, "Reciprocal
 // n-body collision avoidance", ISRR 2011), structured as the RVO2 library does it, as a pure
 // function: agents in, new velocities out. The caller (an ORCA controller) integrates them.
+// In double by default; OrcaParams::float_arithmetic runs the agent half-planes and linear
+// programs in float, as RVO2 (and so CrowdNav) does.
 //
 // Radii: OrcaAgent::radius is the agent's physical radius (m). The solver itself adds
 // OrcaParams::radius_margin (CrowdNav: radius + 0.01) to every agent's radius, for the
