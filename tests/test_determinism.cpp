@@ -65,7 +65,7 @@ const std::map<std::string, std::uint64_t> kExpected = {
     {"circle_crossing.toml", 0xbf5691c44008f355ull},
     {"circle_crossing.toml+social_force", 0xcde5ae6f30d82cadull},
     {"corridor.toml", 0x63750e2a36fd91aeull},
-    {"crowdnav_circle_crossing.toml", 0xb17ca9eabb65e175ull},
+    {"crowdnav_circle_crossing.toml", 0xd0b50ca1db196becull},  // kinematic, float ORCA, robot end (issue 10)
     {"eth_ucy_open.toml", 0x4c541c8eb87f7dd5ull},
     {"group_crossing.toml", 0x6d63ebda2a2571b7ull},
     {"square_crossing.toml", 0xac16140c222fd849ull},

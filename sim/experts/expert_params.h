@@ -16,6 +16,9 @@ struct OrcaParams {
   /// correction u, not half (Eq. 5 assumes the other takes its half, which a stopped agent
   /// does not). false: RVO2's rule, half of u against everyone (CrowdNav mode).
   bool stopped_as_obstacle = true;
+  /// Solve in float as RVO2 does (its Vector2 is float): positions, velocities and radii are
+  /// rounded to float and every agent operation and linear program runs in float. false: double.
+  bool float_arithmetic = false;
 };
 
 /// Social force (Helbing & Molnar 1995) in PySocialForce / libpedsim form.
