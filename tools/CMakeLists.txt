@@ -1,6 +1,12 @@
-# tools: the crowdgail command-line program. Uses learning, render and sim.
+# tools: the reproduce library (tools/reproduce/) and the crowdgail command-line program on
+# top of it. Uses learning, render and sim.
+file(GLOB REPRODUCE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/reproduce/*.cpp)
+add_library(crowdgail_reproduce STATIC ${REPRODUCE_SOURCES})
+target_include_directories(crowdgail_reproduce PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(crowdgail_reproduce PUBLIC crowdgail_learning crowdgail_render crowdgail_sim)
+
 file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/crowdgail/*.cpp)
 add_executable(crowdgail ${CLI_SOURCES})
 target_include_directories(crowdgail PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(crowdgail PRIVATE crowdgail_learning crowdgail_render crowdgail_sim CLI11::CLI11)
+target_link_libraries(crowdgail PRIVATE crowdgail_reproduce crowdgail_learning crowdgail_render crowdgail_sim CLI11::CLI11)
 set_target_properties(crowdgail PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -1,5 +1,5 @@
 // `crowdgail reproduce --out DIR [--quick] [--seeds K] [--threads T]`: the paper's
-// experiments end to end (tools/crowdgail/reproduce.h, docs/reproduce.md).
+// experiments end to end (tools/reproduce/reproduce.h, docs/reproduce.md).
 #include <csignal>
 #include <cstdio>
 #include <iostream>
@@ -9,15 +9,10 @@
 
 #include "learning/trainer.h"
 #include "tools/crowdgail/command.h"
-#include "tools/crowdgail/reproduce.h"
+#include "tools/reproduce/protocol.h"
+#include "tools/reproduce/reproduce.h"
 
 namespace {
-
-std::string fmt(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%g", v);
-  return buf;
-}
 
 void on_sigint(int) { cg::learn::interrupt_flag().store(true); }
 
@@ -35,7 +30,7 @@ void add_reproduce_command(CLI::App& app) {
       ->check(CLI::Range(1, 256));
   cmd->add_option("--scene", o->scene, "circle-crossing scene (default: scenes/circle_crossing.toml)")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--eth-ucy", o->eth_ucy, "ETH/UCY dataset folder (default: ../shared/data/eth_ucy if present)")
+  cmd->add_option("--eth-ucy", o->eth_ucy, std::string("ETH/UCY dataset folder (default: ") + cg::reproduce::kDefaultEthUcyText + " if present)")
       ->check(CLI::ExistingDirectory);
   cmd->add_flag("--no-eth-ucy", o->no_eth_ucy, "skip the goal-conditioned ETH/UCY stage");
   cmd->add_flag("--quiet", [o](std::int64_t) { o->progress = false; }, "no stage or training progress lines");
@@ -43,11 +38,6 @@ void add_reproduce_command(CLI::App& app) {
   cmd->add_option("--budget-scale", o->budget_scale)->group("")->check(CLI::PositiveNumber);
   cmd->add_option("--eth-windows", o->eth_windows)->group("")->check(CLI::Range(1, 100000));
   cmd->callback([o] {
-    o->command_line = "crowdgail reproduce --out " + o->out + (o->quick ? " --quick" : "") +
-                      (o->seeds > 0 ? " --seeds " + std::to_string(o->seeds) : "") + " --threads " +
-                      std::to_string(o->threads) + (o->no_eth_ucy ? " --no-eth-ucy" : "") +
-                      (o->budget_scale != 1.0 ? " --budget-scale " + fmt(o->budget_scale) : "") +
-                      (o->eth_windows > 0 ? " --eth-windows " + std::to_string(o->eth_windows) : "");
     std::signal(SIGINT, on_sigint);
     const bool finished = cg::reproduce::run(*o);
     std::signal(SIGINT, SIG_DFL);

@@ -1,5 +1,5 @@
-// Aggregation and tables of `crowdgail reproduce` (see reproduce_tables.h for the statistics).
-#include "tools/crowdgail/reproduce_tables.h"
+// Aggregation and tables of `crowdgail reproduce` (see tables.h for the statistics).
+#include "tools/reproduce/tables.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,0 +1,82 @@
+// The protocol of `crowdgail reproduce` (protocol.h).
+#include "tools/reproduce/protocol.h"
+
+#include <filesystem>
+#include <system_error>
+
+namespace cg::reproduce {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// The first of `candidates` that is a regular file (or folder), else empty.
+std::string first_existing(const std::vector<fs::path>& candidates, bool directory) {
+  std::error_code ec;
+  for (const auto& c : candidates)
+    if (directory ? fs::is_directory(c, ec) : fs::is_regular_file(c, ec)) return fs::weakly_canonical(c, ec).string();
+  return {};
+}
+
+/// The folder of the running program (for finding scenes/ next to the build folder).
+fs::path program_dir() {
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? fs::current_path() : exe.parent_path();
+}
+
+}  // namespace
+
+const std::vector<Variant>& variants() {
+  static const std::vector<Variant> v = {
+      {"gail-trpo", "GAIL-TRPO"},   {"gail-ppo", "GAIL-PPO"},   {"gail-ppo-padding", "GAIL-PPO-Padding"},
+      {"memorygail", "MemoryGAIL"}, {"crowdgail", "CrowdGAIL"}, {"bc", "BC"},
+  };
+  return v;
+}
+
+const Variant* find_variant(const std::string& algo) {
+  for (const Variant& v : variants())
+    if (algo == v.algo) return &v;
+  return nullptr;
+}
+
+std::string label_of_baseline(const std::string& name) {
+  if (name == "straight_line") return "Straight line";
+  if (name == "constant_velocity") return "Constant velocity";
+  if (name == "orca") return "ORCA (expert)";
+  if (name == "social_force") return "Social force";
+  return name;
+}
+
+const std::vector<std::string> kTable1Keys = {"gail-trpo", "gail-ppo",      "gail-ppo-padding",  "memorygail", "crowdgail",
+                                              "bc",        "straight_line", "constant_velocity", "orca",       "social_force"};
+const std::vector<std::string> kFigure3Keys = {"gail-trpo",         "gail-ppo", "straight_line",
+                                               "constant_velocity", "orca",     "social_force"};
+const std::vector<std::string> kFigure4Keys = {"memorygail", "gail-ppo-padding", "gail-ppo"};
+const std::vector<std::string> kSocialKeys = {"crowdgail", "memorygail_joint", "straight_line_joint"};
+const std::vector<std::string> kSocialLabels = {"CrowdGAIL (with neighbours)", "MemoryGAIL --joint (without)",
+                                                "Straight line --joint (same condition)"};
+const std::vector<std::string> kSocialMetrics = {"collision_rate", "comfort_violation_step_rate", "min_separation",
+                                                 "closest_approach", "ade", "success_rate"};
+const std::vector<std::string> kEthKeys = {"straight_line", "constant_velocity", "orca", "social_force", "memorygail",
+                                           "crowdgail"};
+const std::vector<std::string> kEthMetrics = {"ade", "fde", "success_rate", "collision_rate",
+                                              "comfort_violation_step_rate", "path_length_ratio"};
+
+const char* const kDefaultEthUcyText = "../shared/data/eth_ucy";
+
+std::string default_eth_ucy_dataset() {
+  const fs::path exe = program_dir();
+  // The checkout's sibling folder: from the checkout, or from a build folder inside it.
+  return first_existing({fs::current_path() / "../shared/data/eth_ucy", exe / "../../shared/data/eth_ucy",
+                         exe / "../../../shared/data/eth_ucy"},
+                        true);
+}
+
+std::string find_scene_file(const std::string& name) {
+  const fs::path exe = program_dir();
+  return first_existing({fs::current_path() / "scenes" / name, exe / "../scenes" / name, exe / "../../scenes" / name},
+                        false);
+}
+
+}  // namespace cg::reproduce

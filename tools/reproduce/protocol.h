@@ -1,0 +1,57 @@
+#pragma once
+// The protocol of `crowdgail reproduce` (docs/reproduce.md): which scene seeds demonstrate
+// and test, how models are evaluated, the learned variants, the ETH/UCY stage's windows, and
+// which methods each table and figure shows. Everything a reader compares with the paper is
+// here; the stages only follow it.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace cg::reproduce {
+
+inline constexpr int kTrainFirstSeed = 0;   ///< demonstrations to learn from: scene seeds 0..9.
+inline constexpr int kTestFirstSeed = 100;  ///< test cases: scene seeds 100..109 (disjoint).
+inline constexpr int kEpisodes = 10;        ///< the paper's 10 training and 10 test scenarios.
+inline constexpr int kEvalRollouts = 3;     ///< the paper's 3 averaged stochastic rollouts.
+inline constexpr std::uint64_t kEvalSeed = 0;
+inline constexpr double kEthWindow = 20.0;  ///< s: one ETH/UCY episode per 20 s of recording.
+inline constexpr double kEthRadius = 0.25;  ///< m: pedestrians walk closer than CrowdNav's 0.3 m discs.
+inline constexpr int kEthWindowsQuick = 4, kEthWindowsFull = 12;
+inline constexpr const char* kEthTestScene = "zara1";  ///< leave-one-out test recording evaluated.
+
+/// A learned variant. Its training budget is its default configuration's total_steps
+/// (learning/config.cpp default_config: 300,000 for the single-agent GAIL variants, at
+/// which a default memorygail run reaches success 0.9 in about 35 s here; 1,200,000 for
+/// crowdgail), the same in --quick and the full run, times --budget-scale.
+struct Variant {
+  const char* algo;   ///< learn::parse_algo name, also the folder and table key.
+  const char* label;  ///< the name in tables and figures.
+};
+/// Every variant, in the order they are trained, evaluated and listed.
+const std::vector<Variant>& variants();
+/// The variant named `algo`; nullptr when there is none.
+const Variant* find_variant(const std::string& algo);
+
+/// The tables' name of a baseline ("Straight line" for straight_line, ...).
+std::string label_of_baseline(const std::string& name);
+
+// Which methods (evaluation keys) each table and figure shows, in order.
+extern const std::vector<std::string> kTable1Keys;
+extern const std::vector<std::string> kFigure3Keys;
+extern const std::vector<std::string> kFigure4Keys;
+extern const std::vector<std::string> kSocialKeys;
+extern const std::vector<std::string> kSocialLabels;  ///< kSocialKeys relabelled for the social chart.
+extern const std::vector<std::string> kSocialMetrics;
+extern const std::vector<std::string> kEthKeys;
+extern const std::vector<std::string> kEthMetrics;
+
+/// Where the ETH/UCY dataset is looked for when --eth-ucy is not given, as the report and
+/// the help name it. The one place that decides the default dataset location.
+extern const char* const kDefaultEthUcyText;
+/// The first default ETH/UCY folder that exists (relative to the current folder, then to the
+/// program's folder), else empty.
+std::string default_eth_ucy_dataset();
+/// scenes/NAME in the current folder or next to the program's folder; empty when absent.
+std::string find_scene_file(const std::string& name);
+
+}  // namespace cg::reproduce

@@ -1,0 +1,95 @@
+// Stage 2 of `crowdgail reproduce`: every variant trained at every training seed (stages.h).
+#include <algorithm>
+#include <cmath>
+
+#include "learning/config.h"
+#include "learning/policy.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
+#include "tools/reproduce/command_line.h"
+#include "tools/reproduce/stages.h"
+
+namespace cg::reproduce {
+
+std::string model_dir(const Run& run, const std::string& algo, int seed) {
+  return run.path("models/" + algo + "/seed_" + std::to_string(seed));
+}
+
+learn::TrainRequest train_request(const Run& run, const Variant& v, int seed) {
+  learn::TrainRequest r;
+  r.config = learn::default_config(learn::parse_algo(v.algo));
+  r.config.seed = static_cast<std::uint64_t>(seed);
+  // --budget-scale scales the env-step budget and the BC epochs (at least 1 when any).
+  if (r.config.bc_epochs > 0)
+    r.config.bc_epochs = std::max(1, static_cast<int>(std::lround(r.config.bc_epochs * run.opt.budget_scale)));
+  r.steps_override =
+      static_cast<long>(std::llround(static_cast<double>(r.config.total_steps) * run.opt.budget_scale));
+  r.scene_path = run.scene_path;
+  r.demos_path = run.train_csv;
+  r.out_dir = model_dir(run, v.algo, seed);
+  r.threads = run.opt.threads;
+  r.progress = run.opt.progress;
+  return r;
+}
+
+std::string command(const learn::TrainRequest& r) {
+  CommandLine c("crowdgail train");
+  c.opt("--algo", learn::to_string(r.config.algo))
+      .opt("--scene", r.scene_path)
+      .opt("--demos", r.demos_path)
+      .opt("--out", r.out_dir)
+      .opt_int("--steps", r.steps_override)
+      .opt_int("--seed", static_cast<long long>(r.config.seed))
+      .opt_int("--threads", r.threads);
+  if (r.config.bc_epochs != learn::default_config(r.config.algo).bc_epochs)
+    c.opt("--config", r.out_dir + "/config.toml").comment("bc_epochs = " + std::to_string(r.config.bc_epochs));
+  return c.str();
+}
+
+void train_model(Run& run, const Variant& v, int seed) {
+  learn::TrainRequest r = train_request(run, v, seed);
+  run.commands.push_back(command(r));
+  const std::string out = r.out_dir;
+  const fs::path done = fs::path(out) / "done.json";
+  const std::string name = std::string("train ") + v.algo + " seed " + std::to_string(seed);
+  stage(
+      run, name,
+      [&] {
+        const auto j = read_json(done);
+        if (!j || j->value("steps_budget", -2L) != r.steps_override || j->value("bc_epochs", -2) != r.config.bc_epochs)
+          return false;
+        try {
+          return learn::NavPolicy::load(out + "/model.ckpt").algo() == r.config.algo;
+        } catch (const std::exception&) {
+          return false;
+        }
+      },
+      [&] {
+        std::error_code ec;
+        r.resume = fs::is_regular_file(fs::path(out) / "state.ckpt", ec) &&
+                   fs::is_regular_file(fs::path(out) / "config.toml", ec);
+        learn::TrainSummary s;
+        try {
+          s = learn::train(r);
+        } catch (const InputError& e) {
+          if (!r.resume) throw;
+          run.say("could not resume " + out + " (" + e.what() + "); training from the start");
+          r.resume = false;
+          s = learn::train(r);
+        }
+        if (s.interrupted) return;  // checkpoint saved; the next run resumes it
+        json j{{"algo", v.algo},
+               {"seed", seed},
+               {"steps_budget", r.steps_override},
+               {"bc_epochs", r.config.bc_epochs},
+               {"iterations", s.iterations},
+               {"env_steps", s.env_steps},
+               {"wall_seconds", s.wall_seconds},
+               {"last_success_rate", s.last_success_rate},
+               {"resumed", r.resume}};
+        write_file_atomic(done.string(), j.dump(2) + "\n");
+      });
+  if (auto j = read_json(done)) run.training.push_back(*j);
+}
+
+}  // namespace cg::reproduce

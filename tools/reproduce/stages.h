@@ -1,0 +1,140 @@
+#pragma once
+// The stages of `crowdgail reproduce`, one file each (stage_*.cpp), in the order run()
+// calls them. Each stage that matches a `crowdgail` command takes a request struct; the same
+// struct drives the work and prints the command the report lists (command()), so the two
+// cannot drift apart. Internal to tools/reproduce/.
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "learning/trainer.h"
+#include "tools/reproduce/protocol.h"
+#include "tools/reproduce/state.h"
+
+namespace cg::reproduce {
+
+// ------------------------------------------------------------------ 0: set-up (pipeline.cpp)
+
+/// Copies a scene into DIR/scenes/ (so the folder is self-contained); returns the copy's path.
+/// Throws InputError, at the source's own path, when the scene does not parse.
+std::string copy_scene(Run& run, const std::string& from);
+
+// ------------------------------------------------------------------ 1: demonstrations
+
+/// `crowdgail expert`: ORCA episodes of the scene, seeds first_seed .. first_seed+episodes-1.
+struct DemoRequest {
+  std::string scene_path;
+  int first_seed = 0;
+  int episodes = kEpisodes;
+  std::string out;   ///< trajectory CSV.
+  std::string json;  ///< summary JSON.
+  int threads = 1;
+};
+std::string command(const DemoRequest& r);
+/// The stage `name`: reused when `out` holds exactly the requested episodes.
+void demonstrations(Run& run, const std::string& name, const DemoRequest& r);
+
+// ------------------------------------------------------------------ 2: training
+
+/// DIR/models/ALGO/seed_S.
+std::string model_dir(const Run& run, const std::string& algo, int seed);
+/// The variant's default configuration at `seed`, its budget times --budget-scale.
+learn::TrainRequest train_request(const Run& run, const Variant& v, int seed);
+/// `crowdgail train`; a changed BC epoch count is named in a comment after `--config`.
+std::string command(const learn::TrainRequest& r);
+/// Trains (or resumes) one model unless its done.json matches the budget.
+void train_model(Run& run, const Variant& v, int seed);
+
+// ------------------------------------------------------------------ 3: evaluation
+
+/// Paths of one evaluation's outputs: STEM.json (eval_json), STEM_items.csv (per case),
+/// STEM_rollout.csv (the evaluated agents' trajectories).
+struct EvalFiles {
+  std::string json, items, rollout;
+};
+EvalFiles eval_files(const fs::path& folder, const std::string& stem);
+
+/// `crowdgail eval`: one method (a baseline, or one model seed) on one set of test cases,
+/// its outputs under folder/key/.
+struct EvalRequest {
+  std::string key;       ///< table key: "memorygail", "straight_line_joint", ...
+  std::string label;     ///< name in tables and figures.
+  bool learned = false;  ///< a trained model (`model`), else the baseline `baseline`.
+  int seed = 0;          ///< training seed of a learned model.
+  std::string model;     ///< learned: the model directory.
+  std::string baseline;  ///< not learned: crowdgail eval --baseline NAME.
+  bool joint = false;    ///< every agent of an episode run by the method at once.
+  std::string scene_path;
+  const Scene* scene = nullptr;  ///< loaded from scene_path.
+  std::string demos_path;
+  const TrajectorySet* demos = nullptr;  ///< loaded from demos_path.
+  fs::path folder;                       ///< outputs in folder/key/.
+  int threads = 1;
+  std::string stage_prefix;  ///< "eth_ucy " for the ETH/UCY stage.
+
+  EvalFiles files() const { return eval_files(folder / key, learned ? "seed_" + std::to_string(seed) : "baseline"); }
+};
+std::string command(const EvalRequest& r);
+/// Evaluates (or reloads) and appends the seed's run to into[r.key].
+void evaluate(Run& run, std::map<std::string, MethodRuns>& into, const EvalRequest& r);
+/// Every baseline and every model seed on the circle-crossing test cases.
+void evaluate_all(Run& run);
+
+// ------------------------------------------------------------------ 4: ETH/UCY
+
+/// `crowdgail import eth-ucy`: the recording folder as a trajectory CSV.
+struct ImportRequest {
+  std::string source;  ///< ETH/UCY folder of .txt files.
+  std::string out;     ///< trajectory CSV.
+  double window = kEthWindow;  ///< s
+  double radius = kEthRadius;  ///< m
+};
+std::string command(const ImportRequest& r);
+/// Goal-conditioned navigation among real pedestrians (skipped without the dataset).
+void eth_ucy(Run& run);
+
+// ------------------------------------------------------------------ 5: tables
+
+/// The Markdown the report embeds.
+struct Tables {
+  std::string table1_md, figure3_md, figure4_md, social_md, metrics_md, eth_md, eth_metrics_md;
+};
+/// table1.csv/.md, figure3.csv, figure4.csv, social.csv, eth_ucy.csv from the evaluations.
+Tables write_tables(Run& run);
+
+// ------------------------------------------------------------------ 6: figures
+
+/// `crowdgail render chart`: bars of a chart CSV.
+struct ChartRequest {
+  std::string csv, out, title;
+};
+/// `crowdgail render panel`: the expert against each rollout, one panel per method.
+struct PanelRequest {
+  std::string scene_path, demos_path;
+  int episode = 0;
+  std::vector<std::string> rollouts, labels;  ///< one label per rollout file.
+  std::string title, out;
+};
+/// `crowdgail render strip`: frames of an episode along time, one row per file.
+struct StripRequest {
+  std::string scene_path;
+  std::vector<std::string> trajs, labels;  ///< one label per trajectory file.
+  int episode = 0, frames = 5, cell = 320;  ///< cell: px per frame.
+  std::string out;
+};
+std::string command(const ChartRequest& r);
+std::string command(const PanelRequest& r);
+std::string command(const StripRequest& r);
+
+/// (PNG file relative to DIR, caption) of each figure, drawn or not.
+using FigureList = std::vector<std::pair<std::string, std::string>>;
+/// Figures 3-6 and the social chart; throws when the renderer fails (run() notes it).
+void figures(Run& run, FigureList& made);
+
+// ------------------------------------------------------------------ 7: the report
+
+/// DIR/report.md: protocol, tables, figures, budgets, stage times, equivalent commands.
+void write_report(Run& run, const Tables& t, const FigureList& figs);
+
+}  // namespace cg::reproduce
