@@ -10,8 +10,14 @@ foreach(src ${TEST_SOURCES})
   target_compile_definitions(${name} PRIVATE
     CROWDGAIL_SCENES_DIR="${CROWDGAIL_SCENES_DIR}"
     CROWDGAIL_SHARED_DIR="${CROWDGAIL_SHARED_DIR}"
-    CROWDGAIL_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
-    CROWDGAIL_BIN="$<TARGET_FILE:crowdgail>")
-  add_dependencies(${name} crowdgail)
+    CROWDGAIL_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+  # Only the suites that run the built program (through cli_util.h) wait for it.
+  file(READ ${src} _test_text)
+  if(_test_text MATCHES "cli_util\\.h|CROWDGAIL_BIN")
+    target_compile_definitions(${name} PRIVATE CROWDGAIL_BIN="$<TARGET_FILE:crowdgail>")
+    add_dependencies(${name} crowdgail)
+  endif()
   add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
 endforeach()
+# The reproduce pipeline is a library (tools/reproduce/); its suite also calls it directly.
+target_link_libraries(test_reproduce PRIVATE crowdgail_reproduce)

@@ -2,7 +2,9 @@
 // iteration per model): every file is written and parses, the tables agree with the
 // per-model eval JSONs (mean and std across test cases and across 2 training seeds), a
 // rerun reuses every stage, a damaged output is redone alone, 1 and 2 threads give the
-// same bytes, and bad flags exit 2.
+// same bytes, and bad flags exit 2. The library (tools/reproduce/) directly: the report's
+// command lines come from the stages' request structs, and the tables' statistics and
+// per-case files are checked on hand-made numbers.
 #include <doctest/doctest.h>
 
 #include "cli_util.h"
@@ -21,6 +23,9 @@
 #include "learning/policy.h"
 #include "render/figure.h"
 #include "sim/trajectory.h"
+#include "tools/reproduce/reproduce.h"
+#include "tools/reproduce/stages.h"
+#include "tools/reproduce/tables.h"
 
 using cg::test::run_cli;
 using cg::test::slurp;
@@ -255,4 +260,139 @@ TEST_CASE("reproduce: bad flags exit 2 with a message") {
   CHECK(run_cli("reproduce --out /tmp/x --budget-scale -1", log) == 2);
   CHECK(run_cli("reproduce --out /tmp/x --scene /nonexistent.toml", log) == 2);
   CHECK_FALSE(slurp(log).empty());
+}
+
+TEST_CASE("reproduce library: the recorded command line keeps every flag that changes the run") {
+  cg::reproduce::Options o;
+  o.out = "out/my run";
+  o.quick = true;
+  o.threads = 2;
+  CHECK(cg::reproduce::command_line(o) == "crowdgail reproduce --out 'out/my run' --quick --threads 2");
+  o.seeds = 2;
+  o.scene = "scenes/circle_crossing.toml";
+  o.eth_ucy = "/data/eth_ucy";
+  o.budget_scale = 0.01;
+  o.eth_windows = 1;
+  CHECK(cg::reproduce::command_line(o) ==
+        "crowdgail reproduce --out 'out/my run' --quick --seeds 2 --threads 2 --scene scenes/circle_crossing.toml "
+        "--eth-ucy /data/eth_ucy --budget-scale 0.01 --eth-windows 1");
+  o.eth_ucy.clear();
+  o.no_eth_ucy = true;
+  CHECK(cg::reproduce::command_line(o).find("--scene scenes/circle_crossing.toml --no-eth-ucy") != std::string::npos);
+}
+
+TEST_CASE("reproduce library: each stage's equivalent command comes from the request that drives it") {
+  using namespace cg::reproduce;
+  EvalRequest e;
+  e.key = "crowdgail";
+  e.learned = true;
+  e.seed = 2;
+  e.model = "m/crowdgail/seed_2";
+  e.scene_path = "s.toml";
+  e.demos_path = "d.csv";
+  e.folder = "ev";
+  e.threads = 3;
+  // A crowdgail model run with the others replayed must say so: the CLI runs it jointly.
+  CHECK(command(e) ==
+        "crowdgail eval --model m/crowdgail/seed_2 --rollouts 3 --seed 0 --no-joint --threads 3 --scene s.toml "
+        "--demos d.csv --json ev/crowdgail/seed_2.json --out ev/crowdgail/seed_2_rollout.csv");
+  e.joint = true;
+  CHECK(command(e).find("--seed 0 --joint --threads 3") != std::string::npos);
+  EvalRequest b = e;
+  b.learned = false;
+  b.key = "straight_line_joint";
+  b.baseline = "straight_line";
+  CHECK(command(b) ==
+        "crowdgail eval --baseline straight_line --joint --scene s.toml --demos d.csv "
+        "--json ev/straight_line_joint/baseline.json --out ev/straight_line_joint/baseline_rollout.csv");
+
+  // Training: the same request learn::train() receives; the scaled BC epochs are named.
+  Options o;
+  o.out = (fs::temp_directory_path() / "crowdgail_test_reproduce_requests").string();
+  o.threads = 2;
+  o.budget_scale = 0.01;
+  Run run(o);
+  run.scene_path = "s.toml";
+  run.train_csv = "t.csv";
+  const cg::learn::TrainRequest t = train_request(run, *find_variant("memorygail"), 1);
+  CHECK(t.steps_override == 3000);  // 300,000 x 0.01
+  CHECK(t.config.bc_epochs == 2);   // 200 x 0.01
+  CHECK(t.config.seed == 1);
+  CHECK(t.out_dir == o.out + "/models/memorygail/seed_1");
+  CHECK(command(t) == "crowdgail train --algo memorygail --scene s.toml --demos t.csv --out " + t.out_dir +
+                          " --steps 3000 --seed 1 --threads 2 --config " + t.out_dir +
+                          "/config.toml   # bc_epochs = 2");
+  o.budget_scale = 1.0;
+  const cg::learn::TrainRequest full = train_request(Run(o), *find_variant("crowdgail"), 3);
+  CHECK(full.steps_override == 1200000);
+  CHECK(command(full).find("--config") == std::string::npos);  // the defaults need no file
+
+  ImportRequest i;
+  i.source = "eth ucy/zara1/test";
+  i.out = "x.csv";
+  CHECK(command(i) == "crowdgail import eth-ucy 'eth ucy/zara1/test' --out x.csv --window 20 --radius 0.25");
+  StripRequest s;
+  s.scene_path = "s.toml";
+  s.trajs = {"a.csv", "b.csv"};
+  s.labels = {"with (A)", "it's B"};
+  s.episode = 100;
+  s.out = "f.png";
+  CHECK(command(s) == "crowdgail render strip --scene s.toml --traj a.csv --label 'with (A)' --traj b.csv "
+                      "--label 'it'\\''s B' --episode 100 --frames 5 --cell 320 --out f.png");
+}
+
+TEST_CASE("reproduce library: statistics across test cases and seeds, per-case files round-trip") {
+  using namespace cg::reproduce;
+  auto item = [](int episode, double ade, cg::Outcome outcome) {
+    cg::TrajectoryMetrics m;
+    m.episode = episode;
+    m.agent = 1;
+    m.ade = ade;
+    m.fde = 2 * ade;
+    m.mse = ade * ade;
+    m.path_length_ratio = 1.25;
+    m.time_to_goal = outcome == cg::Outcome::Success ? 7.5 : -1.0;
+    m.expert_time_to_goal = 7.0;
+    m.outcome = outcome;
+    m.separation = {40, 3, outcome == cg::Outcome::Collision ? 1 : 0, 0.1 * ade};
+    return m;
+  };
+  MethodRuns m;
+  m.key = "x";
+  m.learned = true;
+  SeedRun s1, s2;
+  s1.seed = 1;
+  s1.items = {item(100, 1.0, cg::Outcome::Success), item(101, 3.0, cg::Outcome::Collision)};
+  s2.seed = 2;
+  s2.items = {item(100, 2.0, cg::Outcome::Success), item(101, 2.0, cg::Outcome::Success)};
+  for (SeedRun* s : {&s1, &s2}) s->summary = cg::summarize(s->items);
+  m.runs = {s1, s2};
+  const Stat ade = metric_stat(m, "ade");
+  CHECK(ade.mean == doctest::Approx(2.0));
+  CHECK(ade.std_seeds == doctest::Approx(0.0));           // both seeds average 2 m
+  CHECK(ade.std_cases == doctest::Approx(std::sqrt(0.5)));  // 1, 3, 2, 2 about 2
+  CHECK(ade.cases == 4);
+  CHECK(ade.seeds == 2);
+  const Stat success = metric_stat(m, "success_rate");
+  CHECK(success.mean == doctest::Approx(0.75));
+  CHECK(success.std_seeds == doctest::Approx(0.25));  // 0.5 and 1.0
+  CHECK(success.std_cases == doctest::Approx(std::sqrt(0.1875)));
+  CHECK(metric_stat(m, "min_separation").mean == doctest::Approx((0.1 + 0.2) / 2));  // each seed's minimum
+  CHECK_THROWS_AS(metric_stat(m, "speed"), std::invalid_argument);
+
+  const auto back = parse_items_csv(items_csv(s1.items));
+  REQUIRE(back.has_value());
+  REQUIRE(back->size() == 2);
+  for (std::size_t k = 0; k < 2; ++k) {
+    const auto &a = s1.items[k], &b = (*back)[k];
+    CHECK(b.episode == a.episode);
+    CHECK(b.outcome == a.outcome);
+    CHECK(b.ade == a.ade);
+    CHECK(b.fde == a.fde);
+    CHECK(b.mse == a.mse);
+    CHECK(b.time_to_goal == a.time_to_goal);
+    CHECK(b.separation.violation_steps == a.separation.violation_steps);
+    CHECK(b.separation.min_separation == a.separation.min_separation);
+  }
+  CHECK_FALSE(parse_items_csv("episode,agent\n1,2\n").has_value());
 }
