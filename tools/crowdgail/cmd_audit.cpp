@@ -46,16 +46,16 @@ void run_audit(const AuditOptions& o) {
 }
 
 void add_audit_command(CLI::App& app) {
-  auto opts = std::make_shared<AuditOptions>();
+  auto o = std::make_shared<AuditOptions>();
   auto* cmd = app.add_subcommand("audit", "Audit a trajectory CSV for collisions and comfort violations (FCL)");
-  cmd->add_option("TRAJ", opts->trajectory, "Trajectory CSV (episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius)")
+  cmd->add_option("TRAJ", o->trajectory, "Trajectory CSV (episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius)")
       ->required();
-  cmd->add_option("--comfort", opts->comfort,
+  cmd->add_option("--comfort", o->comfort,
                   "Comfort distance in m for every agent (default: the scene's, else 0.2, CrowdNav's)");
-  cmd->add_option("--scene", opts->scene, "Scene TOML whose obstacles are audited too");
-  cmd->add_option("--json", opts->json, "Write the JSON report here (atomically)");
-  cmd->callback([opts] { run_audit(*opts); });
+  cmd->add_option("--scene", o->scene, "Scene TOML whose obstacles are audited too");
+  cmd->add_option("--json", o->json, "Write the JSON report here (atomically)");
+  cmd->callback([o] { run_audit(*o); });
 }
 
 }  // namespace
-CROWDGAIL_COMMAND(40, add_audit_command);
+CROWDGAIL_COMMAND(30, add_audit_command);

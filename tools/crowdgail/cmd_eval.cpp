@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <iomanip>
+#include <memory>
 #include <iostream>
 #include <optional>
 #include <sstream>
@@ -32,7 +33,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct EvalArgs {
+struct EvalOptions {
   std::string baseline;
   std::string scene, demos, json, out;
   std::string protocol;   // sgan | track: ETH/UCY trajectory prediction
@@ -46,21 +47,21 @@ struct EvalArgs {
   int rollouts = 0;    // model: average K stochastic samples per step; 0 = mean action
   bool joint = false;  // model: all agents of an episode learned at once
   bool no_joint = false;  // model: one learned agent among replayed ones, even for crowdgail
-  int threads = 1;
+  int threads = cg::cli::default_threads();
   double radius = 0.3;  // m: --model with --protocol, every pedestrian's body
 };
 
 // ---------------------------------------------------------------- goal-conditioned
 
 /// Outputs are written only after everything was computed.
-void write_eval(const EvalArgs& a, const cg::EvalReport& r) {
+void write_eval(const EvalOptions& a, const cg::EvalReport& r) {
   if (!a.out.empty()) cg::write_trajectory_csv(a.out, r.rollouts);
   if (!a.json.empty()) cg::write_file_atomic(a.json, cg::eval_json(r).dump(2) + "\n");
   std::cout << cg::eval_table(r);
 }
 
 /// A baseline, given as a controller factory, from every test trajectory's start.
-void run_goal_conditioned(const EvalArgs& a, const std::string& algo, const cg::ControllerFactory& factory) {
+void run_goal_conditioned(const EvalOptions& a, const std::string& algo, const cg::ControllerFactory& factory) {
   const cg::Scene scene = cg::load_scene(a.scene);
   const cg::TrajectorySet demos = cg::read_trajectory_csv(a.demos);
   if (demos.trajectories.empty()) throw cg::InputError({a.demos}, "no trajectories; give a demonstration CSV");
@@ -71,7 +72,7 @@ void run_goal_conditioned(const EvalArgs& a, const std::string& algo, const cg::
 }
 
 /// A trained policy (--model), scored exactly like the baselines.
-void run_model(const EvalArgs& a) {
+void run_model(const EvalOptions& a) {
   const cg::Scene scene = cg::load_scene(a.scene);
   const cg::TrajectorySet demos = cg::read_trajectory_csv(a.demos);
   if (demos.trajectories.empty()) throw cg::InputError({a.demos}, "no trajectories; give a demonstration CSV");
@@ -117,7 +118,7 @@ cg::BestOfK best_rule_of(const std::string& name) {
 /// --protocol sgan (Social-GAN's frame windows) or track (Schöller et al.'s per-track windows):
 /// the constant-velocity model, or, with the true endpoint as the goal (privileged), the
 /// straight line to it or a trained policy (learning/prediction.h).
-void run_prediction(const EvalArgs& a) {
+void run_prediction(const EvalOptions& a) {
   const bool track = a.protocol == "track";
   const bool model = !a.model.empty();
   const bool oracle_goal = model || a.baseline == "straight_line";
@@ -259,7 +260,8 @@ void run_prediction(const EvalArgs& a) {
 void add_eval_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("eval", "Score a method: goal-conditioned navigation against demonstrations, "
                                           "or trajectory prediction on ETH/UCY (--protocol sgan|track)");
-  static EvalArgs a;
+  auto o = std::make_shared<EvalOptions>();
+  EvalOptions& a = *o;
   std::string names;
   for (const auto& n : cg::baseline_names()) names += (names.empty() ? "" : ", ") + n;
   auto* baseline = cmd->add_option("--baseline", a.baseline, "method: " + names)->check(CLI::IsMember(cg::baseline_names()));
@@ -271,7 +273,7 @@ void add_eval_command(CLI::App& app) {
   auto* joint = cmd->add_flag("--joint", a.joint, "run every agent of an episode with the method at once, nobody replayed (a model's or a baseline's; crowdgail's default)");
   cmd->add_flag("--no-joint", a.no_joint, "model: one learned agent per test trajectory, the others replayed (any model)")
       ->excludes(joint);
-  cmd->add_option("--threads", a.threads, "model: rollout threads, or windows in parallel with --protocol (results do not depend on it)")->check(CLI::Range(1, 256));
+  cmd->add_option("--threads", a.threads, "model: rollout threads, or windows in parallel with --protocol (results do not depend on it; default: all cores)")->check(CLI::Range(1, 256));
   cmd->add_option("--scene", a.scene, "scene file (goal-conditioned protocol)")->check(CLI::ExistingFile);
   cmd->add_option("--demos", a.demos, "test demonstrations CSV (goal-conditioned protocol)")->check(CLI::ExistingFile);
   cmd->add_option("--json", a.json, "metrics JSON to write");
@@ -296,7 +298,8 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--angle-std", a.angle_std, "sgan/track: degrees, std of the heading noise of the sampled model")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--seed", a.seed, "seed of the sampled CVM (sgan/track) or of the policy's samples (--model with --rollouts, or --samples with --protocol)");
-  cmd->callback([] {
+  cmd->callback([o] {
+    const EvalOptions& a = *o;
     if (a.baseline.empty() && a.model.empty())
       throw cg::InputError({"crowdgail eval"}, "give a method: --baseline NAME or --model MODEL_DIR");
     if (!a.protocol.empty()) {
@@ -327,4 +330,4 @@ void add_eval_command(CLI::App& app) {
 }
 
 }  // namespace
-CROWDGAIL_COMMAND(50, add_eval_command);
+CROWDGAIL_COMMAND(60, add_eval_command);

@@ -24,7 +24,7 @@ struct ExpertOptions {
   std::string policy;  ///< empty: each agent's own controller
   std::string out;
   std::string json;
-  int threads = 1;
+  int threads = cg::cli::default_threads();
   bool no_audit = false;
 };
 
@@ -56,19 +56,19 @@ void run_expert(const ExpertOptions& o) {
 }
 
 void add_expert_command(CLI::App& app) {
-  auto opts = std::make_shared<ExpertOptions>();
+  auto o = std::make_shared<ExpertOptions>();
   auto* cmd = app.add_subcommand("expert", "Run expert (ORCA / social force) episodes and write demonstrations");
-  cmd->add_option("--scene", opts->scene, "Scene TOML file")->required();
-  cmd->add_option("--episodes", opts->episodes, "Number of episodes N")->required();
-  cmd->add_option("--seed", opts->seed, "First scene seed S; episode i uses seed S+i and has id S+i (default 0)");
-  cmd->add_option("--policy", opts->policy, "Run every orca/social_force/policy agent with this expert")
+  cmd->add_option("--scene", o->scene, "Scene TOML file")->required();
+  cmd->add_option("--episodes", o->episodes, "Number of episodes N")->required();
+  cmd->add_option("--seed", o->seed, "First scene seed S; episode i uses seed S+i and has id S+i (default 0)");
+  cmd->add_option("--policy", o->policy, "Run every orca/social_force/policy agent with this expert")
       ->check(CLI::IsMember({"orca", "social_force"}));
-  cmd->add_option("--out", opts->out, "Trajectory CSV to write (atomically)")->required();
-  cmd->add_option("--json", opts->json, "Summary JSON to write (atomically)");
-  cmd->add_option("--threads", opts->threads, "Episodes run in parallel; results do not depend on it (default 1)");
-  cmd->add_flag("--no-audit", opts->no_audit, "Skip the FCL audit (faster; collisions and comfort not measured)");
-  cmd->callback([opts] { run_expert(*opts); });
+  cmd->add_option("--out", o->out, "Trajectory CSV to write (atomically)")->required();
+  cmd->add_option("--json", o->json, "Summary JSON to write (atomically)");
+  cmd->add_option("--threads", o->threads, "Episodes run in parallel; results do not depend on it (default: all cores)");
+  cmd->add_flag("--no-audit", o->no_audit, "Skip the FCL audit (faster; collisions and comfort not measured)");
+  cmd->callback([o] { run_expert(*o); });
 }
 
 }  // namespace
-CROWDGAIL_COMMAND(30, add_expert_command);
+CROWDGAIL_COMMAND(20, add_expert_command);

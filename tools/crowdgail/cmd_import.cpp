@@ -2,6 +2,7 @@
 // pedestrian files (Social-GAN's text format) to our trajectory CSV (sim/eval/eth_ucy.h).
 #include <cmath>
 #include <iostream>
+#include <memory>
 #include <string>
 
 #include "sim/util/errors.h"
@@ -11,14 +12,14 @@
 
 namespace {
 
-struct ImportArgs {
+struct ImportOptions {
   std::string path;
   std::string out;
   double window = 0.0;  // s
   double radius = 0.3;  // m
 };
 
-void run_import(const ImportArgs& a) {
+void run_import(const ImportOptions& a) {
   cg::ImportOptions o;
   o.window = a.window;
   o.radius = a.radius;
@@ -39,19 +40,19 @@ void add_import_commands(CLI::App& app) {
   auto* imp = app.add_subcommand("import", "Import external trajectory data");
   imp->require_subcommand(1);
   auto* eth = imp->add_subcommand("eth-ucy", "ETH/UCY text files (frame ped x y) to a trajectory CSV");
-  static ImportArgs args;
-  eth->add_option("PATH", args.path, "an ETH/UCY .txt file or a folder of them")->required();
-  eth->add_option("--out", args.out, "trajectory CSV to write")->required();
-  eth->add_option("--window", args.window, "s: one episode per time window of this length (default: one per file)")
+  auto args = std::make_shared<ImportOptions>();
+  eth->add_option("PATH", args->path, "an ETH/UCY .txt file or a folder of them")->required();
+  eth->add_option("--out", args->out, "trajectory CSV to write")->required();
+  eth->add_option("--window", args->window, "s: one episode per time window of this length (default: one per file)")
       ->check(CLI::NonNegativeNumber);
-  eth->add_option("--radius", args.radius, "m: radius given to every pedestrian")
+  eth->add_option("--radius", args->radius, "m: radius given to every pedestrian")
       ->check(CLI::PositiveNumber);
-  eth->callback([] {
-    if (!std::isfinite(args.window) || !std::isfinite(args.radius))
+  eth->callback([args] {
+    if (!std::isfinite(args->window) || !std::isfinite(args->radius))
       throw cg::InputError({"--window/--radius"}, "must be finite numbers");
-    run_import(args);
+    run_import(*args);
   });
 }
 
 }  // namespace
-CROWDGAIL_COMMAND(60, add_import_commands);
+CROWDGAIL_COMMAND(70, add_import_commands);

@@ -42,7 +42,7 @@ const CLI::Validator kSizeValidator(
     [](std::string& s) { return parse_size(s) ? std::string() : "'" + s + "' is not WxH with sides 16..8192 pixels"; },
     "WxH", "size");
 
-struct RenderArgs {
+struct RenderOptions {
   std::string scene, demos, csv, out, frames_dir, title, size;
   std::vector<std::string> rollouts, trajs, labels;
   std::uint64_t seed = 0;
@@ -102,14 +102,14 @@ std::optional<cg::Scene> maybe_scene(const std::string& path) {
   return cg::load_scene(path);
 }
 
-void check_labels(const RenderArgs& a, std::size_t n, const char* flag) {
+void check_labels(const RenderOptions& a, std::size_t n, const char* flag) {
   if (!a.labels.empty() && a.labels.size() != n) {
     throw CLI::ValidationError("--label", "give one --label per " + std::string(flag) + " (" + std::to_string(n) +
                                               "), got " + std::to_string(a.labels.size()));
   }
 }
 
-void run_scene(const RenderArgs& a) {
+void run_scene(const RenderOptions& a) {
   check_out(a.out, ".png");
   const cg::Scene scene = cg::load_scene(a.scene);
   const auto agents = cg::resolve_agents(scene, a.seed);
@@ -123,7 +123,7 @@ void run_scene(const RenderArgs& a) {
   std::cout << "wrote " << a.out << " (" << o.width << "x" << o.height << ", " << agents.size() << " agents)\n";
 }
 
-void run_panel(const RenderArgs& a) {
+void run_panel(const RenderOptions& a) {
   check_out(a.out, ".png");
   check_labels(a, a.rollouts.size(), "--rollout");
   const auto scene = maybe_scene(a.scene);
@@ -148,7 +148,7 @@ void run_panel(const RenderArgs& a) {
   std::cout << "wrote " << a.out << " (" << layers.size() << " panels, episode " << *episode << ")\n";
 }
 
-void run_strip(const RenderArgs& a) {
+void run_strip(const RenderOptions& a) {
   check_out(a.out, ".png");
   check_labels(a, a.trajs.size(), "--traj");
   const auto scene = maybe_scene(a.scene);
@@ -171,7 +171,7 @@ void run_strip(const RenderArgs& a) {
   std::cout << "wrote " << a.out << " (" << img.width << "x" << img.height << ", episode " << *episode << ")\n";
 }
 
-void run_chart(const RenderArgs& a) {
+void run_chart(const RenderOptions& a) {
   check_out(a.out, ".png");
   const auto bars = read_chart_csv(a.csv);
   std::vector<std::string> metrics;
@@ -189,7 +189,7 @@ void run_chart(const RenderArgs& a) {
   std::cout << "wrote " << a.out << " (" << bars.size() << " bars, " << metrics.size() << " metrics)\n";
 }
 
-void run_video(const RenderArgs& a) {
+void run_video(const RenderOptions& a) {
   if (a.out.empty() && a.frames_dir.empty()) throw CLI::ValidationError("--out", "give --out FILE.mp4 or --frames DIR");
   if (!a.out.empty()) check_out(a.out, ".mp4");
   if (!a.frames_dir.empty() && !fs::is_directory(a.frames_dir)) {
@@ -247,7 +247,7 @@ void run_video(const RenderArgs& a) {
 void add_render_commands(CLI::App& app) {
   auto* render = app.add_subcommand("render", "Draw figures and videos (PNG, MP4) off-screen");
   render->require_subcommand(1);
-  auto args = std::make_shared<RenderArgs>();
+  auto args = std::make_shared<RenderOptions>();
 
   auto* scene = render->add_subcommand("scene", "Preview one episode's agents, starts and goals before it runs");
   scene->add_option("--scene", args->scene, "Scene file (TOML)")->required()->check(CLI::ExistingFile);
@@ -304,4 +304,4 @@ void add_render_commands(CLI::App& app) {
 }
 
 }  // namespace
-CROWDGAIL_COMMAND(60, add_render_commands);
+CROWDGAIL_COMMAND(80, add_render_commands);

@@ -1,25 +1,18 @@
 // `crowdgail reproduce --out DIR [--quick] [--seeds K] [--threads T]`: the paper's
 // experiments end to end (tools/reproduce/reproduce.h, docs/reproduce.md).
-#include <csignal>
-#include <cstdio>
 #include <iostream>
 #include <memory>
 #include <string>
-#include <thread>
 
-#include "learning/trainer.h"
 #include "tools/crowdgail/command.h"
 #include "tools/reproduce/protocol.h"
 #include "tools/reproduce/reproduce.h"
 
 namespace {
 
-void on_sigint(int) { cg::learn::interrupt_flag().store(true); }
-
 void add_reproduce_command(CLI::App& app) {
   auto o = std::make_shared<cg::reproduce::Options>();
-  const unsigned hw = std::thread::hardware_concurrency();
-  o->threads = hw == 0 ? 1 : static_cast<int>(hw);
+  o->threads = cg::cli::default_threads();
   auto* cmd = app.add_subcommand(
       "reproduce", "The paper's experiments end to end: demonstrations, every variant trained, models and baselines "
                    "evaluated, Table 1, Figures 3-6, ETH/UCY, report.md (resumable)");
@@ -38,9 +31,11 @@ void add_reproduce_command(CLI::App& app) {
   cmd->add_option("--budget-scale", o->budget_scale)->group("")->check(CLI::PositiveNumber);
   cmd->add_option("--eth-windows", o->eth_windows)->group("")->check(CLI::Range(1, 100000));
   cmd->callback([o] {
-    std::signal(SIGINT, on_sigint);
-    const bool finished = cg::reproduce::run(*o);
-    std::signal(SIGINT, SIG_DFL);
+    bool finished = false;
+    {
+      const cg::cli::SigintScope sigint;
+      finished = cg::reproduce::run(*o);
+    }
     if (!finished) {
       std::cerr << "crowdgail reproduce: interrupted; finished stages are kept, rerun the same command to continue\n";
       throw CLI::RuntimeError(130);
@@ -50,4 +45,4 @@ void add_reproduce_command(CLI::App& app) {
 }
 
 }  // namespace
-CROWDGAIL_COMMAND(70, add_reproduce_command);
+CROWDGAIL_COMMAND(90, add_reproduce_command);

@@ -16,7 +16,7 @@
 
 namespace {
 
-struct SceneArgs {
+struct SceneOptions {
   std::vector<std::string> files;
   std::string file;
   std::uint64_t seed = 0;
@@ -29,7 +29,7 @@ int count_role(const std::vector<cg::AgentDef>& agents, const std::string& role)
   return n;
 }
 
-void run_check(const SceneArgs& args) {
+void run_check(const SceneOptions& args) {
   bool all_ok = true;
   for (const std::string& file : args.files) {
     try {
@@ -48,7 +48,7 @@ void run_check(const SceneArgs& args) {
   if (!all_ok) throw CLI::RuntimeError(2);
 }
 
-void run_show(const SceneArgs& args) {
+void run_show(const SceneOptions& args) {
   const cg::Scene scene = cg::load_scene(args.file);
   const auto agents = cg::resolve_agents(scene, args.seed);
   if (args.json) {
@@ -85,7 +85,7 @@ void run_show(const SceneArgs& args) {
 }
 
 void add_scene_commands(CLI::App& app) {
-  auto args = std::make_shared<SceneArgs>();
+  auto args = std::make_shared<SceneOptions>();
   auto* scene = app.add_subcommand("scene", "Validate scene files or print the agents of one episode");
   scene->require_subcommand(1);
 

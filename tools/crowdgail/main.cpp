@@ -1,39 +1,15 @@
-// crowdgail: the command-line program. Subcommands live in cmd_*.cpp files.
-#include <cstdio>
+// crowdgail: the command-line program. Subcommands live in cmd_*.cpp files (command.h).
 #include <iostream>
-#include <utility>
-#include <vector>
-#include <algorithm>
 
 #include "sim/util/errors.h"
 #include "tools/crowdgail/command.h"
-
-namespace cg::cli {
-namespace {
-std::vector<std::pair<int, CommandSetup>>& registry() {
-  static std::vector<std::pair<int, CommandSetup>> r;
-  return r;
-}
-}  // namespace
-
-CommandRegistrar::CommandRegistrar(int order, CommandSetup setup) {
-  registry().emplace_back(order, setup);
-}
-
-void register_all(CLI::App& app) {
-  auto& r = registry();
-  std::stable_sort(r.begin(), r.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-  for (const auto& [order, setup] : r) setup(app);
-}
-
-}  // namespace cg::cli
 
 int main(int argc, char** argv) {
   CLI::App app{"crowdgail: physics-backed crowd navigation simulator and imitation learner"};
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Show help for every subcommand");
-  cg::cli::register_all(app);
   try {
+    cg::cli::register_all(app);
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
     return app.exit(e);
