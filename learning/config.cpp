@@ -5,6 +5,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <variant>
@@ -184,7 +185,33 @@ std::vector<Field> fields(TrainConfig& c) {
   };
 }
 
+/// A combination of values validate() rejects, and the TOML keys (section.key) that set it,
+/// the one to point at first.
+struct Conflict {
+  std::string message;
+  std::vector<const char*> keys;
+};
+
+std::optional<Conflict> first_conflict(const TrainConfig& c) {
+  if (c.goal_frame && !c.goal_relative)
+    return Conflict{"[obs] goal_frame = true needs goal_relative = true (the frame turns relative vectors)",
+                    {"obs.goal_relative", "obs.goal_frame"}};
+  if (c.mirror_demos && !c.goal_frame)
+    return Conflict{"[demos] mirror = true needs [obs] goal_frame = true (the mirror is the agent's own left and "
+                    "right); set [demos] mirror = false with goal_frame = false",
+                    {"obs.goal_frame", "demos.mirror"}};
+  if (c.scene_episodes > 0 && !c.joint())
+    return Conflict{std::string("[episode] scene_episodes needs a joint algorithm (crowdgail): ") + to_string(c.algo) +
+                        " replays the other agents from recordings that generated episodes lack",
+                    {"episode.scene_episodes", "train.algo"}};
+  return std::nullopt;
+}
+
 }  // namespace
+
+void validate(const TrainConfig& cfg, const SourcePos& where) {
+  if (const auto c = first_conflict(cfg)) throw InputError(where, c->message);
+}
 
 const char* to_string(Algo a) {
   for (const auto& [e, name] : algo_table())
@@ -292,18 +319,11 @@ void apply_config_text(const std::string& text, const std::string& path, TrainCo
       it->read(v, pos_of(path, v.source()));
     }
   }
-  if (work.goal_frame && !work.goal_relative) {
-    const toml::node* n = root.at_path("obs.goal_relative").node();
-    if (!n) n = root.at_path("obs.goal_frame").node();
-    throw InputError(n ? pos_of(path, n->source()) : SourcePos{path, 0, 0},
-                     "[obs] goal_frame = true needs goal_relative = true (the frame turns relative vectors)");
-  }
-  if (work.mirror_demos && !work.goal_frame) {
-    const toml::node* n = root.at_path("obs.goal_frame").node();
-    if (!n) n = root.at_path("demos.mirror").node();
-    throw InputError(n ? pos_of(path, n->source()) : SourcePos{path, 0, 0},
-                     "[demos] mirror = true needs [obs] goal_frame = true (the mirror is the agent's own left and right); "
-                     "set [demos] mirror = false with goal_frame = false");
+  if (const auto c = first_conflict(work)) {
+    const toml::node* n = nullptr;
+    for (const char* key : c->keys)
+      if (!n) n = root.at_path(key).node();
+    validate(work, n ? pos_of(path, n->source()) : SourcePos{path, 0, 0});
   }
   if (work.minibatch > work.steps_per_iter)
     work.minibatch = work.steps_per_iter;  // a minibatch cannot exceed the batch

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "learning/observation.h"
+#include "sim/util/errors.h"
 
 namespace cg::learn {
 
@@ -103,8 +104,14 @@ struct TrainConfig {
 
 /// Defaults for `algo` (the variant's default configuration).
 TrainConfig default_config(Algo algo);
+/// The checks across fields, in one place for apply_config_text and learn::train():
+/// [obs] goal_frame needs goal_relative; [demos] mirror needs goal_frame; [episode]
+/// scene_episodes > 0 needs a joint algorithm (crowdgail). Throws InputError at `where`
+/// (apply_config_text gives the TOML key's FILE:LINE:COLUMN instead).
+void validate(const TrainConfig& cfg, const SourcePos& where);
 /// Applies the keys of a TOML file over `cfg`; throws InputError (FILE:LINE:COLUMN) on an
-/// unknown key (naming the closest), a wrong type or an out-of-range value.
+/// unknown key (naming the closest), a wrong type, an out-of-range value or a combination
+/// validate() rejects (at the key that sets it).
 void apply_config_file(const std::string& path, TrainConfig& cfg);
 /// The same from text (`path` names it in messages).
 void apply_config_text(const std::string& text, const std::string& path, TrainConfig& cfg);

@@ -402,11 +402,7 @@ TrainSummary train(const TrainRequest& req) {
   }
   if (req.steps_override >= 0) cfg.total_steps = req.steps_override;
   cfg.threads = req.threads;
-  if (cfg.mirror_demos && !cfg.goal_frame)
-    throw std::invalid_argument("[demos] mirror = true needs [obs] goal_frame = true (the mirror is the agent's left and right)");
-  if (cfg.scene_episodes > 0 && !cfg.joint())
-    throw std::invalid_argument(std::string("[episode] scene_episodes needs a joint algorithm (crowdgail): ") +
-                                to_string(cfg.algo) + " replays the other agents from recordings that generated episodes lack");
+  validate(cfg, {req.resume ? req.out_dir + "/config.toml" : std::string("the training configuration")});
   write_file_atomic(req.out_dir + "/config.toml", to_toml(cfg));
 
   State s(cfg);

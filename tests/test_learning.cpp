@@ -270,6 +270,11 @@ TEST_CASE("training configuration: TOML round trip and precise errors") {
   CHECK(error_of("[obs]\ngoal_relative = false\n").find("cfg.toml:2:17: [obs] goal_frame = true needs goal_relative = true") == 0);
   CHECK(error_of("[obs]\ngoal_relative = false\ngoal_frame = false\n").find("cfg.toml:3:14: [demos] mirror = true needs [obs] goal_frame = true") == 0);
   CHECK(error_of("[obs]\ngoal_relative = false\ngoal_frame = false\n[demos]\nmirror = false\n") == "no error");
+  CHECK(error_of("[episode]\nscene_episodes = 2\n").find("cfg.toml:2:18: [episode] scene_episodes needs a joint algorithm") == 0);
+  CHECK(error_of("[train]\nalgo = \"crowdgail\"\n[episode]\nscene_episodes = 2\n") == "no error");
+  TrainConfig joint_only = default_config(Algo::GailPpo);
+  joint_only.scene_episodes = 1;
+  CHECK_THROWS_WITH_AS(validate(joint_only, {"--config"}), doctest::Contains("--config: [episode] scene_episodes"), InputError);
 }
 
 TEST_CASE("policy checkpoints: bit-exact round trip, clear errors on bad files") {
@@ -453,7 +458,7 @@ TEST_CASE("generated scene episodes: the scene's agents, all learned; training s
   CHECK((a.net().params().array() == b.net().params().array()).all());
   const NavPolicy plain = run(Algo::CrowdGail, 1, 0, "plain");
   CHECK((a.net().params().array() != plain.net().params().array()).any());
-  CHECK_THROWS_AS(run(Algo::MemoryGail, 1, 2, "single"), std::invalid_argument);
+  CHECK_THROWS_AS(run(Algo::MemoryGail, 1, 2, "single"), InputError);  // validate(), exit 2 in the CLI
   fs::remove_all(dir);
 }
 
