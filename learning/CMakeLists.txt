@@ -1,14 +1,8 @@
 # learning: neural networks on Eigen, GAIL/PPO/TRPO/BC, MemoryGAIL, CrowdGAIL. Uses sim only.
 file(GLOB_RECURSE LEARNING_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-if(LEARNING_SOURCES)
-  add_library(crowdgail_learning STATIC ${LEARNING_SOURCES})
-else()
-  add_library(crowdgail_learning INTERFACE)
-endif()
-if(LEARNING_SOURCES)
-  target_include_directories(crowdgail_learning PUBLIC ${CMAKE_SOURCE_DIR})
-  target_link_libraries(crowdgail_learning PUBLIC crowdgail_sim Eigen3::Eigen PRIVATE tomlplusplus::tomlplusplus)
-endif()
+add_library(crowdgail_learning STATIC ${LEARNING_SOURCES})
+target_include_directories(crowdgail_learning PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(crowdgail_learning PUBLIC crowdgail_sim Eigen3::Eigen PRIVATE tomlplusplus::tomlplusplus)
 
 # Vector ISA of the learner (docs/nn.md, "Vector ISA"). The networks are GEMM- and
 # transcendental-bound at batch 256: with AVX2 + FMA Eigen's kernels do 8-wide fused
@@ -60,9 +54,9 @@ int main() {
 elseif(NOT CROWDGAIL_LEARNING_SIMD STREQUAL "OFF")
   message(FATAL_ERROR "CROWDGAIL_LEARNING_SIMD is '${CROWDGAIL_LEARNING_SIMD}'; allowed: AUTO, ON, AVX512, OFF")
 endif()
-if(LEARNING_SOURCES AND _cg_level STREQUAL "avx512")
+if(_cg_level STREQUAL "avx512")
   target_compile_options(crowdgail_learning PUBLIC ${_cg_avx512_flags})
-elseif(LEARNING_SOURCES AND _cg_level STREQUAL "avx2")
+elseif(_cg_level STREQUAL "avx2")
   target_compile_options(crowdgail_learning PUBLIC ${_cg_avx2_flags})
 endif()
 message(STATUS "crowdgail_learning vector ISA: ${_cg_level} (CROWDGAIL_LEARNING_SIMD=${CROWDGAIL_LEARNING_SIMD})")

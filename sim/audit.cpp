@@ -24,6 +24,7 @@
 #include <stdexcept>
 
 #include <fcl/fcl.h>
+#include <nlohmann/json.hpp>
 
 #include "sim/util/atomic_file.h"
 

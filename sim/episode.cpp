@@ -8,6 +8,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+
 #include "sim/util/errors.h"
 #include "sim/experts/experts.h"
 

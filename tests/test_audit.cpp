@@ -18,6 +18,8 @@
 #include <tuple>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "sim/util/atomic_file.h"
 #include "sim/audit.h"
 #include "sim/trajectory.h"

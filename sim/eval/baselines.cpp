@@ -7,6 +7,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include <nlohmann/json.hpp>
+
 #include "sim/episode.h"
 #include "sim/util/errors.h"
 #include "sim/experts/experts.h"

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
+#include <nlohmann/json_fwd.hpp>
 
 #include "sim/controller.h"
 #include "sim/eval/metrics.h"
@@ -50,8 +50,8 @@ using ControllerFactory = std::function<std::unique_ptr<Controller>(
     const Scene& scene, std::span<const AgentTrajectory* const> episode, int agent)>;
 
 /// "straight_line", "constant_velocity", "orca", "social_force"; others are
-/// std::invalid_argument. (--model MODEL_DIR plugs a learned policy in here: a factory
-/// that loads the model and returns its Controller.)
+/// std::invalid_argument. Learned policies (`crowdgail eval --model`) are scored by
+/// learn::evaluate_policy (learning/evaluate.h) into the same EvalReport.
 ControllerFactory baseline_factory(const std::string& name);
 /// Names accepted by baseline_factory, in the order tables list them.
 const std::vector<std::string>& baseline_names();

@@ -8,6 +8,8 @@
 #include <memory>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "sim/util/atomic_file.h"
 #include "sim/episode.h"
 #include "sim/util/errors.h"
