@@ -263,14 +263,12 @@ TrainConfig default_config(Algo algo) {
     case Algo::CrowdGail:
       c.comfort_coef = 0.3;
       c.collision_penalty = 1.0;
-      // Measured (docs/learning.md, "CrowdGAIL: comfort against ADE"): 1.2M steps, 10
-      // fresh scene episodes per rollout pass, the mirrored demos and the annealed lr take
-      // the joint ADE over training seeds 1-3 from 0.609 to 0.530 m (0.525 with the four passes below).
+      // Each of these was chosen by a measured run: docs/learning.md, "CrowdGAIL: comfort
+      // against ADE" (the comfort term, 1.2M steps, 10 fresh scene episodes per rollout pass,
+      // the annealed lr, 4 discriminator passes per iteration).
       c.total_steps = 1200000;
       c.scene_episodes = 10;
       c.lr_anneal = true;
-      // Four discriminator passes per iteration (the issue allows 1-5): seeds 1-3 ADE
-      // 0.519 / 0.585 / 0.487 -> 0.519 / 0.511 / 0.543 m (3 averaged rollouts).
       c.disc_updates = 4;
       break;
     case Algo::Bc:

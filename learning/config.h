@@ -39,8 +39,8 @@ struct TrainConfig {
   int neighbours = 4;           ///< K, CrowdGAIL only.
   bool goal_relative = true;    ///< our variant; false = the paper's absolute <t, x, y, xg, yg>.
   bool time = true;             ///< keep t in the tuples (false: 0 in its place).
-  bool goal_frame = true;       ///< agent-centric frame, x toward the goal (needs goal_relative).
-                                ///< Measured: ADE 0.671 -> 0.510 m for memorygail (docs/learning.md).
+  bool goal_frame = true;       ///< agent-centric frame, x toward the goal (needs goal_relative;
+                                ///< docs/learning.md, "Observations", measures it).
   bool neighbour_velocity = false;  ///< CrowdGAIL also sees the neighbours' velocities.
 
   // Networks.
@@ -52,7 +52,7 @@ struct TrainConfig {
 
   // PPO (Schulman et al. 2017; Stable-Baselines3 / OpenAI baselines defaults).
   double gamma = 0.99, gae_lambda = 0.95, clip = 0.2;
-  double lr = 1e-4;  ///< Adam step of the policy (PPO; TRPO's value fit). Measured: 3e-4 drifts from the BC start.
+  double lr = 1e-4;  ///< Adam step of the policy (PPO; TRPO's value fit); docs/learning.md, "Defaults".
   /// false: constant lr; true: lr * (1 - env_steps / total_steps) at each iteration (the
   /// linear anneal of OpenAI baselines' and Stable-Baselines3's PPO configurations).
   bool lr_anneal = false;
@@ -85,7 +85,7 @@ struct TrainConfig {
 
   // Demonstrations.
   /// Add every demo sample's left-right mirror (SequentialDemoBuffer::add_mirrored); needs
-  /// goal_frame. Measured: memorygail ADE 0.538 -> 0.447 m at seed 1 (docs/learning.md).
+  /// goal_frame (docs/learning.md, "The Sequential DemoBuffer", measures it).
   bool mirror_demos = true;
 
   // Behaviour cloning (the `bc` algorithm, and a warm start for every GAIL variant).

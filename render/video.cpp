@@ -39,9 +39,9 @@ void check(int code, const std::string& what) {
 //   Cr = 128 + (112.000 R -  93.786 G -  18.214 B) / 255
 // in 16-bit fixed point, rounded; chroma from the mean of each 2x2 block (centred siting).
 // width and height are even. Written out because libswscale's generic path, the only one it
-// has for RGBA -> yuv420p, cost 1.24 ms per 800x800 frame, as much CPU as x264's ultrafast
-// encoding; this loop takes 0.77 ms. Luma is within 1 of libswscale's; chroma differs only
-// next to edges (libswscale's bilinear chroma filter has other taps).
+// has for RGBA -> yuv420p, costs as much CPU as x264's encoding (docs/rendering.md, "Video").
+// Luma is within 1 of libswscale's; chroma differs only next to edges (libswscale's bilinear
+// chroma filter has other taps).
 void rgba_to_yuv420p(const std::uint8_t* rgba, int width, int height, AVFrame* yuv) {
   constexpr int kYr = 16829, kYg = 33039, kYb = 6416;       // round(65536 * coef / 255)
   constexpr int kUr = -9714, kUg = -19071, kUb = 28784;

@@ -176,8 +176,7 @@ struct ComfortAudit::Impl {
   /// Between builds the tree is only refitted (FCL's update()), which keeps its topology:
   /// cheap, but pruning worsens as agents cross. FCL's own incremental rebalancing
   /// (10 leaf reinsertions per update) is switched off: it cost more than the whole audit
-  /// at 6 agents. Measured on crossing flows (0.25 m/step): rebuilding at 1-3 m is fastest
-  /// from 6 to 5000 agents; never rebuilding is 2x slower at 5000, always is 1.5x at 6.
+  /// at 6 agents. The distance is measured: docs/audit.md, "How it is computed".
   static constexpr double kRebuildDistance = 1.5;
   std::vector<Vector3d> built_at;  ///< m: agent translations when the tree was last built.
 

@@ -20,9 +20,9 @@ inline constexpr int kEthWindowsQuick = 4, kEthWindowsFull = 12;
 inline constexpr const char* kEthTestScene = "zara1";  ///< leave-one-out test recording evaluated.
 
 /// A learned variant. Its training budget is its default configuration's total_steps
-/// (learning/config.cpp default_config: 300,000 for the single-agent GAIL variants, at
-/// which a default memorygail run reaches success 0.9 in about 35 s here; 1,200,000 for
-/// crowdgail), the same in --quick and the full run, times --budget-scale.
+/// (learning/config.cpp default_config: 300,000 for the single-agent GAIL variants,
+/// 1,200,000 for crowdgail; docs/reproduce.md gives what they reach and how long they take),
+/// the same in --quick and the full run, times --budget-scale.
 struct Variant {
   const char* algo;   ///< learn::parse_algo name, also the folder and table key.
   const char* label;  ///< the name in tables and figures.
