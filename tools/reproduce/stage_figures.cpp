@@ -34,6 +34,23 @@ render::Layer as_layer(const LoadedLayer& l, const std::string& label, bool dash
   return render::Layer{label, l.set.episode(l.set.trajectories.front().episode), dashed, &l.audit};
 }
 
+/// The chosen episode of each file, labelled, as layers the renderer draws (`loaded` owns
+/// what `layers` point into).
+struct Layers {
+  std::vector<std::unique_ptr<LoadedLayer>> loaded;
+  std::vector<render::Layer> layers;
+};
+
+Layers load_layers(const std::vector<std::string>& files, const std::vector<std::string>& labels, int episode,
+                   const Scene& scene, bool dashed) {
+  Layers l;
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    l.loaded.push_back(load_layer(files[i], episode, scene));
+    l.layers.push_back(as_layer(*l.loaded.back(), labels[i], dashed));
+  }
+  return l;
+}
+
 /// One canvas for every figure, resized as needed.
 class CanvasCache {
  public:
@@ -78,19 +95,14 @@ void panel(Run& run, CanvasCache& canvas, const PanelRequest& r, const std::stri
       run, "figure " + png, [&] { return png_ok(r.out, inputs); },
       [&] {
         const auto expert = load_layer(r.demos_path, r.episode, run.scene);
-        std::vector<std::unique_ptr<LoadedLayer>> loaded;
-        std::vector<render::Layer> layers;
-        for (std::size_t i = 0; i < r.rollouts.size(); ++i) {
-          loaded.push_back(load_layer(r.rollouts[i], r.episode, run.scene));
-          layers.push_back(as_layer(*loaded.back(), r.labels[i], true));
-        }
+        const Layers methods = load_layers(r.rollouts, r.labels, r.episode, run.scene, true);
         render::FigureOptions o;
-        o.width = 560 * static_cast<int>(layers.size());
+        o.width = 560 * static_cast<int>(methods.layers.size());
         o.height = 620;
         o.title = r.title;
         render::Image img;
-        render::draw_panels(canvas.get(o.width, o.height), &run.scene, as_layer(*expert, "expert", false), layers, o,
-                            img);
+        render::draw_panels(canvas.get(o.width, o.height), &run.scene, as_layer(*expert, "expert", false),
+                            methods.layers, o, img);
         render::write_png(r.out, img, render::PngSpeed::Small);
       });
   made.emplace_back(png, caption);
@@ -102,15 +114,10 @@ void strip(Run& run, CanvasCache& canvas, const StripRequest& r, const std::stri
   stage(
       run, "figure " + png, [&] { return png_ok(r.out, {r.trajs.begin(), r.trajs.end()}); },
       [&] {
-        std::vector<std::unique_ptr<LoadedLayer>> loaded;
-        std::vector<render::Layer> rows;
-        for (std::size_t i = 0; i < r.trajs.size(); ++i) {
-          loaded.push_back(load_layer(r.trajs[i], r.episode, run.scene));
-          rows.push_back(as_layer(*loaded.back(), r.labels[i], false));
-        }
+        const Layers rows = load_layers(r.trajs, r.labels, r.episode, run.scene, false);
         render::Image img;
-        render::draw_strip(canvas.get(r.frames * r.cell, static_cast<int>(rows.size()) * r.cell), &run.scene, rows,
-                           r.frames, r.cell, img);
+        render::draw_strip(canvas.get(r.frames * r.cell, static_cast<int>(rows.layers.size()) * r.cell), &run.scene,
+                           rows.layers, r.frames, r.cell, img);
         render::write_png(r.out, img, render::PngSpeed::Small);
       });
   made.emplace_back(png, caption);
