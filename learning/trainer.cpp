@@ -114,14 +114,6 @@ struct TrainingSetup {
 
 std::string state_path(const std::string& out_dir) { return out_dir + "/state.ckpt"; }
 
-/// The cross-field checks of the resolved configuration (std::invalid_argument).
-void cross_field_checks(const TrainConfig& cfg) {
-  if (cfg.mirror_demos && !cfg.goal_frame)
-    throw std::invalid_argument("[demos] mirror = true needs [obs] goal_frame = true (the mirror is the agent's left and right)");
-  if (cfg.scene_episodes > 0 && !cfg.joint())
-    throw std::invalid_argument(std::string("[episode] scene_episodes needs a joint algorithm (crowdgail): ") +
-                                to_string(cfg.algo) + " replays the other agents from recordings that generated episodes lack");
-}
 
 TrainingSetup load_setup(const TrainRequest& req) {
   TrainingSetup in;
@@ -139,7 +131,7 @@ TrainingSetup load_setup(const TrainRequest& req) {
   }
   if (req.steps_override >= 0) cfg.total_steps = req.steps_override;
   cfg.threads = req.threads;
-  cross_field_checks(cfg);
+  validate(cfg, {req.resume ? req.out_dir + "/config.toml" : std::string("the training configuration")});
   if (req.resume) {
     in.saved_state = nn::load_checkpoint(state_path(req.out_dir));
     in.log = read_log(req.out_dir + "/train_log.csv");

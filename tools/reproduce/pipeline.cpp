@@ -1,0 +1,126 @@
+// `crowdgail reproduce`: the set-up, then the stages in order (reproduce.h, stages.h,
+// docs/reproduce.md).
+#include <cmath>
+#include <string>
+#include <system_error>
+
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
+#include "tools/reproduce/command_line.h"
+#include "tools/reproduce/stages.h"
+
+namespace cg::reproduce {
+namespace {
+
+/// DIR/plan.json: the protocol of this folder's run; a resumed run must match it.
+void write_plan(Run& run) {
+  const fs::path p = run.dir / "plan.json";
+  const std::string mode = run.opt.quick ? "quick" : "full";
+  if (auto old = read_json(p)) {
+    const bool same = old->value("mode", "") == mode && old->value("budget_scale", -1.0) == run.opt.budget_scale;
+    if (!same)
+      throw InputError({p.string()}, "this folder holds a " + old->value("mode", std::string("?")) +
+                                         " run with budget scale " + old->value("budget_scale", json(0)).dump() +
+                                         "; resume it with the same flags or give another --out");
+  }
+  json j{{"mode", mode},
+         {"budget_scale", run.opt.budget_scale},
+         {"scene", run.rel(run.scene_path)},
+         {"demonstration_seeds", {kTrainFirstSeed, kTrainFirstSeed + kEpisodes - 1}},
+         {"test_seeds", {kTestFirstSeed, kTestFirstSeed + kEpisodes - 1}},
+         {"training_seeds", run.training_seeds},
+         {"eval_rollouts", kEvalRollouts},
+         {"eval_seed", kEvalSeed},
+         {"threads", run.opt.threads}};
+  write_file_atomic(p.string(), j.dump(2) + "\n");
+}
+
+}  // namespace
+
+std::string copy_scene(Run& run, const std::string& from) {
+  const std::string to = run.path("scenes/" + fs::path(from).filename().string());
+  const std::string text = read_file(from);
+  parse_scene(text, from);  // reject a bad scene at its own path
+  fs::create_directories(run.dir / "scenes");
+  if (read_text(to) != text) write_file_atomic(to, text);
+  return to;
+}
+
+std::string command_line(const Options& o) {
+  CommandLine c("crowdgail reproduce");
+  c.opt("--out", o.out).flag("--quick", o.quick);
+  if (o.seeds > 0) c.opt_int("--seeds", o.seeds);
+  c.opt_int("--threads", o.threads);
+  if (!o.scene.empty()) c.opt("--scene", o.scene);
+  if (!o.eth_ucy.empty()) c.opt("--eth-ucy", o.eth_ucy);
+  c.flag("--no-eth-ucy", o.no_eth_ucy);
+  if (o.budget_scale != 1.0) c.opt_real("--budget-scale", o.budget_scale);
+  if (o.eth_windows > 0) c.opt_int("--eth-windows", o.eth_windows);
+  return c.str();
+}
+
+bool run(const Options& options) {
+  if (options.out.empty()) throw InputError({"--out"}, "required: the folder to write the reproduction into");
+  if (!(options.budget_scale > 0) || !std::isfinite(options.budget_scale))
+    throw InputError({"--budget-scale"}, "must be a finite number > 0");
+  if (options.threads < 1) throw InputError({"--threads"}, "must be at least 1");
+  if (options.seeds < 0) throw InputError({"--seeds"}, "must be at least 1");
+  const std::string scene_src =
+      options.scene.empty() ? find_scene_file("circle_crossing.toml") : options.scene;
+  if (scene_src.empty())
+    throw InputError({"--scene"}, "scenes/circle_crossing.toml not found in the current folder or next to the "
+                                  "program; give --scene FILE");
+  {
+    std::error_code ec;
+    if (!fs::is_regular_file(scene_src, ec)) throw InputError({scene_src}, "no such scene file");
+  }
+  std::error_code ec;
+  fs::create_directories(options.out, ec);
+  if (ec) throw InputError({options.out}, "cannot create the output folder: " + ec.message());
+
+  Run run(options);
+  run.scene_path = copy_scene(run, scene_src);
+  run.scene = load_scene(run.scene_path);
+  const int k = options.seeds > 0 ? options.seeds : options.quick ? 1 : 3;
+  for (int s = 1; s <= k; ++s) run.training_seeds.push_back(s);
+  write_plan(run);
+  fs::create_directories(run.dir / "demos");
+  run.train_csv = run.path("demos/train.csv");
+  run.test_csv = run.path("demos/test.csv");
+
+  auto demos = [&](const std::string& name, const std::string& csv, int first) {
+    DemoRequest d;
+    d.scene_path = run.scene_path;
+    d.first_seed = first;
+    d.out = csv;
+    d.json = csv.substr(0, csv.size() - 4) + ".json";  // demos/train.json beside demos/train.csv
+    d.threads = run.opt.threads;
+    demonstrations(run, name, d);
+  };
+  demos("demonstrations train", run.train_csv, kTrainFirstSeed);
+  demos("demonstrations test", run.test_csv, kTestFirstSeed);
+  run.test = read_trajectory_csv(run.test_csv);
+  for (const Variant& v : variants())
+    for (int seed : run.training_seeds) {
+      if (run.stop()) return false;
+      train_model(run, v, seed);
+    }
+  if (run.stop()) return false;
+  evaluate_all(run);
+  if (run.stop()) return false;
+  eth_ucy(run);
+  if (run.stop()) return false;
+  const Tables tables = write_tables(run);
+  FigureList figs;
+  try {
+    figures(run, figs);
+  } catch (const std::exception& e) {
+    run.notes.push_back(std::string("figures not drawn: ") + e.what());
+    run.say(std::string("figures not drawn: ") + e.what());
+  }
+  write_report(run, tables, figs);
+  run.say("report: " + run.path("report.md"));
+  return true;
+}
+
+}  // namespace cg::reproduce
