@@ -11,7 +11,7 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 # No FMA contraction: results must be bit-identical across builds and match
-# CrowdNav's reference cases (see shared/data/crowdnav_reference/README.md).
+# CrowdNav's reference cases (see tests/data/crowdnav_reference/README.md).
 add_compile_options(-Wall -Wextra -ffp-contract=off)
 
 # Every dependency comes from Debian 12 packages (tools/setup installs them).
@@ -29,7 +29,7 @@ pkg_check_modules(FREETYPE REQUIRED IMPORTED_TARGET freetype2)   # libfreetype-d
 pkg_check_modules(AV REQUIRED IMPORTED_TARGET libavcodec libavformat libavutil libswscale) # FFmpeg
 
 set(CROWDGAIL_SCENES_DIR "${CMAKE_SOURCE_DIR}/scenes")
-set(CROWDGAIL_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared")
+set(CROWDGAIL_ASSETS_DIR "${CMAKE_SOURCE_DIR}/assets")
 
 add_subdirectory(sim)
 add_subdirectory(learning)

@@ -9,9 +9,13 @@ foreach(src ${TEST_SOURCES})
   target_link_libraries(${name} PRIVATE crowdgail_doctest_main crowdgail_learning crowdgail_render crowdgail_sim)
   target_compile_definitions(${name} PRIVATE
     CROWDGAIL_SCENES_DIR="${CROWDGAIL_SCENES_DIR}"
-    CROWDGAIL_SHARED_DIR="${CROWDGAIL_SHARED_DIR}"
+    CROWDGAIL_ASSETS_DIR="${CROWDGAIL_ASSETS_DIR}"
     CROWDGAIL_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
     CROWDGAIL_BIN="$<TARGET_FILE:crowdgail>")
   add_dependencies(${name} crowdgail)
   add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
 endforeach()
+
+# The shipped ETH/UCY files are byte for byte the ones assets/eth_ucy/SOURCE.md describes.
+add_test(NAME eth_ucy_checksums
+         COMMAND ${CMAKE_COMMAND} -DDIR=${CROWDGAIL_ASSETS_DIR}/eth_ucy -P ${CMAKE_CURRENT_SOURCE_DIR}/check_sha256sums.cmake)

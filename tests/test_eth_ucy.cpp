@@ -1,7 +1,7 @@
 // ETH/UCY: reader errors, the importer on a crafted file, Social-GAN's and Schöller et al.'s
 // windowing rules on crafted files, the constant-velocity predictors and their masked errors,
 // `crowdgail eval --protocol track` on a crafted dataset, and the window/trajectory counts of
-// the real test splits against ../shared/data/eth_ucy/SOURCE.md.
+// the real test splits against assets/eth_ucy/SOURCE.md.
 #include <doctest/doctest.h>
 
 #include "cli_util.h"
@@ -32,7 +32,7 @@ using cg::test::slurp;
 
 namespace {
 const std::string kData = std::string(CROWDGAIL_TESTS_DIR) + "/data/eth_ucy/";
-const std::string kShared = std::string(CROWDGAIL_SHARED_DIR) + "/data/eth_ucy/";
+const std::string kShipped = std::string(CROWDGAIL_ASSETS_DIR) + "/eth_ucy/";
 
 std::string error_of(const std::string& file) {
   try {
@@ -375,10 +375,6 @@ TEST_CASE("crowdgail eval --protocol track on a crafted dataset") {
 }
 
 TEST_CASE("Social-GAN counts of the real test splits match SOURCE.md") {
-  if (!fs::exists(kShared + "eth/test")) {
-    MESSAGE("ETH/UCY data not found at " << kShared << "; skipped");
-    return;
-  }
   // Counts from SOURCE.md; CVM errors (m) are our measured values (docs/evaluation.md), kept
   // as a regression guard: Schöller et al.'s published averages (0.39/0.83) use another
   // slicing of the tracks, so they are compared in the docs, not asserted here.
@@ -389,7 +385,7 @@ TEST_CASE("Social-GAN counts of the real test splits match SOURCE.md") {
                         Expect{"zara2", 921, 5833, 0.326, 0.728}}) {
     std::vector<cg::SganWindow> windows;
     int trajectories = 0;
-    for (const auto& f : cg::eth_ucy_files(kShared + e.scene + "/test")) {
+    for (const auto& f : cg::eth_ucy_files(kShipped + e.scene + "/test")) {
       auto w = cg::sgan_windows(cg::read_eth_ucy(f));
       for (const auto& x : w) trajectories += static_cast<int>(x.tracks.size());
       windows.insert(windows.end(), w.begin(), w.end());
@@ -409,10 +405,6 @@ TEST_CASE("Social-GAN counts of the real test splits match SOURCE.md") {
 }
 
 TEST_CASE("Schöller's per-track windows of the real test splits: counts and CVM errors") {
-  if (!fs::exists(kShared + "eth/test")) {
-    MESSAGE("ETH/UCY data not found at " << kShared << "; skipped");
-    return;
-  }
   // Our measured values (docs/evaluation.md), a regression guard. Fixed slicing averages
   // 0.398/0.831, Schöller et al.'s published OUR 0.39/0.83 (README); the initial slicing is
   // their first commit's rule. Window counts cross-checked with an independent script.
@@ -425,7 +417,7 @@ TEST_CASE("Schöller's per-track windows of the real test splits: counts and CVM
                         Expect{"zara2", 7888, 7606, 0.314, 0.695}}) {
     std::vector<cg::SganWindow> windows;
     std::size_t initial_windows = 0;
-    for (const auto& f : cg::eth_ucy_files(kShared + e.scene + "/test")) {
+    for (const auto& f : cg::eth_ucy_files(kShipped + e.scene + "/test")) {
       const auto file = cg::read_eth_ucy(f);
       auto w = cg::track_windows(file);
       windows.insert(windows.end(), w.begin(), w.end());

@@ -166,15 +166,13 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   const auto f3rows = read_csv(kOut / "figure3.csv");
   CHECK(f3rows[0] == std::vector<std::string>{"method", "metric", "mean", "std", "std_seeds", "cases", "seeds"});
 
-  // ETH/UCY, when the dataset is there (it ships in ../shared on the team's machine).
-  if (fs::is_directory(fs::path(CROWDGAIL_SHARED_DIR) / "data/eth_ucy/zara1/test")) {
-    const cg::TrajectorySet eth = cg::read_trajectory_csv((kOut / "eth_ucy/test.csv").string());
-    CHECK(eth.episodes().size() == 1);
-    CHECK(cg::read_trajectory_csv((kOut / "eth_ucy/test.csv").string()).time_step() == doctest::Approx(0.4));
-    CHECK(cg::render::read_chart_csv((kOut / "eth_ucy.csv").string()).size() == 36);  // 6 methods x 6 metrics
-    check_eval(kOut / "eth_ucy/eval/orca", "baseline", eth.trajectories.size());
-    check_eval(kOut / "eth_ucy/eval/memorygail", "seed_2", eth.trajectories.size());
-  }
+  // ETH/UCY, found by default in the repository's assets/eth_ucy.
+  const cg::TrajectorySet eth = cg::read_trajectory_csv((kOut / "eth_ucy/test.csv").string());
+  CHECK(eth.episodes().size() == 1);
+  CHECK(cg::read_trajectory_csv((kOut / "eth_ucy/test.csv").string()).time_step() == doctest::Approx(0.4));
+  CHECK(cg::render::read_chart_csv((kOut / "eth_ucy.csv").string()).size() == 36);  // 6 methods x 6 metrics
+  check_eval(kOut / "eth_ucy/eval/orca", "baseline", eth.trajectories.size());
+  check_eval(kOut / "eth_ucy/eval/memorygail", "seed_2", eth.trajectories.size());
 
   // Figures and the report.
   for (const char* png : {"figure3.png", "figure4.png", "social.png", "figure5.png", "figure6.png"}) {

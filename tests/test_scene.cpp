@@ -31,7 +31,7 @@ namespace {
 
 const std::string kScenes = CROWDGAIL_SCENES_DIR;
 const std::string kBad = std::string(CROWDGAIL_TESTS_DIR) + "/data/scenes";
-const std::string kReference = std::string(CROWDGAIL_SHARED_DIR) + "/data/crowdnav_reference";
+const std::string kReference = std::string(CROWDGAIL_TESTS_DIR) + "/data/crowdnav_reference";
 
 const std::vector<std::string> kShipped = {"circle_crossing",          "square_crossing", "group_crossing",
                                            "crowdnav_circle_crossing", "corridor",        "bottleneck"};

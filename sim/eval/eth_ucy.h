@@ -1,5 +1,5 @@
 #pragma once
-// ETH/UCY pedestrian data in Social-GAN's text format (../shared/data/eth_ucy/SOURCE.md):
+// ETH/UCY pedestrian data in Social-GAN's text format (assets/eth_ucy/SOURCE.md):
 // one observation per line, `frame_id ped_id x y` separated by tabs or spaces, x and y in
 // metres, 2.5 annotated frames per second (frame ids step by 10 = 0.4 s).
 // Three uses: the importer to our trajectory format, two windowings of the test split for

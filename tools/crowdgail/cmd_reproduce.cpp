@@ -35,7 +35,7 @@ void add_reproduce_command(CLI::App& app) {
       ->check(CLI::Range(1, 256));
   cmd->add_option("--scene", o->scene, "circle-crossing scene (default: scenes/circle_crossing.toml)")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--eth-ucy", o->eth_ucy, "ETH/UCY dataset folder (default: ../shared/data/eth_ucy if present)")
+  cmd->add_option("--eth-ucy", o->eth_ucy, "ETH/UCY dataset folder (default: the repository's assets/eth_ucy)")
       ->check(CLI::ExistingDirectory);
   cmd->add_flag("--no-eth-ucy", o->no_eth_ucy, "skip the goal-conditioned ETH/UCY stage");
   cmd->add_flag("--quiet", [o](std::int64_t) { o->progress = false; }, "no stage or training progress lines");

@@ -14,7 +14,7 @@ struct Options {
   int seeds = 0;              ///< training seeds 1..K; 0 = 3 (full) or 1 (quick).
   int threads = 1;            ///< rollout threads; results do not depend on it.
   std::string scene;          ///< circle-crossing scene; empty = find scenes/circle_crossing.toml.
-  std::string eth_ucy;        ///< ETH/UCY dataset folder; empty = find ../shared/data/eth_ucy.
+  std::string eth_ucy;        ///< ETH/UCY dataset folder; empty = the repository's assets/eth_ucy.
   bool no_eth_ucy = false;    ///< skip the ETH/UCY stage.
   /// Hidden (tests): multiplies every training budget (env steps and BC epochs), > 0.
   double budget_scale = 1.0;

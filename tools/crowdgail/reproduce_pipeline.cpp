@@ -180,6 +180,13 @@ fs::path program_dir() {
   return ec ? fs::current_path() : exe.parent_path();
 }
 
+/// `relative` (e.g. "scenes/x.toml", "assets/eth_ucy") in the repository: under the current
+/// folder, else beside the program's build folder (build/ or build/sub/). Empty when absent.
+std::string find_in_repository(const std::string& relative, bool directory) {
+  const fs::path exe = program_dir();
+  return first_existing({fs::current_path() / relative, exe / ".." / relative, exe / "../.." / relative}, directory);
+}
+
 // ------------------------------------------------------------------ the run's state
 
 /// Wall time of every stage, kept in DIR/timings.json across resumed runs.
@@ -518,17 +525,10 @@ std::string find_eth_ucy(const Run& run) {
                                               "hotel, univ, zara1, zara2 (Social-GAN's layout)");
     return run.opt.eth_ucy;
   }
-  const fs::path exe = program_dir();
-  return first_existing({fs::current_path() / "../shared/data/eth_ucy", exe / "../../shared/data/eth_ucy",
-                         exe / "../../../shared/data/eth_ucy", "/work/shared/data/eth_ucy"},
-                        true);
+  return find_in_repository("assets/eth_ucy", true);
 }
 
-std::string find_scene_file(const std::string& name) {
-  const fs::path exe = program_dir();
-  return first_existing({fs::current_path() / "scenes" / name, exe / "../scenes" / name, exe / "../../scenes" / name},
-                        false);
-}
+std::string find_scene_file(const std::string& name) { return find_in_repository("scenes/" + name, false); }
 
 /// Copies a scene into DIR/scenes/ (so the folder is self-contained) and loads the copy.
 std::string copy_scene(Run& run, const std::string& from) {
@@ -544,7 +544,7 @@ void eth_ucy(Run& run) {
   const std::string dataset = find_eth_ucy(run);
   if (dataset.empty()) {
     run.notes.push_back(run.opt.no_eth_ucy ? "ETH/UCY: skipped (--no-eth-ucy)."
-                                           : "ETH/UCY: dataset not found (../shared/data/eth_ucy); stage skipped.");
+                                           : "ETH/UCY: dataset not found (assets/eth_ucy); stage skipped.");
     return;
   }
   const std::string scene_src = find_scene_file("eth_ucy_open.toml");
