@@ -1,5 +1,7 @@
 #include "render/canvas.h"
 
+#include "render/shaders.h"  // generated from assets/shaders/ (render/CMakeLists.txt)
+
 #include <GL/osmesa.h>
 #include <GL/gl.h>
 #include <GL/glext.h>
@@ -34,45 +36,6 @@ struct Vertex {
   std::uint8_t r, g, b, a;
 };
 static_assert(sizeof(Vertex) == 20);
-
-const char* kVertexShader = R"(#version 330 core
-layout(location = 0) in vec2 pos;
-layout(location = 1) in vec2 uv;
-layout(location = 2) in vec4 col;
-uniform vec2 size;
-out vec2 v_uv;
-out vec4 v_col;
-void main() {
-  // Pixel y grows downwards and maps to framebuffer row y, so glReadPixels returns rows top-down.
-  gl_Position = vec4(2.0 * pos.x / size.x - 1.0, 2.0 * pos.y / size.y - 1.0, 0.0, 1.0);
-  v_uv = uv;
-  v_col = col;
-}
-)";
-
-// Glyph quads: the atlas texel is the glyph's coverage of the pixel.
-const char* kTextFragmentShader = R"(#version 330 core
-in vec2 v_uv;
-in vec4 v_col;
-uniform sampler2D atlas;
-out vec4 frag;
-void main() {
-  frag = vec4(v_col.rgb, v_col.a * texture(atlas, v_uv).r);
-}
-)";
-
-// Shapes: the colour (its alpha carries the anti-aliasing ramp). A shader of its own
-// because llvmpipe runs both sides of a per-fragment branch: one shader choosing between
-// colour and atlas sampled the atlas for every fragment of every shape (~40% of the
-// frame's shading time).
-const char* kSolidFragmentShader = R"(#version 330 core
-in vec2 v_uv;
-in vec4 v_col;
-out vec4 frag;
-void main() {
-  frag = v_col;
-}
-)";
 
 GLuint compile(GLenum type, const char* src) {
   GLuint s = glCreateShader(type);
@@ -187,10 +150,10 @@ struct Canvas::Impl {
     }
   }
 
-  // The shared vertex shader with `fragment_shader`, linked.
+  // The batch vertex shader (assets/shaders/batch.vert) with `fragment_shader`, linked.
   static GLuint link(const char* fragment_shader) {
     const GLuint program = glCreateProgram();
-    const GLuint vs = compile(GL_VERTEX_SHADER, kVertexShader);
+    const GLuint vs = compile(GL_VERTEX_SHADER, shaders::batch_vert);
     const GLuint fs = compile(GL_FRAGMENT_SHADER, fragment_shader);
     glAttachShader(program, vs);
     glAttachShader(program, fs);
@@ -210,9 +173,9 @@ struct Canvas::Impl {
     ctx = OSMesaCreateContextAttribs(attribs, nullptr);
     if (!ctx) throw std::runtime_error("render: cannot create an OSMesa OpenGL 3.3 core context");
     make_current();
-    solid_program = link(kSolidFragmentShader);
+    solid_program = link(shaders::solid_frag);
     solid_size_uniform = glGetUniformLocation(solid_program, "size");
-    text_program = link(kTextFragmentShader);
+    text_program = link(shaders::text_frag);
     text_size_uniform = glGetUniformLocation(text_program, "size");
     glUseProgram(text_program);
     glUniform1i(glGetUniformLocation(text_program, "atlas"), 0);
