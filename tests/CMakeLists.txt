@@ -9,7 +9,7 @@ foreach(src ${TEST_SOURCES})
   target_link_libraries(${name} PRIVATE crowdgail_doctest_main crowdgail_learning crowdgail_render crowdgail_sim)
   target_compile_definitions(${name} PRIVATE
     CROWDGAIL_SCENES_DIR="${CROWDGAIL_SCENES_DIR}"
-    CROWDGAIL_SHARED_DIR="${CROWDGAIL_SHARED_DIR}"
+    CROWDGAIL_ASSETS_DIR="${CROWDGAIL_ASSETS_DIR}"
     CROWDGAIL_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   # Only the suites that run the built program (through cli_util.h) wait for it.
   file(READ ${src} _test_text)
@@ -21,3 +21,7 @@ foreach(src ${TEST_SOURCES})
 endforeach()
 # The reproduce pipeline is a library (tools/reproduce/); its suite also calls it directly.
 target_link_libraries(test_reproduce PRIVATE crowdgail_reproduce)
+
+# The shipped ETH/UCY files are byte for byte the ones assets/eth_ucy/SOURCE.md describes.
+add_test(NAME eth_ucy_checksums
+         COMMAND ${CMAKE_COMMAND} -DDIR=${CROWDGAIL_ASSETS_DIR}/eth_ucy -P ${CMAKE_CURRENT_SOURCE_DIR}/check_sha256sums.cmake)

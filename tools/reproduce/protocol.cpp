@@ -63,20 +63,19 @@ const std::vector<std::string> kEthKeys = {"straight_line", "constant_velocity",
 const std::vector<std::string> kEthMetrics = {"ade", "fde", "success_rate", "collision_rate",
                                               "comfort_violation_step_rate", "path_length_ratio"};
 
-const char* const kDefaultEthUcyText = "../shared/data/eth_ucy";
+const char* const kDefaultEthUcyText = "assets/eth_ucy";
 
-std::string default_eth_ucy_dataset() {
+namespace {
+/// `relative` (e.g. "scenes/x.toml", "assets/eth_ucy") in the repository: under the current
+/// folder, else beside the program's build folder (build/ or build/sub/). Empty when absent.
+std::string find_in_repository(const std::string& relative, bool directory) {
   const fs::path exe = program_dir();
-  // The checkout's sibling folder: from the checkout, or from a build folder inside it.
-  return first_existing({fs::current_path() / "../shared/data/eth_ucy", exe / "../../shared/data/eth_ucy",
-                         exe / "../../../shared/data/eth_ucy"},
-                        true);
+  return first_existing({fs::current_path() / relative, exe / ".." / relative, exe / "../.." / relative}, directory);
 }
+}  // namespace
 
-std::string find_scene_file(const std::string& name) {
-  const fs::path exe = program_dir();
-  return first_existing({fs::current_path() / "scenes" / name, exe / "../scenes" / name, exe / "../../scenes" / name},
-                        false);
-}
+std::string default_eth_ucy_dataset() { return find_in_repository(kDefaultEthUcyText, true); }
+
+std::string find_scene_file(const std::string& name) { return find_in_repository("scenes/" + name, false); }
 
 }  // namespace cg::reproduce

@@ -48,10 +48,10 @@ extern const std::vector<std::string> kEthMetrics;
 /// Where the ETH/UCY dataset is looked for when --eth-ucy is not given, as the report and
 /// the help name it. The one place that decides the default dataset location.
 extern const char* const kDefaultEthUcyText;
-/// The first default ETH/UCY folder that exists (relative to the current folder, then to the
-/// program's folder), else empty.
+/// The repository's assets/eth_ucy (relative to the current folder, then to the program's
+/// folder), else empty.
 std::string default_eth_ucy_dataset();
-/// scenes/NAME in the current folder or next to the program's folder; empty when absent.
+/// scenes/NAME in the repository (the current folder, or beside the program's); empty when absent.
 std::string find_scene_file(const std::string& name);
 
 }  // namespace cg::reproduce
