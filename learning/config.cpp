@@ -27,6 +27,12 @@ const std::vector<std::pair<Algo, std::string>>& algo_table() {
   return t;
 }
 
+const std::vector<std::pair<nn::CriticInput, std::string>>& critic_table() {
+  static const std::vector<std::pair<nn::CriticInput, std::string>> t = {{nn::CriticInput::OwnLstm, "own_lstm"},
+                                                                         {nn::CriticInput::Detached, "detached"}};
+  return t;
+}
+
 const std::vector<std::pair<RewardKind, std::string>>& reward_table() {
   static const std::vector<std::pair<RewardKind, std::string>> t = {
       {RewardKind::NegLog1mD, "neg_log_1m_d"}, {RewardKind::LogD, "log_d"}, {RewardKind::Logit, "logit"}};
@@ -52,16 +58,18 @@ SourcePos pos_of(const std::string& file, const toml::source_region& r) {
   return {file, static_cast<int>(r.begin.line), static_cast<int>(r.begin.column)};
 }
 
-Field real(const char* sec, const char* key, double* p, double lo, double hi) {
+/// A number in [lo, hi], or in [lo, hi) when `why_below` names why hi itself is refused.
+Field real(const char* sec, const char* key, double* p, double lo, double hi, const char* why_below = nullptr) {
   return {sec, key,
           [=](const toml::node& n, const SourcePos& at) {
             double v;
             if (n.is_integer()) v = static_cast<double>(n.as_integer()->get());
             else if (n.is_floating_point()) v = n.as_floating_point()->get();
             else throw InputError(at, std::string(key) + " must be a number");
-            if (!std::isfinite(v) || v < lo || v > hi)
+            if (!std::isfinite(v) || v < lo || v > hi || (why_below && v == hi))
               throw InputError(at, std::string(key) + " = " + number_text(v) + " is out of range; allowed: " +
-                                       number_text(lo) + " to " + number_text(hi));
+                                       number_text(lo) + (why_below ? " to below " : " to ") + number_text(hi) +
+                                       (why_below ? std::string(" (") + why_below + ")" : std::string()));
             *p = v;
           },
           [=] { return number_text(*p); }};
@@ -149,7 +157,10 @@ std::vector<Field> fields(TrainConfig& c) {
       sizes("network", "disc_hidden", &c.disc_hidden),
       integer("network", "disc_lstm_hidden", &c.disc_lstm_hidden, 0, 1024),
       real("network", "init_log_std", &c.init_log_std, -10, 2),
-      real("ppo", "gamma", &c.gamma, 0, 1),
+      real("ppo", "gamma", &c.gamma, 0, 1, "at 1 the absorbing state's value r / (1 - gamma) is infinite"),
+      choice("ppo", "critic", &c.critic, critic_table()),
+      boolean("ppo", "normalize_returns", &c.normalize_returns),
+      integer("ppo", "value_warmup_epochs", &c.value_warmup_epochs, 0, 1000),
       real("ppo", "gae_lambda", &c.gae_lambda, 0, 1),
       real("ppo", "clip", &c.clip, 0, 10),
       real("ppo", "lr", &c.lr, 0, 1),

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "learning/nn/models.h"
 #include "learning/observation.h"
 
 namespace cg::learn {
@@ -50,7 +51,15 @@ struct TrainConfig {
   double init_log_std = -1.0;    ///< initial log sigma of the action noise.
 
   // PPO (Schulman et al. 2017; Stable-Baselines3 / OpenAI baselines defaults).
-  double gamma = 0.99, gae_lambda = 0.95, clip = 0.2;
+  double gamma = 0.99, gae_lambda = 0.95, clip = 0.2;  ///< gamma < 1: DAC's absorbing value is r / (1 - gamma).
+  /// The recurrent critic: its own LSTM (sb3-contrib RecurrentPPO's default) or the actor's
+  /// h with the gradient stopped. Either way the value loss leaves the actor's LSTM alone.
+  nn::CriticInput critic = nn::CriticInput::OwnLstm;
+  /// Value targets as (R - mean) / std of the returns so far (the value head's scale).
+  bool normalize_returns = true;
+  /// Passes of value-only regression on the first iteration's returns before its first
+  /// policy update, so PPO starts from a fitted critic rather than a cold one. 0 = off.
+  int value_warmup_epochs = 10;
   double lr = 1e-4;  ///< Adam step of the policy (PPO; TRPO's value fit). Measured: 3e-4 drifts from the BC start.
   /// false: constant lr; true: lr * (1 - env_steps / total_steps) at each iteration (the
   /// linear anneal of OpenAI baselines' and Stable-Baselines3's PPO configurations).

@@ -23,22 +23,47 @@ nn::ActorCriticDef actor_critic_def(const TrainConfig& cfg) {
   d.hidden.assign(cfg.policy_hidden.begin(), cfg.policy_hidden.end());
   d.activation = nn::Activation::Tanh;
   d.init_log_std = cfg.init_log_std;
+  d.critic = cfg.critic;
   return d;
 }
 
+namespace {
+/// The policy checkpoint's format version (header 'version'); see policy.h.
+constexpr int kPolicyVersion = 2;
+/// Returns are normalised without clipping: a return 10 std from the mean is a real target.
+nn::RunningNorm make_return_norm() { return nn::RunningNorm(1, 1e30, 1e-8); }
+}  // namespace
+
 NavPolicy::NavPolicy(const TrainConfig& cfg)
     : algo_(cfg.algo), spec_(cfg.obs_spec()), net_(actor_critic_def(cfg), cfg.seed),
-      norm_(spec_.dim(), 10.0, 1e-8) {}
+      norm_(spec_.dim(), 10.0, 1e-8), normalize_returns_(cfg.normalize_returns), return_norm_(make_return_norm()) {}
 
-NavPolicy::NavPolicy(Algo algo, const ObsSpec& spec, const nn::ActorCriticDef& def)
-    : algo_(algo), spec_(spec), net_(def, 0), norm_(spec.dim(), 10.0, 1e-8) {}
+NavPolicy::NavPolicy(Algo algo, const ObsSpec& spec, const nn::ActorCriticDef& def, bool normalize_returns)
+    : algo_(algo), spec_(spec), net_(def, 0), norm_(spec.dim(), 10.0, 1e-8), normalize_returns_(normalize_returns),
+      return_norm_(make_return_norm()) {}
 
 void NavPolicy::normalize(const Eigen::MatrixXf& raw, Eigen::MatrixXf& out) const {
   norm_.normalize<float>(raw, out);
 }
 
+void NavPolicy::to_return_units(Eigen::MatrixXf& v) const {
+  if (!normalize_returns_) return;
+  const auto mean = static_cast<float>(return_norm_.mean()(0));
+  const auto std = static_cast<float>(std::sqrt(return_norm_.var()(0) + 1e-8));
+  v.array() = v.array() * std + mean;
+}
+
+void NavPolicy::to_value_units(Eigen::RowVectorXf& r) const {
+  if (!normalize_returns_) return;
+  const auto mean = static_cast<float>(return_norm_.mean()(0));
+  const auto std = static_cast<float>(std::sqrt(return_norm_.var()(0) + 1e-8));
+  r.array() = (r.array() - mean) / std;
+}
+
 void NavPolicy::save(nn::Checkpoint& ckpt) const {
   ckpt.set("format", "crowdgail-policy");
+  ckpt.set("version", std::to_string(kPolicyVersion));
+  ckpt.set("value.normalize_returns", normalize_returns_ ? "1" : "0");
   ckpt.set("algo", to_string(algo_));
   ckpt.set("obs.stage", std::to_string(spec_.stage));
   ckpt.set("obs.window", std::to_string(spec_.window));
@@ -51,6 +76,7 @@ void NavPolicy::save(nn::Checkpoint& ckpt) const {
   for (const auto& [k, v] : net_.describe()) ckpt.set("net." + k, v);
   ckpt.put<float>("policy.params", net_.params());
   norm_.save(ckpt, "policy.norm");
+  return_norm_.save(ckpt, "value.return_norm");
 }
 
 void NavPolicy::save(const std::string& path) const {
@@ -100,11 +126,21 @@ std::vector<nn::Index> header_sizes(const nn::Checkpoint& c, const std::string& 
 
 }  // namespace
 
+void NavPolicy::require_version(const nn::Checkpoint& ckpt, const std::string& path) {
+  const std::string* version = ckpt.find("version");
+  if (!version || *version != std::to_string(kPolicyVersion))
+    throw InputError({path, 0, 0}, "policy checkpoint version " + (version ? *version : std::string("1")) +
+                                       "; this crowdgail reads version " + std::to_string(kPolicyVersion) +
+                                       " only (version 1 trained its value head through the actor's LSTM): "
+                                       "retrain the model");
+}
+
 NavPolicy NavPolicy::load(const std::string& path) {
   const nn::Checkpoint ckpt = nn::load_checkpoint(path);
   const std::string* format = ckpt.find("format");
   if (!format || *format != "crowdgail-policy")
     throw InputError({path, 0, 0}, "not a crowdgail policy checkpoint (header 'format' is missing or wrong)");
+  require_version(ckpt, path);
   const std::string* algo_name = ckpt.find("algo");
   if (!algo_name) throw InputError({path, 0, 0}, "header has no 'algo'");
   Algo algo;
@@ -133,11 +169,13 @@ NavPolicy NavPolicy::load(const std::string& path) {
   def.hidden = header_sizes(ckpt, "net.hidden", path);
   const std::string* act = ckpt.find("net.activation");
   def.activation = act && *act == "relu" ? nn::Activation::ReLU : nn::Activation::Tanh;
+  const std::string* critic = ckpt.find("net.critic");
+  def.critic = critic && *critic == "detached" ? nn::CriticInput::Detached : nn::CriticInput::OwnLstm;
   if (def.action_dim != 2) throw InputError({path, 0, 0}, "policy has action_dim " + std::to_string(def.action_dim) + "; crowdgail policies have 2");
   if (spec.recurrent != (def.lstm_hidden > 0))
     throw InputError({path, 0, 0}, "header says recurrent=" + std::to_string(spec.recurrent) +
                                        " but lstm_hidden=" + std::to_string(def.lstm_hidden));
-  NavPolicy p(algo, spec, def);
+  NavPolicy p(algo, spec, def, header_int(ckpt, "value.normalize_returns", 0, 1, path) == 1);
   // The file's description of the network must be exactly the one we rebuilt.
   std::vector<std::pair<std::string, std::string>> expected;
   for (const auto& [k, v] : p.net_.describe()) expected.emplace_back("net." + k, v);
@@ -147,6 +185,7 @@ NavPolicy NavPolicy::load(const std::string& path) {
     if (!std::isfinite(p.net_.params()[i]))
       throw InputError({path, 0, 0}, "policy parameters contain a non-finite value");
   p.norm_.load(ckpt, "policy.norm", path);
+  p.return_norm_.load(ckpt, "value.return_norm", path);
   return p;
 }
 

@@ -171,7 +171,10 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     if (opt.record_training) net.forward(normed);
     const Eigen::MatrixXf mean = opt.record_training ? net.mean() : net.mean(normed);
     Eigen::MatrixXf values;
-    if (opt.record_training) values = net.value();
+    if (opt.record_training) {
+      values = net.value();
+      policy.to_return_units(values);
+    }
     switch (opt.mode) {
       case RolloutOptions::Mode::Sample: net.sample(mean, rng, act); break;
       case RolloutOptions::Mode::Mean: act = mean; break;

@@ -218,8 +218,10 @@ void restore_state(const nn::Checkpoint& ckpt, const std::string& path, State& s
     for (const auto& [k, v] : s.policy.net().describe()) e.emplace_back("net." + k, v);
     return e;
   }(), path);
+  NavPolicy::require_version(ckpt, path);
   nn::read_array<float>(ckpt, "policy.params", s.policy.net().size(), s.policy.net().params(), path);
   s.policy.norm().load(ckpt, "policy.norm", path);
+  s.policy.return_norm().load(ckpt, "value.return_norm", path);
   nn::read_array<float>(ckpt, "disc.params", s.disc.size(), s.disc.params(), path);
   s.adam.load(ckpt, "adam", path);
   s.value_adam.load(ckpt, "value_adam", path);
@@ -268,6 +270,70 @@ void update_normaliser(NavPolicy& policy, const Mat& batch_raw, const Sequential
 /// A row vector as the flat array the GAE step reads and writes.
 std::span<float> span_of(Eigen::RowVectorXf& v) { return {v.data(), static_cast<size_t>(v.size())}; }
 
+/// Step 4: V of every path's final observation, then GAE (timeouts bootstrap V(s_T), goals
+/// enter the absorbing state, collisions end at 0). b.values, b.ret in return units.
+void estimate_advantages(NavPolicy& policy, const TrainConfig& cfg, float absorbing_value, Batch& b) {
+  auto& net = policy.net();
+  net.forward(b.finals);
+  Mat v = net.value();
+  policy.to_return_units(v);
+  b.final_values = v.row(0);
+  b.adv.resize(b.size());
+  b.ret.resize(b.size());
+  compute_returns_and_advantage(b.paths, span_of(b.rewards), span_of(b.values), span_of(b.final_values),
+                                absorbing_value, static_cast<float>(cfg.gamma), static_cast<float>(cfg.gae_lambda),
+                                span_of(b.adv), span_of(b.ret));
+}
+
+/// b.values and b.ret (return units) -> the value head's units, what the losses read.
+void to_value_units(const NavPolicy& policy, Batch& b) {
+  policy.to_value_units(b.values);
+  policy.to_value_units(b.ret);
+}
+
+/// Before the first policy update: the critic, cold after BC, is fitted to the first
+/// batch's returns (cfg.value_warmup_epochs passes), and the advantages are re-estimated
+/// with it, so PPO's first steps follow the discriminator's reward, not a random baseline.
+void warm_up_value(State& s, float absorbing_value, Batch& b, nn::Rng& rng) {
+  Batch targets = b;
+  to_value_units(s.policy, targets);
+  fit_value(s.policy, s.value_adam, s.cfg, targets, s.cfg.value_warmup_epochs, rng);
+  auto& net = s.policy.net();
+  net.forward(b.obs);
+  Mat v = net.value();
+  s.policy.to_return_units(v);
+  b.values = v.row(0);
+  estimate_advantages(s.policy, s.cfg, absorbing_value, b);
+}
+
+bool all_finite(const Eigen::Ref<const Eigen::MatrixXf>& m) { return m.allFinite(); }
+
+/// Throws TrainingDiverged naming the first non-finite quantity of iteration `iteration`
+/// (1-based), checked in the order the iteration computes them.
+void check_finite(const State& s, const Batch& b, const nn::DiscStats& ds, const UpdateStats& up, int iteration,
+                  const std::string& out_dir) {
+  const std::pair<const char*, bool> checks[] = {
+      {"discriminator loss", std::isfinite(ds.loss)},
+      {"discriminator parameters", all_finite(s.disc.params())},
+      {"rewards", all_finite(b.rewards)},
+      {"advantages", all_finite(b.adv)},
+      {"value targets", all_finite(b.ret)},
+      {"policy loss", std::isfinite(up.policy_loss)},
+      {"value loss", std::isfinite(up.value_loss)},
+      {"policy parameters", all_finite(s.policy.net().params())},
+  };
+  for (const auto& [quantity, ok] : checks) {
+    if (ok) continue;
+    const int saved = (iteration - 1) / s.cfg.checkpoint_every * s.cfg.checkpoint_every;
+    throw TrainingDiverged(iteration, quantity,
+                           "training diverged at iteration " + std::to_string(iteration) + ": the " + quantity +
+                               " are not finite (NaN or infinity); " +
+                               (saved > 0 ? out_dir + "/ keeps the checkpoint of iteration " + std::to_string(saved)
+                                          : std::string("no checkpoint was written")) +
+                               ". Lower [ppo] lr or [disc] lr, or raise [disc] gp_lambda");
+  }
+}
+
 }  // namespace
 
 TrainSummary train(const TrainRequest& req) {
@@ -312,24 +378,25 @@ TrainSummary train(const TrainRequest& req) {
     const float absorbing_value = absorbing_state_value(s.disc, cfg);
 
     // 4. GAE: timeouts bootstrap V(s_T), goals enter the absorbing state, collisions end at 0.
-    auto& net = s.policy.net();
-    net.forward(b.finals);
-    b.final_values = net.value();
-    b.adv.resize(N);
-    b.ret.resize(N);
-    compute_returns_and_advantage(b.paths, span_of(b.rewards), span_of(b.values), span_of(b.final_values),
-                                  absorbing_value, static_cast<float>(cfg.gamma), static_cast<float>(cfg.gae_lambda),
-                                  span_of(b.adv), span_of(b.ret));
+    //    The returns' running statistics scale the value targets; the first iteration
+    //    fits the cold critic before anything uses its advantages.
+    estimate_advantages(s.policy, cfg, absorbing_value, b);
+    if (s.policy.normalizes_returns()) s.policy.return_norm().update<float>(b.ret);
+    if (s.iteration == 0 && cfg.value_warmup_epochs > 0) warm_up_value(s, absorbing_value, b, rng);
+    to_value_units(s.policy, b);
 
-    // 5-6. Policy update and value fit: PPO-clip (Eq. 4.2) fits both in one objective; TRPO
-    //      steps the policy in its trust region, then regresses the value head.
+    // 5-6. Policy update and value fit: PPO-clip (Eq. 4.2) fits both in one objective (the
+    //      value's gradient stops before the actor's LSTM); TRPO steps the policy in its
+    //      trust region, then regresses the value head.
     UpdateStats up;
     if (cfg.uses_trpo()) {
       up = trpo_update(s.policy, cfg, b);
-      up.value_loss = fit_value(s.policy, s.value_adam, cfg, b, rng);
+      up.value_loss = fit_value(s.policy, s.value_adam, cfg, b, cfg.value_epochs, rng);
     } else {
       up = ppo_update(s.policy, s.adam, cfg, b, buffer, demo_obs, rng);
     }
+    if (req.after_update) req.after_update(s.iteration + 1, s.policy);
+    check_finite(s, b, ds, up, s.iteration + 1, req.out_dir);
 
     // 7. The shared normaliser learns from agent and expert data alike.
     update_normaliser(s.policy, b.raw, buffer, rng);
@@ -342,7 +409,7 @@ TrainSummary train(const TrainRequest& req) {
     LogRow row{s.iteration, s.env_steps, total_wall, N / std::max(it_secs, 1e-9), ds.loss, ds.expert_accuracy,
                ds.policy_accuracy, static_cast<double>(b.rewards.mean()),
                static_cast<double>(b.reached) / static_cast<double>(P), static_cast<double>(b.collided) / static_cast<double>(P),
-               up.policy_loss, up.value_loss, up.kl, static_cast<double>(net.log_std().mean())};
+               up.policy_loss, up.value_loss, up.kl, static_cast<double>(s.policy.net().log_std().mean())};
     log.push_back(row);
     summary.last_success_rate = row.success;
     if (req.progress) {

@@ -10,9 +10,11 @@
 // state.ckpt (optimisers, discriminator, counters: what --resume needs), train_log.csv.
 #include <atomic>
 #include <functional>
+#include <stdexcept>
 #include <string>
 
 #include "learning/config.h"
+#include "learning/policy.h"
 
 namespace cg::learn {
 
@@ -25,6 +27,18 @@ struct TrainRequest {
   bool resume = false;   ///< continue from out_dir/state.ckpt (its config.toml wins).
   long steps_override = -1;  ///< >= 0: total env steps (also extends a resumed run).
   bool progress = true;  ///< live progress line on stderr.
+  /// Test hook: called after each iteration's updates, before its finiteness check
+  /// (tests inject a NaN here). Null in normal use.
+  std::function<void(int iteration, NavPolicy& policy)> after_update;
+};
+
+/// A run that produced a NaN or an infinity. Training stops at once; MODEL_DIR keeps the
+/// last checkpoint written before (every checkpoint holds finite numbers only).
+struct TrainingDiverged : std::runtime_error {
+  TrainingDiverged(int iteration, const std::string& quantity, const std::string& message)
+      : std::runtime_error(message), iteration(iteration), quantity(quantity) {}
+  int iteration;         ///< 1-based: the iteration whose step produced it.
+  std::string quantity;  ///< e.g. "policy parameters", "value loss".
 };
 
 struct TrainSummary {
@@ -39,7 +53,8 @@ struct TrainSummary {
 /// returns with `interrupted` set.
 std::atomic<bool>& interrupt_flag();
 
-/// Runs a whole training job; throws InputError for bad inputs.
+/// Runs a whole training job; throws InputError for bad inputs, TrainingDiverged when a
+/// quantity stops being finite.
 TrainSummary train(const TrainRequest& request);
 
 }  // namespace cg::learn

@@ -6,10 +6,12 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include "learning/config.h"
 #include "learning/demo_buffer.h"
 #include "learning/evaluate.h"
+#include "learning/nn/checkpoint.h"
 #include "learning/observation.h"
 #include "learning/policy.h"
 #include "learning/policy_controller.h"
@@ -272,6 +274,10 @@ TEST_CASE("training configuration: TOML round trip and precise errors") {
   CHECK(error_of("[obs]\ngoal_relative = false\n").find("cfg.toml:2:17: [obs] goal_frame = true needs goal_relative = true") == 0);
   CHECK(error_of("[obs]\ngoal_relative = false\ngoal_frame = false\n").find("cfg.toml:3:14: [demos] mirror = true needs [obs] goal_frame = true") == 0);
   CHECK(error_of("[obs]\ngoal_relative = false\ngoal_frame = false\n[demos]\nmirror = false\n") == "no error");
+  // gamma = 1 makes DAC's absorbing value r / (1 - gamma) infinite: refused at its key.
+  CHECK(error_of("[ppo]\ngamma = 1\n").find("cfg.toml:2:9: gamma = 1.0 is out of range; allowed: 0.0 to below 1.0") == 0);
+  CHECK(error_of("[ppo]\ngamma = 0.999\n") == "no error");
+  CHECK(error_of("[ppo]\ncritic = \"shared\"\n").find("cfg.toml:2:10: unknown critic 'shared'; allowed: own_lstm, detached") == 0);
 }
 
 TEST_CASE("policy checkpoints: bit-exact round trip, clear errors on bad files") {
@@ -295,6 +301,22 @@ TEST_CASE("policy checkpoints: bit-exact round trip, clear errors on bad files")
     std::ofstream(dir / "junk.ckpt", std::ios::binary) << "not a checkpoint at all";
     CHECK_THROWS_AS(NavPolicy::load((dir / "junk.ckpt").string()), InputError);
     CHECK_THROWS_AS(NavPolicy::load((dir / "missing.ckpt").string()), InputError);
+  }
+  // A version-1 checkpoint (no 'version' header: its critic shared the actor's LSTM) is
+  // refused by name, not read as garbage.
+  {
+    nn::Checkpoint old = nn::load_checkpoint(path);
+    std::erase_if(old.header, [](const auto& kv) { return kv.first == "version"; });
+    const std::string old_path = (dir / "v1.ckpt").string();
+    nn::save_checkpoint(old_path, old);
+    std::string message;
+    try {
+      NavPolicy::load(old_path);
+    } catch (const InputError& e) {
+      message = e.what();
+    }
+    CHECK(message.find(old_path) == 0);
+    CHECK(message.find("policy checkpoint version 1") != std::string::npos);
   }
   fs::remove_all(dir);
 }
@@ -513,5 +535,50 @@ TEST_CASE("a trained policy is a Controller: same rollout through run_world, mix
   const EpisodeResult m = run_world(mixed, mix, task.episode, eo);
   CHECK(m.steps > 0);
   CHECK(m.trajectories.size() == 5);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a diverged run stops at once, naming the iteration and the quantity; the last checkpoint stays finite") {
+  const fs::path dir = fresh_dir("nan");
+  const std::string demos = make_demos(dir, 2, 0);
+  TrainRequest r = tiny_request(demos, dir / "model", Algo::MemoryGail);
+  r.config.total_steps = 3000;
+  r.config.checkpoint_every = 1;
+  // Iteration 2's update "diverges": one policy parameter becomes NaN.
+  r.after_update = [](int iteration, NavPolicy& p) {
+    if (iteration == 2) p.net().params()(3) = std::numeric_limits<float>::quiet_NaN();
+  };
+  int iteration = 0;
+  std::string quantity, message;
+  try {
+    train(r);
+  } catch (const TrainingDiverged& e) {
+    iteration = e.iteration;
+    quantity = e.quantity;
+    message = e.what();
+  }
+  CHECK(iteration == 2);
+  CHECK(quantity == "policy parameters");
+  CHECK(message.find("training diverged at iteration 2: the policy parameters are not finite") == 0);
+  CHECK(message.find("keeps the checkpoint of iteration 1") != std::string::npos);
+  // The files are those of iteration 1, and they load.
+  const NavPolicy saved = NavPolicy::load(r.out_dir + "/model.ckpt");
+  CHECK(saved.net().params().allFinite());
+  const nn::Checkpoint state = nn::load_checkpoint(r.out_dir + "/state.ckpt");
+  REQUIRE(state.find("state.iteration"));
+  CHECK(*state.find("state.iteration") == "1");
+
+  // Diverging before the first checkpoint leaves no model to mistake for a trained one.
+  TrainRequest first = tiny_request(demos, dir / "first", Algo::MemoryGail);
+  first.after_update = [](int, NavPolicy& p) { p.net().params()(0) = std::numeric_limits<float>::infinity(); };
+  message.clear();
+  try {
+    train(first);
+  } catch (const TrainingDiverged& e) {
+    message = e.what();
+  }
+  CHECK(message.find("training diverged at iteration 1: the policy parameters are not finite") == 0);
+  CHECK(message.find("no checkpoint was written") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "first" / "model.ckpt"));
   fs::remove_all(dir);
 }

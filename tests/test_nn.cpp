@@ -425,6 +425,51 @@ TEST_CASE("ActorCritic losses (PPO, value, BC, mirror, KL) match central differe
   }
 }
 
+TEST_CASE("the value loss never trains the actor's LSTM (own critic LSTM, or the actor's h detached)") {
+  // Issue 11: with one shared LSTM the value loss of a cold critic rewrote the BC'd memory.
+  for (CriticInput critic : {CriticInput::OwnLstm, CriticInput::Detached}) {
+    CAPTURE(static_cast<int>(critic));
+    ActorCriticDef def = small_memory_def();
+    def.critic = critic;
+    ActorCritic<double> ac(def, 11);
+    Rng rng(8);
+    ac.params() += 0.3 * random_mat(ac.size(), 1, rng);
+    const Index B = 6, H = def.lstm_hidden, I = def.obs.window_dim;
+    const Index actor_lstm = 4 * H * (I + H) + 4 * H;  // W: 4H x (I+H), b: 4H, first in the layout
+    const Md obs = random_mat(def.obs.rows(), B, rng);
+    Md actions;
+    ac.sample(ac.mean(obs), rng, actions);
+    Rd logp_old;
+    ac.log_prob(obs, actions, logp_old);
+    const Rd ret = 5.0 * random_mat(1, B, rng), v_old = random_mat(1, B, rng), zero_adv = Rd::Zero(B);
+    // The value loss's gradient lies in the value parameters only, and is the true one there.
+    ac.zero_grad();
+    ac.value_loss(obs, ret);
+    CHECK(ac.grads().head(ac.policy_size()).norm() == 0.0);
+    CHECK(ac.grads().tail(ac.size() - ac.policy_size()).norm() > 0.0);
+    const Vd analytic = ac.grads().tail(ac.size() - ac.policy_size());
+    const Vd numeric = numeric_grad(ac.params().data(), ac.size(), [&] { return ac.value_loss(obs, ret); });
+    CHECK(rel_error(analytic, numeric.tail(ac.size() - ac.policy_size())) < kTol);
+    // A PPO step with zero advantages is a value-only step: the actor's LSTM stays put.
+    PpoConfig cfg;
+    const Vd lstm_before = ac.params().head(actor_lstm);
+    const Vd policy_before = ac.params().head(ac.policy_size());
+    const Vd value_before = ac.params().tail(ac.size() - ac.policy_size());
+    Adam<double> adam(ac.size(), AdamConfig{1e-2});
+    ac.zero_grad();
+    ac.ppo_loss(obs, actions, logp_old, zero_adv, ret, v_old, cfg);
+    adam.step(ac.params(), ac.grads());
+    CHECK((ac.params().head(actor_lstm).array() == lstm_before.array()).all());
+    CHECK((ac.params().head(ac.policy_size()).array() == policy_before.array()).all());
+    CHECK((ac.params().tail(ac.size() - ac.policy_size()).array() != value_before.array()).any());
+  }
+  // Both forms are told apart in the architecture description (the checkpoint header).
+  ActorCriticDef own = small_memory_def(), detached = small_memory_def();
+  detached.critic = CriticInput::Detached;
+  CHECK(ActorCritic<double>(own, 1).size() > ActorCritic<double>(detached, 1).size());
+  CHECK(ActorCritic<double>(own, 1).describe() != ActorCritic<double>(detached, 1).describe());
+}
+
 TEST_CASE("Fisher-vector product equals finite differences of the KL gradient") {
   for (bool with_lstm : {true, false}) {
     CAPTURE(with_lstm);

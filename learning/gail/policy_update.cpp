@@ -126,7 +126,7 @@ UpdateStats trpo_update(NavPolicy& policy, const TrainConfig& cfg, const Batch& 
   return st;
 }
 
-double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConfig& cfg, const Batch& b,
+double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConfig& cfg, const Batch& b, int epochs,
                  nn::Rng& rng) {
   auto& net = policy.net();
   const Eigen::Index P = net.policy_size(), V = net.size() - P;
@@ -142,7 +142,7 @@ double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConf
     if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(gv, cfg.max_grad_norm);
     value_adam.step(net.params().tail(V), gv);
   };
-  const int batches = for_each_minibatch(cfg.value_epochs, b.size(), cfg.minibatch, rng, minibatch_step);
+  const int batches = for_each_minibatch(epochs, b.size(), cfg.minibatch, rng, minibatch_step);
   return batches ? total / batches : 0.0;
 }
 

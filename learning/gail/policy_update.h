@@ -18,7 +18,7 @@ struct UpdateStats {
 };
 
 /// PPO: cfg.epochs passes over the batch in random minibatches of cfg.minibatch, each one
-/// Adam step on the clipped surrogate + value loss (+ the mirror loss, + cfg.bc_coef times
+/// Adam step on the clipped surrogate + value loss (b.ret and b.values in the value head's units) (+ the mirror loss, + cfg.bc_coef times
 /// the BC loss on as many demo samples drawn from `demo_obs`, the normalised demo buffer).
 /// Advantages are normalised per minibatch.
 UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const Batch& b,
@@ -31,9 +31,10 @@ UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConf
 /// policy_loss and kl.
 UpdateStats trpo_update(NavPolicy& policy, const TrainConfig& cfg, const Batch& b);
 
-/// TRPO's value fit: cfg.value_epochs passes of Adam steps on the value head alone (the
-/// parameters after the policy's) toward b.ret. Returns the mean value loss.
-double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConfig& cfg, const Batch& b,
+/// The value fit (TRPO's, and every variant's warm-up): `epochs` passes of Adam steps on
+/// the value parameters alone (those after the policy's) toward b.ret, which must be in
+/// the value head's units. Returns the mean value loss.
+double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConfig& cfg, const Batch& b, int epochs,
                  nn::Rng& rng);
 
 /// One behaviour-cloning pass over the demo buffer in random minibatches (maximum

@@ -79,6 +79,7 @@ template <class S> void ActorCritic<S>::build(std::uint64_t seed) {
   pi_ = Mlp<S>(mlp_sizes(feat, def_.hidden, A), def_.activation, layout);
   log_std_offset_ = layout.take(A);
   value_offset_ = layout.size;
+  if (own_critic_lstm()) critic_lstm_ = Lstm<S>(def_.obs.window_dim, H, layout);
   v_ = Mlp<S>(mlp_sizes(feat, def_.hidden, 1), def_.activation, layout);
   params_.setZero(layout.size);
   grads_.setZero(layout.size);
@@ -88,6 +89,7 @@ template <class S> void ActorCritic<S>::build(std::uint64_t seed) {
   Rng rng(seed);
   if (H > 0) lstm_.init(rng);
   pi_.init(rng, kSqrt2, 0.01);
+  if (own_critic_lstm()) critic_lstm_.init(rng);
   v_.init(rng, kSqrt2, 1.0);
   log_std().setConstant(static_cast<S>(def_.init_log_std));
 }
@@ -95,6 +97,7 @@ template <class S> void ActorCritic<S>::build(std::uint64_t seed) {
 template <class S> void ActorCritic<S>::bind(S* grads) {
   if (def_.lstm_hidden > 0) lstm_.bind(params_.data(), grads);
   pi_.bind(params_.data(), grads);
+  if (own_critic_lstm()) critic_lstm_.bind(params_.data(), grads);
   v_.bind(params_.data(), grads);
 }
 
@@ -103,6 +106,7 @@ template <class S> Description ActorCritic<S>::describe() const {
   describe_obs(def_.obs, d);
   d.emplace_back("action_dim", std::to_string(def_.action_dim));
   d.emplace_back("lstm_hidden", std::to_string(def_.lstm_hidden));
+  d.emplace_back("critic", def_.critic == CriticInput::OwnLstm ? "own_lstm" : "detached");
   d.emplace_back("hidden", join(def_.hidden));
   d.emplace_back("activation", name(def_.activation));
   d.emplace_back("params", std::to_string(params_.size()));
@@ -123,32 +127,36 @@ template <class S> const Mat<S>& ActorCritic<S>::features(const MatRef<S>& obs) 
   return feat_;
 }
 
+/// The value head's input: cat(state, h'_T) of the critic's LSTM, or (Detached, and
+/// without an LSTM) the actor's features of the same observations, which must be current.
+template <class S> const Mat<S>& ActorCritic<S>::value_features(const MatRef<S>& obs) {
+  if (!own_critic_lstm()) return feat_;
+  const Index H = def_.lstm_hidden, sd = def_.obs.state_dim;
+  const Mat<S>& h = critic_lstm_.forward(obs.bottomRows(obs.rows() - sd));
+  vfeat_.resize(sd + H, obs.cols());
+  vfeat_.topRows(sd) = obs.topRows(sd);
+  vfeat_.bottomRows(H) = h;
+  return vfeat_;
+}
+
 template <class S> const Mat<S>& ActorCritic<S>::mean(const MatRef<S>& obs) { return pi_.forward(features(obs)); }
 
 template <class S> void ActorCritic<S>::forward(const MatRef<S>& obs) {
-  const Mat<S>& f = features(obs);
-  pi_.forward(f);
-  v_.forward(f);
+  pi_.forward(features(obs));
+  v_.forward(value_features(obs));
 }
 
 template <class S> void ActorCritic<S>::backward(const Mat<S>* dmean, const Mat<S>* dvalue) {
   const Index H = def_.lstm_hidden;
-  if (H == 0) {
-    if (dmean) pi_.backward(*dmean, nullptr);
-    if (dvalue) v_.backward(*dvalue, nullptr);
-    return;
-  }
-  // Both heads read the same features: their dL/dfeatures add up before the shared LSTM.
   if (dmean) {
-    pi_.backward(*dmean, &dfeat_);
-  } else {
-    dfeat_.setZero(feat_.rows(), feat_.cols());
+    pi_.backward(*dmean, H > 0 ? &dfeat_ : nullptr);
+    if (H > 0) lstm_.backward(dfeat_.bottomRows(H), nullptr);
   }
   if (dvalue) {
-    v_.backward(*dvalue, &dfeat_v_);
-    dfeat_ += dfeat_v_;
+    // The value's gradient stops at its own features: into the critic's LSTM, never the actor's.
+    v_.backward(*dvalue, own_critic_lstm() ? &dfeat_v_ : nullptr);
+    if (own_critic_lstm()) critic_lstm_.backward(dfeat_v_.bottomRows(H), nullptr);
   }
-  lstm_.backward(dfeat_.bottomRows(H), nullptr);
 }
 
 template <class S> void ActorCritic<S>::sample(const MatRef<S>& mean, Rng& rng, Mat<S>& actions) const {
@@ -190,7 +198,8 @@ double ActorCritic<S>::surrogate_loss(const MatRef<S>& obs, const MatRef<S>& act
 }
 
 template <class S> double ActorCritic<S>::value_loss(const MatRef<S>& obs, const RowRef<S>& ret) {
-  const Mat<S>& v = v_.forward(features(obs));
+  if (!own_critic_lstm()) features(obs);
+  const Mat<S>& v = v_.forward(value_features(obs));
   const S loss = nn::value_loss<S>(as_row(v), ret, nullptr, S(0), dv_);
   dvalue_ = Eigen::Map<const Mat<S>>(dv_.data(), 1, obs.cols());
   backward(nullptr, &dvalue_);

@@ -1,8 +1,10 @@
 #pragma once
 // The learner's networks, each with ONE flat parameter vector:
 //  - ActorCritic: Gaussian policy (mean from an MLP, state-independent log-std) and a value
-//    head, optionally on a shared LSTM over an observation window (MemoryGAIL, Eq. 3.2-3.4:
-//    h = LSTM(window), cat(state_t, h) -> MLP -> action).
+//    head, optionally with an LSTM over an observation window (MemoryGAIL, Eq. 3.2-3.4:
+//    h = LSTM(window), cat(state_t, h) -> MLP -> action). The value loss never trains the
+//    actor's LSTM: the critic reads either its own LSTM or the actor's h with the gradient
+//    stopped (sb3-contrib RecurrentPPO's enable_critic_lstm / shared_lstm).
 //  - Discriminator: logit of "this (observation, action) pair is the expert's", optionally
 //    with its own LSTM over the window; BCE (Eq. 4.1) with an optional gradient penalty.
 // Observation columns: [state (state_dim rows); window (window_len*window_dim rows, oldest
@@ -28,10 +30,17 @@ struct ObsSpec {
   Index rows() const { return state_dim + window_len * window_dim; }
 };
 
+/// What the value head reads when the actor has an LSTM.
+enum class CriticInput {
+  OwnLstm,   ///< cat(state, h'_T) of a second LSTM of the critic's own.
+  Detached,  ///< cat(state, h_T) of the actor's LSTM, with no gradient into it.
+};
+
 struct ActorCriticDef {
   ObsSpec obs;
   Index action_dim = 2;                  ///< A
-  Index lstm_hidden = 0;                 ///< H of the shared LSTM; 0: no LSTM
+  Index lstm_hidden = 0;                 ///< H of the actor's LSTM (and the critic's own); 0: no LSTM
+  CriticInput critic = CriticInput::OwnLstm;  ///< with an LSTM: the value head's input
   std::vector<Index> hidden{64, 64};     ///< hidden sizes of the policy and value MLPs
   Activation activation = Activation::Tanh;
   double init_log_std = 0.0;             ///< initial log σ of every action dimension
@@ -58,8 +67,9 @@ template <class S> class ActorCritic {
 
   const ActorCriticDef& def() const { return def_; }
   Description describe() const;
-  /// All parameters: [LSTM | policy MLP | log-std | value MLP]. The policy's parameters
-  /// (those the action distribution depends on) are the prefix of length policy_size().
+  /// All parameters: [LSTM | policy MLP | log-std | critic LSTM (CriticInput::OwnLstm) |
+  /// value MLP]. The policy's parameters (those the action distribution depends on) are the
+  /// prefix of length policy_size(); the value loss's gradient lies in the rest.
   Vec<S>& params() { return params_; }
   const Vec<S>& params() const { return params_; }
   Vec<S>& grads() { return grads_; }
@@ -111,14 +121,16 @@ template <class S> class ActorCritic {
   void build(std::uint64_t seed);
   void bind(S* grads);
   const Mat<S>& features(const MatRef<S>& obs);
+  const Mat<S>& value_features(const MatRef<S>& obs);
+  bool own_critic_lstm() const { return def_.lstm_hidden > 0 && def_.critic == CriticInput::OwnLstm; }
 
   ActorCriticDef def_;
   std::uint64_t seed_ = 0;
-  Lstm<S> lstm_;
+  Lstm<S> lstm_, critic_lstm_;
   Mlp<S> pi_, v_;
   Index log_std_offset_ = 0, value_offset_ = 0;
   Vec<S> params_, grads_;
-  Mat<S> pair_, obs_, feat_, dfeat_, dfeat_v_, dh_, dmean_, dvalue_, tfeat_, tmean_, tmp_;
+  Mat<S> pair_, obs_, feat_, vfeat_, dfeat_, dfeat_v_, dh_, dmean_, dvalue_, tfeat_, tmean_, tmp_;
   Row<S> logp_, dlogp_, dv_;
 };
 
