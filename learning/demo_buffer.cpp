@@ -4,26 +4,25 @@
 
 namespace cg::learn {
 
-std::vector<Vec2> others_at(const std::vector<const AgentTrajectory*>& episode, int self, int step,
-                            std::vector<Vec2>* velocity) {
-  std::vector<Vec2> out;
+std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& episode, int self, int step,
+                                  const DemoAgentLookup& info) {
+  std::vector<OtherAgent> out;
   out.reserve(episode.size());
-  if (velocity) velocity->clear();
   for (const AgentTrajectory* tr : episode) {
     if (tr->agent == self || tr->points.empty()) continue;
     // Points are sorted by step: the last point at or before `step`.
     auto it = std::upper_bound(tr->points.begin(), tr->points.end(), step,
                                [](int s, const TrajectoryPoint& p) { return s < p.step; });
     if (it == tr->points.begin()) continue;  // not yet present
-    out.push_back(std::prev(it)->position);
+    const TrajectoryPoint& p = *std::prev(it);
     // Past its last point an agent stands where it ended (as on_goal = "stop" leaves it).
-    if (velocity) velocity->push_back(std::prev(it)->step == step ? std::prev(it)->velocity : Vec2{});
+    out.push_back({p.position, p.step == step ? p.velocity : Vec2{}, info(tr->episode, tr->agent).visible});
   }
   return out;
 }
 
 SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const ObsSpec& spec,
-                                           const std::function<double(int, int)>& v_pref)
+                                           const DemoAgentLookup& info)
     : spec_(spec) {
   // A trajectory ends where the agent first reaches its goal (within its radius): what it
   // does after that (standing, or CrowdNav's "continue") is not navigation to imitate.
@@ -40,19 +39,17 @@ SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const Obs
   int col = 0;
   std::vector<float> o(static_cast<size_t>(spec.dim()));
   std::vector<HistoryPoint> history;
-  std::vector<Vec2> others_velocity;
   for (int ep : demos.episodes()) {
     const auto episode = demos.episode(ep);
     for (const AgentTrajectory* tr : episode) {
       const std::vector<TrajectoryPoint> pts(tr->points.begin(),
                                              tr->points.begin() + static_cast<long>(used_points(*tr)));
       if (pts.size() < 2) continue;
-      const double vp = v_pref(tr->episode, tr->agent);
+      const double vp = info(tr->episode, tr->agent).v_pref;
       history.clear();
       for (size_t k = 0; k + 1 < pts.size(); ++k) {
         history.push_back({pts[k].t, pts[k].position});
-        const auto others = others_at(episode, tr->agent, pts[k].step, &others_velocity);
-        build_observation(spec, history, tr->goal, others, o, others_velocity);
+        observe(spec, history, tr->goal, others_at(episode, tr->agent, pts[k].step, info), o);
         obs_.col(col) = Eigen::Map<const Eigen::VectorXf>(o.data(), spec.dim());
         const double dt = pts[k + 1].t - pts[k].t;
         const Vec2 a = dt > 0 && vp > 0 ? (pts[k + 1].position - pts[k].position) / (dt * vp) : Vec2{};

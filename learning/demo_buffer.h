@@ -1,7 +1,7 @@
 #pragma once
 // The Sequential DemoBuffer (Section 3 of the paper): every expert trajectory of a
 // trajectory file turned into exactly the observations the policy sees (same ObsSpec,
-// same zero padding, built by the same build_observation), each paired with the expert's
+// same zero padding and invisible agents left out, built by the same observe), each paired with the expert's
 // action a_t = (p_{t+1} - p_t) / (dt * v_pref), the normalised velocity it took.
 // A trajectory is cut at the first step within its radius of the goal.
 #include <cstdint>
@@ -16,12 +16,18 @@
 
 namespace cg::learn {
 
+/// What a demonstration file does not hold about an agent (the scene does: demo_agent_defs).
+struct DemoAgentInfo {
+  double v_pref = 1.0;  ///< m/s, preferred speed: the unit of the expert's actions.
+  bool visible = true;  ///< false: in no other agent's observation (as in the rollouts).
+};
+using DemoAgentLookup = std::function<DemoAgentInfo(int episode, int agent)>;
+
 class SequentialDemoBuffer {
  public:
-  /// `v_pref(episode, agent)` gives each agent's preferred speed (m/s), which the CSV
-  /// does not hold. Trajectories with fewer than 2 points add no sample.
-  SequentialDemoBuffer(const TrajectorySet& demos, const ObsSpec& spec,
-                       const std::function<double(int episode, int agent)>& v_pref);
+  /// `info(episode, agent)` gives each agent's preferred speed and visibility.
+  /// Trajectories with fewer than 2 points add no sample.
+  SequentialDemoBuffer(const TrajectorySet& demos, const ObsSpec& spec, const DemoAgentLookup& info);
 
   int size() const { return static_cast<int>(actions_.cols()); }
   const ObsSpec& spec() const { return spec_; }
@@ -52,11 +58,10 @@ class SequentialDemoBuffer {
   int goal_endings_ = 0;
 };
 
-/// The other agents' positions in `episode` at `step` (each holds its last recorded
-/// position once its recording has ended), excluding `self`.
-/// With `velocity`, also fills it with their velocities (m/s) in the same order (0 for an
-/// agent past its last point).
-std::vector<Vec2> others_at(const std::vector<const AgentTrajectory*>& episode, int self, int step,
-                            std::vector<Vec2>* velocity = nullptr);
+/// The other agents of `episode` at `step`, excluding `self`: position (each holds its
+/// last recorded position once its recording has ended), velocity (m/s; 0 past its last
+/// point) and visibility from `info`.
+std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& episode, int self, int step,
+                                  const DemoAgentLookup& info);
 
 }  // namespace cg::learn

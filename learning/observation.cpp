@@ -95,6 +95,19 @@ void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> histor
   }
 }
 
+void observe(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal,
+             std::span<const OtherAgent> others, std::span<float> out) {
+  thread_local std::vector<Vec2> position, velocity;
+  position.clear();
+  velocity.clear();
+  for (const OtherAgent& a : others) {
+    if (!a.visible) continue;
+    position.push_back(a.position);
+    velocity.push_back(a.velocity);
+  }
+  build_observation(spec, history, goal, position, out, velocity);
+}
+
 void mirror_observation(const ObsSpec& spec, std::span<float> obs) {
   assert(static_cast<int>(obs.size()) == spec.dim());
   float* p = obs.data();

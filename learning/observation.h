@@ -13,8 +13,8 @@
 // rotated into the agent-centric frame whose x-axis points from the agent's current
 // position to its goal (CrowdNav's `rotate`, as in CADRL/SARL), and the policy's actions
 // are read in that frame too; the policy is then the same in every direction of travel.
-// One function builds every observation, so the demo buffer and the rollouts see exactly
-// the same windows.
+// One function (observe) builds every observation, so the demo buffer and the rollouts see
+// exactly the same windows, with the same agents left out as invisible.
 //
 // Layout of the flat vector (the column layout of nn::ObsSpec, state rows first):
 //   [state ; window]  state  = current tuple o_t (stage 1, or when recurrent)
@@ -77,6 +77,20 @@ inline Vec2 from_frame(Vec2 v, Vec2 axis) { return {v.x * axis.x - v.y * axis.y,
 /// under which ORCA and social force are (up to ties) symmetric; the matching action
 /// mirror is (a_x, a_y) -> (a_x, -a_y). Used by the mirror-symmetry loss (trainer).
 void mirror_observation(const ObsSpec& spec, std::span<float> obs);
+
+/// Another agent as an observer may see it.
+struct OtherAgent {
+  Vec2 position;         ///< m
+  Vec2 velocity;         ///< m/s
+  bool visible = true;   ///< false: in no one's observation (CrowdNav's invisible robot).
+};
+
+/// The observation of an agent at its newest history point among `others` (every other
+/// agent present, visible or not): the one function that decides who is seen, used for
+/// the demonstrations' windows and the rollouts' observations alike. The visible ones go
+/// to build_observation.
+void observe(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal,
+             std::span<const OtherAgent> others, std::span<float> out);
 
 /// Writes the observation of an agent at its newest history point into `out`
 /// (size spec.dim()). `history` holds the agent's points so far, oldest first (only the

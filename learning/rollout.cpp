@@ -63,18 +63,16 @@ std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentT
 
 void observe_agent(const World& world, int agent, std::span<const HistoryPoint> history, const ObsSpec& spec,
                    float* out) {
-  thread_local std::vector<Vec2> others, velocity;
+  thread_local std::vector<OtherAgent> others;
   others.clear();
-  velocity.clear();
   const auto& defs = world.agents();
   for (int j = 0; j < world.num_agents(); ++j) {
     const auto& s = world.states()[static_cast<size_t>(j)];
-    if (j == agent || !s.active || !defs[static_cast<size_t>(j)].visible) continue;
-    others.push_back(s.position);
-    velocity.push_back(s.velocity);
+    if (j == agent || !s.active) continue;
+    others.push_back({s.position, s.velocity, defs[static_cast<size_t>(j)].visible});
   }
-  build_observation(spec, history, defs[static_cast<size_t>(agent)].goal, others,
-                    std::span<float>(out, static_cast<size_t>(spec.dim())), velocity);
+  observe(spec, history, defs[static_cast<size_t>(agent)].goal, others,
+          std::span<float>(out, static_cast<size_t>(spec.dim())));
 }
 
 namespace {

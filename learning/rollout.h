@@ -97,7 +97,8 @@ std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos
                                   const RolloutOptions& options, std::uint64_t seed, int threads);
 
 /// The observation (spec.dim() floats into `out`) of `agent` in `world` given its own
-/// position history: the others are the world's active, visible agents.
+/// position history (observe: the others are the world's active agents, the invisible
+/// ones left out).
 void observe_agent(const World& world, int agent, std::span<const HistoryPoint> history, const ObsSpec& spec,
                    float* out);
 

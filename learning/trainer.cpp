@@ -147,18 +147,19 @@ TrainingSetup load_setup(const TrainRequest& req) {
   return in;
 }
 
-/// The Sequential DemoBuffer of the demonstrations, with v_pref per (episode, agent) from
-/// the scene (the CSV does not hold it) and, with cfg.mirror_demos, their mirror images.
+/// The Sequential DemoBuffer of the demonstrations, with v_pref and visibility per
+/// (episode, agent) from the scene (the CSV holds neither), as the rollouts' World has
+/// them, and, with cfg.mirror_demos, their mirror images.
 SequentialDemoBuffer demo_buffer(const TrainingSetup& in, const std::string& demos_path) {
-  std::map<std::pair<int, int>, double> v_pref;
+  std::map<std::pair<int, int>, DemoAgentInfo> info;
   for (int ep : in.demos.episodes()) {
     const auto trajs = in.demos.episode(ep);
     const auto defs = demo_agent_defs(in.scene, trajs);
-    for (const auto& d : defs) v_pref[{ep, d.id}] = d.v_pref;
+    for (const auto& d : defs) info[{ep, d.id}] = {d.v_pref, d.visible};
   }
   SequentialDemoBuffer buffer(in.demos, in.config.obs_spec(), [&](int ep, int agent) {
-    auto it = v_pref.find({ep, agent});
-    return it == v_pref.end() ? 1.0 : it->second;
+    auto it = info.find({ep, agent});
+    return it == info.end() ? DemoAgentInfo{} : it->second;
   });
   if (in.config.mirror_demos) buffer.add_mirrored();
   if (buffer.size() == 0) throw InputError({demos_path, 0, 0}, "the demonstrations hold no transitions");

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 
 #include "learning/config.h"
 #include "learning/demo_buffer.h"
@@ -213,7 +214,7 @@ TEST_CASE("the DemoBuffer holds exactly the rollout's windows and the expert's a
   spec.recurrent = true;
   spec.window = 2;
   spec.neighbours = 1;
-  const SequentialDemoBuffer buf(demos, spec, [](int, int agent) { return agent == 0 ? 1.0 : 0.8; });
+  const SequentialDemoBuffer buf(demos, spec, [](int, int agent) { return DemoAgentInfo{agent == 0 ? 1.0 : 0.8}; });
   REQUIRE(buf.size() == 4);  // 2 agents x (3 points - 1)
   // Agent 0, step 0: action (0.25 m / 0.25 s) / 1.0 = (1, 0); agent 1: (0.2 / 0.25) / 0.8 = (0, 1).
   CHECK(buf.actions()(0, 0) == doctest::Approx(1.0));
@@ -228,13 +229,13 @@ TEST_CASE("the DemoBuffer holds exactly the rollout's windows and the expert's a
   // In the goal frame agent 1's action toward its goal (0, 1) reads (1, 0): straight ahead.
   spec.goal_relative = true;
   spec.goal_frame = true;
-  const SequentialDemoBuffer turned(demos, spec, [](int, int agent) { return agent == 0 ? 1.0 : 0.8; });
+  const SequentialDemoBuffer turned(demos, spec, [](int, int agent) { return DemoAgentInfo{agent == 0 ? 1.0 : 0.8}; });
   CHECK(turned.actions()(0, 2) == doctest::Approx(1.0));
   CHECK(turned.actions()(1, 2) == doctest::Approx(0.0));
   CHECK(turned.actions()(0, 0) == doctest::Approx(1.0));
 
   // add_mirrored appends each sample's left-right mirror after the originals.
-  SequentialDemoBuffer both(demos, spec, [](int, int agent) { return agent == 0 ? 1.0 : 0.8; });
+  SequentialDemoBuffer both(demos, spec, [](int, int agent) { return DemoAgentInfo{agent == 0 ? 1.0 : 0.8}; });
   both.add_mirrored();
   REQUIRE(both.size() == 2 * turned.size());
   CHECK(both.goal_endings() == 2 * turned.goal_endings());
@@ -371,7 +372,7 @@ TEST_CASE("mirror loss, BC term and neighbour velocities: effective and thread-i
 
   // Behaviour cloning with a strong mirror term: the policy's left and right agree far better.
   auto asymmetry = [&](const NavPolicy& p) {
-    const SequentialDemoBuffer buf(read_trajectory_csv(demos), p.spec(), [](int, int) { return 1.0; });
+    const SequentialDemoBuffer buf(read_trajectory_csv(demos), p.spec(), [](int, int) { return DemoAgentInfo{}; });
     Eigen::MatrixXf raw = buf.observations(), mirrored = raw, n1, n2;
     for (Eigen::Index k = 0; k < raw.cols(); ++k)
       mirror_observation(p.spec(), std::span<float>(mirrored.col(k).data(), static_cast<size_t>(raw.rows())));
@@ -581,4 +582,54 @@ TEST_CASE("a diverged run stops at once, naming the iteration and the quantity; 
   CHECK(message.find("no checkpoint was written") != std::string::npos);
   CHECK_FALSE(fs::exists(dir / "first" / "model.ckpt"));
   fs::remove_all(dir);
+}
+
+TEST_CASE("CrowdNav scene: demo windows and rollout observations leave out the same invisible robot") {
+  // Issue 11: the demo buffer listed every recorded agent while rollouts skip the invisible
+  // robot, so the discriminator saw neighbour layouts the policy never sees.
+  const Scene scene = load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml");
+  EpisodeOptions eo;
+  eo.audit = false;
+  const TrajectorySet demos = merge_trajectories(run_episodes(scene, 1000, 2, eo, 1));
+  TrainConfig cfg = tiny_config(Algo::CrowdGail);
+  cfg.neighbours = 5;  // every other agent would fit: the robot's slot must stay empty
+  cfg.window = 2;
+  cfg.goal_frame = false;
+  cfg.mirror_demos = false;
+  const NavPolicy policy(cfg);
+  const ObsSpec& spec = policy.spec();
+  std::map<std::pair<int, int>, DemoAgentInfo> info;
+  for (int ep : demos.episodes())
+    for (const AgentDef& d : demo_agent_defs(scene, demos.episode(ep))) info[{ep, d.id}] = {d.v_pref, d.visible};
+  const SequentialDemoBuffer buffer(demos, spec, [&](int ep, int a) { return info.at({ep, a}); });
+  RolloutOptions ro;
+  ro.mode = RolloutOptions::Mode::Mean;
+  int col = 0, checked = 0;
+  for (const AgentTrajectory& tr : demos.trajectories) {
+    // The buffer's first sample of this trajectory is at column `col` (trajectories are cut
+    // at the first point within the goal's radius).
+    size_t used = tr.points.size();
+    for (size_t k = 0; k < tr.points.size(); ++k)
+      if (norm(tr.points[k].position - tr.goal) < tr.radius) { used = k + 1; break; }
+    RolloutTask task;
+    task.episode = tr.episode;
+    task.learned = {tr.agent};
+    NavPolicy local = policy;
+    nn::Rng rng(1);
+    const TaskResult r = run_task(scene, demos, task, local, ro, rng);
+    REQUIRE(r.paths.front().obs.size() >= static_cast<size_t>(spec.dim()));
+    CAPTURE(tr.episode);
+    CAPTURE(tr.agent);
+    // Step 0: everyone is at the recorded start, so both observations must be equal.
+    for (int row = 0; row < spec.dim(); ++row)
+      CHECK(buffer.observations()(row, col) == r.paths.front().obs[static_cast<size_t>(row)]);
+    // The robot (agent 0) sees the 5 humans; a human sees 4 others, the 5th slot is empty.
+    const int last_slot = ObsSpec::kTuple + spec.neighbour_dim() * 4;
+    const bool fifth_empty = buffer.observations()(last_slot, col) == 0 && buffer.observations()(last_slot + 1, col) == 0;
+    CHECK(fifth_empty == (tr.agent != 0));
+    col += static_cast<int>(used) - 1;
+    ++checked;
+  }
+  CHECK(checked == 12);
+  CHECK(col == buffer.size());
 }
