@@ -143,7 +143,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
   std::vector<double> radius(static_cast<size_t>(n)), comfort(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
     radius[static_cast<size_t>(i)] = defs[static_cast<size_t>(i)].radius;
-    comfort[static_cast<size_t>(i)] = defs[static_cast<size_t>(i)].comfort_distance;
+    comfort[static_cast<size_t>(i)] = opt.comfort_override ? *opt.comfort_override : defs[static_cast<size_t>(i)].comfort_distance;
   }
   std::vector<Vec2> positions(static_cast<size_t>(n)), actions(static_cast<size_t>(n));
   std::vector<char> active(static_cast<size_t>(n));
@@ -219,8 +219,9 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
       for (size_t e = first_violation; e < result.audit.comfort_violations.size(); ++e) {
         const AuditEvent& ev = result.audit.comfort_violations[e];
         if (ev.a != l.agent && ev.b != l.agent) continue;
-        const double c = opt.comfort_override ? *opt.comfort_override : comfort[static_cast<size_t>(l.agent)];
-        if (c > 0) penalty += static_cast<float>(opt.comfort_coef * (c - ev.distance) / c);
+        // The pair's comfort distance, as the audit measured it (never the agent's own alone,
+        // which made a violation a bonus when the other's was larger).
+        penalty += static_cast<float>(opt.comfort_coef * comfort_violation_depth(ev, comfort));
       }
       if (collided_now) {
         p.collided = true;

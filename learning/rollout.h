@@ -80,7 +80,7 @@ struct RolloutOptions {
   int samples = 3;
   bool record_training = true;     ///< keep obs/actions/logp/values (training only).
   bool collision_terminal = false; ///< a learned agent's episode ends at its first collision.
-  double comfort_coef = 0.0;       ///< penalty += coef * (c - d) / c per comfort violation.
+  double comfort_coef = 0.0;       ///< penalty += coef * comfort_violation_depth per violation (sim/audit.h).
   double collision_penalty = 0.0;  ///< penalty += this at a step with a collision.
   std::optional<double> comfort_override;  ///< m: audit comfort distance for every agent.
 };

@@ -231,7 +231,7 @@ struct ComfortAudit::Impl {
       if (o1->getAABB().distance(o2->getAABB()) < threshold) {
         const double d = exact_distance(o1, o2);
         self->best_separation = std::min(self->best_separation, d);
-        if (d < std::max(self->comfort_of(i), self->comfort_of(j))) self->pending.push_back({i, j, d});
+        if (d < pair_comfort_distance(self->comfort_of(i), self->comfort_of(j))) self->pending.push_back({i, j, d});
       }
     }
     dist = std::max(self->best_separation, self->floor_threshold);
@@ -258,6 +258,16 @@ struct ComfortAudit::Impl {
     return false;
   }
 };
+
+double event_comfort_distance(const AuditEvent& e, std::span<const double> comfort) {
+  const double own = comfort[static_cast<std::size_t>(e.a)];
+  return e.with_obstacle() ? own : pair_comfort_distance(own, comfort[static_cast<std::size_t>(e.b)]);
+}
+
+double comfort_violation_depth(const AuditEvent& e, std::span<const double> comfort) {
+  const double c = event_comfort_distance(e, comfort);
+  return c > 0 ? std::clamp((c - e.distance) / c, 0.0, 1.0) : 0.0;
+}
 
 ComfortAudit::ComfortAudit(std::span<const Obstacle> obstacles) : impl_(std::make_unique<Impl>()) {
   std::vector<CollisionObjectd*> objs;

@@ -5,7 +5,7 @@
 //   collision:          surface distance d < 0               (d = -penetration depth)
 //   comfort violation:  0 <= d < comfort distance of the pair
 // A pair's comfort distance is the larger of the two agents' (CrowdNav's discomfort_dist,
-// 0.2 m, by default); an agent-obstacle pair uses the agent's. A pair counts once per step.
+// 0.2 m, by default; pair_comfort_distance); an agent-obstacle pair uses the agent's. A pair counts once per step.
 // Usable inside a simulation loop: FCL objects persist between steps, a 6-agent step costs
 // a few microseconds and the cost grows as n log n.
 #include <limits>
@@ -43,6 +43,18 @@ struct AuditEvent {
   int obstacle_index() const { return -1 - b; }  ///< valid when with_obstacle().
   bool operator==(const AuditEvent&) const = default;
 };
+
+/// m: the comfort distance of a pair of agents whose own are `a` and `b` (m): the larger.
+/// The one definition the audit and the learner's comfort penalty share.
+inline double pair_comfort_distance(double a, double b) { return a > b ? a : b; }
+
+/// m: the comfort distance event `e` was measured against, given every agent's (indexed by
+/// id): pair_comfort_distance of an agent pair, the agent's own for an obstacle.
+double event_comfort_distance(const AuditEvent& e, std::span<const double> comfort);
+
+/// How deep comfort violation `e` reaches into its comfort distance c: (c - d) / c, in
+/// (0, 1] for a violation (1 at contact), the same for both agents of the pair; 0 when c = 0.
+double comfort_violation_depth(const AuditEvent& e, std::span<const double> comfort);
 
 /// Per-episode tallies.
 struct EpisodeAudit {

@@ -18,6 +18,7 @@
 #include "learning/policy_controller.h"
 #include "learning/rollout.h"
 #include "learning/trainer.h"
+#include "sim/audit.h"
 #include "sim/episode.h"
 #include "sim/experts/experts.h"
 #include "sim/util/atomic_file.h"
@@ -632,4 +633,47 @@ TEST_CASE("CrowdNav scene: demo windows and rollout observations leave out the s
   }
   CHECK(checked == 12);
   CHECK(col == buffer.size());
+}
+
+TEST_CASE("the comfort penalty uses the pair's comfort distance: never a bonus when the agents' differ") {
+  // Issue 11: the penalty took the learned agent's own comfort distance while the audit
+  // takes the larger of the pair's, so (c - d) / c turned negative between the two.
+  const fs::path dir = fresh_dir("comfort");
+  const std::string scene_file = (dir / "pair.toml").string();
+  // Agent 0 (comfort 0.1 m) stays near its start; agent 1 (comfort 0.5 m) walks past it at
+  // 0.9 m between centres: a surface distance of 0.3 m, inside 0.5 but not inside 0.1.
+  std::ofstream(scene_file) << "name = \"pair\"\ntime_step = 0.25\ntime_limit = 6.0\nsubsteps = 4\n"
+                               "[[agents]]\nstart = [0.0, 0.0]\ngoal = [0.0, -8.0]\nradius = 0.3\nv_pref = 1.0\n"
+                               "comfort_distance = 0.1\ncontroller = \"orca\"\n"
+                               "[[agents]]\nstart = [-3.0, 0.9]\ngoal = [3.0, 0.9]\nradius = 0.3\nv_pref = 1.0\n"
+                               "comfort_distance = 0.5\ncontroller = \"orca\"\n";
+  const Scene scene = load_scene(scene_file);
+  EpisodeOptions eo;
+  eo.audit = false;
+  TrajectorySet demos = merge_trajectories(run_episodes(scene, 0, 1, eo, 1));
+  TrainConfig cfg = tiny_config(Algo::MemoryGail);
+  NavPolicy policy(cfg);
+  policy.net().params().setZero();  // mean action 0: agent 0 stands at its start
+  RolloutTask task;
+  task.episode = demos.trajectories.front().episode;
+  task.learned = {0};
+  RolloutOptions ro;
+  ro.mode = RolloutOptions::Mode::Mean;
+  ro.comfort_coef = 1.0;
+  nn::Rng rng(1);
+  const TaskResult r = run_task(scene, demos, task, policy, ro, rng);
+  REQUIRE_FALSE(r.audit.comfort_violations.empty());
+  const std::vector<double> comfort{0.1, 0.5};
+  double penalised = 0;
+  for (const AuditEvent& e : r.audit.comfort_violations) {
+    CHECK(e.distance >= 0.1);  // never inside agent 0's own comfort distance
+    CHECK(event_comfort_distance(e, comfort) == 0.5);
+    CHECK(comfort_violation_depth(e, comfort) > 0);
+  }
+  for (float p : r.paths.front().penalty) {
+    CHECK(p >= 0.0f);
+    penalised += p;
+  }
+  CHECK(penalised > 0);
+  fs::remove_all(dir);
 }
