@@ -45,14 +45,14 @@ int for_each_minibatch(int epochs, Eigen::Index n, int minibatch, nn::Rng& rng, 
   return batches;
 }
 
+}  // namespace
+
 void normalise_advantages(Row& a) {
   if (a.size() < 2) return;
   const float mean = a.mean();
   const float var = (a.array() - mean).square().mean();
   a = (a.array() - mean) / (std::sqrt(var) + 1e-8f);
 }
-
-}  // namespace
 
 double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const SequentialDemoBuffer& demos,
                 const Mat& demo_obs, const Mat& demo_mirror, nn::Rng& rng) {

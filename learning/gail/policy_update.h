@@ -12,6 +12,10 @@
 
 namespace cg::learn {
 
+/// In place: a <- (a - mean a) / (std a + 1e-8), the population std (N >= 2; fewer is left
+/// as is). PPO applies it per minibatch, TRPO to the whole batch.
+void normalise_advantages(Eigen::RowVectorXf& a);
+
 /// Averages over the update's minibatches (TRPO: of its one step).
 struct UpdateStats {
   double policy_loss = 0, value_loss = 0, kl = 0;

@@ -1,0 +1,72 @@
+// The policy-update steps of a GAIL iteration (learning/gail/policy_update.h): the advantage
+// normaliser on hand-computed numbers, and one TRPO step on a fixed batch.
+#include <doctest/doctest.h>
+
+#include <cmath>
+
+#include "learning/config.h"
+#include "learning/gail/batch.h"
+#include "learning/gail/policy_update.h"
+#include "learning/policy.h"
+
+using namespace cg::learn;
+namespace nn = cg::nn;
+
+TEST_CASE("advantage normaliser: zero mean, unit population std, hand-computed values") {
+  // {1, 2, 3, 6}: mean 3, population variance (4 + 1 + 0 + 9) / 4 = 3.5.
+  Eigen::RowVectorXf a(4);
+  a << 1, 2, 3, 6;
+  normalise_advantages(a);
+  const double s = std::sqrt(3.5);
+  CHECK(a(0) == doctest::Approx(-2 / s));
+  CHECK(a(1) == doctest::Approx(-1 / s));
+  CHECK(a(2) == doctest::Approx(0.0).epsilon(1e-6));
+  CHECK(a(3) == doctest::Approx(3 / s));
+  CHECK(a.mean() == doctest::Approx(0.0).epsilon(1e-6));
+  // A constant batch becomes zeros (the 1e-8 keeps it finite); one sample is left alone.
+  Eigen::RowVectorXf c = Eigen::RowVectorXf::Constant(5, 2.5f);
+  normalise_advantages(c);
+  CHECK(c.allFinite());
+  CHECK(c.norm() == 0.0f);
+  Eigen::RowVectorXf one(1);
+  one << 7;
+  normalise_advantages(one);
+  CHECK(one(0) == 7.0f);
+}
+
+TEST_CASE("one TRPO step: KL within the limit, surrogate improved, value head untouched") {
+  TrainConfig cfg = default_config(Algo::GailTrpo);
+  cfg.policy_hidden = {16, 16};
+  cfg.init_log_std = -0.5;
+  NavPolicy policy(cfg);
+  auto& net = policy.net();
+  const Eigen::Index dim = policy.spec().dim(), N = 256;
+  nn::Rng rng(3);
+  Batch b;
+  b.obs = Eigen::MatrixXf::Random(dim, N);
+  net.sample(net.mean(b.obs), rng, b.act);
+  net.log_prob(b.obs, b.act, b.logp);
+  // Advantage: how far the sampled action points along +x (a learnable direction).
+  b.adv = b.act.row(0) - Eigen::RowVectorXf::Constant(N, b.act.row(0).mean());
+  Eigen::RowVectorXf adv = b.adv;
+  normalise_advantages(adv);
+  net.zero_grad();
+  const double before = net.surrogate_loss(b.obs, b.act, b.logp, adv, false);
+  const Eigen::MatrixXf mean_old = net.mean(b.obs);
+  const Eigen::VectorXf log_std_old = net.log_std();
+  const Eigen::VectorXf value_before = net.params().tail(net.size() - net.policy_size());
+
+  const UpdateStats st = trpo_update(policy, cfg, b);
+  const double after = net.surrogate_loss(b.obs, b.act, b.logp, adv, false);
+  const double kl = net.kl_loss(b.obs, mean_old, log_std_old, false);
+  CHECK(after < before);
+  CHECK(st.policy_loss == doctest::Approx(after));
+  CHECK(kl > 0);
+  CHECK(kl <= cfg.accept_kl_ratio * cfg.max_kl);
+  CHECK(st.kl == doctest::Approx(kl));
+  // A natural-gradient step spends most of its trust region, not a sliver of it.
+  CHECK(kl > 0.1 * cfg.max_kl);
+  CHECK((net.params().tail(net.size() - net.policy_size()).array() == value_before.array()).all());
+  // The mean moved toward +x, where the advantage is.
+  CHECK(net.mean(b.obs).row(0).mean() > mean_old.row(0).mean());
+}
