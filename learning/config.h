@@ -54,12 +54,16 @@ struct TrainConfig {
   double gamma = 0.99, gae_lambda = 0.95, clip = 0.2;  ///< gamma < 1: DAC's absorbing value is r / (1 - gamma).
   /// The recurrent critic: its own LSTM (sb3-contrib RecurrentPPO's default) or the actor's
   /// h with the gradient stopped. Either way the value loss leaves the actor's LSTM alone.
+  /// Measured (memorygail, circle crossing, seeds 1-3, docs/learning.md): ADE 0.423 m
+  /// own_lstm, 0.433 m detached (0.403 m with the old shared LSTM).
   nn::CriticInput critic = nn::CriticInput::OwnLstm;
   /// Value targets as (R - mean) / std of the returns so far (the value head's scale).
-  bool normalize_returns = true;
+  /// Measured at seed 1: ADE 0.422 -> 0.509 m (own_lstm), so off by default.
+  bool normalize_returns = false;
   /// Passes of value-only regression on the first iteration's returns before its first
   /// policy update, so PPO starts from a fitted critic rather than a cold one. 0 = off.
-  int value_warmup_epochs = 10;
+  /// Measured at seed 1: ADE 0.422 -> 0.456 m (10 passes), so off by default.
+  int value_warmup_epochs = 0;
   double lr = 1e-4;  ///< Adam step of the policy (PPO; TRPO's value fit). Measured: 3e-4 drifts from the BC start.
   /// false: constant lr; true: lr * (1 - env_steps / total_steps) at each iteration (the
   /// linear anneal of OpenAI baselines' and Stable-Baselines3's PPO configurations).

@@ -677,3 +677,22 @@ TEST_CASE("the comfort penalty uses the pair's comfort distance: never a bonus w
   CHECK(penalised > 0);
   fs::remove_all(dir);
 }
+
+TEST_CASE("normalised returns and the critic's warm-up: finite, saved, independent of the thread count") {
+  const fs::path dir = fresh_dir("value_norm");
+  const std::string demos = make_demos(dir, 2, 0);
+  auto run = [&](int threads, const std::string& name) {
+    TrainRequest r = tiny_request(demos, dir / name, Algo::MemoryGail, threads);
+    r.config.normalize_returns = true;
+    r.config.value_warmup_epochs = 2;
+    train(r);
+    return NavPolicy::load(r.out_dir + "/model.ckpt");
+  };
+  NavPolicy a = run(1, "t1");
+  const NavPolicy b = run(2, "t2");
+  CHECK((a.net().params().array() == b.net().params().array()).all());
+  CHECK(a.normalizes_returns());
+  CHECK(a.return_norm().count() >= 600);  // every iteration's returns went into the statistics
+  CHECK(std::isfinite(a.return_norm().mean()(0)));
+  fs::remove_all(dir);
+}
