@@ -542,8 +542,7 @@ TEST_CASE("a trained policy is a Controller: same rollout through run_world, mix
 
 TEST_CASE("a diverged run stops at once, naming the iteration and the quantity; the last checkpoint stays finite") {
   const fs::path dir = fresh_dir("nan");
-  const std::string demos = make_demos(dir, 2, 0);
-  TrainRequest r = tiny_request(demos, dir / "model", Algo::MemoryGail);
+  TrainRequest r = tiny_request(make_demos(dir, 2, 0), dir / "model", Algo::MemoryGail);
   r.config.total_steps = 3000;
   r.config.checkpoint_every = 1;
   // Iteration 2's update "diverges": one policy parameter becomes NaN.
@@ -571,7 +570,7 @@ TEST_CASE("a diverged run stops at once, naming the iteration and the quantity; 
   CHECK(*state.find("state.iteration") == "1");
 
   // Diverging before the first checkpoint leaves no model to mistake for a trained one.
-  TrainRequest first = tiny_request(demos, dir / "first", Algo::MemoryGail);
+  TrainRequest first = tiny_request(r.demos_path, dir / "first", Algo::MemoryGail);
   first.after_update = [](int, NavPolicy& p) { p.net().params()(0) = std::numeric_limits<float>::infinity(); };
   message.clear();
   try {
