@@ -55,6 +55,7 @@ std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentT
     for (size_t i = 0; i < defs.size(); ++i) {
       defs[i].v_pref = scene_agents[i].v_pref;
       defs[i].visible = scene_agents[i].visible;
+      defs[i].role = scene_agents[i].role;  // e.g. the robot whose end ends a crowdnav_robot episode
       defs[i].comfort_distance = scene_agents[i].comfort_distance;
     }
   }
@@ -63,18 +64,16 @@ std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentT
 
 void observe_agent(const World& world, int agent, std::span<const HistoryPoint> history, const ObsSpec& spec,
                    float* out) {
-  thread_local std::vector<Vec2> others, velocity;
+  thread_local std::vector<OtherAgent> others;
   others.clear();
-  velocity.clear();
   const auto& defs = world.agents();
   for (int j = 0; j < world.num_agents(); ++j) {
     const auto& s = world.states()[static_cast<size_t>(j)];
-    if (j == agent || !s.active || !defs[static_cast<size_t>(j)].visible) continue;
-    others.push_back(s.position);
-    velocity.push_back(s.velocity);
+    if (j == agent || !s.active) continue;
+    others.push_back({s.position, s.velocity, defs[static_cast<size_t>(j)].visible});
   }
-  build_observation(spec, history, defs[static_cast<size_t>(agent)].goal, others,
-                    std::span<float>(out, static_cast<size_t>(spec.dim())), velocity);
+  observe(spec, history, defs[static_cast<size_t>(agent)].goal, others,
+          std::span<float>(out, static_cast<size_t>(spec.dim())));
 }
 
 namespace {
@@ -145,7 +144,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
   std::vector<double> radius(static_cast<size_t>(n)), comfort(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
     radius[static_cast<size_t>(i)] = defs[static_cast<size_t>(i)].radius;
-    comfort[static_cast<size_t>(i)] = defs[static_cast<size_t>(i)].comfort_distance;
+    comfort[static_cast<size_t>(i)] = opt.comfort_override ? *opt.comfort_override : defs[static_cast<size_t>(i)].comfort_distance;
   }
   std::vector<Vec2> positions(static_cast<size_t>(n)), actions(static_cast<size_t>(n));
   std::vector<char> active(static_cast<size_t>(n));
@@ -171,7 +170,10 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     if (opt.record_training) net.forward(normed);
     const Eigen::MatrixXf mean = opt.record_training ? net.mean() : net.mean(normed);
     Eigen::MatrixXf values;
-    if (opt.record_training) values = net.value();
+    if (opt.record_training) {
+      values = net.value();
+      policy.to_return_units(values);
+    }
     switch (opt.mode) {
       case RolloutOptions::Mode::Sample: net.sample(mean, rng, act); break;
       case RolloutOptions::Mode::Mean: act = mean; break;
@@ -221,8 +223,9 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
       for (size_t e = first_violation; e < result.audit.comfort_violations.size(); ++e) {
         const AuditEvent& ev = result.audit.comfort_violations[e];
         if (ev.a != l.agent && ev.b != l.agent) continue;
-        const double c = opt.comfort_override ? *opt.comfort_override : comfort[static_cast<size_t>(l.agent)];
-        if (c > 0) penalty += static_cast<float>(opt.comfort_coef * (c - ev.distance) / c);
+        // The pair's comfort distance, as the audit measured it (never the agent's own alone,
+        // which made a violation a bonus when the other's was larger).
+        penalty += static_cast<float>(opt.comfort_coef * comfort_violation_depth(ev, comfort));
       }
       if (collided_now) {
         p.collided = true;

@@ -80,7 +80,7 @@ struct RolloutOptions {
   int samples = 3;
   bool record_training = true;     ///< keep obs/actions/logp/values (training only).
   bool collision_terminal = false; ///< a learned agent's episode ends at its first collision.
-  double comfort_coef = 0.0;       ///< penalty += coef * (c - d) / c per comfort violation.
+  double comfort_coef = 0.0;       ///< penalty += coef * comfort_violation_depth per violation (sim/audit.h).
   double collision_penalty = 0.0;  ///< penalty += this at a step with a collision.
   std::optional<double> comfort_override;  ///< m: audit comfort distance for every agent.
 };
@@ -97,7 +97,8 @@ std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos
                                   const RolloutOptions& options, std::uint64_t seed, int threads);
 
 /// The observation (spec.dim() floats into `out`) of `agent` in `world` given its own
-/// position history: the others are the world's active, visible agents.
+/// position history (observe: the others are the world's active agents, the invisible
+/// ones left out).
 void observe_agent(const World& world, int agent, std::span<const HistoryPoint> history, const ObsSpec& spec,
                    float* out);
 

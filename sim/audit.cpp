@@ -323,7 +323,7 @@ struct ComfortAudit::Impl {
       if (o1->getAABB().distance(o2->getAABB()) < threshold) {
         const double d = exact_distance(o1, o2);
         self->best_separation = std::min(self->best_separation, d);
-        const double comfort = std::max(self->comfort_of(i), self->comfort_of(j));
+        const double comfort = pair_comfort_distance(self->comfort_of(i), self->comfort_of(j));
         const auto p = self->classify(i, j, d, comfort, [&] { return self->swept_agents(i, j); });
         if (p) {
           self->pending.push_back(*p);
@@ -357,6 +357,16 @@ struct ComfortAudit::Impl {
     return false;
   }
 };
+
+double event_comfort_distance(const AuditEvent& e, std::span<const double> comfort) {
+  const double own = comfort[static_cast<std::size_t>(e.a)];
+  return e.with_obstacle() ? own : pair_comfort_distance(own, comfort[static_cast<std::size_t>(e.b)]);
+}
+
+double comfort_violation_depth(const AuditEvent& e, std::span<const double> comfort) {
+  const double c = event_comfort_distance(e, comfort);
+  return c > 0 ? std::clamp((c - e.distance) / c, 0.0, 1.0) : 0.0;
+}
 
 ComfortAudit::ComfortAudit(std::span<const Obstacle> obstacles) : impl_(std::make_unique<Impl>()) {
   std::vector<CollisionObjectd*> objs;

@@ -6,15 +6,19 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <map>
 
 #include "learning/config.h"
 #include "learning/demo_buffer.h"
 #include "learning/evaluate.h"
+#include "learning/nn/checkpoint.h"
 #include "learning/observation.h"
 #include "learning/policy.h"
 #include "learning/policy_controller.h"
 #include "learning/rollout.h"
 #include "learning/trainer.h"
+#include "sim/audit.h"
 #include "sim/episode.h"
 #include "sim/experts/experts.h"
 #include "sim/util/atomic_file.h"
@@ -211,7 +215,7 @@ TEST_CASE("the DemoBuffer holds exactly the rollout's windows and the expert's a
   spec.recurrent = true;
   spec.window = 2;
   spec.neighbours = 1;
-  const SequentialDemoBuffer buf(demos, spec, [](int, int agent) { return agent == 0 ? 1.0 : 0.8; });
+  const SequentialDemoBuffer buf(demos, spec, [](int, int agent) { return DemoAgentInfo{agent == 0 ? 1.0 : 0.8}; });
   REQUIRE(buf.size() == 4);  // 2 agents x (3 points - 1)
   // Agent 0, step 0: action (0.25 m / 0.25 s) / 1.0 = (1, 0); agent 1: (0.2 / 0.25) / 0.8 = (0, 1).
   CHECK(buf.actions()(0, 0) == doctest::Approx(1.0));
@@ -226,13 +230,13 @@ TEST_CASE("the DemoBuffer holds exactly the rollout's windows and the expert's a
   // In the goal frame agent 1's action toward its goal (0, 1) reads (1, 0): straight ahead.
   spec.goal_relative = true;
   spec.goal_frame = true;
-  const SequentialDemoBuffer turned(demos, spec, [](int, int agent) { return agent == 0 ? 1.0 : 0.8; });
+  const SequentialDemoBuffer turned(demos, spec, [](int, int agent) { return DemoAgentInfo{agent == 0 ? 1.0 : 0.8}; });
   CHECK(turned.actions()(0, 2) == doctest::Approx(1.0));
   CHECK(turned.actions()(1, 2) == doctest::Approx(0.0));
   CHECK(turned.actions()(0, 0) == doctest::Approx(1.0));
 
   // add_mirrored appends each sample's left-right mirror after the originals.
-  SequentialDemoBuffer both(demos, spec, [](int, int agent) { return agent == 0 ? 1.0 : 0.8; });
+  SequentialDemoBuffer both(demos, spec, [](int, int agent) { return DemoAgentInfo{agent == 0 ? 1.0 : 0.8}; });
   both.add_mirrored();
   REQUIRE(both.size() == 2 * turned.size());
   CHECK(both.goal_endings() == 2 * turned.goal_endings());
@@ -277,6 +281,10 @@ TEST_CASE("training configuration: TOML round trip and precise errors") {
   TrainConfig joint_only = default_config(Algo::GailPpo);
   joint_only.scene_episodes = 1;
   CHECK_THROWS_WITH_AS(validate(joint_only, {"--config"}), doctest::Contains("--config: [episode] scene_episodes"), InputError);
+  // gamma = 1 makes DAC's absorbing value r / (1 - gamma) infinite: refused at its key.
+  CHECK(error_of("[ppo]\ngamma = 1\n").find("cfg.toml:2:9: gamma = 1.0 is out of range; allowed: 0.0 to below 1.0") == 0);
+  CHECK(error_of("[ppo]\ngamma = 0.999\n") == "no error");
+  CHECK(error_of("[ppo]\ncritic = \"shared\"\n").find("cfg.toml:2:10: unknown critic 'shared'; allowed: own_lstm, detached") == 0);
 }
 
 TEST_CASE("policy checkpoints: bit-exact round trip, clear errors on bad files") {
@@ -300,6 +308,22 @@ TEST_CASE("policy checkpoints: bit-exact round trip, clear errors on bad files")
     std::ofstream(dir / "junk.ckpt", std::ios::binary) << "not a checkpoint at all";
     CHECK_THROWS_AS(NavPolicy::load((dir / "junk.ckpt").string()), InputError);
     CHECK_THROWS_AS(NavPolicy::load((dir / "missing.ckpt").string()), InputError);
+  }
+  // A version-1 checkpoint (no 'version' header: its critic shared the actor's LSTM) is
+  // refused by name, not read as garbage.
+  {
+    nn::Checkpoint old = nn::load_checkpoint(path);
+    std::erase_if(old.header, [](const auto& kv) { return kv.first == "version"; });
+    const std::string old_path = (dir / "v1.ckpt").string();
+    nn::save_checkpoint(old_path, old);
+    std::string message;
+    try {
+      NavPolicy::load(old_path);
+    } catch (const InputError& e) {
+      message = e.what();
+    }
+    CHECK(message.find(old_path) == 0);
+    CHECK(message.find("policy checkpoint version 1") != std::string::npos);
   }
   fs::remove_all(dir);
 }
@@ -354,7 +378,7 @@ TEST_CASE("mirror loss, BC term and neighbour velocities: effective and thread-i
 
   // Behaviour cloning with a strong mirror term: the policy's left and right agree far better.
   auto asymmetry = [&](const NavPolicy& p) {
-    const SequentialDemoBuffer buf(read_trajectory_csv(demos), p.spec(), [](int, int) { return 1.0; });
+    const SequentialDemoBuffer buf(read_trajectory_csv(demos), p.spec(), [](int, int) { return DemoAgentInfo{}; });
     Eigen::MatrixXf raw = buf.observations(), mirrored = raw, n1, n2;
     for (Eigen::Index k = 0; k < raw.cols(); ++k)
       mirror_observation(p.spec(), std::span<float>(mirrored.col(k).data(), static_cast<size_t>(raw.rows())));
@@ -518,5 +542,161 @@ TEST_CASE("a trained policy is a Controller: same rollout through run_world, mix
   const EpisodeResult m = run_world(mixed, mix, task.episode, eo);
   CHECK(m.steps > 0);
   CHECK(m.trajectories.size() == 5);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a diverged run stops at once, naming the iteration and the quantity; the last checkpoint stays finite") {
+  const fs::path dir = fresh_dir("nan");
+  TrainRequest r = tiny_request(make_demos(dir, 2, 0), dir / "model", Algo::MemoryGail);
+  r.config.total_steps = 3000;
+  r.config.checkpoint_every = 1;
+  // Iteration 2's update "diverges": one policy parameter becomes NaN.
+  r.after_update = [](int iteration, NavPolicy& p) {
+    if (iteration == 2) p.net().params()(3) = std::numeric_limits<float>::quiet_NaN();
+  };
+  int iteration = 0;
+  std::string quantity, message;
+  try {
+    train(r);
+  } catch (const TrainingDiverged& e) {
+    iteration = e.iteration;
+    quantity = e.quantity;
+    message = e.what();
+  }
+  CHECK(iteration == 2);
+  CHECK(quantity == "policy parameters");
+  CHECK(message.find("training diverged at iteration 2: the policy parameters are not finite") == 0);
+  CHECK(message.find("keeps the checkpoint of iteration 1") != std::string::npos);
+  // The files are those of iteration 1, and they load.
+  const NavPolicy saved = NavPolicy::load(r.out_dir + "/model.ckpt");
+  CHECK(saved.net().params().allFinite());
+  const nn::Checkpoint state = nn::load_checkpoint(r.out_dir + "/state.ckpt");
+  REQUIRE(state.find("state.iteration"));
+  CHECK(*state.find("state.iteration") == "1");
+
+  // Diverging before the first checkpoint leaves no model to mistake for a trained one.
+  TrainRequest first = tiny_request(r.demos_path, dir / "first", Algo::MemoryGail);
+  first.after_update = [](int, NavPolicy& p) { p.net().params()(0) = std::numeric_limits<float>::infinity(); };
+  message.clear();
+  try {
+    train(first);
+  } catch (const TrainingDiverged& e) {
+    message = e.what();
+  }
+  CHECK(message.find("training diverged at iteration 1: the policy parameters are not finite") == 0);
+  CHECK(message.find("no checkpoint was written") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "first" / "model.ckpt"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("CrowdNav scene: demo windows and rollout observations leave out the same invisible robot") {
+  // Issue 11: the demo buffer listed every recorded agent while rollouts skip the invisible
+  // robot, so the discriminator saw neighbour layouts the policy never sees.
+  const Scene scene = load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml");
+  EpisodeOptions eo;
+  eo.audit = false;
+  const TrajectorySet demos = merge_trajectories(run_episodes(scene, 1000, 2, eo, 1));
+  TrainConfig cfg = tiny_config(Algo::CrowdGail);
+  cfg.neighbours = 5;  // every other agent would fit: the robot's slot must stay empty
+  cfg.window = 2;
+  cfg.goal_frame = false;
+  cfg.mirror_demos = false;
+  const NavPolicy policy(cfg);
+  const ObsSpec& spec = policy.spec();
+  std::map<std::pair<int, int>, DemoAgentInfo> info;
+  for (int ep : demos.episodes())
+    for (const AgentDef& d : demo_agent_defs(scene, demos.episode(ep))) info[{ep, d.id}] = {d.v_pref, d.visible};
+  const SequentialDemoBuffer buffer(demos, spec, [&](int ep, int a) { return info.at({ep, a}); });
+  RolloutOptions ro;
+  ro.mode = RolloutOptions::Mode::Mean;
+  int col = 0, checked = 0;
+  for (const AgentTrajectory& tr : demos.trajectories) {
+    // The buffer's first sample of this trajectory is at column `col` (trajectories are cut
+    // at the first point within the goal's radius).
+    size_t used = tr.points.size();
+    for (size_t k = 0; k < tr.points.size(); ++k)
+      if (norm(tr.points[k].position - tr.goal) < tr.radius) { used = k + 1; break; }
+    RolloutTask task;
+    task.episode = tr.episode;
+    task.learned = {tr.agent};
+    NavPolicy local = policy;
+    nn::Rng rng(1);
+    const TaskResult r = run_task(scene, demos, task, local, ro, rng);
+    REQUIRE(r.paths.front().obs.size() >= static_cast<size_t>(spec.dim()));
+    CAPTURE(tr.episode);
+    CAPTURE(tr.agent);
+    // Step 0: everyone is at the recorded start, so both observations must be equal.
+    for (int row = 0; row < spec.dim(); ++row)
+      CHECK(buffer.observations()(row, col) == r.paths.front().obs[static_cast<size_t>(row)]);
+    // The robot (agent 0) sees the 5 humans; a human sees 4 others, the 5th slot is empty.
+    const int last_slot = ObsSpec::kTuple + spec.neighbour_dim() * 4;
+    const bool fifth_empty = buffer.observations()(last_slot, col) == 0 && buffer.observations()(last_slot + 1, col) == 0;
+    CHECK(fifth_empty == (tr.agent != 0));
+    col += static_cast<int>(used) - 1;
+    ++checked;
+  }
+  CHECK(checked == 12);
+  CHECK(col == buffer.size());
+}
+
+TEST_CASE("the comfort penalty uses the pair's comfort distance: never a bonus when the agents' differ") {
+  // Issue 11: the penalty took the learned agent's own comfort distance while the audit
+  // takes the larger of the pair's, so (c - d) / c turned negative between the two.
+  const fs::path dir = fresh_dir("comfort");
+  const std::string scene_file = (dir / "pair.toml").string();
+  // Agent 0 (comfort 0.1 m) stays near its start; agent 1 (comfort 0.5 m) walks past it at
+  // 0.9 m between centres: a surface distance of 0.3 m, inside 0.5 but not inside 0.1.
+  std::ofstream(scene_file) << "name = \"pair\"\ntime_step = 0.25\ntime_limit = 6.0\nsubsteps = 4\n"
+                               "[[agents]]\nstart = [0.0, 0.0]\ngoal = [0.0, -8.0]\nradius = 0.3\nv_pref = 1.0\n"
+                               "comfort_distance = 0.1\ncontroller = \"orca\"\n"
+                               "[[agents]]\nstart = [-3.0, 0.9]\ngoal = [3.0, 0.9]\nradius = 0.3\nv_pref = 1.0\n"
+                               "comfort_distance = 0.5\ncontroller = \"orca\"\n";
+  const Scene scene = load_scene(scene_file);
+  EpisodeOptions eo;
+  eo.audit = false;
+  TrajectorySet demos = merge_trajectories(run_episodes(scene, 0, 1, eo, 1));
+  TrainConfig cfg = tiny_config(Algo::MemoryGail);
+  NavPolicy policy(cfg);
+  policy.net().params().setZero();  // mean action 0: agent 0 stands at its start
+  RolloutTask task;
+  task.episode = demos.trajectories.front().episode;
+  task.learned = {0};
+  RolloutOptions ro;
+  ro.mode = RolloutOptions::Mode::Mean;
+  ro.comfort_coef = 1.0;
+  nn::Rng rng(1);
+  const TaskResult r = run_task(scene, demos, task, policy, ro, rng);
+  REQUIRE_FALSE(r.audit.comfort_violations.empty());
+  const std::vector<double> comfort{0.1, 0.5};
+  double penalised = 0;
+  for (const AuditEvent& e : r.audit.comfort_violations) {
+    CHECK(e.distance >= 0.1);  // never inside agent 0's own comfort distance
+    CHECK(event_comfort_distance(e, comfort) == 0.5);
+    CHECK(comfort_violation_depth(e, comfort) > 0);
+  }
+  for (float p : r.paths.front().penalty) {
+    CHECK(p >= 0.0f);
+    penalised += p;
+  }
+  CHECK(penalised > 0);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("normalised returns and the critic's warm-up: finite, saved, independent of the thread count") {
+  const fs::path dir = fresh_dir("value_norm");
+  const std::string demos = make_demos(dir, 2, 0);
+  auto run = [&](int threads, const std::string& name) {
+    TrainRequest r = tiny_request(demos, dir / name, Algo::MemoryGail, threads);
+    r.config.normalize_returns = true;
+    r.config.value_warmup_epochs = 2;
+    train(r);
+    return NavPolicy::load(r.out_dir + "/model.ckpt");
+  };
+  NavPolicy a = run(1, "t1");
+  const NavPolicy b = run(2, "t2");
+  CHECK((a.net().params().array() == b.net().params().array()).all());
+  CHECK(a.normalizes_returns());
+  CHECK(a.return_norm().count() >= 600);  // every iteration's returns went into the statistics
+  CHECK(std::isfinite(a.return_norm().mean()(0)));
   fs::remove_all(dir);
 }

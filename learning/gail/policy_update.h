@@ -12,13 +12,17 @@
 
 namespace cg::learn {
 
+/// In place: a <- (a - mean a) / (std a + 1e-8), the population std (N >= 2; fewer is left
+/// as is). PPO applies it per minibatch, TRPO to the whole batch.
+void normalise_advantages(Eigen::RowVectorXf& a);
+
 /// Averages over the update's minibatches (TRPO: of its one step).
 struct UpdateStats {
   double policy_loss = 0, value_loss = 0, kl = 0;
 };
 
 /// PPO: cfg.epochs passes over the batch in random minibatches of cfg.minibatch, each one
-/// Adam step on the clipped surrogate + value loss (+ the mirror loss, + cfg.bc_coef times
+/// Adam step on the clipped surrogate + value loss (b.ret and b.values in the value head's units) (+ the mirror loss, + cfg.bc_coef times
 /// the BC loss on as many demo samples drawn from `demo_obs`, the normalised demo buffer).
 /// Advantages are normalised per minibatch.
 UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const Batch& b,
@@ -31,9 +35,10 @@ UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConf
 /// policy_loss and kl.
 UpdateStats trpo_update(NavPolicy& policy, const TrainConfig& cfg, const Batch& b);
 
-/// TRPO's value fit: cfg.value_epochs passes of Adam steps on the value head alone (the
-/// parameters after the policy's) toward b.ret. Returns the mean value loss.
-double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConfig& cfg, const Batch& b,
+/// The value fit (TRPO's, and every variant's warm-up): `epochs` passes of Adam steps on
+/// the value parameters alone (those after the policy's) toward b.ret, which must be in
+/// the value head's units. Returns the mean value loss.
+double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConfig& cfg, const Batch& b, int epochs,
                  nn::Rng& rng);
 
 /// One behaviour-cloning pass over the demo buffer in random minibatches (maximum
