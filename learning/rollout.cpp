@@ -38,30 +38,6 @@ std::vector<RolloutTask> make_tasks(const TrajectorySet& demos, bool joint) {
   return tasks;
 }
 
-std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentTrajectory* const> episode) {
-  AgentDef defaults;
-  if (!scene.generators.empty()) defaults = scene.generators.front().agent;
-  else if (!scene.agents.empty()) defaults = scene.agents.front();
-  std::vector<AgentDef> defs = replay_agents(episode, defaults);
-  // The scene's own agents for this seed, when they line up with the recording.
-  std::vector<AgentDef> scene_agents;
-  try {
-    if (!episode.empty() && episode.front()->episode >= 0)
-      scene_agents = resolve_agents(scene, static_cast<std::uint64_t>(episode.front()->episode));
-  } catch (const InputError&) {
-    scene_agents.clear();
-  }
-  if (scene_agents.size() == defs.size()) {
-    for (size_t i = 0; i < defs.size(); ++i) {
-      defs[i].v_pref = scene_agents[i].v_pref;
-      defs[i].visible = scene_agents[i].visible;
-      defs[i].role = scene_agents[i].role;  // e.g. the robot whose end ends a crowdnav_robot episode
-      defs[i].comfort_distance = scene_agents[i].comfort_distance;
-    }
-  }
-  return defs;
-}
-
 void observe_agent(const World& world, int agent, std::span<const HistoryPoint> history, const ObsSpec& spec,
                    float* out) {
   thread_local std::vector<OtherAgent> others;

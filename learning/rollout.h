@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "learning/policy.h"
+#include "sim/eval/baselines.h"  // demo_agent_defs
 #include "sim/audit.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
@@ -28,7 +29,7 @@ struct RolloutTask {
   /// is filled instead of zero-padded.
   std::vector<std::vector<HistoryPoint>> history;
   /// m/s, per learned agent (in `learned` order), when not empty: replaces the v_pref
-  /// demo_agent_defs gives.
+  /// demo_agent_defs (sim/eval/baselines.h) gives.
   std::vector<double> v_pref;
   /// s: the policy's clock at the world's start; every new history point (and so the
   /// observation's t) reads start_time + world.time().
@@ -42,10 +43,6 @@ struct RolloutTask {
 /// every agent learned. In (episode, agent) order.
 std::vector<RolloutTask> make_tasks(const TrajectorySet& demos, bool joint);
 
-/// The agent definitions of one demo episode: start, goal, radius and group from the
-/// recording; v_pref, visibility and comfort distance from the scene's agents for that
-/// seed when the scene resolves to the same number of agents, else from its defaults.
-std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentTrajectory* const> episode);
 
 enum class EndKind { Goal, Collision, Timeout };
 

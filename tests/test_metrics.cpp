@@ -230,6 +230,26 @@ TEST_CASE("joint evaluation: ORCA driving everyone replays ORCA's demonstrations
   CHECK(straight.rollouts.trajectories.size() == 10);
 }
 
+TEST_CASE("baselines on the CrowdNav scene: replayed agents keep the scene's role and visibility") {
+  // episode_end = "crowdnav_robot" needs the robot among the episode's agents: replayed
+  // agents take role (and visible) from the scene, as the learner's rollouts do.
+  const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml");
+  cg::EpisodeOptions eo;
+  eo.audit = false;
+  const cg::TrajectorySet demos =
+      cg::parse_trajectory_csv(cg::format_trajectory_csv(cg::merge_trajectories(cg::run_episodes(scene, 1000, 2, eo, 1))),
+                               "demo.csv");
+  const auto defs = cg::demo_agent_defs(scene, demos.episode(1000));
+  REQUIRE(defs.size() == 6);
+  CHECK(defs[0].role == "robot");
+  CHECK_FALSE(defs[0].visible);
+  CHECK(defs[1].role == "human");
+  cg::EvalOptions o;
+  o.agent_defaults = cg::eval_agent_defaults(scene);
+  const auto r = cg::evaluate_controller(scene, demos, "demo.csv", "orca", cg::baseline_factory("orca"), o);
+  CHECK(r.items.size() == 12);
+}
+
 TEST_CASE("constant velocity walks on at the first observed velocity") {
   const cg::Scene scene = cg::parse_scene("time_step = 0.25\ntime_limit = 2.0\n" + std::string(kOneAgent), "inline.toml");
   cg::TrajectorySet demos = two_agent_demo();

@@ -100,6 +100,30 @@ void check_demo_time_step(const Scene& scene, const TrajectorySet& demos, const 
                                        " s; evaluation compares step by step, so the two must be equal");
 }
 
+std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentTrajectory* const> episode) {
+  AgentDef defaults;
+  if (!scene.generators.empty()) defaults = scene.generators.front().agent;
+  else if (!scene.agents.empty()) defaults = scene.agents.front();
+  std::vector<AgentDef> defs = replay_agents(episode, defaults);
+  // The scene's own agents for this seed, when they line up with the recording.
+  std::vector<AgentDef> scene_agents;
+  try {
+    if (!episode.empty() && episode.front()->episode >= 0)
+      scene_agents = resolve_agents(scene, static_cast<std::uint64_t>(episode.front()->episode));
+  } catch (const InputError&) {
+    scene_agents.clear();
+  }
+  if (scene_agents.size() == defs.size()) {
+    for (size_t i = 0; i < defs.size(); ++i) {
+      defs[i].v_pref = scene_agents[i].v_pref;
+      defs[i].visible = scene_agents[i].visible;
+      defs[i].role = scene_agents[i].role;  // e.g. the robot whose end ends a crowdnav_robot episode
+      defs[i].comfort_distance = scene_agents[i].comfort_distance;
+    }
+  }
+  return defs;
+}
+
 EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, const std::string& demos_path,
                                const std::string& algo, const ControllerFactory& factory,
                                const EvalOptions& options) {
@@ -115,7 +139,7 @@ EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, c
       const int last = options.joint ? n : first + 1;  // evaluated: [first, last)
       auto evaluated = [&](int j) { return j >= first && j < last; };
       // Evaluated agents start at their demonstrated starts; everyone else is replayed.
-      std::vector<AgentDef> defs = replay_agents(episode, options.agent_defaults);
+      std::vector<AgentDef> defs = demo_agent_defs(scene, episode);
       std::vector<AgentTrajectory> paths;
       for (int j = 0; j < n; ++j) {
         paths.push_back(evaluated(j) ? AgentTrajectory{} : *episode[j]);

@@ -73,6 +73,11 @@ struct EvalReport {
   TrajectorySet rollouts;  ///< the evaluated agents' simulated trajectories, demo ids.
 };
 
+/// The agent definitions of one demo episode: start, goal, radius and group from the
+/// recording; v_pref, visibility, comfort distance and role from the scene's agents for that
+/// seed when the scene resolves to the same number of agents, else from its defaults.
+std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentTrajectory* const> episode);
+
 /// Agent defaults for evaluation from a scene: its first generator's agent, else its first
 /// explicit agent, else AgentDef{}; comfort distance the scene's.
 AgentDef eval_agent_defaults(const Scene& scene);
