@@ -46,6 +46,15 @@ cg::AgentTrajectory make_traj(std::initializer_list<cg::Vec2> pts, double dt = 0
   return t;
 }
 
+/// Two expert episodes of a shipped scene from `seed`, through the CSV as `crowdgail eval`
+/// reads demonstrations.
+cg::TrajectorySet expert_demos(const cg::Scene& scene, std::uint64_t seed) {
+  cg::EpisodeOptions eo;
+  eo.audit = false;
+  return cg::parse_trajectory_csv(cg::format_trajectory_csv(cg::merge_trajectories(cg::run_episodes(scene, seed, 2, eo, 1))),
+                                  "demo.csv");
+}
+
 }  // namespace
 
 TEST_CASE("ADE, FDE and MSE on a hand-computed case") {
@@ -209,12 +218,7 @@ TEST_CASE("goal-conditioned evaluation: straight line reproduces a straight demo
 
 TEST_CASE("joint evaluation: ORCA driving everyone replays ORCA's demonstrations exactly") {
   const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml");
-  cg::EpisodeOptions eo;
-  eo.audit = false;
-  // Through the CSV, as `crowdgail eval` reads demonstrations.
-  const cg::TrajectorySet demos =
-      cg::parse_trajectory_csv(cg::format_trajectory_csv(cg::merge_trajectories(cg::run_episodes(scene, 7, 2, eo, 1))),
-                               "demo.csv");
+  const cg::TrajectorySet demos = expert_demos(scene, 7);
   cg::EvalOptions o;
   o.agent_defaults = cg::eval_agent_defaults(scene);
   o.joint = true;
@@ -234,11 +238,7 @@ TEST_CASE("baselines on the CrowdNav scene: replayed agents keep the scene's rol
   // episode_end = "crowdnav_robot" needs the robot among the episode's agents: replayed
   // agents take role (and visible) from the scene, as the learner's rollouts do.
   const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml");
-  cg::EpisodeOptions eo;
-  eo.audit = false;
-  const cg::TrajectorySet demos =
-      cg::parse_trajectory_csv(cg::format_trajectory_csv(cg::merge_trajectories(cg::run_episodes(scene, 1000, 2, eo, 1))),
-                               "demo.csv");
+  const cg::TrajectorySet demos = expert_demos(scene, 1000);
   const auto defs = cg::demo_agent_defs(scene, demos.episode(1000));
   REQUIRE(defs.size() == 6);
   CHECK(defs[0].role == "robot");
