@@ -14,6 +14,24 @@ endif()
 # CrowdNav's reference cases (see shared/data/crowdnav_reference/README.md).
 add_compile_options(-Wall -Wextra -ffp-contract=off)
 
+# CROWDGAIL_SANITIZE=ON: AddressSanitizer + UndefinedBehaviorSanitizer, every finding fatal
+# (tools/test builds the suite this way in build-asan/, docs/reliability.md).
+option(CROWDGAIL_SANITIZE "build with -fsanitize=address,undefined -fno-sanitize-recover=all" OFF)
+if(CROWDGAIL_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
+endif()
+# Benchmarks are skipped in the sanitizer build (they are programs, not tests).
+option(CROWDGAIL_BENCH "build the bench/ programs" ON)
+# CROWDGAIL_FUZZ=ON (clang only): the libFuzzer targets of tests/fuzz/ (tools/fuzz builds them).
+option(CROWDGAIL_FUZZ "build the libFuzzer targets in tests/fuzz (clang)" OFF)
+if(CROWDGAIL_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "CROWDGAIL_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)  # coverage for libFuzzer in every library
+endif()
+
 # Every dependency comes from Debian 12 packages (tools/setup installs them).
 find_package(box2d 2.4 REQUIRED)          # libbox2d-dev
 find_package(fcl 0.7 REQUIRED)            # libfcl-dev
@@ -35,7 +53,9 @@ add_subdirectory(sim)
 add_subdirectory(learning)
 add_subdirectory(render)
 add_subdirectory(tools)
-add_subdirectory(bench)
+if(CROWDGAIL_BENCH)
+  add_subdirectory(bench)
+endif()
 
 enable_testing()
 add_subdirectory(tests)

@@ -2,6 +2,7 @@
 # The shared doctest main lives in doctest_main.cpp.
 add_library(crowdgail_doctest_main STATIC doctest_main.cpp)
 target_link_libraries(crowdgail_doctest_main PUBLIC doctest::doctest)
+add_subdirectory(fuzz)
 file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(src ${TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
@@ -15,3 +16,5 @@ foreach(src ${TEST_SOURCES})
   add_dependencies(${name} crowdgail)
   add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
 endforeach()
+# The fuzz corpora and regression inputs, replayed through the fuzz targets' bodies.
+target_link_libraries(test_fuzz_replay PRIVATE crowdgail_fuzz_targets)

@@ -35,6 +35,7 @@
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 #include "tools/crowdgail/reproduce.h"
+#include "tools/crowdgail/reproduce_state.h"
 #include "tools/crowdgail/reproduce_tables.h"
 
 namespace cg::reproduce {
@@ -103,6 +104,12 @@ std::optional<std::string> read_text(const fs::path& p) {
   s << in.rdbuf();
   if (!in.good() && !in.eof()) return std::nullopt;
   return s.str();
+}
+
+/// done.json with every field checked (reproduce_state.h); nullopt: train the model again.
+std::optional<json> read_done(const fs::path& p) {
+  const auto text = read_text(p);
+  return text ? parse_done(*text) : std::nullopt;
 }
 
 std::optional<TrajectorySet> read_trajectories(const fs::path& p) {
@@ -199,7 +206,9 @@ class Timings {
   /// s, from the run that computed the stage; NaN when unknown.
   double seconds(const std::string& stage) const {
     auto it = stages_.find(stage);
-    return it == stages_.end() || !it->is_object() ? std::nan("") : it->value("seconds", std::nan(""));
+    if (it == stages_.end() || !it->is_object()) return std::nan("");
+    const auto s = it->find("seconds");  // timings.json may have been edited: check the type
+    return s != it->end() && s->is_number() ? s->get<double>() : std::nan("");
   }
   std::string status(const std::string& stage) const {
     auto it = this_run_.find(stage);
@@ -278,11 +287,11 @@ int bc_epochs(const Run& run, const learn::TrainConfig& defaults) {
 void write_plan(Run& run) {
   const fs::path p = run.dir / "plan.json";
   const std::string mode = run.opt.quick ? "quick" : "full";
-  if (auto old = read_json(p)) {
-    const bool same = old->value("mode", "") == mode && old->value("budget_scale", -1.0) == run.opt.budget_scale;
-    if (!same)
-      throw InputError({p.string()}, "this folder holds a " + old->value("mode", std::string("?")) +
-                                         " run with budget scale " + old->value("budget_scale", json(0)).dump() +
+  if (const auto text = read_text(p)) {
+    const Plan old = parse_plan(*text, p.string());
+    if (old.mode != mode || old.budget_scale != run.opt.budget_scale)
+      throw InputError({p.string()}, "this folder holds a " + old.mode + " run with budget scale " +
+                                         json(old.budget_scale).dump() +
                                          "; resume it with the same flags or give another --out");
   }
   json j{{"mode", mode},
@@ -352,7 +361,7 @@ void train_model(Run& run, const Variant& v, int seed) {
   stage(
       run, name,
       [&] {
-        const auto j = read_json(done);
+        const auto j = read_done(done);
         if (!j || j->value("steps_budget", -2L) != steps || j->value("bc_epochs", -2) != epochs) return false;
         try {
           return learn::NavPolicy::load(out + "/model.ckpt").algo() == algo;
@@ -388,7 +397,7 @@ void train_model(Run& run, const Variant& v, int seed) {
                {"resumed", r.resume}};
         write_file_atomic(done.string(), j.dump(2) + "\n");
       });
-  if (auto j = read_json(done)) run.training.push_back(*j);
+  if (auto j = read_done(done)) run.training.push_back(*j);
 }
 
 // ------------------------------------------------------------------ stage 3: evaluation

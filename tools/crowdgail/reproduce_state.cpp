@@ -1,0 +1,50 @@
+// plan.json and done.json of a reproduce folder (tools/crowdgail/reproduce_state.h).
+#include "tools/crowdgail/reproduce_state.h"
+
+#include <cmath>
+
+#include "sim/util/errors.h"
+
+namespace cg::reproduce {
+
+using json = nlohmann::json;
+
+Plan parse_plan(std::string_view text, const std::string& path) {
+  const json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  const std::string fix = "; delete it to start this folder afresh, or give another --out";
+  if (j.is_discarded() || !j.is_object()) throw InputError({path}, "not a JSON object" + fix);
+  Plan plan;
+  const auto mode = j.find("mode");
+  if (mode == j.end() || !mode->is_string() || (*mode != "quick" && *mode != "full"))
+    throw InputError({path}, "\"mode\" must be \"quick\" or \"full\"" + fix);
+  plan.mode = mode->get<std::string>();
+  const auto scale = j.find("budget_scale");
+  if (scale == j.end() || !scale->is_number() || !std::isfinite(scale->get<double>()) || scale->get<double>() <= 0)
+    throw InputError({path}, "\"budget_scale\" must be a finite number > 0" + fix);
+  plan.budget_scale = scale->get<double>();
+  return plan;
+}
+
+std::optional<json> parse_done(std::string_view text) {
+  json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object()) return std::nullopt;
+  const auto has = [&](const char* key, bool (json::*is)() const noexcept) {
+    const auto it = j.find(key);
+    return it != j.end() && ((*it).*is)();
+  };
+  for (const char* key : {"seed", "steps_budget", "bc_epochs", "iterations", "env_steps"})
+    if (!has(key, &json::is_number_integer)) return std::nullopt;
+  for (const char* key : {"wall_seconds", "last_success_rate"})
+    if (!has(key, &json::is_number)) return std::nullopt;
+  if (!has("algo", &json::is_string) || !has("resumed", &json::is_boolean)) return std::nullopt;
+  // int fields must fit the int they are read into.
+  for (const char* key : {"seed", "bc_epochs", "iterations"}) {
+    const json& v = j[key];
+    if (v.is_number_unsigned() ? v.get<std::uint64_t>() > INT32_MAX
+                               : (v.get<std::int64_t>() < INT32_MIN || v.get<std::int64_t>() > INT32_MAX))
+      return std::nullopt;
+  }
+  return j;
+}
+
+}  // namespace cg::reproduce

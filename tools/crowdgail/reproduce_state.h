@@ -1,0 +1,30 @@
+#pragma once
+// The state files a `crowdgail reproduce` folder keeps between runs and reads back on a
+// rerun: plan.json (the protocol the folder was started with) and each model's done.json
+// (its training finished). They may have been edited or damaged since, so both are read as
+// outside bytes: every field used is type-checked here, never at its use.
+#include <optional>
+#include <string>
+#include <string_view>
+
+#include <nlohmann/json.hpp>
+
+namespace cg::reproduce {
+
+/// plan.json: what a rerun must match to continue the folder.
+struct Plan {
+  std::string mode;          ///< "quick" or "full".
+  double budget_scale = 1;   ///< > 0, finite.
+};
+
+/// Parses plan.json's text; throws InputError naming `path` unless it is a JSON object with
+/// "mode" ("quick" or "full") and a finite "budget_scale" > 0.
+Plan parse_plan(std::string_view text, const std::string& path);
+
+/// done.json: a JSON object whose "algo" is a string, "seed", "steps_budget", "bc_epochs",
+/// "iterations" and "env_steps" are integers, "wall_seconds" and "last_success_rate" are
+/// numbers and "resumed" is a boolean; std::nullopt for anything else (the model is then
+/// trained again, its done.json rewritten).
+std::optional<nlohmann::json> parse_done(std::string_view text);
+
+}  // namespace cg::reproduce
