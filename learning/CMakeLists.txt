@@ -28,8 +28,8 @@ set(CROWDGAIL_LEARNING_SIMD AUTO CACHE STRING "vector ISA of crowdgail_learning:
 set_property(CACHE CROWDGAIL_LEARNING_SIMD PROPERTY STRINGS AUTO ON AVX512 OFF)
 set(_cg_avx2_flags -mavx2 -mfma)
 # GCC 12 reports false -Wmaybe-uninitialized inside its own avx512fintrin.h when Eigen's
-# AVX-512 packets are inlined; the warning is switched off for those builds only.
-set(_cg_avx512_flags -mavx512f -mavx512dq -mavx512vl -mavx512bw -mavx2 -mfma -Wno-maybe-uninitialized)
+# AVX-512 packets are inlined; the warning is switched off for those GCC builds only.
+set(_cg_avx512_flags -mavx512f -mavx512dq -mavx512vl -mavx512bw -mavx2 -mfma $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
 set(_cg_level baseline)
 if(CROWDGAIL_LEARNING_SIMD STREQUAL "ON")
   set(_cg_level avx2)

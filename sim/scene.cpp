@@ -27,6 +27,11 @@ using Keys = std::span<const std::string_view>;
 /// Largest magnitude (m, s, ...) accepted for any coordinate or length: keeps every
 /// derived quantity (grid cells, areas) far from overflow.
 constexpr double kMaxMagnitude = 1e6;
+/// Limits on valid but hostile scenes (docs/scenes.md, "Limits"), far above any real use: the
+/// shipped scenes have at most 160 control steps of at most 8 substeps and 20 agents.
+constexpr double kMaxEpisodeSteps = 100000;       // control steps: ceil(time_limit / time_step)
+constexpr double kMaxPhysicsSteps = 1000000;      // Box2D steps an episode: control steps * substeps
+constexpr long long kMaxAgents = 10000;           // per scene: explicit + every generator's
 /// Box2D 2.4's b2_maxPolygonVertices.
 constexpr std::size_t kMaxPolygonVertices = 8;
 /// Shortest polygon edge (m): Box2D welds vertices closer than half its linear slop.
@@ -451,7 +456,7 @@ GeneratorDef read_generator(const Reader& r, const toml::table& t, const AgentDe
   read_agent_fields(r, t, g.agent);
   g.agent.group = -1;
 
-  g.num_agents = r.integer(t, "num_agents", g.num_agents, 1, 100000);
+  g.num_agents = r.integer(t, "num_agents", g.num_agents, 1, kMaxAgents);
   g.spawn_margin = r.number(t, "spawn_margin", g.spawn_margin, Sign::NonNegative, "m");
   g.circle_radius = r.number(t, "circle_radius", g.circle_radius, Sign::Positive, "m");
   g.square_width = r.number(t, "square_width", g.square_width, Sign::Positive, "m");
@@ -473,7 +478,7 @@ GeneratorDef read_generator(const Reader& r, const toml::table& t, const AgentDe
       r.fail(node_or(t, "group_spacing"),
              "group_spacing " + fmt(g.group_spacing) + " m would make members of radius " +
                  fmt(g.agent.radius) + " m overlap; allowed: at least 2 * radius = " + fmt(2 * g.agent.radius) + " m");
-    g.num_groups = r.integer(t, "num_groups", 0, 0, 100000);
+    g.num_groups = r.integer(t, "num_groups", 0, 0, kMaxAgents);
     if (g.num_groups > 0 && t.contains("num_agents"))
       r.fail(*t.get("num_agents"), "give either num_agents (people, split into groups) or num_groups, not both");
     if (g.num_groups == 0) {
@@ -551,6 +556,15 @@ Scene parse_table(const Reader& r, const toml::table& root, const std::string& p
     r.fail(*root.get(root.contains("time_limit") ? "time_limit" : "time_step"),
            "time_limit (" + fmt(s.time_limit) + " s) must be at least time_step (" + fmt(s.time_step) + " s)");
   s.substeps = r.integer(root, "substeps", s.substeps, 1, 1000);
+  const double steps = std::ceil(s.time_limit / s.time_step);
+  if (steps > kMaxEpisodeSteps || steps * s.substeps > kMaxPhysicsSteps) {
+    const char* key = root.contains("time_limit") ? "time_limit" : root.contains("time_step") ? "time_step" : "substeps";
+    const auto count = [](double n) { return n < 1e15 ? std::to_string(static_cast<long long>(n)) : fmt(n); };
+    r.fail(*root.get(key), "time_limit / time_step = " + count(steps) + " control steps of " +
+                               std::to_string(s.substeps) + " substeps is too long an episode; allowed: at most " +
+                               count(kMaxEpisodeSteps) + " control steps and " + count(kMaxPhysicsSteps) +
+                               " Box2D steps (control steps * substeps)");
+  }
   s.comfort_distance = r.number(root, "comfort_distance", s.comfort_distance, Sign::NonNegative, "m");
   if (const toml::node* n = root.get("bounds")) s.bounds = read_bounds(r, r.table(*n, "bounds"));
   if (const toml::node* n = root.get("obstacles"))
@@ -574,9 +588,20 @@ Scene parse_table(const Reader& r, const toml::table& root, const std::string& p
     s.agents.back().id = static_cast<int>(s.agents.size()) - 1;
   }
   check_explicit_agents(r, s, agent_tables);
+  long long agents = static_cast<long long>(s.agents.size());
+  if (agents > kMaxAgents)
+    r.fail(*agent_tables[kMaxAgents], "more than " + std::to_string(kMaxAgents) + " agents; allowed: at most " +
+                                          std::to_string(kMaxAgents) + " per scene");
   if (const toml::node* n = root.get("generators"))
-    for (const toml::table* t : r.tables(*n, "generators"))
+    for (const toml::table* t : r.tables(*n, "generators")) {
       s.generators.push_back(read_generator(r, *t, defaults, defaults_set));
+      const GeneratorDef& g = s.generators.back();
+      agents += g.num_groups > 0 ? static_cast<long long>(g.num_groups) * g.group_size_max : g.num_agents;
+      if (agents > kMaxAgents)
+        r.fail(node_or(*t, g.num_groups > 0 ? "num_groups" : "num_agents"),
+               "the scene would have up to " + std::to_string(agents) + " agents; allowed: at most " +
+                   std::to_string(kMaxAgents) + " per scene (explicit agents and every generator's)");
+    }
   if (s.agents.empty() && s.generators.empty())
     throw InputError({path, 1, 1}, "the scene has no agents; add [[agents]] or [[generators]] tables");
   return s;

@@ -27,6 +27,9 @@ constexpr std::array<std::string_view, kNumCols> kColNames = {
     "episode", "agent", "step", "t", "x", "y", "vx", "vy", "goal_x", "goal_y", "radius", "group"};
 constexpr int kNumRequired = kGroup;  // every column but `group` is required.
 constexpr std::string_view kRequiredList = "episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius";
+/// Columns a header may have (ours and other tools' ignored ones): far above any real file,
+/// so a line of a million fields is refused at the header (docs/reliability.md, "Limits").
+constexpr std::size_t kMaxColumns = 1024;
 
 /// A field of a line: its text (trimmed of blanks) and 1-based column of its first byte.
 struct Field {
@@ -159,6 +162,9 @@ TrajectorySet Parser::run() {
   std::vector<Field> fields;
   split_fields(line, fields);
   const int header_line = line_no_;
+  if (fields.size() > kMaxColumns)
+    fail(header_line, fields[kMaxColumns].column, "the header has " + std::to_string(fields.size()) +
+                                                      " columns; allowed: at most " + std::to_string(kMaxColumns));
   const int num_fields = static_cast<int>(fields.size());
   std::array<int, kNumCols> index;
   index.fill(-1);

@@ -31,6 +31,18 @@ TEST_CASE("AtomicFile leaves nothing behind unless committed") {
   cg::write_file_atomic(target, "hello");
   CHECK(cg::read_file(target) == "hello");
   CHECK_THROWS_AS(cg::read_file((dir / "missing").string()), cg::InputError);
+  // A file over the limit is refused before it is read: sparse, so 10 GB costs no disk.
+  const std::string big = (dir / "big.csv").string();
+  { std::ofstream(big, std::ios::binary); }
+  fs::resize_file(big, 10'000'000'000ull);
+  try {
+    cg::read_file(big);
+    FAIL("read a 10 GB file");
+  } catch (const cg::InputError& e) {
+    CHECK(std::string(e.what()) == big + ": file of 10000000000 bytes is too large; allowed: at most 1073741824 bytes");
+  }
+  CHECK_THROWS_WITH(cg::read_file(target, 4), (target + ": file of 5 bytes is too large; allowed: at most 4 bytes").c_str());
+  CHECK(cg::read_file(target, 5) == "hello");
   fs::remove_all(dir);
 }
 

@@ -82,6 +82,21 @@ TEST_CASE("reader: FILE:LINE:COLUMN errors") {
   CHECK_THROWS_AS(cg::eth_ucy_files(kData + "missing_folder"), cg::InputError);
 }
 
+TEST_CASE("reader: ids and coordinates beyond the limits are refused at their field") {
+  const auto parse_error = [](const std::string& text) {
+    try {
+      cg::parse_eth_ucy(text, "x.txt");
+    } catch (const cg::InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  CHECK(parse_error("0 1 0 0\n1e300 2 1 1\n") == "x.txt:2:1: frame_id '1e300' is out of range; allowed: -1e+09 to 1e+09");
+  CHECK(parse_error("10\t-2e9\t0\t0\n") == "x.txt:1:4: ped_id '-2e9' is out of range; allowed: -1e+09 to 1e+09");
+  CHECK(parse_error("10 1 0 1e7\n") == "x.txt:1:8: y '1e7' is out of range; allowed: -1e+06 to 1e+06");
+  CHECK(parse_error("1000000000 1 -1e6 1e6\n") == "");
+}
+
 TEST_CASE("importer: one episode per file") {
   const auto r = cg::import_eth_ucy({cg::read_eth_ucy(kData + "small.txt")}, {});
   REQUIRE(r.episodes.size() == 1);

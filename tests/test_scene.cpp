@@ -287,6 +287,29 @@ TEST_CASE("more invalid input, inline") {
   CHECK(parse_error("[[generators]]\nradius = 0.3\n").rfind("t.toml:1:1: missing required key 'kind' in [[generators]]", 0) == 0);
 }
 
+TEST_CASE("hostile but valid scenes stop at a named limit before any work") {
+  const auto agent = std::string("\n[[agents]]\nstart = [0, 0]\ngoal = [1, 0]\n");
+  // 1e12 s would be 4e12 control steps; 1e6 substeps is out of range of its own.
+  CHECK(parse_error("time_limit = 1e12" + agent) == "t.toml:1:14: time_limit = 1e+12 is too large; allowed magnitude is at most 1e+06");
+  CHECK(parse_error("time_limit = 1e6" + agent)
+            .rfind("t.toml:1:14: time_limit / time_step = 4000000 control steps of 4 substeps is too long an episode; "
+                   "allowed: at most 100000 control steps and 1000000 Box2D steps",
+                   0) == 0);
+  CHECK(parse_error("time_step = 1e-6\ntime_limit = 1" + agent).rfind("t.toml:2:14: time_limit / time_step = 1000000 control steps", 0) == 0);
+  CHECK(parse_error("time_limit = 25000\nsubsteps = 1000" + agent)
+            .rfind("t.toml:1:14: time_limit / time_step = 100000 control steps of 1000 substeps is too long", 0) == 0);
+  CHECK(parse_error("time_limit = 25000" + agent) == "");  // 100000 steps of 4 substeps: allowed
+  CHECK(parse_error("substeps = 1000000" + agent).rfind("t.toml:1:12: substeps = 1000000 is out of range; allowed: 1 to 1000", 0) == 0);
+  // Agents: a billion in one generator, or 10001 over two.
+  CHECK(parse_error("[[generators]]\nkind = 'circle_crossing'\nnum_agents = 1000000000\n")
+            .rfind("t.toml:3:14: num_agents = 1000000000 is out of range; allowed: 1 to 10000", 0) == 0);
+  CHECK(parse_error("[[generators]]\nkind = 'circle_crossing'\nnum_agents = 6000\n"
+                    "[[generators]]\nkind = 'square_crossing'\nnum_agents = 4001\n")
+            .rfind("t.toml:6:14: the scene would have up to 10001 agents; allowed: at most 10000 per scene", 0) == 0);
+  CHECK(parse_error("[[generators]]\nkind = 'group_crossing'\nnum_groups = 5000\ngroup_size_min = 1\ngroup_size_max = 3\n")
+            .rfind("t.toml:3:14: the scene would have up to 15000 agents", 0) == 0);
+}
+
 TEST_CASE("numpy's legacy random_sample, bit for bit") {
   std::mt19937 g(1000);
   CHECK(g() == 2807145907u);

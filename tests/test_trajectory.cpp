@@ -218,6 +218,13 @@ TEST_CASE("every malformed CSV class is reported at its exact line and column") 
   CHECK_THROWS_AS(cg::read_trajectory_csv("/nonexistent/dir/t.csv"), cg::InputError);
 }
 
+TEST_CASE("a header of a million columns is refused at the limit") {
+  std::string header = kHeader;
+  for (int i = 0; i < 1000000; ++i) header += ",c";
+  CHECK(error_of(header + "\n") == "t.csv:1:" + std::to_string(kHeader.size() + 2 + 2 * (1024 - 11)) +
+                                        ": the header has 1000011 columns; allowed: at most 1024");
+}
+
 TEST_CASE("garbage bytes never crash the reader: it parses or throws InputError") {
   const std::string valid = cg::read_file(std::string(CROWDGAIL_TESTS_DIR) + "/data/traj/known_events.csv");
   std::mt19937_64 rng(20240601);

@@ -138,7 +138,9 @@ void save_checkpoint(const std::string& path, const Checkpoint& ckpt) {
 }
 
 Checkpoint load_checkpoint(const std::string& path) {
-  const std::string bytes = read_file(path);
+  // The largest network the config allows (8 layers of 4096) with its optimiser state is
+  // about 4 GiB; a larger file is not a checkpoint of this program.
+  const std::string bytes = read_file(path, std::uintmax_t{16} << 30);
   const SourcePos where{path, 0, 0};
   if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)
     throw InputError(where, "not a crowdgail checkpoint (bad magic); expected a file written by crowdgail train");

@@ -47,7 +47,13 @@ std::vector<Field> split_fields(std::string_view line) {
   return out;
 }
 
-double parse_number(const Field& f, const char* name, const std::string& path, int line) {
+/// Limits on valid but hostile files (docs/evaluation.md, "Limits"): ETH/UCY's frame and
+/// pedestrian ids are below 20,000 and its coordinates within 30 m. Frame ids up to 1e9 keep
+/// every step count (frame difference / 10) an int.
+constexpr double kMaxId = 1e9;
+constexpr double kMaxCoordinate = 1e6;  // m, as scenes (docs/scenes.md)
+
+double parse_number(const Field& f, const char* name, const std::string& path, int line, double max_abs) {
   double v = 0.0;
   const char* first = f.text.data();
   const char* last = first + f.text.size();
@@ -60,6 +66,9 @@ double parse_number(const Field& f, const char* name, const std::string& path, i
   if (!std::isfinite(v))
     throw InputError({path, line, f.column},
                      std::string(name) + " '" + std::string(f.text) + "' is not finite; only finite numbers are allowed");
+  if (std::abs(v) > max_abs)
+    throw InputError({path, line, f.column}, std::string(name) + " '" + std::string(f.text) +
+                                                 "' is out of range; allowed: -" + fmt(max_abs) + " to " + fmt(max_abs));
   return v;
 }
 
@@ -157,10 +166,10 @@ EthUcyFile parse_eth_ucy(std::string_view text, const std::string& path) {
                            "; each line is `frame_id ped_id x y` separated by tabs or spaces");
     EthUcyRow r;
     r.line = line_no;
-    r.frame = parse_number(fields[0], "frame_id", path, line_no);
-    r.ped = parse_number(fields[1], "ped_id", path, line_no);
-    r.position.x = parse_number(fields[2], "x", path, line_no);
-    r.position.y = parse_number(fields[3], "y", path, line_no);
+    r.frame = parse_number(fields[0], "frame_id", path, line_no, kMaxId);
+    r.ped = parse_number(fields[1], "ped_id", path, line_no, kMaxId);
+    r.position.x = parse_number(fields[2], "x", path, line_no, kMaxCoordinate);
+    r.position.y = parse_number(fields[3], "y", path, line_no, kMaxCoordinate);
     const auto [it, inserted] = seen.emplace(std::make_pair(r.frame, r.ped), line_no);
     if (!inserted)
       throw InputError({path, line_no, fields[1].column},

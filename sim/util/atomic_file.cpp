@@ -49,13 +49,27 @@ void write_file_atomic(const std::string& path, std::string_view content) {
   f.commit();
 }
 
-std::string read_file(const std::string& path) {
+std::string read_file(const std::string& path, std::uintmax_t max_bytes) {
+  const auto too_big = [&](const std::string& size) {
+    return InputError({path, 0, 0}, "file of " + size + " bytes is too large; allowed: at most " +
+                                        std::to_string(max_bytes) + " bytes");
+  };
+  std::error_code ec;
+  if (std::filesystem::is_regular_file(path, ec)) {
+    const std::uintmax_t size = std::filesystem::file_size(path, ec);
+    if (!ec && size > max_bytes) throw too_big(std::to_string(size));
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError({path, 0, 0}, std::string("cannot open file: ") + std::strerror(errno));
-  std::ostringstream ss;
-  ss << in.rdbuf();
+  // Read in blocks, so a pipe or a file that grows is stopped at the limit too.
+  std::string out;
+  char block[1 << 16];
+  while (in.read(block, sizeof block) || in.gcount() > 0) {
+    if (out.size() + static_cast<std::uintmax_t>(in.gcount()) > max_bytes) throw too_big("more than " + std::to_string(max_bytes));
+    out.append(block, static_cast<std::size_t>(in.gcount()));
+  }
   if (in.bad()) throw InputError({path, 0, 0}, "read error");
-  return ss.str();
+  return out;
 }
 
 }  // namespace cg

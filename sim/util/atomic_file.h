@@ -1,6 +1,7 @@
 #pragma once
 // Output files are written to a temporary file beside the target and renamed into place
 // on commit(), so a failed or interrupted run never leaves a partial file.
+#include <cstdint>
 #include <fstream>
 #include <string>
 #include <string_view>
@@ -31,7 +32,12 @@ class AtomicFile {
 
 /// Writes `content` to `path` atomically.
 void write_file_atomic(const std::string& path, std::string_view content);
-/// Reads a whole file; throws InputError naming the file when it cannot be read.
-std::string read_file(const std::string& path);
+/// Largest input file read_file accepts by default: 1 GiB, far above any real scene, CSV or
+/// dataset (the largest shipped input is under 1 MiB) and below 2^31 lines, which the text
+/// readers count in an int (docs/reliability.md, "Limits").
+inline constexpr std::uintmax_t kMaxInputBytes = std::uintmax_t{1} << 30;
+/// Reads a whole file; throws InputError naming the file when it cannot be read or holds
+/// more than `max_bytes` (checked before reading).
+std::string read_file(const std::string& path, std::uintmax_t max_bytes = kMaxInputBytes);
 
 }  // namespace cg
