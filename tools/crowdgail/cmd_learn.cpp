@@ -1,6 +1,7 @@
 // `crowdgail train` and `crowdgail rollout`: the learner (learning/trainer.h, learning/rollout.h).
 #include <csignal>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <thread>
@@ -59,6 +60,14 @@ void add_train(CLI::App& app) {
     if (seed->count() > 0 || a->config.empty()) r.config.seed = a->seed;
     r.threads = a->threads;
     r.resume = a->resume;
+    // Killed before its first checkpoint, a run has nothing to resume: "rerun the same
+    // command with --resume" still works, from the start.
+    std::error_code ec;
+    if (r.resume && !std::filesystem::is_regular_file(std::filesystem::path(a->out) / "state.ckpt", ec)) {
+      std::fprintf(stderr, "crowdgail train --resume: %s has no checkpoint yet (the run stopped before its first); "
+                           "training from the start\n", a->out.c_str());
+      r.resume = false;
+    }
     r.steps_override = a->steps;
     r.progress = !a->quiet;
     std::signal(SIGINT, on_sigint);
