@@ -602,6 +602,23 @@ TEST_CASE("checkpoints round-trip bit-exactly and reject truncated, corrupt or m
   std::string newer = bytes;
   newer[8] = 2;
   expect_error(newer, "version 2");
+  // A well-formed file (checksum right) whose array claims 2^40 values: refused before allocating.
+  {
+    std::string huge("CGNNCKPT", 8);
+    const auto put = [&](std::uint64_t v, int n) {
+      for (int k = 0; k < n; ++k) huge.push_back(static_cast<char>((v >> (8 * k)) & 0xff));
+    };
+    put(1, 4);         // version
+    put(0, 4);         // header entries
+    put(1, 4);         // arrays
+    put(1, 4);         // name length
+    huge += "w";
+    put(1ull << 40, 8);  // count
+    std::uint64_t h = 1469598103934665603ull;  // FNV-1a 64, as the writer
+    for (unsigned char c : huge) h = (h ^ c) * 1099511628211ull;
+    put(h, 8);
+    expect_error(huge, "array 'w' longer than the file");
+  }
   CHECK_THROWS_AS(load_checkpoint(temp_path("missing.ckpt")), cg::InputError);
 
   ActorCriticDef other = def;

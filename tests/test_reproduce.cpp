@@ -7,6 +7,10 @@
 
 #include "cli_util.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -217,6 +221,25 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   // Another budget in the same folder is refused (it would mix two protocols).
   CHECK(run_cli("reproduce --out " + kOut.string() + " --quick --budget-scale 0.02 --threads 2 --quiet", log) == 2);
   CHECK(slurp(log).find("plan.json") != std::string::npos);
+
+  // A damaged plan.json is named, not read as another protocol.
+  const std::string plan_text = slurp(kOut / "plan.json");
+  { std::ofstream(kOut / "plan.json", std::ios::trunc) << "{\"mode\": 5}\n"; }
+  CHECK(run_cli(kArgs, log) == 2);
+  CHECK(slurp(log).find((kOut / "plan.json").string() + ": \"mode\" must be \"quick\" or \"full\"") != std::string::npos);
+  { std::ofstream(kOut / "plan.json", std::ios::trunc) << plan_text; }
+
+  // A second run on the folder while one holds its lock stops before touching anything.
+  {
+    const int fd = ::open((kOut / ".lock").c_str(), O_RDWR | O_CREAT, 0644);
+    REQUIRE(fd >= 0);
+    REQUIRE(::flock(fd, LOCK_EX | LOCK_NB) == 0);
+    before = mtimes(kOut);
+    CHECK(run_cli(kArgs, log) == 2);
+    CHECK(slurp(log).find((kOut / ".lock").string() + ": another crowdgail reproduce (pid ") != std::string::npos);
+    CHECK(mtimes(kOut) == before);
+    ::close(fd);
+  }
   fs::remove_all(kOut);
 }
 

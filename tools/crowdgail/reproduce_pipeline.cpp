@@ -965,6 +965,7 @@ bool run(const Options& options) {
   std::error_code ec;
   fs::create_directories(options.out, ec);
   if (ec) throw InputError({options.out}, "cannot create the output folder: " + ec.message());
+  const FolderLock lock(options.out);  // one run per folder at a time
 
   Run run(options);
   run.scene_path = copy_scene(run, scene_src);

@@ -27,4 +27,18 @@ Plan parse_plan(std::string_view text, const std::string& path);
 /// trained again, its done.json rewritten).
 std::optional<nlohmann::json> parse_done(std::string_view text);
 
+/// Holds DIR/.lock (flock, exclusive) while a run writes into DIR; the kernel releases it when
+/// the process ends, however (SIGKILL included), so a stale lock never blocks a rerun. A second
+/// run on the same folder throws InputError naming the lock file and the holder's pid.
+class FolderLock {
+ public:
+  explicit FolderLock(const std::string& dir);
+  ~FolderLock();
+  FolderLock(const FolderLock&) = delete;
+  FolderLock& operator=(const FolderLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
 }  // namespace cg::reproduce
