@@ -45,16 +45,7 @@ template <class S> void Adam<S>::load(const Checkpoint& ckpt, const std::string&
   t_ = static_cast<long>(t(0));
 }
 
-template <class S> double clip_grad_norm(Eigen::Ref<Vec<S>> grads, double max_norm) {
-  const double norm = std::sqrt(grads.template cast<double>().squaredNorm());
-  const double coef = max_norm / (norm + 1e-6);
-  if (coef < 1.0) grads *= static_cast<S>(coef);
-  return norm;
-}
-
 template class Adam<float>;
 template class Adam<double>;
-template double clip_grad_norm<float>(Eigen::Ref<Vec<float>>, double);
-template double clip_grad_norm<double>(Eigen::Ref<Vec<double>>, double);
 
 }  // namespace cg::nn

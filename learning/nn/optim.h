@@ -1,6 +1,7 @@
 #pragma once
 // Optimisation on a model's flat parameter vector: Adam (Kingma & Ba 2015, with PyTorch's
 // defaults and update order) and global gradient-norm clipping.
+#include <cmath>
 #include <string>
 
 #include "learning/nn/checkpoint.h"
@@ -39,6 +40,13 @@ template <class S> class Adam {
 
 /// Scales `grads` so that ‖grads‖₂ ≤ max_norm (as torch.nn.utils.clip_grad_norm_: factor
 /// max_norm / (‖g‖ + 1e-6) when below 1). Returns the norm before clipping.
-template <class S> double clip_grad_norm(Eigen::Ref<Vec<S>> grads, double max_norm);
+/// Defined here, not instantiated in optim.cpp: clang 14 mangles the Eigen::Ref default
+/// stride argument differently across translation units (an undefined reference at link).
+template <class S> double clip_grad_norm(Eigen::Ref<Vec<S>> grads, double max_norm) {
+  const double norm = std::sqrt(grads.template cast<double>().squaredNorm());
+  const double coef = max_norm / (norm + 1e-6);
+  if (coef < 1.0) grads *= static_cast<S>(coef);
+  return norm;
+}
 
 }  // namespace cg::nn
