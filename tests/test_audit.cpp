@@ -129,7 +129,8 @@ TEST_CASE("agent-box, agent-segment and agent-polygon distances equal analytic o
   for (const auto& [name, ob, tolerance, inside_tolerance] :
        {std::tuple{"box", b, 1e-9, 1e-9}, std::tuple{"segment", s, 1e-9, 1e-9},
         std::tuple{"polygon", pentagon, 1e-9, 1e-9}}) {
-    CAPTURE(name);
+    const char* const obstacle_kind = name;  // clang 14 cannot capture a structured binding
+    CAPTURE(obstacle_kind);
     const std::vector<cg::Obstacle> obstacles = {ob};
     cg::ComfortAudit audit(obstacles);
     audit.set_comfort_override(100.0);

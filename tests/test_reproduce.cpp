@@ -200,7 +200,8 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   for (const auto& [path, t] : before) {
     if (path.find("models/") == 0 || path.find("eval/") == 0 || path.find("demos/") == 0 ||
         path.find("eth_ucy/") == 0 || path.find(".png") != std::string::npos) {
-      CAPTURE(path);
+      const std::string& file = path;  // clang 14 cannot capture a structured binding
+      CAPTURE(file);
       CHECK(after.at(path) == t);
     }
   }

@@ -344,7 +344,8 @@ TEST_CASE("crowdnav_circle_crossing reproduces every CrowdNav reference case bit
   REQUIRE(by_seed.size() == 20);
   int agents_checked = 0;
   for (const auto& [seed, expected] : by_seed) {
-    CAPTURE(seed);
+    const int case_seed = seed;  // clang 14 cannot capture a structured binding
+    CAPTURE(case_seed);
     const auto agents = cg::resolve_agents(scene, static_cast<std::uint64_t>(seed));
     REQUIRE(agents.size() == expected.size());
     for (const auto& row : expected) {
