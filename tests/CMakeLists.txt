@@ -2,6 +2,7 @@
 # The shared doctest main lives in doctest_main.cpp.
 add_library(crowdgail_doctest_main STATIC doctest_main.cpp)
 target_link_libraries(crowdgail_doctest_main PUBLIC doctest::doctest)
+add_subdirectory(fuzz)
 file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(src ${TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
@@ -25,3 +26,6 @@ target_link_libraries(test_reproduce PRIVATE crowdgail_reproduce)
 # The shipped ETH/UCY files are byte for byte the ones assets/eth_ucy/SOURCE.md describes.
 add_test(NAME eth_ucy_checksums
          COMMAND ${CMAKE_COMMAND} -DDIR=${CROWDGAIL_ASSETS_DIR}/eth_ucy -P ${CMAKE_CURRENT_SOURCE_DIR}/check_sha256sums.cmake)
+
+# The fuzz corpora and regression inputs, replayed through the fuzz targets' bodies.
+target_link_libraries(test_fuzz_replay PRIVATE crowdgail_fuzz_targets)

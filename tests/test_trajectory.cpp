@@ -218,6 +218,18 @@ TEST_CASE("every malformed CSV class is reported at its exact line and column") 
   CHECK_THROWS_AS(cg::read_trajectory_csv("/nonexistent/dir/t.csv"), cg::InputError);
 }
 
+TEST_CASE("a header of too many columns is refused at the limit") {
+  // A million columns: the line is past sim/util/csv.h's line limit before it is split.
+  std::string huge = kHeader;
+  for (int i = 0; i < 1000000; ++i) huge += ",c";
+  CHECK(error_of(huge + "\n") == "t.csv:1:1048577: line is 2000051 bytes long; at most 1048576 are allowed");
+  // 2000 columns fit the line limit; the header's own limit refuses them at column 1025.
+  std::string wide = kHeader;
+  for (int i = 0; i < 2000 - 11; ++i) wide += ",c";
+  CHECK(error_of(wide + "\n") == "t.csv:1:" + std::to_string(kHeader.size() + 2 + 2 * (1024 - 11)) +
+                                      ": the header has 2000 columns; allowed: at most 1024");
+}
+
 TEST_CASE("garbage bytes never crash the reader: it parses or throws InputError") {
   const std::string valid = cg::read_file(std::string(CROWDGAIL_TESTS_DIR) + "/data/traj/known_events.csv");
   std::mt19937_64 rng(20240601);

@@ -7,9 +7,19 @@
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
 #include "tools/reproduce/command_line.h"
+#include "tools/reproduce/folder_state.h"
 #include "tools/reproduce/stages.h"
 
 namespace cg::reproduce {
+namespace {
+
+/// done.json with every field checked (folder_state.h); nullopt: train the model again.
+std::optional<json> read_done(const fs::path& p) {
+  const auto text = read_text(p);
+  return text ? parse_done(*text) : std::nullopt;
+}
+
+}  // namespace
 
 std::string model_dir(const Run& run, const std::string& algo, int seed) {
   return run.path("models/" + algo + "/seed_" + std::to_string(seed));
@@ -55,7 +65,7 @@ void train_model(Run& run, const Variant& v, int seed) {
   stage(
       run, name,
       [&] {
-        const auto j = read_json(done);
+        const auto j = read_done(done);
         if (!j || j->value("steps_budget", -2L) != r.steps_override || j->value("bc_epochs", -2) != r.config.bc_epochs)
           return false;
         try {
@@ -89,7 +99,7 @@ void train_model(Run& run, const Variant& v, int seed) {
                {"resumed", r.resume}};
         write_file_atomic(done.string(), j.dump(2) + "\n");
       });
-  if (auto j = read_json(done)) run.training.push_back(*j);
+  if (auto j = read_done(done)) run.training.push_back(*j);
 }
 
 }  // namespace cg::reproduce

@@ -88,7 +88,9 @@ void Timings::ran(const std::string& stage, double seconds) {
 
 double Timings::seconds(const std::string& stage) const {
   auto it = stages_.find(stage);
-  return it == stages_.end() || !it->is_object() ? std::nan("") : it->value("seconds", std::nan(""));
+  if (it == stages_.end() || !it->is_object()) return std::nan("");
+  const auto s = it->find("seconds");  // timings.json may have been edited: check the type
+  return s != it->end() && s->is_number() ? s->get<double>() : std::nan("");
 }
 
 std::string Timings::status(const std::string& stage) const {
