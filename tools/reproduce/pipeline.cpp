@@ -7,6 +7,7 @@
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
 #include "tools/reproduce/command_line.h"
+#include "tools/reproduce/folder_state.h"
 #include "tools/reproduce/stages.h"
 
 namespace cg::reproduce {
@@ -16,11 +17,11 @@ namespace {
 void write_plan(Run& run) {
   const fs::path p = run.dir / "plan.json";
   const std::string mode = run.opt.quick ? "quick" : "full";
-  if (auto old = read_json(p)) {
-    const bool same = old->value("mode", "") == mode && old->value("budget_scale", -1.0) == run.opt.budget_scale;
-    if (!same)
-      throw InputError({p.string()}, "this folder holds a " + old->value("mode", std::string("?")) +
-                                         " run with budget scale " + old->value("budget_scale", json(0)).dump() +
+  if (const auto text = read_text(p)) {
+    const Plan old = parse_plan(*text, p.string());  // type-checked: the file may have been edited
+    if (old.mode != mode || old.budget_scale != run.opt.budget_scale)
+      throw InputError({p.string()}, "this folder holds a " + old.mode + " run with budget scale " +
+                                         json(old.budget_scale).dump() +
                                          "; resume it with the same flags or give another --out");
   }
   json j{{"mode", mode},
@@ -77,6 +78,7 @@ bool run(const Options& options) {
   std::error_code ec;
   fs::create_directories(options.out, ec);
   if (ec) throw InputError({options.out}, "cannot create the output folder: " + ec.message());
+  const FolderLock lock(options.out);  // one run per folder at a time
 
   Run run(options);
   run.scene_path = copy_scene(run, scene_src);
