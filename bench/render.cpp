@@ -5,12 +5,13 @@
 //   frame_video  frames_per_s  the same frames encoded into an H.264 MP4
 //   strip_png    seconds       one 5-frame 2500x500 Figure 6 strip drawn and written
 // The episode is scenes/circle_crossing.toml seed 0: ORCA is the expert, social force the
-// "agent". Usage: render [FRAMES [CASE]]. Targets (issue 5): >= 158 PNG frames/s, >= 107 video frames/s, <= 0.042 s/strip.
+// "agent". Usage: render [FRAMES [CASE]]. Targets (issue 5): >= 158 PNG frames/s, >= 107 video frames/s, <= 0.042
+// s/strip.
 #include <chrono>
-#include <ctime>
-#include <cstdlib>
-#include <exception>
 #include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <exception>
 #include <filesystem>
 #include <string>
 #include <vector>

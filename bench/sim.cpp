@@ -58,7 +58,7 @@ std::vector<cg::AgentDef> grid_crowd(int n, std::uint32_t seed) {
 
 struct Measure {
   double agent_steps_per_s = 0;
-  double step_latency_us = 0;   ///< mean wall time of one control step (all agents)
+  double step_latency_us = 0;  ///< mean wall time of one control step (all agents)
   double p99_latency_us = 0;
 };
 
@@ -95,7 +95,8 @@ Measure run(const cg::Scene& scene, const std::vector<std::vector<cg::AgentDef>>
 }
 
 void print(const char* c, const char* metric, double value, const char* unit, int agents, bool audit) {
-  std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"%s\",\"value\":%.6g,\"unit\":\"%s\",\"agents\":%d,\"audit\":%s,\"clock\":\"thread_cpu\"}\n",
+  std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"%s\",\"value\":%.6g,\"unit\":\"%s\",\"agents\":%d,"
+              "\"audit\":%s,\"clock\":\"thread_cpu\"}\n",
               c, metric, value, unit, agents, audit ? "true" : "false");
   std::fflush(stdout);
 }

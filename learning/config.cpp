@@ -22,9 +22,8 @@ namespace {
 
 const std::vector<std::pair<Algo, std::string>>& algo_table() {
   static const std::vector<std::pair<Algo, std::string>> t = {
-      {Algo::GailTrpo, "gail-trpo"},   {Algo::GailPpo, "gail-ppo"},
-      {Algo::GailPpoPadding, "gail-ppo-padding"}, {Algo::MemoryGail, "memorygail"},
-      {Algo::CrowdGail, "crowdgail"}, {Algo::Bc, "bc"}};
+      {Algo::GailTrpo, "gail-trpo"},    {Algo::GailPpo, "gail-ppo"},    {Algo::GailPpoPadding, "gail-ppo-padding"},
+      {Algo::MemoryGail, "memorygail"}, {Algo::CrowdGail, "crowdgail"}, {Algo::Bc, "bc"}};
   return t;
 }
 
@@ -129,7 +128,10 @@ Field choice(const char* sec, const char* key, E* p, const std::vector<std::pair
             if (!n.is_string()) throw InputError(at, std::string(key) + " must be a string; allowed: " + allowed);
             const std::string s = n.as_string()->get();
             for (const auto& [e, name] : table)
-              if (name == s) { *p = e; return; }
+              if (name == s) {
+                *p = e;
+                return;
+              }
             throw InputError(at, "unknown " + std::string(key) + " '" + s + "'; allowed: " + allowed);
           },
           [=, &table] {
@@ -260,9 +262,18 @@ ObsSpec TrainConfig::obs_spec() const {
     case Algo::GailTrpo:
     case Algo::GailPpo: s.stage = 1; break;
     case Algo::GailPpoPadding: s.stage = 2; break;
-    case Algo::MemoryGail: s.stage = 2; s.recurrent = true; break;
-    case Algo::CrowdGail: s.stage = 3; s.recurrent = true; break;
-    case Algo::Bc: s.stage = 2; s.recurrent = true; break;
+    case Algo::MemoryGail:
+      s.stage = 2;
+      s.recurrent = true;
+      break;
+    case Algo::CrowdGail:
+      s.stage = 3;
+      s.recurrent = true;
+      break;
+    case Algo::Bc:
+      s.stage = 2;
+      s.recurrent = true;
+      break;
   }
   return s;
 }
@@ -306,8 +317,8 @@ void apply_config_text(const std::string& text, const std::string& path, TrainCo
   for (auto&& [skey, snode] : root) {
     const std::string sname(skey.str());
     if (std::find(sections.begin(), sections.end(), sname) == sections.end()) {
-      throw InputError(pos_of(path, skey.source()),
-                       "unknown section [" + sname + "]; did you mean [" + std::string(closest(sname, sections)) + "]?");
+      throw InputError(pos_of(path, skey.source()), "unknown section [" + sname + "]; did you mean [" +
+                                                        std::string(closest(sname, sections)) + "]?");
     }
     const toml::table* t = snode.as_table();
     if (!t) throw InputError(pos_of(path, snode.source()), "[" + sname + "] must be a table");
@@ -316,13 +327,13 @@ void apply_config_text(const std::string& text, const std::string& path, TrainCo
       if (f.section == sname) keys.push_back(f.key);
     for (auto&& [k, v] : *t) {
       const std::string kname(k.str());
-      auto it = std::find_if(all.begin(), all.end(),
-                             [&](const Field& f) { return f.section == sname && f.key == kname; });
+      auto it =
+          std::find_if(all.begin(), all.end(), [&](const Field& f) { return f.section == sname && f.key == kname; });
       if (it == all.end()) {
         std::string allowed;
         for (const auto& key : keys) allowed += (allowed.empty() ? "" : ", ") + key;
-        throw InputError(pos_of(path, k.source()), "unknown key '" + kname + "' in [" + sname +
-                                                       "]; did you mean '" + std::string(closest(kname, keys)) +
+        throw InputError(pos_of(path, k.source()), "unknown key '" + kname + "' in [" + sname + "]; did you mean '" +
+                                                       std::string(closest(kname, keys)) +
                                                        "'? allowed keys: " + allowed);
       }
       it->read(v, pos_of(path, v.source()));
@@ -339,9 +350,7 @@ void apply_config_text(const std::string& text, const std::string& path, TrainCo
   cfg = work;
 }
 
-void apply_config_file(const std::string& path, TrainConfig& cfg) {
-  apply_config_text(read_file(path), path, cfg);
-}
+void apply_config_file(const std::string& path, TrainConfig& cfg) { apply_config_text(read_file(path), path, cfg); }
 
 std::string to_toml(const TrainConfig& cfg) {
   TrainConfig copy = cfg;

@@ -30,26 +30,26 @@ enum class RewardKind {
 struct TrainConfig {
   Algo algo = Algo::MemoryGail;
   std::uint64_t seed = 1;
-  long total_steps = 300000;    ///< env (agent-)steps to collect in all.
-  int steps_per_iter = 2048;    ///< agent-steps collected per iteration (at least).
-  int threads = 1;              ///< rollout threads; results do not depend on it.
-  int checkpoint_every = 10;    ///< iterations between checkpoints.
+  long total_steps = 300000;  ///< env (agent-)steps to collect in all.
+  int steps_per_iter = 2048;  ///< agent-steps collected per iteration (at least).
+  int threads = 1;            ///< rollout threads; results do not depend on it.
+  int checkpoint_every = 10;  ///< iterations between checkpoints.
 
   // Observation (learning/observation.h); stage and recurrence follow from `algo`.
-  int window = 5;               ///< n of the paper's xi[t-5:t].
-  int neighbours = 4;           ///< K, CrowdGAIL only.
-  bool goal_relative = true;    ///< our variant; false = the paper's absolute <t, x, y, xg, yg>.
-  bool time = true;             ///< keep t in the tuples (false: 0 in its place).
-  bool goal_frame = true;       ///< agent-centric frame, x toward the goal (needs goal_relative;
-                                ///< docs/learning.md, "Observations", measures it).
+  int window = 5;                   ///< n of the paper's xi[t-5:t].
+  int neighbours = 4;               ///< K, CrowdGAIL only.
+  bool goal_relative = true;        ///< our variant; false = the paper's absolute <t, x, y, xg, yg>.
+  bool time = true;                 ///< keep t in the tuples (false: 0 in its place).
+  bool goal_frame = true;           ///< agent-centric frame, x toward the goal (needs goal_relative;
+                                    ///< docs/learning.md, "Observations", measures it).
   bool neighbour_velocity = false;  ///< CrowdGAIL also sees the neighbours' velocities.
 
   // Networks.
   std::vector<int> policy_hidden{64, 64};
-  int lstm_hidden = 64;          ///< MemoryGAIL / CrowdGAIL policy LSTM.
+  int lstm_hidden = 64;  ///< MemoryGAIL / CrowdGAIL policy LSTM.
   std::vector<int> disc_hidden{100, 100};
-  int disc_lstm_hidden = 0;      ///< 0: the discriminator sees the flattened window.
-  double init_log_std = -1.0;    ///< initial log sigma of the action noise.
+  int disc_lstm_hidden = 0;    ///< 0: the discriminator sees the flattened window.
+  double init_log_std = -1.0;  ///< initial log sigma of the action noise.
 
   // PPO (Schulman et al. 2017; Stable-Baselines3 / OpenAI baselines defaults).
   double gamma = 0.99, gae_lambda = 0.95, clip = 0.2;  ///< gamma < 1: DAC's absorbing value is r / (1 - gamma).
@@ -80,16 +80,16 @@ struct TrainConfig {
 
   // Discriminator (Eq. 4.1; Ho & Ermon 2016, gradient penalty of Gulrajani et al. 2017).
   double disc_lr = 3e-4, gp_lambda = 1.0;
-  int disc_updates = 2;            ///< passes over each iteration's policy samples.
-  int disc_batch = 128;            ///< policy samples (and as many expert ones) per step.
+  int disc_updates = 2;  ///< passes over each iteration's policy samples.
+  int disc_batch = 128;  ///< policy samples (and as many expert ones) per step.
   RewardKind reward = RewardKind::NegLog1mD;
-  bool absorbing = true;         ///< DAC absorbing state at goal (see docs/learning.md).
+  bool absorbing = true;  ///< DAC absorbing state at goal (see docs/learning.md).
 
   // Episodes.
-  bool collision_terminal = false; ///< end a learned agent's episode at its first collision.
-  double collision_penalty = 0.0;  ///< subtracted from the reward at a collision step.
-  double comfort_coef = 0.0;       ///< CrowdGAIL: reward -= coef * (c - d) / c per violation.
-  double comfort_distance = -1.0;  ///< m: c of that term; negative = each agent's own (the scene's).
+  bool collision_terminal = false;  ///< end a learned agent's episode at its first collision.
+  double collision_penalty = 0.0;   ///< subtracted from the reward at a collision step.
+  double comfort_coef = 0.0;        ///< CrowdGAIL: reward -= coef * (c - d) / c per violation.
+  double comfort_distance = -1.0;   ///< m: c of that term; negative = each agent's own (the scene's).
   /// Joint variants: episodes drawn fresh from the scene's generators for every rollout pass,
   /// besides the demonstrations' starts (the discriminator still sees only the demos). Their
   /// seeds have bit 63 set, so they never coincide with an `expert --seed` set. 0 = off.
@@ -101,7 +101,7 @@ struct TrainConfig {
   bool mirror_demos = true;
 
   // Behaviour cloning (the `bc` algorithm, and a warm start for every GAIL variant).
-  int bc_epochs = 200;           ///< passes over the demo buffer before GAIL (bc: the whole run).
+  int bc_epochs = 200;  ///< passes over the demo buffer before GAIL (bc: the whole run).
   double bc_lr = 1e-3;
   /// Weight of the BC term -log π(a_E|o_E) on a demo minibatch added to every PPO minibatch
   /// (the policy mean only; the log-std stays PPO's). 0 = off.

@@ -21,8 +21,7 @@ std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& epi
   return out;
 }
 
-SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const ObsSpec& spec,
-                                           const DemoAgentLookup& info)
+SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const ObsSpec& spec, const DemoAgentLookup& info)
     : spec_(spec) {
   // A trajectory ends where the agent first reaches its goal (within its radius): what it
   // does after that (standing, or CrowdNav's "continue") is not navigation to imitate.
@@ -82,8 +81,7 @@ void SequentialDemoBuffer::add_mirrored() {
   goal_endings_ *= 2;
 }
 
-void SequentialDemoBuffer::sample(std::mt19937_64& rng, int batch, Eigen::MatrixXf& obs,
-                                  Eigen::MatrixXf& act) const {
+void SequentialDemoBuffer::sample(std::mt19937_64& rng, int batch, Eigen::MatrixXf& obs, Eigen::MatrixXf& act) const {
   obs.resize(obs_.rows(), batch);
   act.resize(2, batch);
   const std::uint64_t n = static_cast<std::uint64_t>(size());

@@ -35,7 +35,8 @@ PolicyEval evaluate_policy(const Scene& scene, const TrajectorySet& demos, const
       }
       const Outcome outcome = classify_outcome(p.collided, p.time_to_goal, scene.time_limit);
       report.items.push_back(score_rollout(p.episode, p.agent, p.path, *episode[static_cast<size_t>(p.agent)], outcome,
-                                           p.time_to_goal, others, defs[static_cast<size_t>(p.agent)].comfort_distance));
+                                           p.time_to_goal, others,
+                                           defs[static_cast<size_t>(p.agent)].comfort_distance));
     }
   }
   report.summary = summarize(report.items);

@@ -12,15 +12,15 @@
 namespace cg::learn {
 
 struct PolicyEvalOptions {
-  bool joint = false;       ///< every agent of an episode learned at once (CrowdGAIL's default).
-  int rollouts = 0;         ///< K > 0: average K stochastic samples per step; 0: mean action.
-  std::uint64_t seed = 0;   ///< seed of the stochastic samples.
-  int threads = 1;          ///< results do not depend on it.
+  bool joint = false;      ///< every agent of an episode learned at once (CrowdGAIL's default).
+  int rollouts = 0;        ///< K > 0: average K stochastic samples per step; 0: mean action.
+  std::uint64_t seed = 0;  ///< seed of the stochastic samples.
+  int threads = 1;         ///< results do not depend on it.
 };
 
 struct PolicyEval {
-  EvalReport report;                 ///< metrics and the learned agents' rollouts.
-  std::vector<TaskResult> results;   ///< raw rollouts (audit events included).
+  EvalReport report;                ///< metrics and the learned agents' rollouts.
+  std::vector<TaskResult> results;  ///< raw rollouts (audit events included).
 };
 
 /// Throws InputError (naming demos_path) when the demos' time step is not the scene's.

@@ -8,8 +8,7 @@ namespace cg::learn {
 
 std::string ObsSpec::describe() const {
   return "stage=" + std::to_string(stage) + " window=" + std::to_string(window) +
-         " neighbours=" + std::to_string(neighbours) +
-         " goal_relative=" + std::to_string(goal_relative ? 1 : 0) +
+         " neighbours=" + std::to_string(neighbours) + " goal_relative=" + std::to_string(goal_relative ? 1 : 0) +
          " recurrent=" + std::to_string(recurrent ? 1 : 0) + " time=" + std::to_string(time ? 1 : 0) +
          " goal_frame=" + std::to_string(goal_frame ? 1 : 0) +
          " neighbour_velocity=" + std::to_string(neighbour_velocity ? 1 : 0);
@@ -26,8 +25,8 @@ namespace {
 
 /// Stage-1 tuple of history point p, seen from the current point `now`.
 /// `axis` is the frame's x-axis (frame_axis of `now`).
-void write_tuple(const ObsSpec& spec, const HistoryPoint& p, const HistoryPoint& now, Vec2 goal,
-                 Vec2 axis, float* tuple) {
+void write_tuple(const ObsSpec& spec, const HistoryPoint& p, const HistoryPoint& now, Vec2 goal, Vec2 axis,
+                 float* tuple) {
   tuple[0] = spec.time ? static_cast<float>(p.t) : 0.0f;
   if (spec.goal_relative) {
     const Vec2 back = to_frame(p.position - now.position, axis);
@@ -47,8 +46,7 @@ void write_tuple(const ObsSpec& spec, const HistoryPoint& p, const HistoryPoint&
 }  // namespace
 
 void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal,
-                       std::span<const Vec2> others, std::span<float> out,
-                       std::span<const Vec2> others_velocity) {
+                       std::span<const Vec2> others, std::span<float> out, std::span<const Vec2> others_velocity) {
   assert(static_cast<int>(out.size()) == spec.dim());
   assert(!spec.neighbour_velocity || others_velocity.size() == others.size());
   assert(!history.empty());
@@ -95,8 +93,8 @@ void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> histor
   }
 }
 
-void observe(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal,
-             std::span<const OtherAgent> others, std::span<float> out) {
+void observe(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal, std::span<const OtherAgent> others,
+             std::span<float> out) {
   thread_local std::vector<Vec2> position, velocity;
   position.clear();
   velocity.clear();

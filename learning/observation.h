@@ -33,13 +33,13 @@
 namespace cg::learn {
 
 struct ObsSpec {
-  int stage = 1;               ///< 1, 2 or 3 (see above).
-  int window = 5;              ///< n: tuples per window (stages 2 and 3; stage 1 uses 1).
-  int neighbours = 4;          ///< K: other agents seen in stage 3.
-  bool goal_relative = false;  ///< our variant (see above); false = the paper's absolute form.
-  bool recurrent = false;      ///< the model reads the window with an LSTM (see layout).
-  bool time = true;            ///< keep t in each tuple (the paper's); false writes 0 there.
-  bool goal_frame = false;     ///< rotate into the goal frame (see above); needs goal_relative.
+  int stage = 1;                    ///< 1, 2 or 3 (see above).
+  int window = 5;                   ///< n: tuples per window (stages 2 and 3; stage 1 uses 1).
+  int neighbours = 4;               ///< K: other agents seen in stage 3.
+  bool goal_relative = false;       ///< our variant (see above); false = the paper's absolute form.
+  bool recurrent = false;           ///< the model reads the window with an LSTM (see layout).
+  bool time = true;                 ///< keep t in each tuple (the paper's); false writes 0 there.
+  bool goal_frame = false;          ///< rotate into the goal frame (see above); needs goal_relative.
   bool neighbour_velocity = false;  ///< stage 3 also sees each neighbour's velocity.
 
   static constexpr int kTuple = 5;  ///< numbers per tuple.
@@ -60,8 +60,8 @@ struct ObsSpec {
 
 /// One recorded sample of an agent's own history.
 struct HistoryPoint {
-  double t = 0;  ///< s
-  Vec2 position; ///< m
+  double t = 0;   ///< s
+  Vec2 position;  ///< m
 };
 
 /// The x-axis of the agent's observation frame: the unit vector from `position` toward
@@ -80,17 +80,17 @@ void mirror_observation(const ObsSpec& spec, std::span<float> obs);
 
 /// Another agent as an observer may see it.
 struct OtherAgent {
-  Vec2 position;         ///< m
-  Vec2 velocity;         ///< m/s
-  bool visible = true;   ///< false: in no one's observation (CrowdNav's invisible robot).
+  Vec2 position;        ///< m
+  Vec2 velocity;        ///< m/s
+  bool visible = true;  ///< false: in no one's observation (CrowdNav's invisible robot).
 };
 
 /// The observation of an agent at its newest history point among `others` (every other
 /// agent present, visible or not): the one function that decides who is seen, used for
 /// the demonstrations' windows and the rollouts' observations alike. The visible ones go
 /// to build_observation.
-void observe(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal,
-             std::span<const OtherAgent> others, std::span<float> out);
+void observe(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal, std::span<const OtherAgent> others,
+             std::span<float> out);
 
 /// Writes the observation of an agent at its newest history point into `out`
 /// (size spec.dim()). `history` holds the agent's points so far, oldest first (only the
@@ -98,7 +98,6 @@ void observe(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 go
 /// only the K nearest are used, nearest first, ties broken by index. `others_velocity`
 /// (m/s, same order as `others`) is read only with spec.neighbour_velocity.
 void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal,
-                       std::span<const Vec2> others, std::span<float> out,
-                       std::span<const Vec2> others_velocity = {});
+                       std::span<const Vec2> others, std::span<float> out, std::span<const Vec2> others_velocity = {});
 
 }  // namespace cg::learn

@@ -35,16 +35,22 @@ nn::RunningNorm make_return_norm() { return nn::RunningNorm(1, 1e30, 1e-8); }
 }  // namespace
 
 NavPolicy::NavPolicy(const TrainConfig& cfg)
-    : algo_(cfg.algo), spec_(cfg.obs_spec()), net_(actor_critic_def(cfg), cfg.seed),
-      norm_(spec_.dim(), 10.0, 1e-8), normalize_returns_(cfg.normalize_returns), return_norm_(make_return_norm()) {}
-
-NavPolicy::NavPolicy(Algo algo, const ObsSpec& spec, const nn::ActorCriticDef& def, bool normalize_returns)
-    : algo_(algo), spec_(spec), net_(def, 0), norm_(spec.dim(), 10.0, 1e-8), normalize_returns_(normalize_returns),
+    : algo_(cfg.algo),
+      spec_(cfg.obs_spec()),
+      net_(actor_critic_def(cfg), cfg.seed),
+      norm_(spec_.dim(), 10.0, 1e-8),
+      normalize_returns_(cfg.normalize_returns),
       return_norm_(make_return_norm()) {}
 
-void NavPolicy::normalize(const Eigen::MatrixXf& raw, Eigen::MatrixXf& out) const {
-  norm_.normalize<float>(raw, out);
-}
+NavPolicy::NavPolicy(Algo algo, const ObsSpec& spec, const nn::ActorCriticDef& def, bool normalize_returns)
+    : algo_(algo),
+      spec_(spec),
+      net_(def, 0),
+      norm_(spec.dim(), 10.0, 1e-8),
+      normalize_returns_(normalize_returns),
+      return_norm_(make_return_norm()) {}
+
+void NavPolicy::normalize(const Eigen::MatrixXf& raw, Eigen::MatrixXf& out) const { norm_.normalize<float>(raw, out); }
 
 void NavPolicy::to_return_units(Eigen::MatrixXf& v) const {
   if (!normalize_returns_) return;
@@ -96,8 +102,8 @@ int header_int(const nn::Checkpoint& c, const std::string& key, int lo, int hi, 
     if (used != v->size() || x < lo || x > hi) throw std::out_of_range(key);
     return static_cast<int>(x);
   } catch (const std::exception&) {
-    throw InputError({path, 0, 0}, "header '" + key + "' = '" + *v + "' is not an integer from " +
-                                       std::to_string(lo) + " to " + std::to_string(hi));
+    throw InputError({path, 0, 0}, "header '" + key + "' = '" + *v + "' is not an integer from " + std::to_string(lo) +
+                                       " to " + std::to_string(hi));
   }
 }
 
@@ -158,8 +164,8 @@ NavPolicy NavPolicy::load(const std::string& path) {
   // Policies saved before the option existed kept t (the paper's tuple).
   spec.time = !ckpt.find("obs.time") || header_int(ckpt, "obs.time", 0, 1, path) == 1;
   spec.goal_frame = ckpt.find("obs.goal_frame") && header_int(ckpt, "obs.goal_frame", 0, 1, path) == 1;
-  spec.neighbour_velocity = ckpt.find("obs.neighbour_velocity") &&
-                            header_int(ckpt, "obs.neighbour_velocity", 0, 1, path) == 1;
+  spec.neighbour_velocity =
+      ckpt.find("obs.neighbour_velocity") && header_int(ckpt, "obs.neighbour_velocity", 0, 1, path) == 1;
   if (spec.goal_frame && !spec.goal_relative)
     throw InputError({path, 0, 0}, "header obs.goal_frame = 1 needs obs.goal_relative = 1");
   nn::ActorCriticDef def;
@@ -171,7 +177,9 @@ NavPolicy NavPolicy::load(const std::string& path) {
   def.activation = act && *act == "relu" ? nn::Activation::ReLU : nn::Activation::Tanh;
   const std::string* critic = ckpt.find("net.critic");
   def.critic = critic && *critic == "detached" ? nn::CriticInput::Detached : nn::CriticInput::OwnLstm;
-  if (def.action_dim != 2) throw InputError({path, 0, 0}, "policy has action_dim " + std::to_string(def.action_dim) + "; crowdgail policies have 2");
+  if (def.action_dim != 2)
+    throw InputError({path, 0, 0},
+                     "policy has action_dim " + std::to_string(def.action_dim) + "; crowdgail policies have 2");
   if (spec.recurrent != (def.lstm_hidden > 0))
     throw InputError({path, 0, 0}, "header says recurrent=" + std::to_string(spec.recurrent) +
                                        " but lstm_hidden=" + std::to_string(def.lstm_hidden));

@@ -5,9 +5,9 @@
 #include <stdexcept>
 
 #include "learning/rollout.h"
-#include "sim/util/parallel.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
+#include "sim/util/parallel.h"
 
 namespace cg::learn {
 namespace {
@@ -49,8 +49,7 @@ int present_index(const SganWindow& w, const SganTrack& t) {
 }  // namespace
 
 std::vector<std::vector<std::vector<Vec2>>> predict_window(const SganWindow& w, NavPolicy& policy,
-                                                           const PredictionOptions& o,
-                                                           std::uint64_t first_trajectory) {
+                                                           const PredictionOptions& o, std::uint64_t first_trajectory) {
   if (o.samples < 1) throw std::invalid_argument("predict_window: samples must be >= 1");
   if (w.present_from != o.obs_len - 1)
     throw std::invalid_argument("predict_window: the window's present pedestrians must start at frame obs_len - 1");

@@ -62,8 +62,8 @@ struct Learner {
 
 }  // namespace
 
-TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const RolloutTask& task,
-                    NavPolicy& policy, const RolloutOptions& opt, nn::Rng& rng) {
+TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const RolloutTask& task, NavPolicy& policy,
+                    const RolloutOptions& opt, nn::Rng& rng) {
   std::vector<const AgentTrajectory*> episode;
   std::vector<AgentDef> defs;
   if (task.scene_seed) {
@@ -120,7 +120,8 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
   std::vector<double> radius(static_cast<size_t>(n)), comfort(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
     radius[static_cast<size_t>(i)] = defs[static_cast<size_t>(i)].radius;
-    comfort[static_cast<size_t>(i)] = opt.comfort_override ? *opt.comfort_override : defs[static_cast<size_t>(i)].comfort_distance;
+    comfort[static_cast<size_t>(i)] =
+        opt.comfort_override ? *opt.comfort_override : defs[static_cast<size_t>(i)].comfort_distance;
   }
   std::vector<Vec2> positions(static_cast<size_t>(n)), actions(static_cast<size_t>(n));
   std::vector<char> active(static_cast<size_t>(n));
@@ -140,7 +141,8 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     // Observe and act (the first half of the step).
     const auto B = static_cast<Eigen::Index>(live.size());
     raw.resize(dim, B);
-    for (Eigen::Index b = 0; b < B; ++b) observe(learners[static_cast<size_t>(live[static_cast<size_t>(b)])], raw.col(b).data());
+    for (Eigen::Index b = 0; b < B; ++b)
+      observe(learners[static_cast<size_t>(live[static_cast<size_t>(b)])], raw.col(b).data());
     policy.normalize(raw, normed);
     auto& net = policy.net();
     if (opt.record_training) net.forward(normed);
@@ -181,8 +183,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     }
     const size_t first_collision = result.audit.collisions.size();
     const size_t first_violation = result.audit.comfort_violations.size();
-    audit.check_step(task.episode, world.step_index(), world.time(), positions, radius, comfort, active,
-                     result.audit);
+    audit.check_step(task.episode, world.step_index(), world.time(), positions, radius, comfort, active, result.audit);
     for (Eigen::Index b = 0; b < B; ++b) {
       const size_t k = static_cast<size_t>(live[static_cast<size_t>(b)]);
       Learner& l = learners[k];
@@ -239,9 +240,9 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
   return result;
 }
 
-std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos,
-                                  std::span<const RolloutTask> tasks, const NavPolicy& policy,
-                                  const RolloutOptions& options, std::uint64_t seed, int threads) {
+std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> tasks,
+                                  const NavPolicy& policy, const RolloutOptions& options, std::uint64_t seed,
+                                  int threads) {
   std::vector<TaskResult> results(tasks.size());
   parallel_for(
       tasks.size(), threads, [&] { return NavPolicy(policy); },  // networks keep scratch buffers: a copy per thread

@@ -11,8 +11,8 @@
 #include <vector>
 
 #include "learning/policy.h"
-#include "sim/eval/baselines.h"  // demo_agent_defs
 #include "sim/audit.h"
+#include "sim/eval/baselines.h"  // demo_agent_defs
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 #include "sim/world.h"
@@ -43,7 +43,6 @@ struct RolloutTask {
 /// every agent learned. In (episode, agent) order.
 std::vector<RolloutTask> make_tasks(const TrajectorySet& demos, bool joint);
 
-
 enum class EndKind { Goal, Collision, Timeout };
 
 /// One learned agent's part of a rollout. T = decisions taken.
@@ -56,10 +55,10 @@ struct LearnedPath {
   std::vector<float> penalty;    ///< T: comfort + collision penalty of the step (>= 0).
   std::vector<float> final_obs;  ///< dim: the observation after the last step.
   EndKind end = EndKind::Timeout;
-  bool reached = false;          ///< within its radius of the goal before the time limit.
-  bool collided = false;         ///< in at least one audit collision.
-  double time_to_goal = -1;      ///< s, -1 if never.
-  AgentTrajectory path;          ///< positions from step 0 until its episode ended.
+  bool reached = false;      ///< within its radius of the goal before the time limit.
+  bool collided = false;     ///< in at least one audit collision.
+  double time_to_goal = -1;  ///< s, -1 if never.
+  AgentTrajectory path;      ///< positions from step 0 until its episode ended.
 };
 
 struct TaskResult {
@@ -75,23 +74,23 @@ struct RolloutOptions {
   };
   Mode mode = Mode::Sample;
   int samples = 3;
-  bool record_training = true;     ///< keep obs/actions/logp/values (training only).
-  bool collision_terminal = false; ///< a learned agent's episode ends at its first collision.
-  double comfort_coef = 0.0;       ///< penalty += coef * comfort_violation_depth per violation (sim/audit.h).
-  double collision_penalty = 0.0;  ///< penalty += this at a step with a collision.
+  bool record_training = true;             ///< keep obs/actions/logp/values (training only).
+  bool collision_terminal = false;         ///< a learned agent's episode ends at its first collision.
+  double comfort_coef = 0.0;               ///< penalty += coef * comfort_violation_depth per violation (sim/audit.h).
+  double collision_penalty = 0.0;          ///< penalty += this at a step with a collision.
   std::optional<double> comfort_override;  ///< m: audit comfort distance for every agent.
 };
 
 /// Runs one task with `policy` (used from the calling thread only) and `rng`.
-TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const RolloutTask& task,
-                    NavPolicy& policy, const RolloutOptions& options, nn::Rng& rng);
+TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const RolloutTask& task, NavPolicy& policy,
+                    const RolloutOptions& options, nn::Rng& rng);
 
 /// Runs every task on up to `threads` threads, each thread with its own copy of the
 /// policy; task k draws from nn::Rng(task_seed(seed, k)). Results are in task order and
 /// bit-identical whatever the thread count.
-std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos,
-                                  std::span<const RolloutTask> tasks, const NavPolicy& policy,
-                                  const RolloutOptions& options, std::uint64_t seed, int threads);
+std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> tasks,
+                                  const NavPolicy& policy, const RolloutOptions& options, std::uint64_t seed,
+                                  int threads);
 
 /// The observation (spec.dim() floats into `out`) of `agent` in `world` given its own
 /// position history (observe: the others are the world's active agents, the invisible

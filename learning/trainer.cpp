@@ -51,8 +51,8 @@ using Mat = Eigen::MatrixXf;
 struct LogRow {
   int iteration;
   long env_steps;
-  double wall, steps_per_s, disc_loss, disc_expert_acc, disc_policy_acc, mean_reward, success, collision,
-      policy_loss, value_loss, kl, log_std;
+  double wall, steps_per_s, disc_loss, disc_expert_acc, disc_policy_acc, mean_reward, success, collision, policy_loss,
+      value_loss, kl, log_std;
 };
 
 std::string log_csv(const std::vector<LogRow>& rows) {
@@ -62,8 +62,8 @@ std::string log_csv(const std::vector<LogRow>& rows) {
   o.precision(6);
   for (const LogRow& r : rows)
     o << r.iteration << ',' << r.env_steps << ',' << r.wall << ',' << r.steps_per_s << ',' << r.disc_loss << ','
-      << r.disc_expert_acc << ',' << r.disc_policy_acc << ',' << r.mean_reward << ',' << r.success << ','
-      << r.collision << ',' << r.policy_loss << ',' << r.value_loss << ',' << r.kl << ',' << r.log_std << '\n';
+      << r.disc_expert_acc << ',' << r.disc_policy_acc << ',' << r.mean_reward << ',' << r.success << ',' << r.collision
+      << ',' << r.policy_loss << ',' << r.value_loss << ',' << r.kl << ',' << r.log_std << '\n';
   return o.str();
 }
 
@@ -84,8 +84,9 @@ std::vector<LogRow> read_log(const std::string& path) {
   while (csv.next()) {
     const std::vector<CsvField>& f = csv.fields();
     LogRow r{};
-    double* reals[] = {&r.wall, &r.steps_per_s, &r.disc_loss, &r.disc_expert_acc, &r.disc_policy_acc,
-                       &r.mean_reward, &r.success, &r.collision, &r.policy_loss, &r.value_loss, &r.kl, &r.log_std};
+    double* reals[] = {&r.wall,        &r.steps_per_s, &r.disc_loss, &r.disc_expert_acc, &r.disc_policy_acc,
+                       &r.mean_reward, &r.success,     &r.collision, &r.policy_loss,     &r.value_loss,
+                       &r.kl,          &r.log_std};
     bool ok = f.size() >= 14 && number(f[0].text, r.iteration) && number(f[1].text, r.env_steps);
     for (int k = 0; ok && k < 12; ++k) ok = number(f[2 + k].text, *reals[k]);
     if (ok) rows.push_back(r);
@@ -113,7 +114,6 @@ struct TrainingSetup {
 };
 
 std::string state_path(const std::string& out_dir) { return out_dir + "/state.ckpt"; }
-
 
 TrainingSetup load_setup(const TrainRequest& req) {
   TrainingSetup in;
@@ -171,7 +171,9 @@ struct State {
   double wall_seconds = 0;
 
   explicit State(const TrainConfig& c)
-      : cfg(c), policy(c), disc(disc_def(c), c.seed + 7919),
+      : cfg(c),
+        policy(c),
+        disc(disc_def(c), c.seed + 7919),
         adam(policy.net().size(), nn::AdamConfig{c.lr}),
         value_adam(policy.net().size() - policy.net().policy_size(), nn::AdamConfig{c.lr}),
         disc_adam(disc.size(), nn::AdamConfig{c.disc_lr}) {}
@@ -197,20 +199,22 @@ long header_long(const nn::Checkpoint& c, const std::string& key, const std::str
   const std::string* v = c.find(key);
   try {
     if (v) return std::stol(*v);
-  } catch (const std::exception&) {
-  }
+  } catch (const std::exception&) {}
   throw InputError({path, 0, 0}, "resume state has no valid '" + key + "'");
 }
 
 /// Restores `s` from a loaded state.ckpt (`path` names it in messages); the networks'
 /// layouts must match the configuration's.
 void restore_state(const nn::Checkpoint& ckpt, const std::string& path, State& s) {
-  nn::require_header(ckpt, [&] {
-    std::vector<std::pair<std::string, std::string>> e;
-    for (const auto& [k, v] : s.disc.describe()) e.emplace_back("disc." + k, v);
-    for (const auto& [k, v] : s.policy.net().describe()) e.emplace_back("net." + k, v);
-    return e;
-  }(), path);
+  nn::require_header(
+      ckpt,
+      [&] {
+        std::vector<std::pair<std::string, std::string>> e;
+        for (const auto& [k, v] : s.disc.describe()) e.emplace_back("disc." + k, v);
+        for (const auto& [k, v] : s.policy.net().describe()) e.emplace_back("net." + k, v);
+        return e;
+      }(),
+      path);
   NavPolicy::require_version(ckpt, path);
   nn::read_array<float>(ckpt, "policy.params", s.policy.net().size(), s.policy.net().params(), path);
   s.policy.norm().load(ckpt, "policy.norm", path);
@@ -239,7 +243,8 @@ void warm_start(State& s, const SequentialDemoBuffer& buffer, bool progress) {
   nn::Rng rng(task_seed(cfg.seed, 0xBC));
   double loss = 0;
   for (int e = 0; e < cfg.bc_epochs; ++e) loss = bc_epoch(s.policy, bc_adam, cfg, buffer, demo_obs, demo_mirror, rng);
-  if (progress) std::fprintf(stderr, "bc: %d epochs over %d samples, final NLL %.4f\n", cfg.bc_epochs, buffer.size(), loss);
+  if (progress)
+    std::fprintf(stderr, "bc: %d epochs over %d samples, final NLL %.4f\n", cfg.bc_epochs, buffer.size(), loss);
   if (cfg.algo != Algo::Bc) s.policy.net().log_std().setConstant(static_cast<float>(cfg.init_log_std));
 }
 
@@ -256,7 +261,8 @@ void update_normaliser(NavPolicy& policy, const Mat& batch_raw, const Sequential
   policy.norm().update<float>(batch_raw);
   Mat expert_sample(batch_raw.rows(), std::min<Eigen::Index>(batch_raw.cols(), buffer.size()));
   for (Eigen::Index j = 0; j < expert_sample.cols(); ++j)
-    expert_sample.col(j) = buffer.observations().col(static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(buffer.size())));
+    expert_sample.col(j) = buffer.observations().col(
+        static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(buffer.size())));
   policy.norm().update<float>(expert_sample);
 }
 
@@ -399,18 +405,31 @@ TrainSummary train(const TrainRequest& req) {
     ++s.iteration;
     const double it_secs = std::chrono::duration<double>(Clock::now() - it_start).count();
     const double total_wall = wall();
-    LogRow row{s.iteration, s.env_steps, total_wall, N / std::max(it_secs, 1e-9), ds.loss, ds.expert_accuracy,
-               ds.policy_accuracy, static_cast<double>(b.rewards.mean()),
-               static_cast<double>(b.reached) / static_cast<double>(P), static_cast<double>(b.collided) / static_cast<double>(P),
-               up.policy_loss, up.value_loss, up.kl, static_cast<double>(s.policy.net().log_std().mean())};
+    LogRow row{s.iteration,
+               s.env_steps,
+               total_wall,
+               N / std::max(it_secs, 1e-9),
+               ds.loss,
+               ds.expert_accuracy,
+               ds.policy_accuracy,
+               static_cast<double>(b.rewards.mean()),
+               static_cast<double>(b.reached) / static_cast<double>(P),
+               static_cast<double>(b.collided) / static_cast<double>(P),
+               up.policy_loss,
+               up.value_loss,
+               up.kl,
+               static_cast<double>(s.policy.net().log_std().mean())};
     log.push_back(row);
     summary.last_success_rate = row.success;
     if (req.progress) {
       const double rate = (s.env_steps) / std::max(total_wall, 1e-9);
       const double eta = (cfg.total_steps - s.env_steps) / std::max(rate, 1e-9);
-      std::fprintf(stderr, "%siter %d | steps %ld/%ld | %.0f steps/s | D acc expert %.2f policy %.2f | reward %.3f | success %.2f | collisions %.2f | ETA %s%s",
-                   tty ? "\r\033[K" : "", s.iteration, s.env_steps, cfg.total_steps, row.steps_per_s, row.disc_expert_acc,
-                   row.disc_policy_acc, row.mean_reward, row.success, row.collision, duration(eta).c_str(), tty ? "" : "\n");
+      std::fprintf(stderr,
+                   "%siter %d | steps %ld/%ld | %.0f steps/s | D acc expert %.2f policy %.2f | reward %.3f | success "
+                   "%.2f | collisions %.2f | ETA %s%s",
+                   tty ? "\r\033[K" : "", s.iteration, s.env_steps, cfg.total_steps, row.steps_per_s,
+                   row.disc_expert_acc, row.disc_policy_acc, row.mean_reward, row.success, row.collision,
+                   duration(eta).c_str(), tty ? "" : "\n");
       std::fflush(stderr);
     }
     if (s.iteration % cfg.checkpoint_every == 0) {

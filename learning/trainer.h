@@ -24,9 +24,9 @@ struct TrainRequest {
   std::string out_dir;
   TrainConfig config;
   int threads = 1;
-  bool resume = false;   ///< continue from out_dir/state.ckpt (its config.toml wins).
+  bool resume = false;       ///< continue from out_dir/state.ckpt (its config.toml wins).
   long steps_override = -1;  ///< >= 0: total env steps (also extends a resumed run).
-  bool progress = true;  ///< live progress line on stderr.
+  bool progress = true;      ///< live progress line on stderr.
   /// Test hook: called after each iteration's updates, before its finiteness check
   /// (tests inject a NaN here). Null in normal use.
   std::function<void(int iteration, NavPolicy& policy)> after_update;

@@ -2,9 +2,9 @@
 
 #include "render/shaders.h"  // generated from assets/shaders/ (render/CMakeLists.txt)
 
-#include <GL/osmesa.h>
 #include <GL/gl.h>
 #include <GL/glext.h>
+#include <GL/osmesa.h>
 #include <ft2build.h>
 #include FT_FREETYPE_H
 
@@ -25,8 +25,8 @@ namespace cg::render {
 namespace {
 
 constexpr const char* kFontPath = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
-constexpr int kAtlasSize = 1024;  // pixels, square single-channel glyph atlas
-constexpr double kFringe = 1.0;  // pixels: width of the anti-aliasing ramp on every edge
+constexpr int kAtlasSize = 1024;        // pixels, square single-channel glyph atlas
+constexpr double kFringe = 1.0;         // pixels: width of the anti-aliasing ramp on every edge
 constexpr double kTessTolerance = 0.1;  // pixels: max distance from a tessellated arc to the true arc
 
 // One vertex of the batch: pixel position, atlas coordinates (u < 0: solid colour), colour.
@@ -120,8 +120,7 @@ struct Canvas::Impl {
   std::map<int, double> cap_heights;
 
   void make_current() {
-    if (OSMesaGetCurrentContext() != ctx &&
-        !OSMesaMakeCurrent(ctx, dummy.data(), GL_UNSIGNED_BYTE, 16, 16)) {
+    if (OSMesaGetCurrentContext() != ctx && !OSMesaMakeCurrent(ctx, dummy.data(), GL_UNSIGNED_BYTE, 16, 16)) {
       throw std::runtime_error("render: OSMesaMakeCurrent failed");
     }
   }
@@ -167,9 +166,21 @@ struct Canvas::Impl {
   }
 
   void init_gl() {
-    const int attribs[] = {OSMESA_FORMAT, OSMESA_RGBA, OSMESA_DEPTH_BITS, 0, OSMESA_STENCIL_BITS, 0,
-                           OSMESA_ACCUM_BITS, 0, OSMESA_PROFILE, OSMESA_CORE_PROFILE,
-                           OSMESA_CONTEXT_MAJOR_VERSION, 3, OSMESA_CONTEXT_MINOR_VERSION, 3, 0};
+    const int attribs[] = {OSMESA_FORMAT,
+                           OSMESA_RGBA,
+                           OSMESA_DEPTH_BITS,
+                           0,
+                           OSMESA_STENCIL_BITS,
+                           0,
+                           OSMESA_ACCUM_BITS,
+                           0,
+                           OSMESA_PROFILE,
+                           OSMESA_CORE_PROFILE,
+                           OSMESA_CONTEXT_MAJOR_VERSION,
+                           3,
+                           OSMESA_CONTEXT_MINOR_VERSION,
+                           3,
+                           0};
     ctx = OSMesaCreateContextAttribs(attribs, nullptr);
     if (!ctx) throw std::runtime_error("render: cannot create an OSMesa OpenGL 3.3 core context");
     make_current();
@@ -189,7 +200,8 @@ struct Canvas::Impl {
     glEnableVertexAttribArray(1);
     glVertexAttribPointer(1, 2, GL_FLOAT, GL_FALSE, sizeof(Vertex), reinterpret_cast<void*>(offsetof(Vertex, u)));
     glEnableVertexAttribArray(2);
-    glVertexAttribPointer(2, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(Vertex), reinterpret_cast<void*>(offsetof(Vertex, r)));
+    glVertexAttribPointer(2, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(Vertex),
+                          reinterpret_cast<void*>(offsetof(Vertex, r)));
 
     glGenTextures(1, &atlas_tex);
     glActiveTexture(GL_TEXTURE0);
@@ -235,7 +247,8 @@ struct Canvas::Impl {
         shelf_y += shelf_h + 1;
         shelf_h = 0;
       }
-      if (shelf_y + g.height + 1 > kAtlasSize) throw std::runtime_error("render: glyph atlas full (too many text sizes)");
+      if (shelf_y + g.height + 1 > kAtlasSize)
+        throw std::runtime_error("render: glyph atlas full (too many text sizes)");
       g.atlas_x = shelf_x;
       g.atlas_y = shelf_y;
       for (int row = 0; row < g.height; ++row) {
@@ -592,8 +605,8 @@ void Canvas::finish(Image& out) {
   glClearColor(m.background.r / 255.f, m.background.g / 255.f, m.background.b / 255.f, m.background.a / 255.f);
   glClear(GL_COLOR_BUFFER_BIT);
   if (!m.vertices.empty()) {
-    for (const auto& [program, uniform] : {std::pair{m.solid_program, m.solid_size_uniform},
-                                           std::pair{m.text_program, m.text_size_uniform}}) {
+    for (const auto& [program, uniform] :
+         {std::pair{m.solid_program, m.solid_size_uniform}, std::pair{m.text_program, m.text_size_uniform}}) {
       glUseProgram(program);
       glUniform2f(uniform, static_cast<float>(m.width), static_cast<float>(m.height));
     }

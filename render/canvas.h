@@ -54,8 +54,8 @@ class Canvas {
   /// `h` (Start = left edge) and `v` (Start = top of capitals, Center = middle of
   /// capitals, End = baseline). `vertical` turns it 90 degrees counter-clockwise.
   /// UTF-8; glyphs missing from the font are drawn as the font's missing glyph.
-  void text(Vec2 at, std::string_view utf8, double size, Color c, Align h = Align::Start,
-            Align v = Align::End, bool vertical = false);
+  void text(Vec2 at, std::string_view utf8, double size, Color c, Align h = Align::Start, Align v = Align::End,
+            bool vertical = false);
   /// Advance width (pixels) of `utf8` at `size`.
   double text_width(std::string_view utf8, double size);
 

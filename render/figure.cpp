@@ -32,9 +32,8 @@ std::pair<int, int> WorldToPixel::pixel(Vec2 w) const {
 
 namespace palette {
 Color series(int k) {
-  static constexpr Color tab10[] = {{31, 119, 180},  {255, 127, 14}, {44, 160, 44},   {214, 39, 40},
-                                    {148, 103, 189}, {140, 86, 75},  {227, 119, 194}, {127, 127, 127},
-                                    {188, 189, 34},  {23, 190, 207}};
+  static constexpr Color tab10[] = {{31, 119, 180}, {255, 127, 14},  {44, 160, 44},   {214, 39, 40},  {148, 103, 189},
+                                    {140, 86, 75},  {227, 119, 194}, {127, 127, 127}, {188, 189, 34}, {23, 190, 207}};
   return tab10[((k % 10) + 10) % 10];
 }
 }  // namespace palette
@@ -129,12 +128,12 @@ void draw_axes(Canvas& c, const WorldToPixel& view, const Rect& plot, const Font
     c.line({plot.left - tick_len, py}, {plot.left, py}, 1.0, kAxis);
     c.text({plot.left - tick_len - 3, py}, format_number(y, step), f.tick, kText, Align::End, Align::Center);
   }
-  const Vec2 box[] = {{plot.left, plot.top}, {plot.right(), plot.top}, {plot.right(), plot.bottom()},
-                      {plot.left, plot.bottom()}};
+  const Vec2 box[] = {
+      {plot.left, plot.top}, {plot.right(), plot.top}, {plot.right(), plot.bottom()}, {plot.left, plot.bottom()}};
   c.outline(box, 1.0, kAxis);
   if (labels) {
-    c.text({plot.left + plot.width / 2, plot.bottom() + tick_len + f.tick * 2.4}, "x (m)", f.base, kText,
-           Align::Center, Align::Start);
+    c.text({plot.left + plot.width / 2, plot.bottom() + tick_len + f.tick * 2.4}, "x (m)", f.base, kText, Align::Center,
+           Align::Start);
     c.text({plot.left - tick_len - f.tick * 3.2, plot.top + plot.height / 2}, "y (m)", f.base, kText, Align::Center,
            Align::End, true);
   }
@@ -498,8 +497,8 @@ void draw_strip(Canvas& c, const Scene* scene, const std::vector<Layer>& rows, i
                        static_cast<double>(cell)};
       const Rect plot{cellr.left + 6, cellr.top + f.title * 2.0, cellr.width - 12, cellr.height - f.title * 2.0 - 6};
       const WorldToPixel view = WorldToPixel::fit(world, plot.left, plot.top, plot.width, plot.height);
-      const Vec2 box[] = {{plot.left, plot.top}, {plot.right(), plot.top}, {plot.right(), plot.bottom()},
-                          {plot.left, plot.bottom()}};
+      const Vec2 box[] = {
+          {plot.left, plot.top}, {plot.right(), plot.top}, {plot.right(), plot.bottom()}, {plot.left, plot.bottom()}};
       c.outline(box, 1.0, {170, 170, 170});
       draw_obstacles(c, scene, view);
       draw_paths(c, layer, view, t, std::clamp(view.scale * 0.03, 1.0, 2.5), Color{240, 150, 150});
@@ -507,8 +506,8 @@ void draw_strip(Canvas& c, const Scene* scene, const std::vector<Layer>& rows, i
       for (const AgentTrajectory* a : layer.agents) {
         if (const auto p = position_at(*a, t, duration)) c.fill_circle(view(*p), a->radius * view.scale, kStripAgent);
       }
-      c.text({cellr.left + cellr.width / 2, cellr.top + f.title * 0.6}, format_time(t), f.title, kText,
-             Align::Center, Align::Start);
+      c.text({cellr.left + cellr.width / 2, cellr.top + f.title * 0.6}, format_time(t), f.title, kText, Align::Center,
+             Align::Start);
       if (k == 0 && !layer.label.empty()) {
         c.text({plot.left + 6, plot.top + 6}, layer.label, f.title, kText, Align::Start, Align::Start);
       }
@@ -629,7 +628,8 @@ void draw_chart(Canvas& c, const std::vector<ChartBar>& bars, const FigureOption
   const double group_w = static_cast<double>(o.width) / std::max(1, ng);
   const Fonts f(std::min(std::max(group_w * 1.3, 300.0), static_cast<double>(o.height)));
   std::vector<LegendEntry> legend;
-  for (std::size_t m = 0; m < methods.size(); ++m) legend.push_back({LegendEntry::Symbol::Swatch, series(static_cast<int>(m)), methods[m]});
+  for (std::size_t m = 0; m < methods.size(); ++m)
+    legend.push_back({LegendEntry::Symbol::Swatch, series(static_cast<int>(m)), methods[m]});
   const int lrows = legend_rows(c, legend, o.width * 0.95, f);
   const double top = o.title.empty() ? f.base : f.title * 2.4;
   const double bottom = o.height - f.base * 1.6 * lrows - f.base * 1.2;

@@ -39,11 +39,11 @@ struct WorldToPixel {
 namespace palette {
 inline constexpr Color kBackground{255, 255, 255};
 inline constexpr Color kObstacle{128, 128, 128};
-inline constexpr Color kStart{158, 202, 225};      ///< light blue
-inline constexpr Color kGoal{44, 160, 44};         ///< green
-inline constexpr Color kStripAgent{214, 39, 40};   ///< Figure 6's red agents
-inline constexpr Color kCollision{228, 26, 28};    ///< red
-inline constexpr Color kComfort{255, 127, 0};      ///< orange
+inline constexpr Color kStart{158, 202, 225};     ///< light blue
+inline constexpr Color kGoal{44, 160, 44};        ///< green
+inline constexpr Color kStripAgent{214, 39, 40};  ///< Figure 6's red agents
+inline constexpr Color kCollision{228, 26, 28};   ///< red
+inline constexpr Color kComfort{255, 127, 0};     ///< orange
 inline constexpr Color kText{0, 0, 0};
 inline constexpr Color kAxis{60, 60, 60};
 /// Colour of agent (or group) k: matplotlib's tab10 cycle.
@@ -52,10 +52,10 @@ Color series(int k);
 
 /// One set of trajectories of an episode, drawn as one method.
 struct Layer {
-  std::string label;                               ///< legend text ("expert", "CrowdGAIL").
-  std::vector<const AgentTrajectory*> agents;      ///< by agent id (pointers stay the caller's).
-  bool dashed = false;                             ///< learned agents dashed, experts solid.
-  const AuditReport* audit = nullptr;              ///< events of this layer, optional.
+  std::string label;                           ///< legend text ("expert", "CrowdGAIL").
+  std::vector<const AgentTrajectory*> agents;  ///< by agent id (pointers stay the caller's).
+  bool dashed = false;                         ///< learned agents dashed, experts solid.
+  const AuditReport* audit = nullptr;          ///< events of this layer, optional.
 };
 
 /// Smallest axis-aligned box holding the scene's obstacles and bounds, the layers'
@@ -71,18 +71,18 @@ std::optional<Vec2> position_at(const AgentTrajectory& agent, double t, double e
 double episode_duration(const std::vector<Layer>& layers);
 
 struct FigureOptions {
-  int width = 800;             ///< pixels
-  int height = 800;            ///< pixels
-  std::string title;           ///< empty: no title line
-  bool comfort_rings = false;  ///< draw each agent's comfort distance as a faint ring
+  int width = 800;                                    ///< pixels
+  int height = 800;                                   ///< pixels
+  std::string title;                                  ///< empty: no title line
+  bool comfort_rings = false;                         ///< draw each agent's comfort distance as a faint ring
   double comfort_distance = kDefaultComfortDistance;  ///< m, for the rings
 };
 
 /// `render scene`: the agents of one episode before it runs: obstacles, each agent at its
 /// start with its real radius (group colour), a faint arrow to its goal triangle, comfort
 /// rings (always on here), axes and the title ("NAME, seed S" by default).
-void draw_scene_preview(Canvas& canvas, const Scene& scene, const std::vector<AgentDef>& agents,
-                        std::uint64_t seed, const FigureOptions& options, Image& out);
+void draw_scene_preview(Canvas& canvas, const Scene& scene, const std::vector<AgentDef>& agents, std::uint64_t seed,
+                        const FigureOptions& options, Image& out);
 
 /// Figure 5: one panel per rollout layer, side by side, each with the expert layer (solid)
 /// and that method (dashed), starts and goals, audit highlights, and one shared legend.
@@ -94,8 +94,7 @@ void draw_panels(Canvas& canvas, const Scene* scene, const Layer& expert, const 
 /// frame time, their paths so far, green goals, the time above each frame, the layer's
 /// label at the left of its row. Each frame is cell x cell pixels (the strip is
 /// frames*cell x rows*cell).
-void draw_strip(Canvas& canvas, const Scene* scene, const std::vector<Layer>& rows, int frames, int cell,
-                Image& out);
+void draw_strip(Canvas& canvas, const Scene* scene, const std::vector<Layer>& rows, int frames, int cell, Image& out);
 
 /// One frame of an episode at time t (s): layer 0's agents as filled circles, later layers'
 /// as outlines (ghosts); each layer's path up to t (dashed or solid by layer), starts,

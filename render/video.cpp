@@ -43,11 +43,11 @@ void check(int code, const std::string& what) {
 // Luma is within 1 of libswscale's; chroma differs only next to edges (libswscale's bilinear
 // chroma filter has other taps).
 void rgba_to_yuv420p(const std::uint8_t* rgba, int width, int height, AVFrame* yuv) {
-  constexpr int kYr = 16829, kYg = 33039, kYb = 6416;       // round(65536 * coef / 255)
+  constexpr int kYr = 16829, kYg = 33039, kYb = 6416;  // round(65536 * coef / 255)
   constexpr int kUr = -9714, kUg = -19071, kUb = 28784;
   constexpr int kVr = 28784, kVg = -24103, kVb = -4681;
   constexpr int kYOff = (16 << 16) + (1 << 15);
-  constexpr int kCOff = (128 << 18) + (1 << 17);           // chroma sums 4 pixels: 2 more bits
+  constexpr int kCOff = (128 << 18) + (1 << 17);  // chroma sums 4 pixels: 2 more bits
   const std::size_t stride = static_cast<std::size_t>(width) * 4;
   for (int y = 0; y < height; y += 2) {
     const std::uint8_t* r0 = rgba + static_cast<std::size_t>(y) * stride;

@@ -11,13 +11,13 @@
 namespace cg::render {
 
 struct VideoOptions {
-  int fps = 25;                     ///< frames per second
-  int crf = 20;                     ///< x264 constant rate factor: 0 lossless .. 51 worst; 18-23 look clean
+  int fps = 25;  ///< frames per second
+  int crf = 20;  ///< x264 constant rate factor: 0 lossless .. 51 worst; 18-23 look clean
   /// x264 speed preset (ultrafast .. veryslow). Flat figures need little motion search, so
   /// ultrafast (docs/rendering.md, "Video", times it); its one visible loss, the deblocking
   /// filter, is switched back on (x264-params deblock=1).
   std::string preset = "ultrafast";
-  int threads = 2;                  ///< encoder threads; fixed (not "auto") so output bytes do not depend on the machine
+  int threads = 2;  ///< encoder threads; fixed (not "auto") so output bytes do not depend on the machine
 };
 
 class VideoWriter {

@@ -175,7 +175,7 @@ std::optional<SweptContact> swept_disc_contact(Vec2 a0, Vec2 a1, double ra, Vec2
   const double R = ra + rb;
   if (norm(d0) - R < 0.0) return std::nullopt;  // already in contact: the previous step's
   const double ee = norm_sq(e);
-  if (ee == 0.0) return std::nullopt;  // no relative motion: as at s = 0
+  if (ee == 0.0) return std::nullopt;                           // no relative motion: as at s = 0
   const double s_min = std::clamp(-dot(d0, e) / ee, 0.0, 1.0);  // closest approach
   const double closest = norm(d0 + s_min * e) - R;
   if (!(closest < 0.0)) return std::nullopt;
@@ -223,10 +223,10 @@ struct ComfortAudit::Impl {
 
   /// The previous check_step of the same episode (swept check).
   int prev_episode = -1;
-  double prev_t = 0;                ///< s
-  std::vector<Vec2> prev_pos;       ///< m, per agent index
-  std::vector<char> prev_present;   ///< per agent index: audited in the previous step
-  std::vector<double> moved;        ///< m, per agent index: distance since then (0 if absent)
+  double prev_t = 0;               ///< s
+  std::vector<Vec2> prev_pos;      ///< m, per agent index
+  std::vector<char> prev_present;  ///< per agent index: audited in the previous step
+  std::vector<double> moved;       ///< m, per agent index: distance since then (0 if absent)
 
   // Per-step inputs and scratch, read by the FCL callbacks.
   std::span<const char> active;
@@ -391,7 +391,8 @@ ComfortAudit::ComfortAudit(ComfortAudit&&) noexcept = default;
 ComfortAudit& ComfortAudit::operator=(ComfortAudit&&) noexcept = default;
 
 void ComfortAudit::set_comfort_override(std::optional<double> d) {
-  if (d && !(std::isfinite(*d) && *d >= 0)) throw std::invalid_argument("audit: comfort distance must be finite and >= 0");
+  if (d && !(std::isfinite(*d) && *d >= 0))
+    throw std::invalid_argument("audit: comfort distance must be finite and >= 0");
   impl_->comfort_override = d;
 }
 
@@ -530,8 +531,8 @@ AuditSummary AuditReport::summary() const {
 
 namespace {
 nlohmann::json event_json(const AuditEvent& e) {
-  nlohmann::json b = e.with_obstacle() ? nlohmann::json("obstacle:" + std::to_string(e.obstacle_index()))
-                                       : nlohmann::json(e.b);
+  nlohmann::json b =
+      e.with_obstacle() ? nlohmann::json("obstacle:" + std::to_string(e.obstacle_index())) : nlohmann::json(e.b);
   return {{"episode", e.episode}, {"step", e.step}, {"t", e.t}, {"a", e.a}, {"b", b}, {"distance", e.distance}};
 }
 nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
@@ -581,9 +582,10 @@ std::string AuditReport::to_text() const {
   const std::size_t shown = std::min<std::size_t>(collisions.size(), 10);
   for (std::size_t k = 0; k < shown; ++k) {
     const AuditEvent& e = collisions[k];
-    std::string b = e.with_obstacle() ? "obstacle " + std::to_string(e.obstacle_index()) : "agent " + std::to_string(e.b);
-    std::snprintf(buf, sizeof buf, "  collision: episode %d step %d t=%.3f s agent %d - %s, distance %.4f m\n", e.episode,
-                  e.step, e.t, e.a, b.c_str(), e.distance);
+    std::string b =
+        e.with_obstacle() ? "obstacle " + std::to_string(e.obstacle_index()) : "agent " + std::to_string(e.b);
+    std::snprintf(buf, sizeof buf, "  collision: episode %d step %d t=%.3f s agent %d - %s, distance %.4f m\n",
+                  e.episode, e.step, e.t, e.a, b.c_str(), e.distance);
     out << buf;
   }
   if (collisions.size() > shown) out << "  ... " << collisions.size() - shown << " more collisions\n";
@@ -594,7 +596,8 @@ void AuditReport::write_json(const std::string& path) const { write_file_atomic(
 
 AuditReport audit_trajectories(const TrajectorySet& set, std::span<const Obstacle> obstacles, double comfort,
                                bool swept) {
-  if (!(std::isfinite(comfort) && comfort >= 0)) throw std::invalid_argument("audit: comfort distance must be finite and >= 0");
+  if (!(std::isfinite(comfort) && comfort >= 0))
+    throw std::invalid_argument("audit: comfort distance must be finite and >= 0");
   ComfortAudit audit(obstacles);
   audit.set_comfort_override(comfort);
   audit.set_swept(swept);

@@ -35,9 +35,9 @@ struct AuditEvent {
   /// s: the step's time; for a collision found between samples (swept), the moment of
   /// first contact after the previous step.
   double t = 0.0;
-  int a = 0;              ///< agent id; the smaller id of an agent-agent pair.
-  int b = 0;              ///< agent id (> a), or obstacle_code(k) < 0 for obstacle k.
-                          ///< JSON writes an obstacle as the string "obstacle:K".
+  int a = 0;  ///< agent id; the smaller id of an agent-agent pair.
+  int b = 0;  ///< agent id (> a), or obstacle_code(k) < 0 for obstacle k.
+              ///< JSON writes an obstacle as the string "obstacle:K".
   /// m: surface distance, negative = penetration depth; for a collision between samples,
   /// the minimum over the motion since the previous step.
   double distance = 0.0;
@@ -62,9 +62,9 @@ double comfort_violation_depth(const AuditEvent& e, std::span<const double> comf
 /// Per-episode tallies.
 struct EpisodeAudit {
   int episode = 0;
-  int steps = 0;                 ///< steps audited.
-  int violation_steps = 0;       ///< steps with >= 1 comfort violation.
-  int collision_steps = 0;       ///< steps with >= 1 collision.
+  int steps = 0;            ///< steps audited.
+  int violation_steps = 0;  ///< steps with >= 1 comfort violation.
+  int collision_steps = 0;  ///< steps with >= 1 collision.
   /// m: minimum agent-agent surface distance over all steps (obstacles excluded; negative
   /// when agents overlapped, at a step or between samples); +infinity when no step had two
   /// active agents.
@@ -72,9 +72,9 @@ struct EpisodeAudit {
 };
 
 struct AuditSummary {
-  int collision_count = 0;                  ///< collision events (pair-steps).
-  double collision_episode_rate = 0.0;      ///< episodes with >= 1 collision / episodes.
-  int comfort_violation_count = 0;          ///< comfort-violation events (pair-steps).
+  int collision_count = 0;              ///< collision events (pair-steps).
+  double collision_episode_rate = 0.0;  ///< episodes with >= 1 collision / episodes.
+  int comfort_violation_count = 0;      ///< comfort-violation events (pair-steps).
   /// steps with >= 1 comfort violation / steps audited: CrowdNav's "frequency of being
   /// in danger", counted over every agent rather than only the robot.
   double comfort_violation_step_rate = 0.0;
@@ -83,9 +83,9 @@ struct AuditSummary {
 };
 
 struct AuditReport {
-  int agents = 0;                        ///< largest number of agents in one step.
-  std::vector<EpisodeAudit> episodes;    ///< in the order first audited.
-  std::vector<AuditEvent> collisions;    ///< in audit order: episode, step, then pair.
+  int agents = 0;                      ///< largest number of agents in one step.
+  std::vector<EpisodeAudit> episodes;  ///< in the order first audited.
+  std::vector<AuditEvent> collisions;  ///< in audit order: episode, step, then pair.
   std::vector<AuditEvent> comfort_violations;
 
   int num_episodes() const { return static_cast<int>(episodes.size()); }
@@ -125,9 +125,8 @@ class ComfortAudit {
   /// agent index i must be the same agent as in the previous call of the same episode;
   /// a pair present in both calls and apart at both is checked over the motion between.
   /// Throws std::invalid_argument on mismatched sizes or non-finite inputs.
-  void check_step(int episode, int step, double t, std::span<const Vec2> pos,
-                  std::span<const double> radius, std::span<const double> comfort,
-                  std::span<const char> active, AuditReport& report,
+  void check_step(int episode, int step, double t, std::span<const Vec2> pos, std::span<const double> radius,
+                  std::span<const double> comfort, std::span<const char> active, AuditReport& report,
                   std::span<const int> ids = {});
 
  private:

@@ -10,8 +10,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sim/util/errors.h"
 #include "sim/experts/experts.h"
+#include "sim/util/errors.h"
 
 namespace cg {
 namespace {
@@ -41,14 +41,14 @@ std::vector<ControllerGroup> group_agents(std::span<Controller* const> controlle
 
 /// Per-step scratch for the audit and the recorder.
 struct StepBuffers {
-  std::vector<Vec2> pos;       ///< m
-  std::vector<double> radius;  ///< m
-  std::vector<double> comfort; ///< m
-  std::vector<char> present;   ///< agent has a row at this step
+  std::vector<Vec2> pos;        ///< m
+  std::vector<double> radius;   ///< m
+  std::vector<double> comfort;  ///< m
+  std::vector<char> present;    ///< agent has a row at this step
 };
 
-void record_step(const World& world, int episode, StepBuffers& buf, std::vector<char>& recording,
-                 EpisodeResult& result, ComfortAudit* audit, const EpisodeOptions& options) {
+void record_step(const World& world, int episode, StepBuffers& buf, std::vector<char>& recording, EpisodeResult& result,
+                 ComfortAudit* audit, const EpisodeOptions& options) {
   const int n = world.num_agents();
   const auto& st = world.states();
   const int step = world.step_index();
@@ -62,7 +62,8 @@ void record_step(const World& world, int episode, StepBuffers& buf, std::vector<
       result.trajectories[i].points.push_back({step, t, st[i].position, st[i].velocity});
     if (!st[i].active) recording[i] = 0;
   }
-  if (audit != nullptr) audit->check_step(episode, step, t, buf.pos, buf.radius, buf.comfort, buf.present, result.audit);
+  if (audit != nullptr)
+    audit->check_step(episode, step, t, buf.pos, buf.radius, buf.comfort, buf.present, result.audit);
 }
 
 /// The robot's outcome under episode_end = "crowdnav_robot": CrowdNav's info at its last
@@ -74,9 +75,7 @@ void apply_crowdnav_end(const World& world, AgentOutcome& robot) {
       robot.time_to_goal = world.time();
       robot.outcome = Outcome::Success;
       return;
-    case CrowdNavEnd::Collision:
-      robot.outcome = Outcome::Collision;
-      break;
+    case CrowdNavEnd::Collision: robot.outcome = Outcome::Collision; break;
     case CrowdNavEnd::Timeout:
     case CrowdNavEnd::None:  // the scene's time limit came first
       robot.outcome = Outcome::Timeout;
@@ -163,7 +162,8 @@ EpisodeResult run_world(World& world, std::span<Controller* const> controllers, 
       if (id >= 0) result.agents.at(id).collided = result.agents.at(id).contact = true;
   }
   for (AgentOutcome& o : result.agents) o.outcome = classify_outcome(o.collided, o.time_to_goal, limit);
-  if (world.scene().episode_end == EpisodeEnd::CrowdNavRobot) apply_crowdnav_end(world, result.agents.at(world.robot()));
+  if (world.scene().episode_end == EpisodeEnd::CrowdNavRobot)
+    apply_crowdnav_end(world, result.agents.at(world.robot()));
   return result;
 }
 
@@ -195,9 +195,10 @@ EpisodeResult run_episode(const Scene& scene, std::uint64_t seed, const EpisodeO
     }
     if (!over.empty() && (name == "orca" || name == "social_force" || name == "policy")) name = over;
     if (name == "policy")
-      throw InputError({scene.path}, "agent " + std::to_string(a.id) +
-                                         " has controller \"policy\" but no policy was given; use --policy orca|social_force "
-                                         "to run it with an expert");
+      throw InputError({scene.path},
+                       "agent " + std::to_string(a.id) +
+                           " has controller \"policy\" but no policy was given; use --policy orca|social_force "
+                           "to run it with an expert");
     if (name == "replay")
       throw InputError({scene.path}, "agent " + std::to_string(a.id) +
                                          " has controller \"replay\", which needs a recording; episodes from a scene "
@@ -321,9 +322,11 @@ nlohmann::json EpisodeSummary::to_json() const {
 std::string EpisodeSummary::to_text() const {
   std::ostringstream out;
   char buf[256];
-  std::snprintf(buf, sizeof buf, "%d episodes, %d agent-episodes (up to %d agents)\n", episodes, agent_episodes, max_agents);
+  std::snprintf(buf, sizeof buf, "%d episodes, %d agent-episodes (up to %d agents)\n", episodes, agent_episodes,
+                max_agents);
   out << buf;
-  std::snprintf(buf, sizeof buf, "success %.4f  collision %.4f  timeout %.4f\n", success_rate, collision_rate, timeout_rate);
+  std::snprintf(buf, sizeof buf, "success %.4f  collision %.4f  timeout %.4f\n", success_rate, collision_rate,
+                timeout_rate);
   out << buf;
   std::snprintf(buf, sizeof buf, "mean time to goal %.3f s\n", mean_time_to_goal);
   out << buf;
@@ -348,9 +351,10 @@ TrajectorySet merge_trajectories(std::span<const EpisodeResult> results) {
       if (t.group >= 0) set.has_group = true;
     }
   }
-  std::stable_sort(set.trajectories.begin(), set.trajectories.end(), [](const AgentTrajectory& a, const AgentTrajectory& b) {
-    return a.episode != b.episode ? a.episode < b.episode : a.agent < b.agent;
-  });
+  std::stable_sort(set.trajectories.begin(), set.trajectories.end(),
+                   [](const AgentTrajectory& a, const AgentTrajectory& b) {
+                     return a.episode != b.episode ? a.episode < b.episode : a.agent < b.agent;
+                   });
   return set;
 }
 

@@ -33,31 +33,31 @@ namespace cg {
 struct AgentOutcome {
   int agent = 0;
   std::string role = "human";  ///< the agent's role ("human" or "robot").
-  bool reached = false;       ///< got within its radius of its goal before the time limit.
+  bool reached = false;        ///< got within its radius of its goal before the time limit.
   /// in at least one collision (agent or obstacle): a World contact (World::contacts) or
   /// an audit collision (the audit of the recorded steps, between them too).
   bool collided = false;
-  bool contact = false;       ///< in at least one World contact.
-  double time_to_goal = -1;   ///< s: first reach time, -1 if never.
+  bool contact = false;      ///< in at least one World contact.
+  double time_to_goal = -1;  ///< s: first reach time, -1 if never.
   Outcome outcome = Outcome::Timeout;
 };
 
 struct EpisodeResult {
-  int episode = 0;                         ///< episode id (= the scene seed).
-  int steps = 0;                           ///< control steps taken.
+  int episode = 0;                            ///< episode id (= the scene seed).
+  int steps = 0;                              ///< control steps taken.
   std::vector<AgentTrajectory> trajectories;  ///< by agent id (empty when not recorded).
-  std::vector<AgentOutcome> agents;        ///< by agent id.
-  std::vector<Contact> contacts;           ///< every contact the World resolved (World::contacts).
-  AuditReport audit;                       ///< this episode's audit (empty when off).
+  std::vector<AgentOutcome> agents;           ///< by agent id.
+  std::vector<Contact> contacts;              ///< every contact the World resolved (World::contacts).
+  AuditReport audit;                          ///< this episode's audit (empty when off).
 };
 
 /// Called after every World::step with the world and the actions (normalised) it took.
 using StepHook = std::function<void(const World& world, std::span<const Vec2> actions)>;
 
 struct EpisodeOptions {
-  bool audit = true;                     ///< FCL collision/comfort audit at every step.
-  std::optional<double> comfort_override;///< m: replaces every agent's comfort distance.
-  bool record = true;                    ///< keep trajectories in the result.
+  bool audit = true;                       ///< FCL collision/comfort audit at every step.
+  std::optional<double> comfort_override;  ///< m: replaces every agent's comfort distance.
+  bool record = true;                      ///< keep trajectories in the result.
   /// Runs agents whose controller is "orca", "social_force" or "policy" with this expert
   /// instead ("orca" or "social_force"); empty keeps each agent's own.
   std::string expert_override;
@@ -90,16 +90,16 @@ std::vector<EpisodeResult> run_episodes(const Scene& scene, std::uint64_t first_
 /// Rates over agent-episodes.
 struct EpisodeSummary {
   int episodes = 0;
-  int agent_episodes = 0;          ///< sum over episodes of their agents.
-  int max_agents = 0;              ///< most agents in one episode.
+  int agent_episodes = 0;  ///< sum over episodes of their agents.
+  int max_agents = 0;      ///< most agents in one episode.
   double success_rate = 0, collision_rate = 0, timeout_rate = 0;
   double mean_time_to_goal = std::numeric_limits<double>::quiet_NaN();  ///< s, successes only.
-  double comfort_violation_step_rate = 0;  ///< steps with a violation / steps (sim/audit.h).
-  double min_separation = std::numeric_limits<double>::infinity();      ///< m, agent-agent.
-  int successes = 0, collisions = 0, timeouts = 0;  ///< agent-episodes with each outcome.
-  int collision_count = 0;         ///< audit collision events (pair-steps).
-  int world_contact_count = 0;     ///< World contacts (pair-steps, World::contacts).
-  int comfort_violation_count = 0; ///< audit comfort events (pair-steps).
+  double comfort_violation_step_rate = 0;                           ///< steps with a violation / steps (sim/audit.h).
+  double min_separation = std::numeric_limits<double>::infinity();  ///< m, agent-agent.
+  int successes = 0, collisions = 0, timeouts = 0;                  ///< agent-episodes with each outcome.
+  int collision_count = 0;                                          ///< audit collision events (pair-steps).
+  int world_contact_count = 0;                                      ///< World contacts (pair-steps, World::contacts).
+  int comfort_violation_count = 0;                                  ///< audit comfort events (pair-steps).
   bool audited = true;
 
   /// {"episodes","agents" (= agent_episodes),"success_rate","collision_rate","timeout_rate",

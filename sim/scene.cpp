@@ -6,18 +6,18 @@
 #include <charconv>
 #include <cmath>
 #include <filesystem>
-#include <span>
 #include <numbers>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include <toml++/toml.h>
 
-#include "sim/util/atomic_file.h"
 #include "sim/scene.h"
-#include "sim/util/suggest.h"
 #include "sim/scene_geometry.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/suggest.h"
 
 namespace cg {
 namespace {
@@ -29,44 +29,41 @@ using Keys = std::span<const std::string_view>;
 constexpr double kMaxMagnitude = 1e6;
 /// Limits on valid but hostile scenes (docs/scenes.md, "Limits"), far above any real use: the
 /// shipped scenes have at most 160 control steps of at most 8 substeps and 20 agents.
-constexpr double kMaxEpisodeSteps = 100000;       // control steps: ceil(time_limit / time_step)
-constexpr double kMaxPhysicsSteps = 1000000;      // Box2D steps an episode: control steps * substeps
-constexpr long long kMaxAgents = 10000;           // per scene: explicit + every generator's
+constexpr double kMaxEpisodeSteps = 100000;   // control steps: ceil(time_limit / time_step)
+constexpr double kMaxPhysicsSteps = 1000000;  // Box2D steps an episode: control steps * substeps
+constexpr long long kMaxAgents = 10000;       // per scene: explicit + every generator's
 /// Box2D 2.4's b2_maxPolygonVertices.
 constexpr std::size_t kMaxPolygonVertices = 8;
 /// Shortest polygon edge (m): Box2D welds vertices closer than half its linear slop.
 constexpr double kMinEdge = 0.01;
 
-constexpr std::string_view kTopKeys[] = {"name",   "time_step",    "time_limit",     "substeps",
-                           "physics", "episode_end",
-                           "comfort_distance", "bounds", "obstacles", "orca",
-                           "social_force", "agent_defaults", "agents", "generators"};
+constexpr std::string_view kTopKeys[] = {"name",         "time_step",        "time_limit", "substeps",  "physics",
+                                         "episode_end",  "comfort_distance", "bounds",     "obstacles", "orca",
+                                         "social_force", "agent_defaults",   "agents",     "generators"};
 constexpr std::string_view kBoundsKeys[] = {"xmin", "ymin", "xmax", "ymax"};
 constexpr std::string_view kObstacleTypes[] = {"segment", "box", "polygon"};
-constexpr std::string_view kOrcaKeys[] = {"neighbor_dist", "max_neighbors", "time_horizon", "time_horizon_obst",
-                            "radius_margin", "stopped_as_obstacle",
-                             "arithmetic"};
+constexpr std::string_view kOrcaKeys[] = {"neighbor_dist", "max_neighbors",       "time_horizon", "time_horizon_obst",
+                                          "radius_margin", "stopped_as_obstacle", "arithmetic"};
 constexpr std::string_view kPhysics[] = {"box2d", "kinematic"};
 constexpr std::string_view kEpisodeEnds[] = {"all_agents", "crowdnav_robot"};
 constexpr std::string_view kArithmetic[] = {"double", "float"};
-constexpr std::string_view kSocialForceKeys[] = {"relaxation_time", "agent_strength", "agent_range",
-                                   "wall_strength",   "wall_range",     "fov_degrees",
-                                   "fov_weight",      "max_speed_factor"};
-constexpr std::string_view kAgentDefaultKeys[] = {"radius", "v_pref", "controller", "visible", "comfort_distance",
-                                    "on_goal", "role"};
-constexpr std::string_view kAgentKeys[] = {"start",   "goal",  "radius",           "v_pref", "controller",
-                             "visible", "group", "comfort_distance", "on_goal", "role"};
+constexpr std::string_view kSocialForceKeys[] = {"relaxation_time", "agent_strength",  "agent_range",
+                                                 "wall_strength",   "wall_range",      "fov_degrees",
+                                                 "fov_weight",      "max_speed_factor"};
+constexpr std::string_view kAgentDefaultKeys[] = {"radius",           "v_pref",  "controller", "visible",
+                                                  "comfort_distance", "on_goal", "role"};
+constexpr std::string_view kAgentKeys[] = {"start",   "goal",  "radius",           "v_pref",  "controller",
+                                           "visible", "group", "comfort_distance", "on_goal", "role"};
 constexpr std::string_view kControllers[] = {"orca", "social_force", "replay", "policy", "idle"};
 constexpr std::string_view kOnGoal[] = {"stop", "continue", "remove"};
 constexpr std::string_view kRoles[] = {"human", "robot"};
 constexpr std::string_view kGeneratorKinds[] = {"circle_crossing", "square_crossing", "group_crossing",
-                                  "crowdnav_circle_crossing", "region_flow"};
+                                                "crowdnav_circle_crossing", "region_flow"};
 
 /// Keys every generator takes: its kind, how many agents, the spawn margin and the
 /// per-agent defaults of the agents it makes.
-constexpr std::string_view kGeneratorCommonKeys[] = {"kind",    "num_agents", "spawn_margin",     "radius",
-                                       "v_pref",  "controller", "comfort_distance", "on_goal",
-                                       "visible"};
+constexpr std::string_view kGeneratorCommonKeys[] = {
+    "kind", "num_agents", "spawn_margin", "radius", "v_pref", "controller", "comfort_distance", "on_goal", "visible"};
 
 /// The keys specific to one generator kind.
 std::vector<std::string_view> kind_keys(std::string_view kind) {
@@ -75,8 +72,7 @@ std::vector<std::string_view> kind_keys(std::string_view kind) {
   if (kind == "group_crossing")
     return {"circle_radius", "num_groups", "group_size_min", "group_size_max", "group_spacing"};
   if (kind == "crowdnav_circle_crossing")
-    return {"circle_radius", "include_robot", "robot_visible", "robot_radius", "robot_v_pref",
-            "robot_controller"};
+    return {"circle_radius", "include_robot", "robot_visible", "robot_radius", "robot_v_pref", "robot_controller"};
   if (kind == "region_flow") return {"region_min", "region_max", "goal_min", "goal_max"};
   return {};
 }
@@ -133,15 +129,13 @@ class Reader {
     return {file_, static_cast<int>(r.begin.line), static_cast<int>(r.begin.column)};
   }
   SourcePos at(const toml::node& n) const { return at(n.source()); }
-  [[noreturn]] void fail(const toml::node& n, const std::string& msg) const {
-    throw InputError(at(n), msg);
-  }
+  [[noreturn]] void fail(const toml::node& n, const std::string& msg) const { throw InputError(at(n), msg); }
   const std::string& file() const { return file_; }
 
   /// Rejects any key of `t` not in `allowed`, naming the closest allowed key. When a
   /// rejected key is in `elsewhere` (valid in another variant), `elsewhere_note` says why.
-  void check_keys(const toml::table& t, Keys allowed, std::string_view context,
-                  Keys elsewhere = {}, std::string_view elsewhere_note = {}) const {
+  void check_keys(const toml::table& t, Keys allowed, std::string_view context, Keys elsewhere = {},
+                  std::string_view elsewhere_note = {}) const {
     for (auto&& [k, v] : t) {
       const std::string_view name = k.str();
       if (std::find(allowed.begin(), allowed.end(), name) != allowed.end()) continue;
@@ -149,8 +143,8 @@ class Reader {
       if (std::find(elsewhere.begin(), elsewhere.end(), name) != elsewhere.end()) {
         msg = "key '" + std::string(name) + "' " + std::string(elsewhere_note) + "; ";
       } else {
-        msg = "unknown key '" + std::string(name) + "' in " + std::string(context) +
-              "; did you mean '" + std::string(closest(name, allowed)) + "'? ";
+        msg = "unknown key '" + std::string(name) + "' in " + std::string(context) + "; did you mean '" +
+              std::string(closest(name, allowed)) + "'? ";
       }
       msg += "allowed keys: " + join(allowed);
       throw InputError(at(k.source()), msg);
@@ -171,19 +165,16 @@ class Reader {
     } else {
       fail(n, std::string(key) + " must be a number (" + std::string(unit) + "); got " + type_name(n));
     }
-    if (!std::isfinite(x))
-      fail(n, std::string(key) + " must be a finite number; got " + fmt(x));
+    if (!std::isfinite(x)) fail(n, std::string(key) + " must be a finite number; got " + fmt(x));
     if (std::fabs(x) > kMaxMagnitude)
-      fail(n, std::string(key) + " = " + fmt(x) + " is too large; allowed magnitude is at most " +
-                  fmt(kMaxMagnitude));
+      fail(n, std::string(key) + " = " + fmt(x) + " is too large; allowed magnitude is at most " + fmt(kMaxMagnitude));
     if (sign == Sign::Positive && !(x > 0))
       fail(n, std::string(key) + " must be > 0 (" + std::string(unit) + "); got " + fmt(x));
     if (sign == Sign::NonNegative && !(x >= 0))
       fail(n, std::string(key) + " must be >= 0 (" + std::string(unit) + "); got " + fmt(x));
     return x;
   }
-  double number(const toml::table& t, std::string_view key, double fallback, Sign sign,
-                std::string_view unit) const {
+  double number(const toml::table& t, std::string_view key, double fallback, Sign sign, std::string_view unit) const {
     const toml::node* n = t.get(key);
     return n ? number(*n, key, sign, unit) : fallback;
   }
@@ -192,12 +183,11 @@ class Reader {
     if (!n.is_integer()) fail(n, std::string(key) + " must be an integer; got " + type_name(n));
     const long long v = n.as_integer()->get();
     if (v < lo || v > hi)
-      fail(n, std::string(key) + " = " + std::to_string(v) + " is out of range; allowed: " +
-                  std::to_string(lo) + " to " + std::to_string(hi));
+      fail(n, std::string(key) + " = " + std::to_string(v) + " is out of range; allowed: " + std::to_string(lo) +
+                  " to " + std::to_string(hi));
     return v;
   }
-  int integer(const toml::table& t, std::string_view key, int fallback, long long lo,
-              long long hi) const {
+  int integer(const toml::table& t, std::string_view key, int fallback, long long lo, long long hi) const {
     const toml::node* n = t.get(key);
     return n ? static_cast<int>(integer(*n, key, lo, hi)) : fallback;
   }
@@ -218,12 +208,11 @@ class Reader {
   std::string choice(const toml::node& n, std::string_view key, Keys allowed) const {
     const std::string s = string(n, key);
     if (std::find(allowed.begin(), allowed.end(), s) == allowed.end())
-      fail(n, "unknown " + std::string(key) + " '" + s + "'; did you mean '" +
-                  std::string(closest(s, allowed)) + "'? allowed: " + join(allowed));
+      fail(n, "unknown " + std::string(key) + " '" + s + "'; did you mean '" + std::string(closest(s, allowed)) +
+                  "'? allowed: " + join(allowed));
     return s;
   }
-  std::string choice(const toml::table& t, std::string_view key, Keys allowed,
-                     const std::string& fallback) const {
+  std::string choice(const toml::table& t, std::string_view key, Keys allowed, const std::string& fallback) const {
     const toml::node* n = t.get(key);
     return n ? choice(*n, key, allowed) : fallback;
   }
@@ -234,12 +223,10 @@ class Reader {
     if (!a || a->size() != 2)
       fail(n, std::string(key) + " must be an array of 2 numbers [x, y] (m); got " +
                   (a ? "an array of " + std::to_string(a->size()) : std::string(type_name(n))));
-    return {number((*a)[0], std::string(key) + "[0]", sign, "m"),
-            number((*a)[1], std::string(key) + "[1]", sign, "m")};
+    return {number((*a)[0], std::string(key) + "[0]", sign, "m"), number((*a)[1], std::string(key) + "[1]", sign, "m")};
   }
 
-  const toml::node& required(const toml::table& t, std::string_view key,
-                             std::string_view context) const {
+  const toml::node& required(const toml::table& t, std::string_view key, std::string_view context) const {
     const toml::node* n = t.get(key);
     if (!n) fail(t, "missing required key '" + std::string(key) + "' in " + std::string(context));
     return *n;
@@ -248,12 +235,11 @@ class Reader {
   /// The tables of an array of tables (`[[key]]`).
   std::vector<const toml::table*> tables(const toml::node& n, std::string_view key) const {
     const toml::array* a = n.as_array();
-    if (!a) fail(n, std::string(key) + " must be an array of tables ([[" + std::string(key) +
-                        "]]); got " + type_name(n));
+    if (!a)
+      fail(n, std::string(key) + " must be an array of tables ([[" + std::string(key) + "]]); got " + type_name(n));
     std::vector<const toml::table*> out;
     for (const toml::node& e : *a) {
-      if (!e.is_table())
-        fail(e, "each entry of " + std::string(key) + " must be a table; got " + type_name(e));
+      if (!e.is_table()) fail(e, "each entry of " + std::string(key) + " must be a table; got " + type_name(e));
       out.push_back(e.as_table());
     }
     return out;
@@ -316,23 +302,21 @@ std::vector<Vec2> convex_ccw(const Reader& r, const toml::node& where, std::vect
   const std::size_t n = v.size();
   double area2 = 0;  // twice the signed area (shoelace)
   for (std::size_t i = 0; i < n; ++i) area2 += det(v[i], v[(i + 1) % n]);
-  if (!(std::fabs(area2) > 1e-12))
-    r.fail(where, "polygon has zero area; give at least 3 non-collinear vertices");
+  if (!(std::fabs(area2) > 1e-12)) r.fail(where, "polygon has zero area; give at least 3 non-collinear vertices");
   if (area2 < 0) std::reverse(v.begin(), v.end()), std::reverse(nodes.begin(), nodes.end());
   double turning = 0;  // sum of exterior angles: 2 pi for a simple convex polygon
   for (std::size_t i = 0; i < n; ++i) {
     const Vec2 a = v[i], b = v[(i + 1) % n], c = v[(i + 2) % n];
     if (norm(b - a) < kMinEdge)
       r.fail(*nodes[(i + 1) % n], "polygon vertices " + fmt(a) + " and " + fmt(b) + " are closer than " +
-                        fmt(kMinEdge) + " m; allowed: distinct vertices at least that far apart");
+                                      fmt(kMinEdge) + " m; allowed: distinct vertices at least that far apart");
     const double cross = det(b - a, c - b);
     if (!(cross > 0))
       r.fail(*nodes[(i + 1) % n], "polygon is not strictly convex at vertex " + fmt(b) +
-                        "; allowed: convex polygons (split concave shapes into several)");
+                                      "; allowed: convex polygons (split concave shapes into several)");
     turning += std::atan2(cross, dot(b - a, c - b));
   }
-  if (turning > 3 * std::numbers::pi)
-    r.fail(where, "polygon edges cross each other; allowed: a simple convex polygon");
+  if (turning > 3 * std::numbers::pi) r.fail(where, "polygon edges cross each other; allowed: a simple convex polygon");
   return v;
 }
 
@@ -341,9 +325,9 @@ Obstacle read_obstacle(const Reader& r, const toml::table& t) {
   Obstacle o;
   o.where = r.at(t);
   if (type == "segment") {
-    static constexpr std::string_view keys[] = {"type", "from", "to"}, other[] = {"center", "size", "angle", "vertices"};
-    r.check_keys(t, Keys(keys), "a segment obstacle", other,
-                 "is not used by a segment obstacle");
+    static constexpr std::string_view keys[] = {"type", "from", "to"},
+                                      other[] = {"center", "size", "angle", "vertices"};
+    r.check_keys(t, Keys(keys), "a segment obstacle", other, "is not used by a segment obstacle");
     const toml::node& to_node = r.required(t, "to", "a segment obstacle");
     const Vec2 a = r.vec2(r.required(t, "from", "a segment obstacle"), "from");
     const Vec2 b = r.vec2(to_node, "to");
@@ -352,9 +336,9 @@ Obstacle read_obstacle(const Reader& r, const toml::table& t) {
     o.kind = Obstacle::Kind::Segment;
     o.vertices = {a, b};
   } else if (type == "box") {
-    static constexpr std::string_view keys[] = {"type", "center", "size", "angle"}, other[] = {"from", "to", "vertices"};
-    r.check_keys(t, Keys(keys), "a box obstacle", other,
-                 "is not used by a box obstacle");
+    static constexpr std::string_view keys[] = {"type", "center", "size", "angle"},
+                                      other[] = {"from", "to", "vertices"};
+    r.check_keys(t, Keys(keys), "a box obstacle", other, "is not used by a box obstacle");
     const Vec2 c = r.vec2(r.required(t, "center", "a box obstacle"), "center");
     const toml::node& size_node = r.required(t, "size", "a box obstacle");
     const Vec2 size = r.vec2(size_node, "size", Sign::Positive);
@@ -365,12 +349,11 @@ Obstacle read_obstacle(const Reader& r, const toml::table& t) {
     const Vec2 ux{std::cos(th), std::sin(th)}, uy{-std::sin(th), std::cos(th)};
     const Vec2 h = size * 0.5;
     o.kind = Obstacle::Kind::Box;
-    o.vertices = {c - ux * h.x - uy * h.y, c + ux * h.x - uy * h.y, c + ux * h.x + uy * h.y,
-                  c - ux * h.x + uy * h.y};
+    o.vertices = {c - ux * h.x - uy * h.y, c + ux * h.x - uy * h.y, c + ux * h.x + uy * h.y, c - ux * h.x + uy * h.y};
   } else {
-    static constexpr std::string_view keys[] = {"type", "vertices"}, other[] = {"from", "to", "center", "size", "angle"};
-    r.check_keys(t, Keys(keys), "a polygon obstacle", other,
-                 "is not used by a polygon obstacle");
+    static constexpr std::string_view keys[] = {"type", "vertices"},
+                                      other[] = {"from", "to", "center", "size", "angle"};
+    r.check_keys(t, Keys(keys), "a polygon obstacle", other, "is not used by a polygon obstacle");
     const toml::node& vn = r.required(t, "vertices", "a polygon obstacle");
     const toml::array* a = vn.as_array();
     if (!a || a->size() < 3 || a->size() > kMaxPolygonVertices)
@@ -483,8 +466,8 @@ GeneratorDef read_generator(const Reader& r, const toml::table& t, const AgentDe
     g.group_spacing = r.number(t, "group_spacing", g.group_spacing, Sign::Positive, "m");
     if (!(g.group_spacing >= 2 * g.agent.radius) && g.group_size_max > 1)
       r.fail(node_or(t, "group_spacing"),
-             "group_spacing " + fmt(g.group_spacing) + " m would make members of radius " +
-                 fmt(g.agent.radius) + " m overlap; allowed: at least 2 * radius = " + fmt(2 * g.agent.radius) + " m");
+             "group_spacing " + fmt(g.group_spacing) + " m would make members of radius " + fmt(g.agent.radius) +
+                 " m overlap; allowed: at least 2 * radius = " + fmt(2 * g.agent.radius) + " m");
     g.num_groups = r.integer(t, "num_groups", 0, 0, kMaxAgents);
     if (g.num_groups > 0 && t.contains("num_agents"))
       r.fail(*t.get("num_agents"), "give either num_agents (people, split into groups) or num_groups, not both");
@@ -504,11 +487,11 @@ GeneratorDef read_generator(const Reader& r, const toml::table& t, const AgentDe
     g.goal_min = r.vec2(r.required(t, "goal_min", ctx), "goal_min");
     g.goal_max = r.vec2(r.required(t, "goal_max", ctx), "goal_max");
     if (!(g.region_max.x > g.region_min.x && g.region_max.y > g.region_min.y))
-      r.fail(*t.get("region_max"), "region_max " + fmt(g.region_max) + " must exceed region_min " +
-                                       fmt(g.region_min) + " in both x and y");
+      r.fail(*t.get("region_max"),
+             "region_max " + fmt(g.region_max) + " must exceed region_min " + fmt(g.region_min) + " in both x and y");
     if (!(g.goal_max.x > g.goal_min.x && g.goal_max.y > g.goal_min.y))
-      r.fail(*t.get("goal_max"), "goal_max " + fmt(g.goal_max) + " must exceed goal_min " + fmt(g.goal_min) +
-                                     " in both x and y");
+      r.fail(*t.get("goal_max"),
+             "goal_max " + fmt(g.goal_max) + " must exceed goal_min " + fmt(g.goal_min) + " in both x and y");
   }
   return g;
 }
@@ -523,15 +506,15 @@ void check_explicit_agents(const Reader& r, const Scene& s, const std::vector<co
       const toml::node& n = *t.get(which);
       if (s.bounds && !disc_in_bounds(*s.bounds, p, a.radius)) {
         const Bounds& b = *s.bounds;
-        r.fail(n, std::string(which) + " " + fmt(p) + " of agent " + std::to_string(i) + " (radius " +
-                      fmt(a.radius) + " m) is outside the bounds; allowed: discs inside x in [" + fmt(b.xmin) +
-                      ", " + fmt(b.xmax) + "], y in [" + fmt(b.ymin) + ", " + fmt(b.ymax) + "]");
+        r.fail(n, std::string(which) + " " + fmt(p) + " of agent " + std::to_string(i) + " (radius " + fmt(a.radius) +
+                      " m) is outside the bounds; allowed: discs inside x in [" + fmt(b.xmin) + ", " + fmt(b.xmax) +
+                      "], y in [" + fmt(b.ymin) + ", " + fmt(b.ymax) + "]");
       }
       for (const Obstacle& o : s.obstacles) {
         const double d = obstacle_signed_distance(o, p);
         if (d < a.radius)
-          r.fail(n, std::string(which) + " " + fmt(p) + " of agent " + std::to_string(i) + " (radius " +
-                        fmt(a.radius) + " m) overlaps the obstacle defined at " + o.where.str() + " (" +
+          r.fail(n, std::string(which) + " " + fmt(p) + " of agent " + std::to_string(i) + " (radius " + fmt(a.radius) +
+                        " m) overlaps the obstacle defined at " + o.where.str() + " (" +
                         (d < 0 ? "centre " + fmt(-d) + " m deep inside" : "surface " + fmt(d) + " m away") +
                         "); allowed: discs clear of every obstacle");
       }
@@ -580,7 +563,9 @@ Scene parse_table(const Reader& r, const toml::table& root, const std::string& p
   s.substeps = r.integer(root, "substeps", s.substeps, 1, 1000);
   const double steps = std::ceil(s.time_limit / s.time_step);
   if (steps > kMaxEpisodeSteps || steps * s.substeps > kMaxPhysicsSteps) {
-    const char* key = root.contains("time_limit") ? "time_limit" : root.contains("time_step") ? "time_step" : "substeps";
+    const char* key = root.contains("time_limit")  ? "time_limit"
+                      : root.contains("time_step") ? "time_step"
+                                                   : "substeps";
     const auto count = [](double n) { return n < 1e15 ? std::to_string(static_cast<long long>(n)) : fmt(n); };
     r.fail(*root.get(key), "time_limit / time_step = " + count(steps) + " control steps of " +
                                std::to_string(s.substeps) + " substeps is too long an episode; allowed: at most " +

@@ -8,8 +8,8 @@
 #include <string_view>
 #include <vector>
 
-#include "sim/util/errors.h"
 #include "sim/experts/expert_params.h"
+#include "sim/util/errors.h"
 #include "sim/vec2.h"
 
 namespace cg {
@@ -54,37 +54,37 @@ struct Bounds {
 
 /// One agent of one episode (Box2D's b2BodyDef: a definition with defaults).
 struct AgentDef {
-  int id = 0;                     ///< index in the episode, 0-based.
-  Vec2 start;                     ///< m
-  Vec2 goal;                      ///< m
-  double radius = 0.3;            ///< m
-  double v_pref = 1.0;            ///< m/s: preferred (and maximum commanded) speed.
+  int id = 0;                       ///< index in the episode, 0-based.
+  Vec2 start;                       ///< m
+  Vec2 goal;                        ///< m
+  double radius = 0.3;              ///< m
+  double v_pref = 1.0;              ///< m/s: preferred (and maximum commanded) speed.
   std::string controller = "orca";  ///< "orca", "social_force", "replay", "policy", "idle".
-  bool visible = true;            ///< false: the other agents' controllers ignore it.
-  double comfort_distance = 0.2;  ///< m: surface distance below which others are uncomfortable.
-  int group = -1;                 ///< group id, -1 for none.
+  bool visible = true;              ///< false: the other agents' controllers ignore it.
+  double comfort_distance = 0.2;    ///< m: surface distance below which others are uncomfortable.
+  int group = -1;                   ///< group id, -1 for none.
   OnGoal on_goal = OnGoal::Stop;
-  std::string role = "human";     ///< "human", or "robot" for CrowdNav's robot.
+  std::string role = "human";  ///< "human", or "robot" for CrowdNav's robot.
 };
 
 /// A rule that places agents for each episode (circle_crossing, square_crossing,
 /// group_crossing, crowdnav_circle_crossing, ...), with its parameters.
 struct GeneratorDef {
   std::string kind;
-  int num_agents = 5;             ///< agents (or, for group_crossing, people in all groups).
-  double circle_radius = 4.0;     ///< m: circle_crossing.
-  double square_width = 10.0;     ///< m: square_crossing.
-  int num_groups = 0;             ///< group_crossing: 0 means derive from num_agents.
-  int group_size_min = 2;         ///< group_crossing.
-  int group_size_max = 4;         ///< group_crossing.
-  double group_spacing = 0.8;     ///< m: group_crossing, distance between members' centres.
-  double spawn_margin = 0.2;      ///< m: placed when farther than r_i + r_j + margin (CrowdNav's discomfort).
-  Vec2 region_min, region_max;    ///< m: for region-based generators (corridor flows).
-  Vec2 goal_min, goal_max;        ///< m
-  bool include_robot = true;      ///< crowdnav_circle_crossing: keep the robot (agent 0) in the sim.
-  bool robot_visible = false;     ///< crowdnav_circle_crossing: CrowdNav's robot is invisible.
-  double robot_radius = 0.3;      ///< m: crowdnav_circle_crossing robot (CrowdNav's robot radius).
-  double robot_v_pref = 1.0;      ///< m/s: crowdnav_circle_crossing robot.
+  int num_agents = 5;                     ///< agents (or, for group_crossing, people in all groups).
+  double circle_radius = 4.0;             ///< m: circle_crossing.
+  double square_width = 10.0;             ///< m: square_crossing.
+  int num_groups = 0;                     ///< group_crossing: 0 means derive from num_agents.
+  int group_size_min = 2;                 ///< group_crossing.
+  int group_size_max = 4;                 ///< group_crossing.
+  double group_spacing = 0.8;             ///< m: group_crossing, distance between members' centres.
+  double spawn_margin = 0.2;              ///< m: placed when farther than r_i + r_j + margin (CrowdNav's discomfort).
+  Vec2 region_min, region_max;            ///< m: for region-based generators (corridor flows).
+  Vec2 goal_min, goal_max;                ///< m
+  bool include_robot = true;              ///< crowdnav_circle_crossing: keep the robot (agent 0) in the sim.
+  bool robot_visible = false;             ///< crowdnav_circle_crossing: CrowdNav's robot is invisible.
+  double robot_radius = 0.3;              ///< m: crowdnav_circle_crossing robot (CrowdNav's robot radius).
+  double robot_v_pref = 1.0;              ///< m/s: crowdnav_circle_crossing robot.
   std::string robot_controller = "orca";  ///< crowdnav_circle_crossing robot's controller.
   /// Per-agent defaults for the agents this generator makes.
   AgentDef agent;
@@ -92,18 +92,18 @@ struct GeneratorDef {
 };
 
 struct Scene {
-  std::string name;                 ///< scene name (defaults to the file's stem).
-  std::string path;                 ///< file it was loaded from.
-  double time_step = 0.25;          ///< s: control step (CrowdNav's).
-  double time_limit = 25.0;         ///< s: episode length limit.
-  int substeps = 4;                 ///< Box2D steps per control step.
+  std::string name;          ///< scene name (defaults to the file's stem).
+  std::string path;          ///< file it was loaded from.
+  double time_step = 0.25;   ///< s: control step (CrowdNav's).
+  double time_limit = 25.0;  ///< s: episode length limit.
+  int substeps = 4;          ///< Box2D steps per control step.
   Physics physics = Physics::Box2D;
   EpisodeEnd episode_end = EpisodeEnd::AllAgents;
-  double comfort_distance = 0.2;    ///< m: default comfort distance (CrowdNav's discomfort_dist).
+  double comfort_distance = 0.2;  ///< m: default comfort distance (CrowdNav's discomfort_dist).
   std::optional<Bounds> bounds;
   std::vector<Obstacle> obstacles;
-  std::vector<AgentDef> agents;         ///< listed explicitly, placed first.
-  std::vector<GeneratorDef> generators; ///< applied in order after the explicit agents.
+  std::vector<AgentDef> agents;          ///< listed explicitly, placed first.
+  std::vector<GeneratorDef> generators;  ///< applied in order after the explicit agents.
   OrcaParams orca;
   SocialForceParams social_force;
 };

@@ -12,9 +12,9 @@
 #include <unordered_map>
 #include <vector>
 
-#include "sim/util/numpy_random.h"
 #include "sim/scene.h"
 #include "sim/scene_geometry.h"
+#include "sim/util/numpy_random.h"
 
 namespace cg {
 namespace {
@@ -60,8 +60,7 @@ class DiscGrid {
   };
   std::int64_t cell_of(double v) const { return static_cast<std::int64_t>(std::floor(v / cell_)); }
   static std::uint64_t key(std::int64_t ix, std::int64_t iy) {
-    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(ix)) << 32) |
-           static_cast<std::uint32_t>(iy);
+    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(ix)) << 32) | static_cast<std::uint32_t>(iy);
   }
   double cell_;
   double r_max_ = 0;
@@ -105,8 +104,8 @@ class Placement {
 
 [[noreturn]] void placement_failed(const GeneratorDef& g, int placed, int wanted, std::uint64_t seed,
                                    const char* what) {
-  throw InputError(g.where, g.kind + " generator could not place " + what + " " + std::to_string(placed + 1) +
-                                " of " + std::to_string(wanted) + " after " + std::to_string(kMaxAttempts) +
+  throw InputError(g.where, g.kind + " generator could not place " + what + " " + std::to_string(placed + 1) + " of " +
+                                std::to_string(wanted) + " after " + std::to_string(kMaxAttempts) +
                                 " attempts with seed " + std::to_string(seed) +
                                 "; the spawn area is too crowded or blocked by walls: use fewer agents, a "
                                 "larger area or a smaller spawn_margin");
@@ -115,8 +114,7 @@ class Placement {
 /// circle_crossing and crowdnav_circle_crossing (CrowdNav's generate_circle_crossing_human):
 /// angle uniform, start noise uniform in [-v_pref/2, v_pref/2) on x then y, goal = -start;
 /// a candidate closer than r_i + r_j + margin to any placed start or goal is redrawn.
-void circle_crossing(const GeneratorDef& g, NumpyRandom& rng, Placement& pl, std::uint64_t seed,
-                     bool crowdnav) {
+void circle_crossing(const GeneratorDef& g, NumpyRandom& rng, Placement& pl, std::uint64_t seed, bool crowdnav) {
   const double R = g.circle_radius;
   if (crowdnav) {
     // CrowdSim.reset: robot.set(0, -R, 0, R, 0, 0, pi/2), placed before the humans.
@@ -153,7 +151,8 @@ void circle_crossing(const GeneratorDef& g, NumpyRandom& rng, Placement& pl, std
       if (crowdnav)
         throw InputError(g.where, "crowdnav_circle_crossing placed human " + std::to_string(i + 1) + " at " +
                                       "a start or goal blocked by the bounds or an obstacle (seed " +
-                                      std::to_string(seed) + "); CrowdNav-compatible generation needs the "
+                                      std::to_string(seed) +
+                                      "); CrowdNav-compatible generation needs the "
                                       "circle free of walls: use circle_crossing for walled scenes");
     }
     pl.add(a, true);
@@ -221,7 +220,8 @@ void group_crossing(const GeneratorDef& g, NumpyRandom& rng, Placement& pl, std:
     const int size = sizes[gi];
     std::vector<AgentDef> members;
     for (int attempt = 0;; ++attempt) {
-      if (attempt == kMaxAttempts) placement_failed(g, static_cast<int>(gi), static_cast<int>(sizes.size()), seed, "group");
+      if (attempt == kMaxAttempts)
+        placement_failed(g, static_cast<int>(gi), static_cast<int>(sizes.size()), seed, "group");
       const double angle = rng.random_sample() * std::numbers::pi * 2;
       const double nx = (rng.random_sample() - 0.5) * g.agent.v_pref;
       const double ny = (rng.random_sample() - 0.5) * g.agent.v_pref;
@@ -308,8 +308,8 @@ std::vector<AgentDef> resolve_agents(const Scene& scene, std::uint64_t seed) {
     const GeneratorDef& g = scene.generators[k];
     if (g.kind == "crowdnav_circle_crossing") {
       if (seed > 0xffffffffULL)
-        throw InputError(g.where, "crowdnav_circle_crossing needs a numpy seed in 0 .. 4294967295; got " +
-                                      std::to_string(seed));
+        throw InputError(g.where,
+                         "crowdnav_circle_crossing needs a numpy seed in 0 .. 4294967295; got " + std::to_string(seed));
       // Always a fresh np.random.seed(seed) stream, as CrowdSim.reset does.
       NumpyRandom rng(static_cast<std::uint32_t>(seed));
       circle_crossing(g, rng, pl, seed, true);

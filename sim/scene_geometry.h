@@ -36,9 +36,7 @@ inline double obstacle_signed_distance(const Obstacle& o, Vec2 p) {
 }
 
 /// True when a disc of radius r (m) at p overlaps the obstacle (touching is allowed).
-inline bool disc_hits_obstacle(const Obstacle& o, Vec2 p, double r) {
-  return obstacle_signed_distance(o, p) < r;
-}
+inline bool disc_hits_obstacle(const Obstacle& o, Vec2 p, double r) { return obstacle_signed_distance(o, p) < r; }
 
 /// True when the whole disc of radius r (m) at p lies inside the bounds.
 inline bool disc_in_bounds(const Bounds& b, Vec2 p, double r) {

@@ -81,21 +81,22 @@ class Parser {
 
 double Parser::number(const CsvField& f, int col) const {
   const std::string_view name = kColNames[col];
-  if (f.text.empty()) fail(csv_.line(), f.column, "empty value in column '" + std::string(name) + "'; expected a number");
+  if (f.text.empty())
+    fail(csv_.line(), f.column, "empty value in column '" + std::string(name) + "'; expected a number");
   std::string_view s = f.text;
   if (s.front() == '+') s.remove_prefix(1);  // from_chars rejects a leading '+'
   double v = 0;
   const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
   if (ec == std::errc::result_out_of_range) {
-    fail(csv_.line(), f.column, quote(f.text) + " in column '" + std::string(name) +
-                                 "' is out of range; expected a finite number");
+    fail(csv_.line(), f.column,
+         quote(f.text) + " in column '" + std::string(name) + "' is out of range; expected a finite number");
   }
   if (ec != std::errc() || ptr != s.data() + s.size() || s.empty()) {
     fail(csv_.line(), f.column, quote(f.text) + " in column '" + std::string(name) + "' is not a number");
   }
   if (!std::isfinite(v)) {
-    fail(csv_.line(), f.column, quote(f.text) + " in column '" + std::string(name) +
-                                 "' is not finite; expected a finite number");
+    fail(csv_.line(), f.column,
+         quote(f.text) + " in column '" + std::string(name) + "' is not finite; expected a finite number");
   }
   return v;
 }
@@ -104,8 +105,9 @@ int Parser::integer(const CsvField& f, int col, int min_value) const {
   const double v = number(f, col);
   const std::string_view name = kColNames[col];
   if (v != std::floor(v) || v < min_value || v > INT_MAX) {
-    fail(csv_.line(), f.column, quote(f.text) + " in column '" + std::string(name) +
-                                 "' is not allowed; expected an integer >= " + std::to_string(min_value));
+    fail(csv_.line(), f.column,
+         quote(f.text) + " in column '" + std::string(name) +
+             "' is not allowed; expected an integer >= " + std::to_string(min_value));
   }
   return static_cast<int>(v);
 }
@@ -117,8 +119,9 @@ TrajectorySet Parser::run() {
   const std::vector<CsvField> fields = csv_.fields();
   const int header_line = csv_.line();
   if (fields.size() > kMaxColumns)
-    fail(header_line, fields[kMaxColumns].column, "the header has " + std::to_string(fields.size()) +
-                                                      " columns; allowed: at most " + std::to_string(kMaxColumns));
+    fail(header_line, fields[kMaxColumns].column,
+         "the header has " + std::to_string(fields.size()) + " columns; allowed: at most " +
+             std::to_string(kMaxColumns));
   const int num_fields = static_cast<int>(fields.size());
   std::array<int, kNumCols> index;
   index.fill(-1);
@@ -126,17 +129,18 @@ TrajectorySet Parser::run() {
     for (int c = 0; c < kNumCols; ++c) {
       if (fields[i].text != kColNames[c]) continue;
       if (index[c] >= 0) {
-        fail(header_line, fields[i].column, "duplicate column '" + std::string(kColNames[c]) +
-                                                "' (also column " + std::to_string(fields[index[c]].column) +
-                                                "); each column may appear once");
+        fail(header_line, fields[i].column,
+             "duplicate column '" + std::string(kColNames[c]) + "' (also column " +
+                 std::to_string(fields[index[c]].column) + "); each column may appear once");
       }
       index[c] = i;
     }
   }
   for (int c = 0; c < kNumRequired; ++c) {
     if (index[c] < 0) {
-      fail(header_line, 1, "missing column '" + std::string(kColNames[c]) + "'; required columns: " +
-                               std::string(kRequiredList) + " (any order), optional: group");
+      fail(header_line, 1,
+           "missing column '" + std::string(kColNames[c]) + "'; required columns: " + std::string(kRequiredList) +
+               " (any order), optional: group");
     }
   }
   const bool has_group = index[kGroup] >= 0;
@@ -144,7 +148,8 @@ TrajectorySet Parser::run() {
   // Fields are checked in file order, so the first bad one on a line is reported.
   std::array<int, kNumCols> by_field_order;
   int num_known = 0;
-  for (int c = 0; c < kNumCols; ++c) if (index[c] >= 0) by_field_order[num_known++] = c;
+  for (int c = 0; c < kNumCols; ++c)
+    if (index[c] >= 0) by_field_order[num_known++] = c;
   std::sort(by_field_order.begin(), by_field_order.begin() + num_known,
             [&](int a, int b) { return index[a] < index[b]; });
 
@@ -155,8 +160,8 @@ TrajectorySet Parser::run() {
     const std::vector<CsvField>& row = csv_.fields();
     if (static_cast<int>(row.size()) != num_fields) {
       const int col = static_cast<int>(row.size()) > num_fields ? row[num_fields].column : csv_.end_column();
-      fail(csv_.line(), col, "row has " + std::to_string(row.size()) + " fields; the header has " +
-                              std::to_string(num_fields));
+      fail(csv_.line(), col,
+           "row has " + std::to_string(row.size()) + " fields; the header has " + std::to_string(num_fields));
     }
     Row r;
     std::array<double, kNumCols> v{};
@@ -170,7 +175,9 @@ TrajectorySet Parser::run() {
         case kGroup: v[c] = integer(f, c, -1); break;
         case kRadius: {
           v[c] = number(f, c);
-          if (!(v[c] > 0)) fail(csv_.line(), f.column, quote(f.text) + " in column 'radius' is not allowed; expected a radius > 0 (m)");
+          if (!(v[c] > 0))
+            fail(csv_.line(), f.column,
+                 quote(f.text) + " in column 'radius' is not allowed; expected a radius > 0 (m)");
           break;
         }
         default: v[c] = number(f, c); break;
@@ -209,8 +216,7 @@ TrajectorySet Parser::run() {
   if (dup) {
     fail(dup->line, dup->step_column,
          "duplicate row for episode " + std::to_string(dup->episode) + ", agent " + std::to_string(dup->agent) +
-             ", step " +
-             std::to_string(dup->point.step) + " (first at line " + std::to_string(dup_first->line) +
+             ", step " + std::to_string(dup->point.step) + " (first at line " + std::to_string(dup_first->line) +
              "); each (episode, agent, step) may appear once");
   }
 
@@ -276,9 +282,7 @@ TrajectorySet parse_trajectory_csv(const std::string& text, const std::string& p
   return Parser(text, path).run();
 }
 
-TrajectorySet read_trajectory_csv(const std::string& path) {
-  return parse_trajectory_csv(read_file(path), path);
-}
+TrajectorySet read_trajectory_csv(const std::string& path) { return parse_trajectory_csv(read_file(path), path); }
 
 std::string format_trajectory_csv(const TrajectorySet& set) {
   std::string out = "episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius";

@@ -48,8 +48,8 @@ void check_finite(double v, const char* what, int agent) {
 
 void validate_agent(const AgentDef& a, int index) {
   if (a.id != index)
-    throw std::invalid_argument("World: agent at index " + std::to_string(index) + " has id " +
-                                std::to_string(a.id) + "; ids must be 0..n-1 in order");
+    throw std::invalid_argument("World: agent at index " + std::to_string(index) + " has id " + std::to_string(a.id) +
+                                "; ids must be 0..n-1 in order");
   check_finite(a.start.x, "start", index);
   check_finite(a.start.y, "start", index);
   check_finite(a.goal.x, "goal", index);
@@ -159,21 +159,21 @@ struct World::Impl {
   std::vector<AgentDef> agents;
   std::vector<AgentState> states;
   std::unique_ptr<b2World> world;
-  std::vector<b2Body*> bodies;        ///< per agent; nullptr once removed.
-  std::vector<Vec2> replay_target;    ///< m, per agent (replay agents only).
+  std::vector<b2Body*> bodies;      ///< per agent; nullptr once removed.
+  std::vector<Vec2> replay_target;  ///< m, per agent (replay agents only).
   std::vector<char> has_replay_target;
   std::vector<char> is_replay;
-  std::vector<b2Vec2> command;        ///< m/s, per agent, for the current step (Box2D's float).
-  std::vector<Vec2> velocity;         ///< m/s, per agent, for the current step, in double (kinematic, robot end).
-  b2Body* walls = nullptr;            ///< the static body of all obstacles (or nullptr).
-  std::vector<Contact> contacts;      ///< every step's, see World::contacts().
-  std::vector<Contact> step_overlaps; ///< this step's, one per pair and substep.
+  std::vector<b2Vec2> command;         ///< m/s, per agent, for the current step (Box2D's float).
+  std::vector<Vec2> velocity;          ///< m/s, per agent, for the current step, in double (kinematic, robot end).
+  b2Body* walls = nullptr;             ///< the static body of all obstacles (or nullptr).
+  std::vector<Contact> contacts;       ///< every step's, see World::contacts().
+  std::vector<Contact> step_overlaps;  ///< this step's, one per pair and substep.
   /// Overlaps of a stopped agent with a wall or another stopped agent: Box2D builds no
   /// contact between such bodies, and neither moves again, so each lasts to the end.
   std::vector<Contact> resting;
   int step_index = 0;
   double time = 0.0;
-  int robot = -1;                     ///< the agent with role "robot", -1 if none.
+  int robot = -1;  ///< the agent with role "robot", -1 if none.
   CrowdNavEnd end = CrowdNavEnd::None;
 
   void build_box2d();
@@ -282,7 +282,8 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
     }
   if (scene.episode_end == EpisodeEnd::CrowdNavRobot && robots != 1)
     throw InputError({scene.path}, "episode_end = \"crowdnav_robot\" needs exactly one agent with role \"robot\"; "
-                                   "this episode has " + std::to_string(robots));
+                                   "this episode has " +
+                                       std::to_string(robots));
 
   m.bodies.resize(n, nullptr);
   m.states.resize(n);
@@ -302,7 +303,8 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
     if (norm(s.position - a.goal) < a.radius) {
       s.reached = true;
       s.reach_time = 0.0;
-      if (a.on_goal == OnGoal::Stop && m.bodies[i] != nullptr && !m.is_replay[i]) m.bodies[i]->SetType(b2_kinematicBody);
+      if (a.on_goal == OnGoal::Stop && m.bodies[i] != nullptr && !m.is_replay[i])
+        m.bodies[i]->SetType(b2_kinematicBody);
     }
   }
   // Agents that start stopped at their goal rest against whatever they already overlap.
@@ -363,8 +365,10 @@ const std::vector<Contact>& World::contacts() const { return impl_->contacts; }
 
 void World::set_replay_target(int agent, Vec2 position) {
   Impl& m = *impl_;
-  if (agent < 0 || agent >= num_agents()) throw std::out_of_range("World::set_replay_target: no agent " + std::to_string(agent));
-  if (!m.is_replay[agent]) throw std::invalid_argument("World::set_replay_target: agent " + std::to_string(agent) + " is not a replay agent");
+  if (agent < 0 || agent >= num_agents())
+    throw std::out_of_range("World::set_replay_target: no agent " + std::to_string(agent));
+  if (!m.is_replay[agent])
+    throw std::invalid_argument("World::set_replay_target: agent " + std::to_string(agent) + " is not a replay agent");
   if (!is_finite(position)) throw std::invalid_argument("World::set_replay_target: non-finite position");
   m.replay_target[agent] = position;
   m.has_replay_target[agent] = 1;
@@ -374,7 +378,8 @@ void World::step(std::span<const Vec2> actions) {
   Impl& m = *impl_;
   const int n = num_agents();
   if (static_cast<int>(actions.size()) != n)
-    throw std::invalid_argument("World::step: " + std::to_string(actions.size()) + " actions for " + std::to_string(n) + " agents");
+    throw std::invalid_argument("World::step: " + std::to_string(actions.size()) + " actions for " + std::to_string(n) +
+                                " agents");
   const Scene& sc = *m.scene;
   const double dt = sc.time_step;
   const float sub_dt = static_cast<float>(dt / sc.substeps);
@@ -387,7 +392,8 @@ void World::step(std::span<const Vec2> actions) {
     if (m.is_replay[i]) continue;  // commanded per substep below
     Vec2 v{};
     const bool stopped = m.states[i].reached && a.on_goal == OnGoal::Stop;
-    if (!stopped && is_finite(actions[i])) v = clip_length(actions[i], kinematic ? 1.0 + kKinematicSpeedSlack : 1.0) * a.v_pref;
+    if (!stopped && is_finite(actions[i]))
+      v = clip_length(actions[i], kinematic ? 1.0 + kKinematicSpeedSlack : 1.0) * a.v_pref;
     m.velocity[i] = v;
     m.command[i] = to_b2(v);
   }

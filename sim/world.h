@@ -33,11 +33,11 @@ struct Contact {
 };
 
 struct AgentState {
-  Vec2 position;          ///< m
-  Vec2 velocity;          ///< m/s, as integrated by Box2D during the last step.
-  bool active = true;     ///< false once removed (on_goal = remove).
-  bool reached = false;   ///< reached its goal (within its radius) at least once.
-  double reach_time = -1; ///< s: first time it reached the goal, -1 if never.
+  Vec2 position;           ///< m
+  Vec2 velocity;           ///< m/s, as integrated by Box2D during the last step.
+  bool active = true;      ///< false once removed (on_goal = remove).
+  bool reached = false;    ///< reached its goal (within its radius) at least once.
+  double reach_time = -1;  ///< s: first time it reached the goal, -1 if never.
 };
 
 /// Why the robot's episode ended under EpisodeEnd::CrowdNavRobot (CrowdNav's `info`).
@@ -58,8 +58,8 @@ class World {
   const std::vector<AgentDef>& agents() const;
   const std::vector<AgentState>& states() const;
   int num_agents() const;
-  double time() const;    ///< s since the start of the episode.
-  int step_index() const; ///< control steps taken.
+  double time() const;     ///< s since the start of the episode.
+  int step_index() const;  ///< control steps taken.
 
   /// One control step. actions[i] is agent i's normalised velocity: scaled by its
   /// v_pref and clipped to the unit disc (kinematic: a disc of radius 1.05, so RVO2's float

@@ -20,9 +20,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sim/util/atomic_file.h"
 #include "sim/audit.h"
 #include "sim/trajectory.h"
+#include "sim/util/atomic_file.h"
 
 namespace fs = std::filesystem;
 using cg::Vec2;
@@ -139,14 +139,15 @@ TEST_CASE("agent-box, agent-segment and agent-polygon distances equal analytic o
     audit.set_comfort_override(100.0);
     audit.set_swept(false);  // unrelated configurations, not a motion
     Vec2 lo = ob.vertices[0], hi = ob.vertices[0];
-    for (Vec2 v : ob.vertices) lo = {std::min(lo.x, v.x), std::min(lo.y, v.y)}, hi = {std::max(hi.x, v.x), std::max(hi.y, v.y)};
+    for (Vec2 v : ob.vertices)
+      lo = {std::min(lo.x, v.x), std::min(lo.y, v.y)}, hi = {std::max(hi.x, v.x), std::max(hi.y, v.y)};
     int inside = 0, overlapping = 0, clear = 0;
     for (int k = 0; k < 1000; ++k) {
       const Vec2 p = (lo + hi) * 0.5 + Vec2{u(rng) * (hi.x - lo.x + 2), u(rng) * (hi.y - lo.y + 2)} * 0.5;
       const double r = rad(rng);
-      const double expected =
-          ob.kind == cg::Obstacle::Kind::Segment ? point_segment(p, ob.vertices[0], ob.vertices[1]) - r
-                                                 : disc_polygon(p, r, ob.vertices);
+      const double expected = ob.kind == cg::Obstacle::Kind::Segment
+                                  ? point_segment(p, ob.vertices[0], ob.vertices[1]) - r
+                                  : disc_polygon(p, r, ob.vertices);
       const auto events = lone_agent(audit, p, r);
       REQUIRE(events.size() == 1);
       CHECK(events[0].a == 0);
@@ -154,7 +155,8 @@ TEST_CASE("agent-box, agent-segment and agent-polygon distances equal analytic o
       CHECK(events[0].with_obstacle());
       CHECK(events[0].obstacle_index() == 0);
       const bool centre_inside = expected < -r;
-      CAPTURE(expected); CAPTURE(events[0].distance);
+      CAPTURE(expected);
+      CAPTURE(events[0].distance);
       CHECK(std::abs(events[0].distance - expected) < (centre_inside ? inside_tolerance : tolerance));
       (centre_inside ? inside : expected < 0 ? overlapping : clear)++;
     }
@@ -165,106 +167,107 @@ TEST_CASE("agent-box, agent-segment and agent-polygon distances equal analytic o
 }
 
 TEST_CASE("the broad phase finds exactly the brute-force events, with motion, removals and ids") {
- for (const bool swept : {true, false}) {
-  CAPTURE(swept);
-  std::mt19937_64 rng(3);
-  std::uniform_real_distribution<double> xy(-6.0, 6.0), rad(0.15, 0.4), com(0.0, 0.5), step(-0.3, 0.3);
-  const std::vector<cg::Obstacle> obstacles = {segment({-6, -6.5}, {6, -6.5}), box({0, 0}, {1.5, 0.8}, 20),
-                                               box({3, 3}, {0.5, 2.0}, 0), segment({-4, 2}, {-2, 5})};
-  cg::ComfortAudit audit(obstacles);
-  audit.set_swept(swept);
-  for (int n : {300, 40, 2, 120}) {
-    CAPTURE(n);
-    std::vector<Vec2> pos(n);
-    std::vector<double> radius(n), comfort(n);
-    std::vector<char> active(n, 1);
-    std::vector<int> ids(n);
-    for (int i = 0; i < n; ++i) {
-      pos[i] = {xy(rng), xy(rng)};
-      radius[i] = rad(rng);
-      comfort[i] = com(rng);
-      ids[i] = 1000 - 3 * i;  // ids in decreasing order: a < b must use ids, not indices
-    }
-    cg::AuditReport report;
-    std::vector<Vec2> prev = pos;
-    std::vector<char> prev_active(n, 0);  // nobody before step 0 of this episode
-    for (int s = 0; s < 15; ++s) {
+  for (const bool swept : {true, false}) {
+    CAPTURE(swept);
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<double> xy(-6.0, 6.0), rad(0.15, 0.4), com(0.0, 0.5), step(-0.3, 0.3);
+    const std::vector<cg::Obstacle> obstacles = {segment({-6, -6.5}, {6, -6.5}), box({0, 0}, {1.5, 0.8}, 20),
+                                                 box({3, 3}, {0.5, 2.0}, 0), segment({-4, 2}, {-2, 5})};
+    cg::ComfortAudit audit(obstacles);
+    audit.set_swept(swept);
+    for (int n : {300, 40, 2, 120}) {
+      CAPTURE(n);
+      std::vector<Vec2> pos(n);
+      std::vector<double> radius(n), comfort(n);
+      std::vector<char> active(n, 1);
+      std::vector<int> ids(n);
       for (int i = 0; i < n; ++i) {
-        // Jitter plus a drift of 0.2 m/step in one of three directions: agents cross
-        // each other, so both the refit path and the rebuilds (1.5 m of motion) run.
-        pos[i] += Vec2{step(rng) + 0.2 * (i % 3 - 1), step(rng) + 0.1 * (i % 2)};
-        if (rng() % 50 == 0) active[i] = 0;
+        pos[i] = {xy(rng), xy(rng)};
+        radius[i] = rad(rng);
+        comfort[i] = com(rng);
+        ids[i] = 1000 - 3 * i;  // ids in decreasing order: a < b must use ids, not indices
       }
-      // A removed agent's position may be anything.
-      for (int i = 0; i < n; ++i) {
-        if (!active[i]) pos[i] = {NAN, NAN};
-      }
-      cg::AuditReport step_report;
-      audit.check_step(n, s, 0.25 * s, pos, radius, comfort, active, step_report, ids);
-      // Brute force: every pair at the sample; pairs apart there and present at the
-      // previous sample also over the motion in between (swept).
-      std::vector<std::tuple<int, int, double, double>> expected;  // a, b, distance, t
-      double min_sep = INFINITY;
-      const double t = 0.25 * s, t_prev = 0.25 * (s - 1);
-      for (int i = 0; i < n; ++i) {
-        if (!active[i]) continue;
-        const bool moved = swept && prev_active[i];
-        for (int j = i + 1; j < n; ++j) {
-          if (!active[j]) continue;
-          const double d = norm(pos[i] - pos[j]) - radius[i] - radius[j];
-          min_sep = std::min(min_sep, d);
-          const int a = std::min(ids[i], ids[j]), b = std::max(ids[i], ids[j]);
-          const auto hit = moved && prev_active[j] && d >= 0
-                               ? cg::swept_disc_contact(prev[i], pos[i], radius[i], prev[j], pos[j], radius[j])
-                               : std::nullopt;
-          if (hit) {
-            expected.emplace_back(a, b, hit->distance, t_prev + 0.25 * hit->s);
-            min_sep = std::min(min_sep, hit->distance);
-          } else if (d < std::max(comfort[i], comfort[j])) {
-            expected.emplace_back(a, b, d, t);
+      cg::AuditReport report;
+      std::vector<Vec2> prev = pos;
+      std::vector<char> prev_active(n, 0);  // nobody before step 0 of this episode
+      for (int s = 0; s < 15; ++s) {
+        for (int i = 0; i < n; ++i) {
+          // Jitter plus a drift of 0.2 m/step in one of three directions: agents cross
+          // each other, so both the refit path and the rebuilds (1.5 m of motion) run.
+          pos[i] += Vec2{step(rng) + 0.2 * (i % 3 - 1), step(rng) + 0.1 * (i % 2)};
+          if (rng() % 50 == 0) active[i] = 0;
+        }
+        // A removed agent's position may be anything.
+        for (int i = 0; i < n; ++i) {
+          if (!active[i]) pos[i] = {NAN, NAN};
+        }
+        cg::AuditReport step_report;
+        audit.check_step(n, s, 0.25 * s, pos, radius, comfort, active, step_report, ids);
+        // Brute force: every pair at the sample; pairs apart there and present at the
+        // previous sample also over the motion in between (swept).
+        std::vector<std::tuple<int, int, double, double>> expected;  // a, b, distance, t
+        double min_sep = INFINITY;
+        const double t = 0.25 * s, t_prev = 0.25 * (s - 1);
+        for (int i = 0; i < n; ++i) {
+          if (!active[i]) continue;
+          const bool moved = swept && prev_active[i];
+          for (int j = i + 1; j < n; ++j) {
+            if (!active[j]) continue;
+            const double d = norm(pos[i] - pos[j]) - radius[i] - radius[j];
+            min_sep = std::min(min_sep, d);
+            const int a = std::min(ids[i], ids[j]), b = std::max(ids[i], ids[j]);
+            const auto hit = moved && prev_active[j] && d >= 0
+                                 ? cg::swept_disc_contact(prev[i], pos[i], radius[i], prev[j], pos[j], radius[j])
+                                 : std::nullopt;
+            if (hit) {
+              expected.emplace_back(a, b, hit->distance, t_prev + 0.25 * hit->s);
+              min_sep = std::min(min_sep, hit->distance);
+            } else if (d < std::max(comfort[i], comfort[j])) {
+              expected.emplace_back(a, b, d, t);
+            }
+          }
+          for (int k = 0; k < static_cast<int>(obstacles.size()); ++k) {
+            const auto& o = obstacles[k];
+            const double d = o.kind == cg::Obstacle::Kind::Segment
+                                 ? point_segment(pos[i], o.vertices[0], o.vertices[1]) - radius[i]
+                                 : disc_polygon(pos[i], radius[i], o.vertices);
+            const auto hit = moved && d >= 0 ? cg::swept_obstacle_contact(prev[i], pos[i], radius[i], o) : std::nullopt;
+            if (hit) {
+              expected.emplace_back(ids[i], cg::obstacle_code(k), hit->distance, t_prev + 0.25 * hit->s);
+            } else if (d < comfort[i]) {
+              expected.emplace_back(ids[i], cg::obstacle_code(k), d, t);
+            }
           }
         }
-        for (int k = 0; k < static_cast<int>(obstacles.size()); ++k) {
-          const auto& o = obstacles[k];
-          const double d = o.kind == cg::Obstacle::Kind::Segment ? point_segment(pos[i], o.vertices[0], o.vertices[1]) - radius[i]
-                                                                 : disc_polygon(pos[i], radius[i], o.vertices);
-          const auto hit = moved && d >= 0 ? cg::swept_obstacle_contact(prev[i], pos[i], radius[i], o) : std::nullopt;
-          if (hit) {
-            expected.emplace_back(ids[i], cg::obstacle_code(k), hit->distance, t_prev + 0.25 * hit->s);
-          } else if (d < comfort[i]) {
-            expected.emplace_back(ids[i], cg::obstacle_code(k), d, t);
+        prev = pos;
+        prev_active = active;
+        std::vector<std::tuple<int, int, double, double>> got;
+        for (const auto* list : {&step_report.collisions, &step_report.comfort_violations}) {
+          for (const auto& e : *list) {
+            CHECK(e.episode == n);
+            CHECK(e.step == s);
+            CHECK((e.distance < 0) == (list == &step_report.collisions));
+            got.emplace_back(e.a, e.b, e.distance, e.t);
           }
         }
-      }
-      prev = pos;
-      prev_active = active;
-      std::vector<std::tuple<int, int, double, double>> got;
-      for (const auto* list : {&step_report.collisions, &step_report.comfort_violations}) {
-        for (const auto& e : *list) {
-          CHECK(e.episode == n);
-          CHECK(e.step == s);
-          CHECK((e.distance < 0) == (list == &step_report.collisions));
-          got.emplace_back(e.a, e.b, e.distance, e.t);
+        std::sort(expected.begin(), expected.end());
+        std::sort(got.begin(), got.end());
+        REQUIRE(got.size() == expected.size());
+        for (std::size_t k = 0; k < got.size(); ++k) {
+          CHECK(std::get<0>(got[k]) == std::get<0>(expected[k]));
+          CHECK(std::get<1>(got[k]) == std::get<1>(expected[k]));
+          CHECK(std::abs(std::get<2>(got[k]) - std::get<2>(expected[k])) < 1e-9);
+          CHECK(std::abs(std::get<3>(got[k]) - std::get<3>(expected[k])) < 1e-9);
         }
-      }
-      std::sort(expected.begin(), expected.end());
-      std::sort(got.begin(), got.end());
-      REQUIRE(got.size() == expected.size());
-      for (std::size_t k = 0; k < got.size(); ++k) {
-        CHECK(std::get<0>(got[k]) == std::get<0>(expected[k]));
-        CHECK(std::get<1>(got[k]) == std::get<1>(expected[k]));
-        CHECK(std::abs(std::get<2>(got[k]) - std::get<2>(expected[k])) < 1e-9);
-        CHECK(std::abs(std::get<3>(got[k]) - std::get<3>(expected[k])) < 1e-9);
-      }
-      REQUIRE(step_report.episodes.size() == 1);
-      if (std::isinf(min_sep)) {
-        CHECK(std::isinf(step_report.episodes[0].min_separation));
-      } else {
-        CHECK(std::abs(step_report.episodes[0].min_separation - min_sep) < 1e-9);
+        REQUIRE(step_report.episodes.size() == 1);
+        if (std::isinf(min_sep)) {
+          CHECK(std::isinf(step_report.episodes[0].min_separation));
+        } else {
+          CHECK(std::abs(step_report.episodes[0].min_separation - min_sep) < 1e-9);
+        }
       }
     }
   }
- }
 }
 
 TEST_CASE("check_step rejects mismatched or non-finite inputs") {
@@ -323,8 +326,8 @@ TEST_CASE("the hand-made trajectory file gives exactly its known events") {
     const cg::AuditReport r = cg::audit_trajectories(set, obstacles);
     check_events(r.collisions,
                  {E{0, 2, 0.5, 0, 1, -0.1}, E{1, 1, 0.5, 3, 5, -0.1}, E{1, 3, 1.5, 3, cg::obstacle_code(1), -0.1}});
-    check_events(r.comfort_violations, {E{0, 1, 0.25, 0, 1, 0.1}, E{0, 3, 0.75, 0, 2, 0.15},
-                                        E{1, 2, 1.0, 3, cg::obstacle_code(1), 0.15}});
+    check_events(r.comfort_violations,
+                 {E{0, 1, 0.25, 0, 1, 0.1}, E{0, 3, 0.75, 0, 2, 0.15}, E{1, 2, 1.0, 3, cg::obstacle_code(1), 0.15}});
     CHECK(r.summary().comfort_violation_step_rate == doctest::Approx(0.3));
     CHECK(r.summary().collision_count == 3);
     // Obstacles do not count in the minimum separation.
@@ -482,16 +485,16 @@ TEST_CASE("swept audit of a file: contacts between samples, the sampled check be
   // samples 1.4 m apart). Episode 1: a tangent pass (0.6 m offset). Episode 2: agent 0
   // crosses the wall y = 0 between samples. Episode 3: a pair in contact at step 0 that
   // separates by step 1 (one event, at step 0).
-  const cg::TrajectorySet set = cg::parse_trajectory_csv(
-      "episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius\n"
-      "0,0,0,0,-1,0,0,0,1,0,0.3\n0,1,0,0,1,0,0,0,-1,0,0.3\n"
-      "0,0,1,0.25,1,0,0,0,1,0,0.3\n0,1,1,0.25,-1,0,0,0,-1,0,0.3\n"
-      "1,0,0,0,-1,0,0,0,1,0,0.3\n1,1,0,0,1,0.6,0,0,-1,0.6,0.3\n"
-      "1,0,1,0.25,1,0,0,0,1,0,0.3\n1,1,1,0.25,-1,0.6,0,0,-1,0.6,0.3\n"
-      "2,0,0,0,50,-1,0,0,50,1,0.3\n2,0,1,0.25,50,1,0,0,50,1,0.3\n"
-      "3,0,0,0,20,0,0,0,20,0,0.3\n3,1,0,0,20.5,0,0,0,23,0,0.3\n"
-      "3,0,1,0.25,20,0,0,0,20,0,0.3\n3,1,1,0.25,23,0,0,0,23,0,0.3\n",
-      "swept.csv");
+  const cg::TrajectorySet set =
+      cg::parse_trajectory_csv("episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius\n"
+                               "0,0,0,0,-1,0,0,0,1,0,0.3\n0,1,0,0,1,0,0,0,-1,0,0.3\n"
+                               "0,0,1,0.25,1,0,0,0,1,0,0.3\n0,1,1,0.25,-1,0,0,0,-1,0,0.3\n"
+                               "1,0,0,0,-1,0,0,0,1,0,0.3\n1,1,0,0,1,0.6,0,0,-1,0.6,0.3\n"
+                               "1,0,1,0.25,1,0,0,0,1,0,0.3\n1,1,1,0.25,-1,0.6,0,0,-1,0.6,0.3\n"
+                               "2,0,0,0,50,-1,0,0,50,1,0.3\n2,0,1,0.25,50,1,0,0,50,1,0.3\n"
+                               "3,0,0,0,20,0,0,0,20,0,0.3\n3,1,0,0,20.5,0,0,0,23,0,0.3\n"
+                               "3,0,1,0.25,20,0,0,0,20,0,0.3\n3,1,1,0.25,23,0,0,0,23,0,0.3\n",
+                               "swept.csv");
   const std::vector<cg::Obstacle> wall = {segment({49, 0}, {51, 0})};
   const cg::AuditReport swept = cg::audit_trajectories(set, wall, 0.2);
   REQUIRE(swept.collisions.size() == 3);

@@ -44,7 +44,8 @@ TEST_CASE("AtomicFile leaves nothing behind unless committed") {
   } catch (const cg::InputError& e) {
     CHECK(std::string(e.what()) == big + ": file of 10000000000 bytes is too large; allowed: at most 1073741824 bytes");
   }
-  CHECK_THROWS_WITH(cg::read_file(target, 4), (target + ": file of 5 bytes is too large; allowed: at most 4 bytes").c_str());
+  CHECK_THROWS_WITH(cg::read_file(target, 4),
+                    (target + ": file of 5 bytes is too large; allowed: at most 4 bytes").c_str());
   CHECK(cg::read_file(target, 5) == "hello");
   fs::remove_all(dir);
 }
@@ -117,15 +118,13 @@ TEST_CASE("CsvReader: end positions, and limits against hostile files") {
 
   std::string many = "x\n";
   many.append(2 * cg::CsvReader::kMaxFields, ',');
-  CHECK(csv_error(many) ==
-        "t.csv:2:" + std::to_string(cg::CsvReader::kMaxFields + 1) + ": line has more than " +
-            std::to_string(cg::CsvReader::kMaxFields) + " fields; at most " +
-            std::to_string(cg::CsvReader::kMaxFields) + " are allowed");
+  CHECK(csv_error(many) == "t.csv:2:" + std::to_string(cg::CsvReader::kMaxFields + 1) + ": line has more than " +
+                               std::to_string(cg::CsvReader::kMaxFields) + " fields; at most " +
+                               std::to_string(cg::CsvReader::kMaxFields) + " are allowed");
   CHECK(csv_lines(std::string(cg::CsvReader::kMaxLineBytes, '7')).size() == 1);
   std::string longer(cg::CsvReader::kMaxLineBytes + 2, '7');  // one byte too many on line 2
   longer[0] = '\n';
-  CHECK(csv_error(longer) == "t.csv:2:" + std::to_string(cg::CsvReader::kMaxLineBytes + 1) +
-                                             ": line is " + std::to_string(cg::CsvReader::kMaxLineBytes + 1) +
-                                             " bytes long; at most " + std::to_string(cg::CsvReader::kMaxLineBytes) +
-                                             " are allowed");
+  CHECK(csv_error(longer) == "t.csv:2:" + std::to_string(cg::CsvReader::kMaxLineBytes + 1) + ": line is " +
+                                 std::to_string(cg::CsvReader::kMaxLineBytes + 1) + " bytes long; at most " +
+                                 std::to_string(cg::CsvReader::kMaxLineBytes) + " are allowed");
 }

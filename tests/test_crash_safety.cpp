@@ -96,7 +96,7 @@ TEST_CASE("--resume on a folder with no checkpoint trains from the start and say
   fs::copy_file(dir / "whole" / "config.toml", dir / "early" / "config.toml");
   REQUIRE(run_cli(train_args(dir, dir / "early") + " --resume", log) == 0);
   CHECK(slurp(log).find((dir / "early").string() + " has no checkpoint yet (the run stopped before its first); "
-                                                     "training from the start") != std::string::npos);
+                                                   "training from the start") != std::string::npos);
   CHECK(slurp(dir / "early" / "model.ckpt") == slurp(dir / "whole" / "model.ckpt"));
   fs::remove_all(dir);
 }

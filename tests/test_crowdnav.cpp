@@ -53,7 +53,7 @@ struct CrowdNavCase {
   std::string outcome;
   double time = 0;  ///< s
   int steps = 0;
-  Vec2 robot;       ///< m, after the last step
+  Vec2 robot;  ///< m, after the last step
 };
 
 std::vector<CrowdNavCase> crowdnav_cases() {
@@ -66,7 +66,10 @@ std::vector<CrowdNavCase> crowdnav_cases() {
     std::istringstream row(line);
     for (std::string x; std::getline(row, x, ',');) f.push_back(x);
     REQUIRE(f.size() == 7);
-    cases.push_back({std::stoi(f[1]), f[2], std::strtod(f[3].c_str(), nullptr), std::stoi(f[4]),
+    cases.push_back({std::stoi(f[1]),
+                     f[2],
+                     std::strtod(f[3].c_str(), nullptr),
+                     std::stoi(f[4]),
                      {std::strtod(f[5].c_str(), nullptr), std::strtod(f[6].c_str(), nullptr)}});
   }
   return cases;
@@ -93,7 +96,7 @@ TEST_CASE("kinematic physics: x += v dt in double, velocity = command, bodies pa
     CHECK(w.states()[0].velocity == act[0]);
     closest = std::min(closest, cg::norm(w.states()[0].position - w.states()[1].position) - 0.6);
   }
-  CHECK(closest < -0.35);                                     // they went through each other
+  CHECK(closest < -0.35);                                      // they went through each other
   CHECK(w.states()[0].position.x > w.states()[1].position.x);  // and out the other side
 }
 
@@ -192,7 +195,8 @@ TEST_CASE("ORCA in float: inputs rounded to float, a result within float roundin
   CHECK(vf[0] != vd[0]);
 }
 
-TEST_CASE("crowdnav_circle_crossing.toml: the robot ends every one of CrowdNav's 500 ORCA test cases as CrowdNav does") {
+TEST_CASE(
+    "crowdnav_circle_crossing.toml: the robot ends every one of CrowdNav's 500 ORCA test cases as CrowdNav does") {
   const std::vector<CrowdNavCase> cases = crowdnav_cases();
   REQUIRE(cases.size() == 500);
   const cg::Scene scene = cg::load_scene(kScene);

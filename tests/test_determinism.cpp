@@ -98,8 +98,10 @@ TEST_CASE("every shipped scene rolls out to its expected hash, on 1 and 2 thread
       const std::uint64_t h1 = hash_rollout(one), h2 = hash_rollout(two);
       CHECK(h1 == h2);
       // Every shipped scene must have an expected hash here.
-      REQUIRE_MESSAGE(kExpected.count(key), "no expected hash for " << key << ": add {\"" << key << "\", " << hex(h1) << "}");
-      CHECK_MESSAGE(h1 == kExpected.at(key), key << " hashes to " << hex(h1) << ", expected " << hex(kExpected.at(key)));
+      REQUIRE_MESSAGE(kExpected.count(key),
+                      "no expected hash for " << key << ": add {\"" << key << "\", " << hex(h1) << "}");
+      CHECK_MESSAGE(h1 == kExpected.at(key),
+                    key << " hashes to " << hex(h1) << ", expected " << hex(kExpected.at(key)));
     }
   }
 }

@@ -20,10 +20,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sim/util/atomic_file.h"
-#include "sim/util/errors.h"
 #include "sim/eval/eth_ucy.h"
 #include "sim/trajectory.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 
 namespace fs = std::filesystem;
 
@@ -46,8 +46,7 @@ std::string error_of(const std::string& file) {
 /// A file of one pedestrian walking +x at 0.4 m per 0.4 s step for `points` annotations.
 std::string straight_track(int points) {
   std::string text;
-  for (int k = 0; k < points; ++k)
-    text += std::to_string(10 * k) + "\t1.0\t" + std::to_string(0.4 * k) + "\t0.0\n";
+  for (int k = 0; k < points; ++k) text += std::to_string(10 * k) + "\t1.0\t" + std::to_string(0.4 * k) + "\t0.0\n";
   return text;
 }
 
@@ -91,7 +90,8 @@ TEST_CASE("reader: ids and coordinates beyond the limits are refused at their fi
     }
     return std::string();
   };
-  CHECK(parse_error("0 1 0 0\n1e300 2 1 1\n") == "x.txt:2:1: frame_id '1e300' is out of range; allowed: -1e+09 to 1e+09");
+  CHECK(parse_error("0 1 0 0\n1e300 2 1 1\n") ==
+        "x.txt:2:1: frame_id '1e300' is out of range; allowed: -1e+09 to 1e+09");
   CHECK(parse_error("10\t-2e9\t0\t0\n") == "x.txt:1:4: ped_id '-2e9' is out of range; allowed: -1e+09 to 1e+09");
   CHECK(parse_error("10 1 0 1e7\n") == "x.txt:1:8: y '1e7' is out of range; allowed: -1e+06 to 1e+06");
   CHECK(parse_error("1000000000 1 -1e6 1e6\n") == "");
@@ -353,7 +353,8 @@ TEST_CASE("crowdgail eval --protocol track on a crafted dataset") {
   CHECK(j["fde"].get<double>() == doctest::Approx(direct.fde));
   CHECK(direct.ade > 0.0);  // ped 4 turns: some windows are mispredicted
   REQUIRE(run_cli("eval --protocol track --slicing initial --baseline constant_velocity --dataset " + ds + " --json " +
-                      json, log) == 0);
+                      json,
+                  log) == 0);
   j = nlohmann::json::parse(slurp(json));
   CHECK(j["slicing"] == "initial");
   CHECK(j["windows"] == 17);
@@ -393,7 +394,11 @@ TEST_CASE("Social-GAN counts of the real test splits match SOURCE.md") {
   // Counts from SOURCE.md; CVM errors (m) are our measured values (docs/evaluation.md), kept
   // as a regression guard: Schöller et al.'s published averages (0.39/0.83) use another
   // slicing of the tracks, so they are compared in the docs, not asserted here.
-  struct Expect { const char* scene; int windows, trajectories; double ade, fde; };
+  struct Expect {
+    const char* scene;
+    int windows, trajectories;
+    double ade, fde;
+  };
   double ade_sum = 0, fde_sum = 0;
   for (const auto& e : {Expect{"eth", 70, 181, 0.995, 2.234}, Expect{"hotel", 301, 1053, 0.323, 0.617},
                         Expect{"univ", 947, 24334, 0.524, 1.165}, Expect{"zara1", 602, 2253, 0.431, 0.960},
@@ -423,7 +428,11 @@ TEST_CASE("Schöller's per-track windows of the real test splits: counts and CVM
   // Our measured values (docs/evaluation.md), a regression guard. Fixed slicing averages
   // 0.398/0.831, Schöller et al.'s published OUR 0.39/0.83 (README); the initial slicing is
   // their first commit's rule. Window counts cross-checked with an independent script.
-  struct Expect { const char* scene; int fixed_windows, initial_windows; double ade, fde; };
+  struct Expect {
+    const char* scene;
+    int fixed_windows, initial_windows;
+    double ade, fde;
+  };
   double ade_sum = 0, fde_sum = 0;
   cg::TrackWindowOptions initial;
   initial.slicing = cg::TrackSlicing::Initial;

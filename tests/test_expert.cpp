@@ -19,11 +19,11 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sim/util/atomic_file.h"
 #include "sim/episode.h"
 #include "sim/experts/experts.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
+#include "sim/util/atomic_file.h"
 #include "sim/world.h"
 
 namespace fs = std::filesystem;
@@ -93,7 +93,11 @@ TEST_CASE("ORCA ignores invisible agents; the invisible agent still avoids the o
   CHECK(a2[0] == a1[0]);  // exactly as if the ghost were not there
   CHECK(a1[0].x == doctest::Approx(1.0));
   // The ghost sees the walker: its action differs from a lone ghost's.
-  cg::World lone_ghost(scene, {[&] { AgentDef g = ghost; g.id = 0; return g; }()});
+  cg::World lone_ghost(scene, {[&] {
+                         AgentDef g = ghost;
+                         g.id = 0;
+                         return g;
+                       }()});
   // Put the walker right in the ghost's way for a visible difference.
   cg::World close(scene, {agent(0, {-1, 1.0}, {-1, -5}, "orca"), ghost});
   orca.act(close, both, a2);
@@ -114,8 +118,8 @@ TEST_CASE("one world mixes ORCA, social force and replay agents") {
   std::vector<cg::AgentTrajectory> paths(5);
   paths[4] = rec;
   std::vector<AgentDef> agents = {agent(0, {-4, 0.2}, {4, 0.2}, "orca"), agent(1, {4, -0.2}, {-4, -0.2}, "orca"),
-                                  agent(2, {-3, 3}, {3, -3}, "social_force"), agent(3, {3, 3}, {-3, -3}, "social_force"),
-                                  agent(4, {0, -4}, {0, 4}, "replay")};
+                                  agent(2, {-3, 3}, {3, -3}, "social_force"),
+                                  agent(3, {3, 3}, {-3, -3}, "social_force"), agent(4, {0, -4}, {0, 4}, "replay")};
   cg::World world(scene, agents);
   cg::OrcaController orca(scene);
   cg::SocialForceController sf(scene);
@@ -220,9 +224,9 @@ TEST_CASE("social force on circle_crossing gets people home") {
     for (const auto& o : r.agents) reached += o.reached;
   // Home, but not without touching: its people brush each other (collision 0.75 with true
   // radii; 0 while the 1 cm skin hid the contacts).
-  MESSAGE("social force, 20 seeds: reached " << reached << " of " << s.agent_episodes << ", success "
-                                             << s.success_rate << ", collision " << s.collision_rate
-                                             << ", min separation " << s.min_separation);
+  MESSAGE("social force, 20 seeds: reached " << reached << " of " << s.agent_episodes << ", success " << s.success_rate
+                                             << ", collision " << s.collision_rate << ", min separation "
+                                             << s.min_separation);
   CHECK(reached >= 0.9 * s.agent_episodes);
 }
 
@@ -274,16 +278,17 @@ TEST_CASE("the audit's collisions are among the World's contacts; the World sees
     for (const auto& e : r.audit.collisions) {
       // The World's contact of that pair and step is at least as deep as the sample shows
       // (a collision between samples may be deeper on the chord than on Box2D's path).
-      const auto it = std::find_if(r.contacts.begin(), r.contacts.end(), [&](const cg::Contact& c) {
-        return c.step == e.step && c.a == e.a && c.b == e.b;
-      });
+      const auto it = std::find_if(r.contacts.begin(), r.contacts.end(),
+                                   [&](const cg::Contact& c) { return c.step == e.step && c.a == e.a && c.b == e.b; });
       CAPTURE(r.episode);
       CAPTURE(e.step);
       REQUIRE(it != r.contacts.end());
       if (e.t == e.step * scene.time_step) CHECK(it->depth >= -e.distance - 1e-12);  // at the sample
     }
-    for (const auto& o : r.agents) CHECK(o.collided == (o.contact || std::any_of(r.audit.collisions.begin(),
-        r.audit.collisions.end(), [&](const cg::AuditEvent& e) { return e.a == o.agent || e.b == o.agent; })));
+    for (const auto& o : r.agents)
+      CHECK(o.collided ==
+            (o.contact || std::any_of(r.audit.collisions.begin(), r.audit.collisions.end(),
+                                      [&](const cg::AuditEvent& e) { return e.a == o.agent || e.b == o.agent; })));
   }
   MESSAGE("pair-steps: world " << world_steps << ", audit " << audit_steps << ", both " << same_steps
                                << "; pair-episodes: world " << world_pairs << ", audit " << audit_pairs << ", both "

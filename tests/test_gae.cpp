@@ -19,8 +19,7 @@ TEST_CASE("GAE: timeout bootstraps V(s_T), goal enters the absorbing state, coll
   const std::vector<float> final_values = {4, 100, 100};
   const float absorbing_value = 6;
   std::vector<float> adv(5, -9), ret(5, -9);
-  cg::learn::compute_returns_and_advantage(paths, rewards, values, final_values, absorbing_value, 0.5f, 0.5f, adv,
-                                           ret);
+  cg::learn::compute_returns_and_advantage(paths, rewards, values, final_values, absorbing_value, 0.5f, 0.5f, adv, ret);
   // Timeout: delta_1 = 2 + 0.5 * 4 - 1 = 3, A_1 = 3; delta_0 = 1 + 0.5 * 1 - 0.5 = 1, A_0 = 1 + 0.25 * 3.
   CHECK(adv[1] == 3.0f);
   CHECK(ret[1] == 4.0f);

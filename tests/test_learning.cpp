@@ -21,10 +21,10 @@
 #include "sim/audit.h"
 #include "sim/episode.h"
 #include "sim/experts/experts.h"
-#include "sim/util/atomic_file.h"
-#include "sim/util/errors.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 
 namespace fs = std::filesystem;
 using namespace cg;
@@ -126,8 +126,8 @@ TEST_CASE("stage layouts: sizes and the paper's zero padding") {
   CHECK(o[7] == doctest::Approx(5));
   const int w = s3.state_dim();
   for (int k = 0; k < 15; ++k) CHECK(o[static_cast<size_t>(w + k)] == 0.0f);
-  CHECK(o[static_cast<size_t>(w + 15 + 1)] == doctest::Approx(1.0));   // slot 3 = point 0: x
-  CHECK(o[static_cast<size_t>(w + 20 + 1)] == doctest::Approx(1.5));   // slot 4 = point 1: x
+  CHECK(o[static_cast<size_t>(w + 15 + 1)] == doctest::Approx(1.0));  // slot 3 = point 0: x
+  CHECK(o[static_cast<size_t>(w + 20 + 1)] == doctest::Approx(1.5));  // slot 4 = point 1: x
 
   // Goal-relative: positions relative to now, goal as a vector, neighbours relative.
   s3.goal_relative = true;
@@ -148,7 +148,9 @@ TEST_CASE("goal frame: the same observation in every direction of travel, action
     const Vec2 d = p - c;
     return Vec2{c.x + std::cos(th) * d.x - std::sin(th) * d.y, c.y + std::sin(th) * d.x + std::cos(th) * d.y} + shift;
   };
-  auto turn_v = [&](Vec2 v) { return Vec2{std::cos(th) * v.x - std::sin(th) * v.y, std::sin(th) * v.x + std::cos(th) * v.y}; };
+  auto turn_v = [&](Vec2 v) {
+    return Vec2{std::cos(th) * v.x - std::sin(th) * v.y, std::sin(th) * v.x + std::cos(th) * v.y};
+  };
   std::vector<HistoryPoint> h{{0.0, {1, 2}}, {0.25, {1.4, 2.1}}, {0.5, {1.7, 2.3}}};
   const Vec2 goal{4, 1};
   std::vector<Vec2> others{{3, 3}, {1.5, 1}}, vel{{0.5, -0.2}, {0, 1}};
@@ -273,18 +275,24 @@ TEST_CASE("training configuration: TOML round trip and precise errors") {
   CHECK(error_of("[ppo]\nepochs = -1\n").find("cfg.toml:2:10: epochs = -1 is out of range") == 0);
   CHECK(error_of("[disc]\nreward = \"log\"\n").find("unknown reward 'log'") != std::string::npos);
   CHECK(error_of("[ppo\n").find("cfg.toml:1:") == 0);
-  CHECK(error_of("[obs]\ngoal_relative = false\n").find("cfg.toml:2:17: [obs] goal_frame = true needs goal_relative = true") == 0);
-  CHECK(error_of("[obs]\ngoal_relative = false\ngoal_frame = false\n").find("cfg.toml:3:14: [demos] mirror = true needs [obs] goal_frame = true") == 0);
+  CHECK(error_of("[obs]\ngoal_relative = false\n")
+            .find("cfg.toml:2:17: [obs] goal_frame = true needs goal_relative = true") == 0);
+  CHECK(error_of("[obs]\ngoal_relative = false\ngoal_frame = false\n")
+            .find("cfg.toml:3:14: [demos] mirror = true needs [obs] goal_frame = true") == 0);
   CHECK(error_of("[obs]\ngoal_relative = false\ngoal_frame = false\n[demos]\nmirror = false\n") == "no error");
-  CHECK(error_of("[episode]\nscene_episodes = 2\n").find("cfg.toml:2:18: [episode] scene_episodes needs a joint algorithm") == 0);
+  CHECK(error_of("[episode]\nscene_episodes = 2\n")
+            .find("cfg.toml:2:18: [episode] scene_episodes needs a joint algorithm") == 0);
   CHECK(error_of("[train]\nalgo = \"crowdgail\"\n[episode]\nscene_episodes = 2\n") == "no error");
   TrainConfig joint_only = default_config(Algo::GailPpo);
   joint_only.scene_episodes = 1;
-  CHECK_THROWS_WITH_AS(validate(joint_only, {"--config"}), doctest::Contains("--config: [episode] scene_episodes"), InputError);
+  CHECK_THROWS_WITH_AS(validate(joint_only, {"--config"}), doctest::Contains("--config: [episode] scene_episodes"),
+                       InputError);
   // gamma = 1 makes DAC's absorbing value r / (1 - gamma) infinite: refused at its key.
-  CHECK(error_of("[ppo]\ngamma = 1\n").find("cfg.toml:2:9: gamma = 1.0 is out of range; allowed: 0.0 to below 1.0") == 0);
+  CHECK(error_of("[ppo]\ngamma = 1\n").find("cfg.toml:2:9: gamma = 1.0 is out of range; allowed: 0.0 to below 1.0") ==
+        0);
   CHECK(error_of("[ppo]\ngamma = 0.999\n") == "no error");
-  CHECK(error_of("[ppo]\ncritic = \"shared\"\n").find("cfg.toml:2:10: unknown critic 'shared'; allowed: own_lstm, detached") == 0);
+  CHECK(error_of("[ppo]\ncritic = \"shared\"\n")
+            .find("cfg.toml:2:10: unknown critic 'shared'; allowed: own_lstm, detached") == 0);
 }
 
 TEST_CASE("policy checkpoints: bit-exact round trip, clear errors on bad files") {
@@ -303,7 +311,8 @@ TEST_CASE("policy checkpoints: bit-exact round trip, clear errors on bad files")
       std::ifstream in(path, std::ios::binary);
       bytes.assign(std::istreambuf_iterator<char>(in), {});
     }
-    std::ofstream(dir / "cut.ckpt", std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2));
+    std::ofstream(dir / "cut.ckpt", std::ios::binary)
+        .write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2));
     CHECK_THROWS_AS(NavPolicy::load((dir / "cut.ckpt").string()), InputError);
     std::ofstream(dir / "junk.ckpt", std::ios::binary) << "not a checkpoint at all";
     CHECK_THROWS_AS(NavPolicy::load((dir / "junk.ckpt").string()), InputError);
@@ -462,7 +471,8 @@ TEST_CASE("joint rollouts drive every agent; single-agent ones replay the others
   const TaskResult r = run_task(scene, demos, joint[0], p, o, rng);
   REQUIRE(r.paths.size() == 5);
   for (const auto& path : r.paths) {
-    CHECK(path.path.points.front().position == demos.episode(joint[0].episode)[static_cast<size_t>(path.agent)]->points.front().position);
+    CHECK(path.path.points.front().position ==
+          demos.episode(joint[0].episode)[static_cast<size_t>(path.agent)]->points.front().position);
     CHECK(path.steps > 0);
   }
   fs::remove_all(dir);
@@ -485,7 +495,8 @@ TEST_CASE("generated scene episodes: the scene's agents, all learned; training s
   const TaskResult r = run_task(scene, demos, t, p, o, rng);
   REQUIRE(r.paths.size() == agents.size());
   for (const auto& path : r.paths) {
-    CHECK(norm(path.path.points.front().position - agents[static_cast<size_t>(path.agent)].start) < 1e-5);  // Box2D's floats
+    CHECK(norm(path.path.points.front().position - agents[static_cast<size_t>(path.agent)].start) <
+          1e-5);  // Box2D's floats
     CHECK(path.path.goal == agents[static_cast<size_t>(path.agent)].goal);
   }
   t.learned.pop_back();  // nothing to replay the last agent from
@@ -615,7 +626,10 @@ TEST_CASE("CrowdNav scene: demo windows and rollout observations leave out the s
     // at the first point within the goal's radius).
     size_t used = tr.points.size();
     for (size_t k = 0; k < tr.points.size(); ++k)
-      if (norm(tr.points[k].position - tr.goal) < tr.radius) { used = k + 1; break; }
+      if (norm(tr.points[k].position - tr.goal) < tr.radius) {
+        used = k + 1;
+        break;
+      }
     RolloutTask task;
     task.episode = tr.episode;
     task.learned = {tr.agent};
@@ -630,7 +644,8 @@ TEST_CASE("CrowdNav scene: demo windows and rollout observations leave out the s
       CHECK(buffer.observations()(row, col) == r.paths.front().obs[static_cast<size_t>(row)]);
     // The robot (agent 0) sees the 5 humans; a human sees 4 others, the 5th slot is empty.
     const int last_slot = ObsSpec::kTuple + spec.neighbour_dim() * 4;
-    const bool fifth_empty = buffer.observations()(last_slot, col) == 0 && buffer.observations()(last_slot + 1, col) == 0;
+    const bool fifth_empty =
+        buffer.observations()(last_slot, col) == 0 && buffer.observations()(last_slot + 1, col) == 0;
     CHECK(fifth_empty == (tr.agent != 0));
     col += static_cast<int>(used) - 1;
     ++checked;

@@ -15,13 +15,13 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sim/util/atomic_file.h"
-#include "sim/eval/baselines.h"
 #include "sim/episode.h"
-#include "sim/experts/experts.h"
+#include "sim/eval/baselines.h"
 #include "sim/eval/metrics.h"
+#include "sim/experts/experts.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
+#include "sim/util/atomic_file.h"
 #include "sim/world.h"
 
 namespace fs = std::filesystem;
@@ -51,8 +51,8 @@ cg::AgentTrajectory make_traj(std::initializer_list<cg::Vec2> pts, double dt = 0
 cg::TrajectorySet expert_demos(const cg::Scene& scene, std::uint64_t seed) {
   cg::EpisodeOptions eo;
   eo.audit = false;
-  return cg::parse_trajectory_csv(cg::format_trajectory_csv(cg::merge_trajectories(cg::run_episodes(scene, seed, 2, eo, 1))),
-                                  "demo.csv");
+  return cg::parse_trajectory_csv(
+      cg::format_trajectory_csv(cg::merge_trajectories(cg::run_episodes(scene, seed, 2, eo, 1))), "demo.csv");
 }
 
 }  // namespace
@@ -73,7 +73,7 @@ TEST_CASE("ADE, FDE and MSE on a hand-computed case") {
 }
 
 TEST_CASE("path length, its ratio, and time to goal") {
-  const auto expert = make_traj({{0, 0}, {3, 0}, {3, 4}});  // 3 + 4 = 7 m
+  const auto expert = make_traj({{0, 0}, {3, 0}, {3, 4}});           // 3 + 4 = 7 m
   const auto rollout = make_traj({{0, 0}, {0, 4}, {3, 4}, {3, 4}});  // 4 + 3 + 0 = 7 m
   CHECK(cg::path_length(expert) == doctest::Approx(7.0));
   CHECK(cg::path_length_ratio(rollout, expert) == doctest::Approx(1.0));
@@ -191,19 +191,19 @@ TEST_CASE("goal-conditioned evaluation: straight line reproduces a straight demo
   cg::EvalOptions o;
   o.agent_defaults = cg::eval_agent_defaults(scene);
   o.agent_defaults.v_pref = 1.0;  // the demo walks 0.25 m per 0.25 s step
-  const auto r = cg::evaluate_controller(scene, demos, "demo.csv", "straight_line",
-                                         cg::baseline_factory("straight_line"), o);
+  const auto r =
+      cg::evaluate_controller(scene, demos, "demo.csv", "straight_line", cg::baseline_factory("straight_line"), o);
   REQUIRE(r.items.size() == 2);
   CHECK(r.summary.success_rate == 1.0);
   CHECK(r.summary.collision_rate == 0.0);
-  CHECK(r.items[0].ade < 0.02);  // Box2D integrates the same straight path
-  CHECK(r.items[0].fde < 0.35);  // stops once within its radius of the goal
+  CHECK(r.items[0].ade < 0.02);                             // Box2D integrates the same straight path
+  CHECK(r.items[0].fde < 0.35);                             // stops once within its radius of the goal
   CHECK(r.items[0].time_to_goal == doctest::Approx(3.75));  // 4 m at 1 m/s, reached 0.3 m early
   CHECK(r.rollouts.trajectories.size() == 2);
   CHECK(r.rollouts.trajectories[1].episode == 3);
   // Same inputs give bit-identical results.
-  const auto again = cg::evaluate_controller(scene, demos, "demo.csv", "straight_line",
-                                             cg::baseline_factory("straight_line"), o);
+  const auto again =
+      cg::evaluate_controller(scene, demos, "demo.csv", "straight_line", cg::baseline_factory("straight_line"), o);
   CHECK(again.items[0].ade == r.items[0].ade);
   CHECK(cg::eval_json(again) == cg::eval_json(r));
   const auto j = cg::eval_json(r);
@@ -251,7 +251,8 @@ TEST_CASE("baselines on the CrowdNav scene: replayed agents keep the scene's rol
 }
 
 TEST_CASE("constant velocity walks on at the first observed velocity") {
-  const cg::Scene scene = cg::parse_scene("time_step = 0.25\ntime_limit = 2.0\n" + std::string(kOneAgent), "inline.toml");
+  const cg::Scene scene =
+      cg::parse_scene("time_step = 0.25\ntime_limit = 2.0\n" + std::string(kOneAgent), "inline.toml");
   cg::TrajectorySet demos = two_agent_demo();
   cg::EvalOptions o;
   o.agent_defaults.v_pref = 1.5;
@@ -287,7 +288,8 @@ TEST_CASE("crowdgail eval and import end to end") {
   cg::write_file_atomic(scene, "time_step = 0.4\ntime_limit = 10.0\n" + std::string(kOneAgent));
   const std::string json = (dir / "m.json").string();
   const std::string roll = (dir / "roll.csv").string();
-  CHECK(run_cli("eval --baseline straight_line --scene " + scene + " --demos " + csv + " --json " + json + " --out " + roll,
+  CHECK(run_cli(
+            "eval --baseline straight_line --scene " + scene + " --demos " + csv + " --json " + json + " --out " + roll,
             log) == 0);
   const auto j = nlohmann::json::parse(slurp(json));
   CHECK(j["algo"] == "straight_line");
@@ -314,8 +316,9 @@ TEST_CASE("crowdgail eval and import end to end") {
   fs::copy_file(data + "windows.txt", dir / "ds" / "a" / "test" / "w.txt");
   fs::copy_file(data + "windows.txt", dir / "ds" / "b" / "test" / "w.txt");
   const std::string sj = (dir / "sgan.json").string();
-  CHECK(run_cli("eval --protocol sgan --baseline constant_velocity --dataset " + (dir / "ds").string() + " --json " + sj,
-            log) == 0);
+  CHECK(
+      run_cli("eval --protocol sgan --baseline constant_velocity --dataset " + (dir / "ds").string() + " --json " + sj,
+              log) == 0);
   const auto k = nlohmann::json::parse(slurp(sj));
   CHECK(k["protocol"] == "sgan");
   CHECK(k["obs_len"] == 8);
@@ -334,16 +337,17 @@ TEST_CASE("five straight walkers through the centre collide: the World, eval and
   cg::EvalOptions o;
   o.agent_defaults = cg::eval_agent_defaults(scene);
   o.joint = true;
-  const auto r = cg::evaluate_controller(scene, demos, "demo.csv", "straight_line", cg::baseline_factory("straight_line"), o);
+  const auto r =
+      cg::evaluate_controller(scene, demos, "demo.csv", "straight_line", cg::baseline_factory("straight_line"), o);
   REQUIRE(r.items.size() == 50);
   // eval: most walkers collide (measured: all 50).
   CHECK(r.summary.collision_rate >= 0.5);
   CHECK(cg::eval_json(r)["collision_rate"].get<double>() == r.summary.collision_rate);
   // The file audit of the rollouts: a collision in most episodes (measured: all 10), and
   // every walker eval counts as collided is in one of them.
-  const cg::AuditReport file = cg::audit_trajectories(
-      cg::parse_trajectory_csv(cg::format_trajectory_csv(r.rollouts), "rollouts.csv"), scene.obstacles,
-      scene.comfort_distance);
+  const cg::AuditReport file =
+      cg::audit_trajectories(cg::parse_trajectory_csv(cg::format_trajectory_csv(r.rollouts), "rollouts.csv"),
+                             scene.obstacles, scene.comfort_distance);
   CHECK(file.summary().collision_episode_rate >= 0.5);
   std::set<std::pair<int, int>> audited;  // (episode, agent) in an audit collision
   for (const auto& e : file.collisions) audited.insert({e.episode, e.a}), audited.insert({e.episode, e.b});
@@ -374,8 +378,8 @@ TEST_CASE("five straight walkers through the centre collide: the World, eval and
     CHECK(run.audit.collisions == from_file);
   }
   CHECK(world_episodes >= 5);  // measured: 10 of 10
-  MESSAGE("straight line --joint: eval collision rate " << r.summary.collision_rate << " (" << collided
-          << " of 50), audit: " << file.collisions.size() << " pair-steps in "
-          << file.summary().collision_episode_rate * 10 << " of 10 episodes, World: contacts in " << world_episodes
-          << " of 10");
+  MESSAGE("straight line --joint: eval collision rate "
+          << r.summary.collision_rate << " (" << collided << " of 50), audit: " << file.collisions.size()
+          << " pair-steps in " << file.summary().collision_episode_rate * 10 << " of 10 episodes, World: contacts in "
+          << world_episodes << " of 10");
 }

@@ -77,21 +77,30 @@ TEST_CASE("Linear, Tanh and ReLU backward match central differences") {
   lin.init(1.3, rng);
   lin.b() = random_mat(3, 1, rng);
   Md X = random_mat(4, 6, rng), R = random_mat(3, 6, rng), Y, dX;
-  auto loss = [&] { lin.forward(X, Y); return (Y.array() * R.array()).sum(); };
+  auto loss = [&] {
+    lin.forward(X, Y);
+    return (Y.array() * R.array()).sum();
+  };
   loss();
   lin.backward(X, R, &dX);
   CHECK(rel_error(g, numeric_grad(p.data(), p.size(), loss)) < kTol);
   CHECK(rel_error(flat(dX), numeric_grad(X.data(), X.size(), loss)) < kTol);
 
   Md Z = random_mat(5, 4, rng, 2.0), Rz = random_mat(5, 4, rng), A, dZ;
-  auto tanh_loss = [&] { Tanh<double>::forward(Z, A); return (A.array() * Rz.array()).sum(); };
+  auto tanh_loss = [&] {
+    Tanh<double>::forward(Z, A);
+    return (A.array() * Rz.array()).sum();
+  };
   tanh_loss();
   Tanh<double>::backward(A, Rz, dZ);
   CHECK(rel_error(flat(dZ), numeric_grad(Z.data(), Z.size(), tanh_loss)) < kTol);
 
   for (Index i = 0; i < Z.size(); ++i)  // keep ReLU inputs away from the kink at 0
     if (std::abs(Z(i)) < 0.1) Z(i) = Z(i) < 0 ? -0.5 : 0.5;
-  auto relu_loss = [&] { ReLU<double>::forward(Z, A); return (A.array() * Rz.array()).sum(); };
+  auto relu_loss = [&] {
+    ReLU<double>::forward(Z, A);
+    return (A.array() * Rz.array()).sum();
+  };
   relu_loss();
   ReLU<double>::backward(A, Rz, dZ);
   CHECK(rel_error(flat(dZ), numeric_grad(Z.data(), Z.size(), relu_loss)) < kTol);
@@ -133,11 +142,14 @@ TEST_CASE("MLP backward, R-op and double backward match central differences") {
     mlp.forward(X);
     mlp.jvp(v.data(), &tX, dY);
     const double h = 1e-6;
-    p += h * v; X += h * tX;
+    p += h * v;
+    X += h * tX;
     const Md yp = mlp.forward(X);
-    p -= 2 * h * v; X -= 2 * h * tX;
+    p -= 2 * h * v;
+    X -= 2 * h * tX;
     const Md ym = mlp.forward(X);
-    p += h * v; X += h * tX;
+    p += h * v;
+    X += h * tX;
     CHECK(rel_error(flat(dY), flat((yp - ym) / (2 * h))) < kTol);
 
     // Input gradient against finite differences in x, then its double backward:
@@ -146,7 +158,10 @@ TEST_CASE("MLP backward, R-op and double backward match central differences") {
     const Md G = mlp.input_gradient();
     CHECK(rel_error(flat(G), numeric_grad(X.data(), X.size(), [&] { return mlp.forward(X).sum(); })) < kTol);
     const Md Q = random_mat(4, 5, rng);
-    auto pen = [&] { mlp.forward(X); return (mlp.input_gradient().array() * Q.array()).sum(); };
+    auto pen = [&] {
+      mlp.forward(X);
+      return (mlp.input_gradient().array() * Q.array()).sum();
+    };
     g.setZero();
     pen();
     mlp.input_gradient_backward(Q, &dX);
@@ -176,9 +191,11 @@ TEST_CASE("LSTM BPTT over a window of 5 and its R-op match central differences")
   lstm.forward(X);
   lstm.jvp(v.data(), &tX, dh);
   const double h = 1e-6;
-  p += h * v; X += h * tX;
+  p += h * v;
+  X += h * tX;
   const Md hp = lstm.forward(X);
-  p -= 2 * h * v; X -= 2 * h * tX;
+  p -= 2 * h * v;
+  X -= 2 * h * tX;
   const Md hm = lstm.forward(X);
   CHECK(rel_error(flat(dh), flat((hp - hm) / (2 * h))) < kTol);
 }
@@ -278,7 +295,10 @@ TEST_CASE("Gaussian head: log-prob, NLL and KL gradients; entropy and sampling")
   ls_old << 0.1, -0.2;
   const Rd w = random_mat(1, 6, rng);
   Rd logp;
-  auto lp_loss = [&] { gaussian_log_prob<double>(mu, ls, a, logp); return logp.dot(w); };
+  auto lp_loss = [&] {
+    gaussian_log_prob<double>(mu, ls, a, logp);
+    return logp.dot(w);
+  };
   lp_loss();
   Md dmu;
   Vd dls = Vd::Zero(2);
@@ -294,11 +314,19 @@ TEST_CASE("Gaussian head: log-prob, NLL and KL gradients; entropy and sampling")
   Md dmu2;
   dls.setZero();
   gaussian_nll_loss<double>(mu, ls, a, dmu2, dls);
-  auto nll = [&] { Md d; Vd s = Vd::Zero(2); return gaussian_nll_loss<double>(mu, ls, a, d, s); };
+  auto nll = [&] {
+    Md d;
+    Vd s = Vd::Zero(2);
+    return gaussian_nll_loss<double>(mu, ls, a, d, s);
+  };
   CHECK(rel_error(flat(dmu2), numeric_grad(mu.data(), mu.size(), nll)) < kTol);
   CHECK(rel_error(dls, numeric_grad(ls.data(), 2, nll)) < kTol);
 
-  auto kl = [&] { Md d; Vd s = Vd::Zero(2); return gaussian_kl_loss<double>(mu_old, ls_old, mu, ls, d, s); };
+  auto kl = [&] {
+    Md d;
+    Vd s = Vd::Zero(2);
+    return gaussian_kl_loss<double>(mu_old, ls_old, mu, ls, d, s);
+  };
   dls.setZero();
   gaussian_kl_loss<double>(mu_old, ls_old, mu, ls, dmu2, dls);
   CHECK(rel_error(flat(dmu2), numeric_grad(mu.data(), mu.size(), kl)) < kTol);
@@ -329,14 +357,20 @@ TEST_CASE("PPO clipped surrogate, TRPO surrogate, value and BCE losses match cen
   Rd d;
   double cf = 0;
   ppo_clip_loss<double>(logp, logp_old, adv, 0.2, d, &cf);
-  auto ppo = [&] { Rd t; return ppo_clip_loss<double>(logp, logp_old, adv, 0.2, t); };
+  auto ppo = [&] {
+    Rd t;
+    return ppo_clip_loss<double>(logp, logp_old, adv, 0.2, t);
+  };
   CHECK(rel_error(d.transpose(), numeric_grad(logp.data(), B, ppo)) < kTol);
   CHECK(cf == doctest::Approx(4.0 / 8.0));  // 0.5, 1.3, 0.7 and 1.25 are outside [0.8, 1.2]
-  CHECK(d(0) == 0.0);                      // r < 1-ε with A < 0: the clipped branch is the min
-  CHECK(d(3) == 0.0);                      // r > 1+ε with A > 0: likewise
+  CHECK(d(0) == 0.0);                       // r < 1-ε with A < 0: the clipped branch is the min
+  CHECK(d(3) == 0.0);                       // r > 1+ε with A > 0: likewise
   CHECK(d(1) != 0.0);
   surrogate_loss<double>(logp, logp_old, adv, d);
-  auto sur = [&] { Rd t; return surrogate_loss<double>(logp, logp_old, adv, t); };
+  auto sur = [&] {
+    Rd t;
+    return surrogate_loss<double>(logp, logp_old, adv, t);
+  };
   CHECK(rel_error(d.transpose(), numeric_grad(logp.data(), B, sur)) < kTol);
 
   Rd v = random_mat(1, B, rng), ret = random_mat(1, B, rng), v_old = v;
@@ -346,14 +380,20 @@ TEST_CASE("PPO clipped surrogate, TRPO surrogate, value and BCE losses match cen
     const RowRef<double> vo_ref = vo ? RowRef<double>(*vo) : RowRef<double>(v);
     const RowRef<double>* vo_ptr = vo ? &vo_ref : nullptr;
     value_loss<double>(v, ret, vo_ptr, 0.2, d);
-    auto vl = [&] { Rd t; return value_loss<double>(v, ret, vo_ptr, 0.2, t); };
+    auto vl = [&] {
+      Rd t;
+      return value_loss<double>(v, ret, vo_ptr, 0.2, t);
+    };
     CHECK(rel_error(d.transpose(), numeric_grad(v.data(), B, vl)) < kTol);
   }
 
   Rd logits = random_mat(1, B, rng, 3.0), labels(B);
   for (Index b = 0; b < B; ++b) labels(b) = b % 2;
   const double l = bce_logits_loss<double>(logits, labels, d);
-  auto bce = [&] { Rd t; return bce_logits_loss<double>(logits, labels, t); };
+  auto bce = [&] {
+    Rd t;
+    return bce_logits_loss<double>(logits, labels, t);
+  };
   CHECK(rel_error(d.transpose(), numeric_grad(logits.data(), B, bce)) < kTol);
   double direct = 0;
   for (Index b = 0; b < B; ++b) {
@@ -379,7 +419,8 @@ ActorCriticDef small_memory_def() {
 }
 
 // Gradient of a model-level loss: analytic (grads() after one call) vs central differences.
-template <class Model> double model_grad_error(Model& m, const std::function<double()>& loss) {
+template <class Model>
+double model_grad_error(Model& m, const std::function<double()>& loss) {
   m.zero_grad();
   loss();
   const Vd analytic = m.grads();
@@ -653,12 +694,12 @@ TEST_CASE("checkpoints round-trip bit-exactly and reject truncated, corrupt or m
     const auto put = [&](std::uint64_t v, int n) {
       for (int k = 0; k < n; ++k) huge.push_back(static_cast<char>((v >> (8 * k)) & 0xff));
     };
-    put(1, 4);         // version
-    put(0, 4);         // header entries
-    put(1, 4);         // arrays
-    put(1, 4);         // name length
+    put(1, 4);  // version
+    put(0, 4);  // header entries
+    put(1, 4);  // arrays
+    put(1, 4);  // name length
     huge += "w";
-    put(1ull << 40, 8);  // count
+    put(1ull << 40, 8);                        // count
     std::uint64_t h = 1469598103934665603ull;  // FNV-1a 64, as the writer
     for (unsigned char c : huge) h = (h ^ c) * 1099511628211ull;
     put(h, 8);

@@ -11,9 +11,9 @@
 #include <random>
 #include <vector>
 
-#include "sim/util/errors.h"
 #include "sim/experts/orca.h"
 #include "sim/scene.h"
+#include "sim/util/errors.h"
 
 using cg::Obstacle;
 using cg::OrcaAgent;
@@ -70,7 +70,8 @@ Run simulate(const OrcaSolver& solver, std::vector<OrcaAgent> agents, const std:
   std::vector<Vec2> v(agents.size());
   run.reached.assign(agents.size(), false);
   for (int s = 0; s < steps; ++s) {
-    for (std::size_t i = 0; i < agents.size(); ++i) agents[i].pref_velocity = cg::orca_pref_velocity(agents[i].position, goals[i]);
+    for (std::size_t i = 0; i < agents.size(); ++i)
+      agents[i].pref_velocity = cg::orca_pref_velocity(agents[i].position, goals[i]);
     solver.compute(agents, ids, kDt, v);
     for (std::size_t i = 0; i < agents.size(); ++i) {
       agents[i].velocity = v[i];
@@ -315,7 +316,7 @@ TEST_CASE("invisible agents are ignored by others but avoid them") {
   agents[1].pref_velocity = agents[1].velocity = {-1, 0};
   std::vector<Vec2> v(2);
   solver.compute(agents, all_ids(2), kDt, v);
-  CHECK(v[1] == Vec2{-1, 0});  // does not see agent 0
+  CHECK(v[1] == Vec2{-1, 0});      // does not see agent 0
   CHECK(std::fabs(v[0].y) > 0.1);  // agent 0 swerves
 }
 
@@ -391,7 +392,8 @@ TEST_CASE("obstacle grid finds exactly the obstacles in range") {
   for (int k = 0; k < 120; ++k) {
     OrcaAgent a = make_agent({u(rng), u(rng)}, 0.2);
     bool inside = false;
-    for (const auto& b : boxes) inside = inside || (b.kind == Obstacle::Kind::Box && dist_point_polygon(b.vertices, a.position) < 0.25);
+    for (const auto& b : boxes)
+      inside = inside || (b.kind == Obstacle::Kind::Box && dist_point_polygon(b.vertices, a.position) < 0.25);
     if (inside) continue;
     a.velocity = {vel(rng), vel(rng)};
     a.pref_velocity = {vel(rng), vel(rng)};

@@ -88,7 +88,7 @@ TEST_CASE("straight line to the true endpoint, by hand") {
   CHECK(true_endpoint(t, 8, 12).x == doctest::Approx(5.8));
   const auto p = straight_line_prediction(t, 8, 12, 1.0);
   REQUIRE(p.size() == 12);
-  CHECK(p[0].x == doctest::Approx(2.8 + 0.4 * 0.6));   // 0.4 m along the unit direction
+  CHECK(p[0].x == doctest::Approx(2.8 + 0.4 * 0.6));  // 0.4 m along the unit direction
   CHECK(p[0].y == doctest::Approx(0.4 * 0.8));
   CHECK(p[11].x == doctest::Approx(2.8 + 4.8 * 0.6));  // 4.8 m < 5 m: not there yet
   CHECK(p[11].y == doctest::Approx(4.8 * 0.8));
@@ -137,7 +137,7 @@ TEST_CASE("pedestrians present at the last observed frame") {
   CHECK(w[0].present[0].positions[0].x == doctest::Approx(2.8));
   // Windows start 0..4 (peds 1, 2 and 4 fully present); later ones hold only ped 4 in full.
   CHECK(w.size() == 5);
-  CHECK(w[4].present.size() == 4);  // frame 110: ped 3 still there
+  CHECK(w[4].present.size() == 4);               // frame 110: ped 3 still there
   CHECK(w[4].present[2].positions.size() == 5);  // 110..150
   CHECK_THROWS_AS(add_present_pedestrians(f, w, 25), std::invalid_argument);
 }
@@ -278,10 +278,12 @@ TEST_CASE("crowdgail eval --protocol sgan|track --model and --baseline straight_
 
   // Bad flag combinations: exit 2, a message naming the flag, nothing written.
   const std::string none = (dir / "none.json").string();
-  CHECK(run_cli("eval --protocol sgan --dataset " + ds + " --model " + model + " --rollouts 3 --json " + none, log) == 2);
+  CHECK(run_cli("eval --protocol sgan --dataset " + ds + " --model " + model + " --rollouts 3 --json " + none, log) ==
+        2);
   CHECK(slurp(log).find("--rollouts") != std::string::npos);
   CHECK(slurp(log).find("--samples") != std::string::npos);
-  CHECK(run_cli("eval --protocol sgan --dataset " + ds + " --baseline straight_line --samples 5 --json " + none, log) == 2);
+  CHECK(run_cli("eval --protocol sgan --dataset " + ds + " --baseline straight_line --samples 5 --json " + none, log) ==
+        2);
   CHECK(slurp(log).find("deterministic") != std::string::npos);
   CHECK(run_cli("eval --protocol sgan --dataset " + ds + " --model " + model + " --joint --json " + none, log) == 2);
   CHECK(run_cli("eval --protocol sgan --dataset " + ds + " --baseline orca --json " + none, log) == 2);

@@ -2,9 +2,9 @@
 // that decode, and the `crowdgail render` commands end to end (small images, < 10 s).
 #include <doctest/doctest.h>
 
-#include "cli_util.h"
 #include <png.h>
 #include <sys/wait.h>
+#include "cli_util.h"
 
 #include <cmath>
 #include <cstdlib>
@@ -19,9 +19,9 @@
 #include "render/figure.h"
 #include "render/image.h"
 #include "render/video.h"
+#include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
-#include "sim/trajectory.h"
 
 namespace fs = std::filesystem;
 using namespace cg;
@@ -52,7 +52,8 @@ TrajectorySet crossing(int n, int steps, double bend, int episode = 0) {
     a.goal = -start;
     for (int k = 0; k <= steps; ++k) {
       const double u = static_cast<double>(k) / steps;
-      a.points.push_back({k, 0.25 * k, start + (a.goal - start) * u + side * (bend * std::sin(std::numbers::pi * u)), {}});
+      a.points.push_back(
+          {k, 0.25 * k, start + (a.goal - start) * u + side * (bend * std::sin(std::numbers::pi * u)), {}});
     }
     s.trajectories.push_back(a);
   }
@@ -134,7 +135,7 @@ TEST_CASE("canvas: shapes and text keep the call order (they are drawn by two sh
   const Color blue{31, 119, 180}, red{214, 39, 40}, green{44, 160, 44};
   c.fill_rect({0, 0}, {120, 60}, blue);
   c.text({60, 30}, "HHHHHHHHHH", 30, {0, 0, 0}, Align::Center, Align::Center);  // over the rect
-  c.fill_circle({30, 30}, 16, red);                                           // over the text
+  c.fill_circle({30, 30}, 16, red);                                             // over the text
   c.fill_circle({90, 30}, 16, green);
   c.text({90, 30}, "HHH", 20, {255, 255, 255}, Align::Center, Align::Center);  // over the disc
   c.finish(img);
@@ -355,7 +356,8 @@ TEST_CASE("crowdgail render: scene, panel, strip, chart, video end to end; bad i
   const std::string err = (dir / "err.txt").string();
   const std::string quiet = " >/dev/null 2>" + err;
 
-  CHECK(run(bin + " render scene --scene " + scene + " --seed 3 --size 300x280 --out " + (dir / "s.png").string() + quiet) == 0);
+  CHECK(run(bin + " render scene --scene " + scene + " --seed 3 --size 300x280 --out " + (dir / "s.png").string() +
+            quiet) == 0);
   const Image s = decode(slurp(dir / "s.png"));
   CHECK(s.width == 300);
   CHECK(s.height == 280);
@@ -376,7 +378,8 @@ TEST_CASE("crowdgail render: scene, panel, strip, chart, video end to end; bad i
   CHECK(v.width == 160);
   const fs::path frames = dir / "frames";
   fs::create_directories(frames);
-  CHECK(run(bin + " render video --traj " + rollout + " --fps 2 --size 120x120 --frames " + frames.string() + quiet) == 0);
+  CHECK(run(bin + " render video --traj " + rollout + " --fps 2 --size 120x120 --frames " + frames.string() + quiet) ==
+        0);
   CHECK(fs::exists(frames / "frame_00008.png"));
   CHECK_FALSE(fs::exists(frames / "frame_00009.png"));
 

@@ -73,8 +73,8 @@ std::map<std::string, fs::file_time_type> mtimes(const fs::path& dir) {
 }
 
 const fs::path kOut = fs::temp_directory_path() / "crowdgail_test_reproduce";
-const std::string kArgs = "reproduce --out " + kOut.string() +
-                          " --quick --seeds 2 --budget-scale 0.01 --eth-windows 1 --threads 2 --quiet";
+const std::string kArgs =
+    "reproduce --out " + kOut.string() + " --quick --seeds 2 --budget-scale 0.01 --eth-windows 1 --threads 2 --quiet";
 const char* const kAlgos[] = {"gail-trpo", "gail-ppo", "gail-ppo-padding", "memorygail", "crowdgail", "bc"};
 const char* const kBaselines[] = {"straight_line", "constant_velocity", "orca", "social_force"};
 
@@ -118,7 +118,8 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
     CHECK_FALSE(cg::read_trajectory_csv((folder / (stem + "_rollout.csv")).string()).trajectories.empty());
     return j;
   };
-  for (const char* b : kBaselines) evals[b].push_back(check_eval(kOut / "eval" / b, "baseline", test.trajectories.size()));
+  for (const char* b : kBaselines)
+    evals[b].push_back(check_eval(kOut / "eval" / b, "baseline", test.trajectories.size()));
   for (const char* algo : kAlgos)
     for (int seed : {1, 2})
       evals[algo].push_back(check_eval(kOut / "eval" / algo, "seed_" + std::to_string(seed), test.trajectories.size()));
@@ -230,7 +231,8 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   const std::string plan_text = slurp(kOut / "plan.json");
   { std::ofstream(kOut / "plan.json", std::ios::trunc) << "{\"mode\": 5}\n"; }
   CHECK(run_cli(kArgs, log) == 2);
-  CHECK(slurp(log).find((kOut / "plan.json").string() + ": \"mode\" must be \"quick\" or \"full\"") != std::string::npos);
+  CHECK(slurp(log).find((kOut / "plan.json").string() + ": \"mode\" must be \"quick\" or \"full\"") !=
+        std::string::npos);
   { std::ofstream(kOut / "plan.json", std::ios::trunc) << plan_text; }
 
   // A second run on the folder while one holds its lock stops before touching anything.
@@ -324,9 +326,8 @@ TEST_CASE("reproduce library: each stage's equivalent command comes from the req
   b.learned = false;
   b.key = "straight_line_joint";
   b.baseline = "straight_line";
-  CHECK(command(b) ==
-        "crowdgail eval --baseline straight_line --joint --scene s.toml --demos d.csv "
-        "--json ev/straight_line_joint/baseline.json --out ev/straight_line_joint/baseline_rollout.csv");
+  CHECK(command(b) == "crowdgail eval --baseline straight_line --joint --scene s.toml --demos d.csv "
+                      "--json ev/straight_line_joint/baseline.json --out ev/straight_line_joint/baseline_rollout.csv");
 
   // Training: the same request learn::train() receives; the scaled BC epochs are named.
   Options o;
@@ -391,7 +392,7 @@ TEST_CASE("reproduce library: statistics across test cases and seeds, per-case f
   m.runs = {s1, s2};
   const Stat ade = metric_stat(m, "ade");
   CHECK(ade.mean == doctest::Approx(2.0));
-  CHECK(ade.std_seeds == doctest::Approx(0.0));           // both seeds average 2 m
+  CHECK(ade.std_seeds == doctest::Approx(0.0));             // both seeds average 2 m
   CHECK(ade.std_cases == doctest::Approx(std::sqrt(0.5)));  // 1, 3, 2, 2 about 2
   CHECK(ade.cases == 4);
   CHECK(ade.seeds == 2);

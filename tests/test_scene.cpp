@@ -19,11 +19,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include "sim/scene.h"
+#include "sim/scene_geometry.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
 #include "sim/util/numpy_random.h"
-#include "sim/scene.h"
-#include "sim/scene_geometry.h"
 
 namespace fs = std::filesystem;
 
@@ -97,8 +97,7 @@ void check_placement(const cg::Scene& scene, const std::vector<cg::AgentDef>& ag
       CHECK_FALSE(cg::disc_hits_obstacle(o, a.start, a.radius));
       CHECK_FALSE(cg::disc_hits_obstacle(o, a.goal, a.radius));
     }
-    for (std::size_t j = 0; j < i; ++j)
-      CHECK(cg::norm(a.start - agents[j].start) >= a.radius + agents[j].radius);
+    for (std::size_t j = 0; j < i; ++j) CHECK(cg::norm(a.start - agents[j].start) >= a.radius + agents[j].radius);
   }
 }
 
@@ -110,9 +109,9 @@ int run(const std::string& cmd) {
 }  // namespace
 
 TEST_CASE("every shipped scene parses and places its agents") {
-  const std::map<std::string, std::size_t> expected_agents = {
-      {"circle_crossing", 5}, {"square_crossing", 5}, {"group_crossing", 10},
-      {"crowdnav_circle_crossing", 6}, {"corridor", 12}, {"bottleneck", 8}};
+  const std::map<std::string, std::size_t> expected_agents = {{"circle_crossing", 5}, {"square_crossing", 5},
+                                                              {"group_crossing", 10}, {"crowdnav_circle_crossing", 6},
+                                                              {"corridor", 12},       {"bottleneck", 8}};
   for (const auto& name : kShipped) {
     CAPTURE(name);
     const cg::Scene scene = cg::load_scene(scene_path(name));
@@ -248,65 +247,99 @@ TEST_CASE("more invalid input, inline") {
   const auto agent = std::string("\n[[agents]]\nstart = [0, 0]\ngoal = [1, 0]\n");
   CHECK(parse_error("time_step = -0.25" + agent).rfind("t.toml:1:13: time_step must be > 0 (s); got -0.25", 0) == 0);
   CHECK(parse_error("time_step = 0" + agent).rfind("t.toml:1:13: time_step must be > 0", 0) == 0);
-  CHECK(parse_error("substeps = 2.5" + agent).rfind("t.toml:1:12: substeps must be an integer; got a floating", 0) == 0);
-  CHECK(parse_error("substeps = 0" + agent).rfind("t.toml:1:12: substeps = 0 is out of range; allowed: 1 to 1000", 0) == 0);
-  CHECK(parse_error("time_limit = inf" + agent).rfind("t.toml:1:14: time_limit must be a finite number; got inf", 0) == 0);
-  CHECK(parse_error("tme_step = 0.25" + agent).rfind("t.toml:1:1: unknown key 'tme_step' in the top level; did you mean 'time_step'?", 0) == 0);
-  CHECK(parse_error("[orca]\ntime_horizn = 5" + agent).rfind("t.toml:2:1: unknown key 'time_horizn' in [orca]; did you mean 'time_horizon'?", 0) == 0);
-  CHECK(parse_error("[bounds]\nxmin = 1\nymin = 0\nxmax = 0\nymax = 1" + agent).rfind("t.toml:4:8: xmax must be > xmin", 0) == 0);
-  CHECK(parse_error("[bounds]\nxmin = 0\nymin = 0\nxmax = 1" + agent).rfind("t.toml:1:1: missing required key 'ymax' in [bounds]", 0) == 0);
-  CHECK(parse_error("[[agents]]\nstart = [0, 0]\n").rfind("t.toml:1:1: missing required key 'goal' in [[agents]]", 0) == 0);
-  CHECK(parse_error("[[agents]]\nstart = [0, 0, 1]\ngoal = [1, 0]\n").rfind("t.toml:2:9: start must be an array of 2 numbers", 0) == 0);
-  CHECK(parse_error("[[agents]]\nstart = [0, 'x']\ngoal = [1, 0]\n").rfind("t.toml:2:13: start[1] must be a number", 0) == 0);
-  CHECK(parse_error("[[agents]]\nstart = [0, 0]\ngoal = [1, 0]\nv_pref = 0\n").rfind("t.toml:4:10: v_pref must be > 0 (m/s)", 0) == 0);
-  CHECK(parse_error("[[agents]]\nstart = [0, 0]\ngoal = [1, 0]\nvisible = 1\n").rfind("t.toml:4:11: visible must be true or false", 0) == 0);
-  CHECK(parse_error("[[agents]]\nstart = [0, 0]\ngoal = [1e300, 0]\n").rfind("t.toml:3:9: goal[0] = 1e+300 is too large", 0) == 0);
+  CHECK(parse_error("substeps = 2.5" + agent).rfind("t.toml:1:12: substeps must be an integer; got a floating", 0) ==
+        0);
+  CHECK(parse_error("substeps = 0" + agent).rfind("t.toml:1:12: substeps = 0 is out of range; allowed: 1 to 1000", 0) ==
+        0);
+  CHECK(parse_error("time_limit = inf" + agent).rfind("t.toml:1:14: time_limit must be a finite number; got inf", 0) ==
+        0);
+  CHECK(parse_error("tme_step = 0.25" + agent)
+            .rfind("t.toml:1:1: unknown key 'tme_step' in the top level; did you mean 'time_step'?", 0) == 0);
+  CHECK(parse_error("[orca]\ntime_horizn = 5" + agent)
+            .rfind("t.toml:2:1: unknown key 'time_horizn' in [orca]; did you mean 'time_horizon'?", 0) == 0);
+  CHECK(parse_error("[bounds]\nxmin = 1\nymin = 0\nxmax = 0\nymax = 1" + agent)
+            .rfind("t.toml:4:8: xmax must be > xmin", 0) == 0);
+  CHECK(parse_error("[bounds]\nxmin = 0\nymin = 0\nxmax = 1" + agent)
+            .rfind("t.toml:1:1: missing required key 'ymax' in [bounds]", 0) == 0);
+  CHECK(parse_error("[[agents]]\nstart = [0, 0]\n").rfind("t.toml:1:1: missing required key 'goal' in [[agents]]", 0) ==
+        0);
+  CHECK(parse_error("[[agents]]\nstart = [0, 0, 1]\ngoal = [1, 0]\n")
+            .rfind("t.toml:2:9: start must be an array of 2 numbers", 0) == 0);
+  CHECK(
+      parse_error("[[agents]]\nstart = [0, 'x']\ngoal = [1, 0]\n").rfind("t.toml:2:13: start[1] must be a number", 0) ==
+      0);
+  CHECK(parse_error("[[agents]]\nstart = [0, 0]\ngoal = [1, 0]\nv_pref = 0\n")
+            .rfind("t.toml:4:10: v_pref must be > 0 (m/s)", 0) == 0);
+  CHECK(parse_error("[[agents]]\nstart = [0, 0]\ngoal = [1, 0]\nvisible = 1\n")
+            .rfind("t.toml:4:11: visible must be true or false", 0) == 0);
+  CHECK(parse_error("[[agents]]\nstart = [0, 0]\ngoal = [1e300, 0]\n")
+            .rfind("t.toml:3:9: goal[0] = 1e+300 is too large", 0) == 0);
   CHECK(parse_error("agents = 3").rfind("t.toml:1:10: agents must be an array of tables", 0) == 0);
   CHECK(parse_error("name = 'x'").rfind("t.toml:1:1: the scene has no agents", 0) == 0);
-  CHECK(parse_error("[[obstacles]]\ntype = 'circle'" + agent).rfind("t.toml:2:8: unknown type 'circle'; did you mean", 0) == 0);
+  CHECK(parse_error("[[obstacles]]\ntype = 'circle'" + agent)
+            .rfind("t.toml:2:8: unknown type 'circle'; did you mean", 0) == 0);
   CHECK(parse_error("[[obstacles]]\ntype = 'box'\ncenter = [5, 5]\nsize = [1, 1]\nvertices = [[0, 0]]" + agent)
-            .rfind("t.toml:5:1: key 'vertices' is not used by a box obstacle; allowed keys: type, center, size, angle", 0) == 0);
-  CHECK(parse_error("[[obstacles]]\ntype = 'segment'\nfrom = [5, 5]\nto = [5, 5]" + agent).rfind("t.toml:4:6: segment has length 0 m", 0) == 0);
-  CHECK(parse_error("[[obstacles]]\ntype = 'polygon'\nvertices = [[0, 5], [1, 5], [2, 5]]" + agent).rfind("t.toml:3:12: polygon has zero area", 0) == 0);
-  CHECK(parse_error("[[obstacles]]\ntype = 'polygon'\nvertices = [[5, 5], [6, 5]]" + agent).rfind("t.toml:3:12: vertices must be an array of 3 to 8 points", 0) == 0);
+            .rfind("t.toml:5:1: key 'vertices' is not used by a box obstacle; allowed keys: type, center, size, angle",
+                   0) == 0);
+  CHECK(parse_error("[[obstacles]]\ntype = 'segment'\nfrom = [5, 5]\nto = [5, 5]" + agent)
+            .rfind("t.toml:4:6: segment has length 0 m", 0) == 0);
+  CHECK(parse_error("[[obstacles]]\ntype = 'polygon'\nvertices = [[0, 5], [1, 5], [2, 5]]" + agent)
+            .rfind("t.toml:3:12: polygon has zero area", 0) == 0);
+  CHECK(parse_error("[[obstacles]]\ntype = 'polygon'\nvertices = [[5, 5], [6, 5]]" + agent)
+            .rfind("t.toml:3:12: vertices must be an array of 3 to 8 points", 0) == 0);
   // A pentagram turns left at every vertex but winds twice: not a simple polygon.
-  CHECK(parse_error("[[obstacles]]\ntype = 'polygon'\nvertices = [[10, 0], [-8.09, 5.88], [3.09, -9.51], [3.09, 9.51], [-8.09, -5.88]]\n"
+  CHECK(parse_error("[[obstacles]]\ntype = 'polygon'\nvertices = [[10, 0], [-8.09, 5.88], [3.09, -9.51], [3.09, 9.51], "
+                    "[-8.09, -5.88]]\n"
                     "[[agents]]\nstart = [20, 20]\ngoal = [21, 20]\n")
             .rfind("t.toml:3:12: polygon edges cross each other", 0) == 0);
-  CHECK(parse_error("[[obstacles]]\ntype = 'segment'\nfrom = [-1, 0.1]\nto = [1, 0.1]" + agent).rfind("t.toml:6:9: start (0, 0) of agent 0 (radius 0.3 m) overlaps the obstacle defined at t.toml:1:1", 0) == 0);
+  CHECK(parse_error("[[obstacles]]\ntype = 'segment'\nfrom = [-1, 0.1]\nto = [1, 0.1]" + agent)
+            .rfind("t.toml:6:9: start (0, 0) of agent 0 (radius 0.3 m) overlaps the obstacle defined at t.toml:1:1",
+                   0) == 0);
   CHECK(parse_error("[[generators]]\nkind = 'group_crossing'\nnum_agents = 5\ngroup_size_min = 3\ngroup_size_max = 4\n")
             .rfind("t.toml:3:14: 5 people cannot be split into groups of 3 to 4", 0) == 0);
-  CHECK(parse_error("[[generators]]\nkind = 'group_crossing'\ngroup_spacing = 0.5\n").rfind("t.toml:3:17: group_spacing 0.5 m would make members", 0) == 0);
-  CHECK(parse_error("[[generators]]\nkind = 'region_flow'\nregion_min = [0, 0]\nregion_max = [1, 1]\ngoal_min = [2, 0]\n")
-            .rfind("t.toml:1:1: missing required key 'goal_max' in a region_flow generator", 0) == 0);
-  CHECK(parse_error("[[generators]]\nkind = 'region_flow'\nregion_min = [0, 0]\nregion_max = [1, 0]\ngoal_min = [2, 0]\ngoal_max = [3, 1]\n")
+  CHECK(parse_error("[[generators]]\nkind = 'group_crossing'\ngroup_spacing = 0.5\n")
+            .rfind("t.toml:3:17: group_spacing 0.5 m would make members", 0) == 0);
+  CHECK(
+      parse_error("[[generators]]\nkind = 'region_flow'\nregion_min = [0, 0]\nregion_max = [1, 1]\ngoal_min = [2, 0]\n")
+          .rfind("t.toml:1:1: missing required key 'goal_max' in a region_flow generator", 0) == 0);
+  CHECK(parse_error("[[generators]]\nkind = 'region_flow'\nregion_min = [0, 0]\nregion_max = [1, 0]\ngoal_min = [2, "
+                    "0]\ngoal_max = [3, 1]\n")
             .rfind("t.toml:4:14: region_max (1, 0) must exceed region_min (0, 0)", 0) == 0);
-  CHECK(parse_error("[[generators]]\nkind = 'crowdnav_circle_crossing'\nnum_agent = 5\n")
-            .rfind("t.toml:3:1: unknown key 'num_agent' in a crowdnav_circle_crossing generator; did you mean 'num_agents'?", 0) == 0);
-  CHECK(parse_error("[[generators]]\nkind = 'circle_crossing'\nnum_agents = 0\n").rfind("t.toml:3:14: num_agents = 0 is out of range", 0) == 0);
-  CHECK(parse_error("[[generators]]\nradius = 0.3\n").rfind("t.toml:1:1: missing required key 'kind' in [[generators]]", 0) == 0);
+  CHECK(
+      parse_error("[[generators]]\nkind = 'crowdnav_circle_crossing'\nnum_agent = 5\n")
+          .rfind(
+              "t.toml:3:1: unknown key 'num_agent' in a crowdnav_circle_crossing generator; did you mean 'num_agents'?",
+              0) == 0);
+  CHECK(parse_error("[[generators]]\nkind = 'circle_crossing'\nnum_agents = 0\n")
+            .rfind("t.toml:3:14: num_agents = 0 is out of range", 0) == 0);
+  CHECK(parse_error("[[generators]]\nradius = 0.3\n")
+            .rfind("t.toml:1:1: missing required key 'kind' in [[generators]]", 0) == 0);
 }
 
 TEST_CASE("hostile but valid scenes stop at a named limit before any work") {
   const auto agent = std::string("\n[[agents]]\nstart = [0, 0]\ngoal = [1, 0]\n");
   // 1e12 s would be 4e12 control steps; 1e6 substeps is out of range of its own.
-  CHECK(parse_error("time_limit = 1e12" + agent) == "t.toml:1:14: time_limit = 1e+12 is too large; allowed magnitude is at most 1e+06");
+  CHECK(parse_error("time_limit = 1e12" + agent) ==
+        "t.toml:1:14: time_limit = 1e+12 is too large; allowed magnitude is at most 1e+06");
   CHECK(parse_error("time_limit = 1e6" + agent)
             .rfind("t.toml:1:14: time_limit / time_step = 4000000 control steps of 4 substeps is too long an episode; "
                    "allowed: at most 100000 control steps and 1000000 Box2D steps",
                    0) == 0);
-  CHECK(parse_error("time_step = 1e-6\ntime_limit = 1" + agent).rfind("t.toml:2:14: time_limit / time_step = 1000000 control steps", 0) == 0);
+  CHECK(parse_error("time_step = 1e-6\ntime_limit = 1" + agent)
+            .rfind("t.toml:2:14: time_limit / time_step = 1000000 control steps", 0) == 0);
   CHECK(parse_error("time_limit = 25000\nsubsteps = 1000" + agent)
             .rfind("t.toml:1:14: time_limit / time_step = 100000 control steps of 1000 substeps is too long", 0) == 0);
   CHECK(parse_error("time_limit = 25000" + agent) == "");  // 100000 steps of 4 substeps: allowed
-  CHECK(parse_error("substeps = 1000000" + agent).rfind("t.toml:1:12: substeps = 1000000 is out of range; allowed: 1 to 1000", 0) == 0);
+  CHECK(parse_error("substeps = 1000000" + agent)
+            .rfind("t.toml:1:12: substeps = 1000000 is out of range; allowed: 1 to 1000", 0) == 0);
   // Agents: a billion in one generator, or 10001 over two.
   CHECK(parse_error("[[generators]]\nkind = 'circle_crossing'\nnum_agents = 1000000000\n")
             .rfind("t.toml:3:14: num_agents = 1000000000 is out of range; allowed: 1 to 10000", 0) == 0);
   CHECK(parse_error("[[generators]]\nkind = 'circle_crossing'\nnum_agents = 6000\n"
                     "[[generators]]\nkind = 'square_crossing'\nnum_agents = 4001\n")
             .rfind("t.toml:6:14: the scene would have up to 10001 agents; allowed: at most 10000 per scene", 0) == 0);
-  CHECK(parse_error("[[generators]]\nkind = 'group_crossing'\nnum_groups = 5000\ngroup_size_min = 1\ngroup_size_max = 3\n")
+  CHECK(parse_error(
+            "[[generators]]\nkind = 'group_crossing'\nnum_groups = 5000\ngroup_size_min = 1\ngroup_size_max = 3\n")
             .rfind("t.toml:3:14: the scene would have up to 15000 agents", 0) == 0);
 }
 
@@ -521,7 +554,7 @@ TEST_CASE("no input bytes crash the parser") {
   for (const auto& name : kShipped) {
     const std::string text = cg::read_file(scene_path(name));
     for (std::size_t n = 0; n <= text.size(); n += 3) feed(text.substr(0, n));  // truncations
-    for (int k = 0; k < 300; ++k) {  // byte flips, insertions and deletions
+    for (int k = 0; k < 300; ++k) {                                             // byte flips, insertions and deletions
       std::string t = text;
       const int edits = 1 + static_cast<int>(rng() % 4);
       for (int e = 0; e < edits; ++e) {

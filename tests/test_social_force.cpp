@@ -8,8 +8,8 @@
 #include <random>
 #include <vector>
 
-#include "sim/util/errors.h"
 #include "sim/experts/social_force.h"
+#include "sim/util/errors.h"
 
 using cg::Obstacle;
 using cg::SocialForceAgent;

@@ -10,9 +10,9 @@
 #include <random>
 #include <string>
 
+#include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
-#include "sim/trajectory.h"
 
 namespace fs = std::filesystem;
 
@@ -128,12 +128,11 @@ TEST_CASE("writer: header, rows by (episode, step, agent), shortest round-trip n
   cg::AgentTrajectory b = a;
   b.agent = 0;
   set.trajectories = {b, a};
-  CHECK(cg::format_trajectory_csv(set) ==
-        kHeader + "\n"
-                  "0,0,0,0,0.3333333333333333,0,0,0,0.1,-4,0.3\n"
-                  "0,1,0,0,0.3333333333333333,0,0,0,0.1,-4,0.3\n"
-                  "0,0,1,0.25,0.5,-0,1e-300,2,0.1,-4,0.3\n"
-                  "0,1,1,0.25,0.5,-0,1e-300,2,0.1,-4,0.3\n");
+  CHECK(cg::format_trajectory_csv(set) == kHeader + "\n"
+                                                    "0,0,0,0,0.3333333333333333,0,0,0,0.1,-4,0.3\n"
+                                                    "0,1,0,0,0.3333333333333333,0,0,0,0.1,-4,0.3\n"
+                                                    "0,0,1,0.25,0.5,-0,1e-300,2,0.1,-4,0.3\n"
+                                                    "0,1,1,0.25,0.5,-0,1e-300,2,0.1,-4,0.3\n");
 }
 
 TEST_CASE("reader accepts any column order, ignores unknown columns, sorts by episode, agent, step") {
@@ -141,12 +140,11 @@ TEST_CASE("reader accepts any column order, ignores unknown columns, sorts by ep
                                 "1,2,1,0.25,1.5,2.5,0.1,0.2,9,8,0.35,3\n"
                                 "1,2,0,0,1,2,0,0,9,8,0.35,3\n"
                                 "0,7,0,0,-1,-2,0,0,5,6,0.3,-1\n";
-  const std::string shuffled =
-      "radius, note ,y,group,x,vy,step,goal_y,agent,vx,t,goal_x,episode\n"
-      "0.35,hello,2.5,3,1.5,0.2,1,8,2,0.1,0.25,9,1\n"
-      "  0.35 ,,2,3,1,0,0,8,2,0,0,9,1\r\n"
-      "\n"
-      "0.3,x,-2,-1,-1,0,0,6,7,0,0,5,0\n";
+  const std::string shuffled = "radius, note ,y,group,x,vy,step,goal_y,agent,vx,t,goal_x,episode\n"
+                               "0.35,hello,2.5,3,1.5,0.2,1,8,2,0.1,0.25,9,1\n"
+                               "  0.35 ,,2,3,1,0,0,8,2,0,0,9,1\r\n"
+                               "\n"
+                               "0.3,x,-2,-1,-1,0,0,6,7,0,0,5,0\n";
   const cg::TrajectorySet a = cg::parse_trajectory_csv(canonical, "a.csv");
   const cg::TrajectorySet b = cg::parse_trajectory_csv(shuffled, "b.csv");
   check_identical(a, b);
@@ -162,7 +160,8 @@ TEST_CASE("reader accepts any column order, ignores unknown columns, sorts by ep
   CHECK(a.episode(5).empty());
   CHECK(a.time_step() == 0.25);
   // A UTF-8 byte-order mark before the header is skipped; integer-valued reals are integers.
-  const cg::TrajectorySet c = cg::parse_trajectory_csv("\xEF\xBB\xBF" + kHeader + "\n0,1.0,2e0,0,1,2,0,0,3,4,0.3\n", "c");
+  const cg::TrajectorySet c =
+      cg::parse_trajectory_csv("\xEF\xBB\xBF" + kHeader + "\n0,1.0,2e0,0,1,2,0,0,3,4,0.3\n", "c");
   CHECK(c.trajectories[0].agent == 1);
   CHECK(c.trajectories[0].points[0].step == 2);
   CHECK_FALSE(c.has_group);
@@ -227,7 +226,7 @@ TEST_CASE("a header of too many columns is refused at the limit") {
   std::string wide = kHeader;
   for (int i = 0; i < 2000 - 11; ++i) wide += ",c";
   CHECK(error_of(wide + "\n") == "t.csv:1:" + std::to_string(kHeader.size() + 2 + 2 * (1024 - 11)) +
-                                      ": the header has 2000 columns; allowed: at most 1024");
+                                     ": the header has 2000 columns; allowed: at most 1024");
 }
 
 TEST_CASE("garbage bytes never crash the reader: it parses or throws InputError") {

@@ -69,9 +69,8 @@ int check_overlaps_recorded(const World& w) {
       if (!(d < 0.0)) continue;
       ++overlaps;
       const auto& c = w.contacts();
-      const auto it = std::find_if(c.begin(), c.end(), [&](const cg::Contact& k) {
-        return k.step == w.step_index() && k.a == i && k.b == j;
-      });
+      const auto it = std::find_if(
+          c.begin(), c.end(), [&](const cg::Contact& k) { return k.step == w.step_index() && k.a == i && k.b == j; });
       CAPTURE(i);
       CAPTURE(j);
       CAPTURE(w.step_index());
@@ -118,8 +117,8 @@ TEST_CASE("agents driven head-on into each other never sink in beyond Box2D's sl
     CAPTURE(substeps);
     Scene s = open_scene(substeps);
     // Two agents aimed at each other's start, plus an off-centre pair that glances.
-    World w(s, {agent(0, {-3, 0}, {3, 0}), agent(1, {3, 0}, {-3, 0}, 0.3, 1.7),
-                agent(2, {-3, 2}, {3, 2.3}, 0.4), agent(3, {3, 2.3}, {-3, 2}, 0.25)});
+    World w(s, {agent(0, {-3, 0}, {3, 0}), agent(1, {3, 0}, {-3, 0}, 0.3, 1.7), agent(2, {-3, 2}, {3, 2.3}, 0.4),
+                agent(3, {3, 2.3}, {-3, 2}, 0.25)});
     double worst = std::numeric_limits<double>::infinity();
     int overlaps = 0;
     for (int k = 0; k < 60; ++k) {
@@ -170,7 +169,8 @@ TEST_CASE("agents never pass through walls: segments, boxes and polygons") {
   box.vertices = {{-3, -3}, {-2, -3}, {-2, 3}, {-3, 3}};
   Obstacle oct;  // a 10-gon: more vertices than one Box2D polygon holds
   oct.kind = Obstacle::Kind::Polygon;
-  for (int k = 0; k < 10; ++k) oct.vertices.push_back({0.5 * std::cos(k * 0.6283185307) , 6 + 0.5 * std::sin(k * 0.6283185307)});
+  for (int k = 0; k < 10; ++k)
+    oct.vertices.push_back({0.5 * std::cos(k * 0.6283185307), 6 + 0.5 * std::sin(k * 0.6283185307)});
   s.obstacles = {seg, box, oct};
   // Fast agents aimed through each obstacle (3 m/s: 0.375 m per substep).
   World w(s, {agent(0, {0, 0}, {10, 0}, 0.3, 3.0), agent(1, {0, 1}, {-10, 1}, 0.3, 3.0),
@@ -215,7 +215,7 @@ TEST_CASE("on_goal: stop halts, continue keeps acting, remove leaves the world")
   }
   CHECK(st[0].position.x == doctest::Approx(1.75).epsilon(1e-5));  // stopped at 1.75
   CHECK(st[0].velocity.x == doctest::Approx(0.0));
-  CHECK(st[1].position.x == doctest::Approx(2.0).epsilon(1e-5));   // kept going
+  CHECK(st[1].position.x == doctest::Approx(2.0).epsilon(1e-5));  // kept going
   CHECK_FALSE(st[2].active);
   CHECK(st[2].position.x == doctest::Approx(1.75).epsilon(1e-5));  // where it left
   CHECK_FALSE(w.done());  // the "continue" agent is never done before the time limit
@@ -320,7 +320,7 @@ TEST_CASE("contacts: the World records each overlap with its step, first time an
   }
   SUBCASE("an agent that stops pressed against a stopped one: a contact at every later step") {
     Scene s = open_scene();
-    AgentDef still = agent(0, {0, 0}, {0, 0});    // stopped from the start
+    AgentDef still = agent(0, {0, 0}, {0, 0});   // stopped from the start
     AgentDef late = agent(1, {2, 0}, {0.3, 0});  // reached (within 0.3 m) only when in contact
     World w(s, {still, late});
     for (int k = 0; k < 12; ++k) w.step(toward_goals(w));

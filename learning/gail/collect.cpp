@@ -36,9 +36,9 @@ void add_scene_episodes(const Scene& scene, int count, std::uint64_t pass_seed, 
   }
 }
 
-void append_results(const std::vector<TaskResult>& results, int dim, std::vector<float>& raw,
-                    std::vector<float>& act, std::vector<float>& logp, std::vector<float>& values,
-                    std::vector<float>& penalty, std::vector<float>& finals, Batch& b) {
+void append_results(const std::vector<TaskResult>& results, int dim, std::vector<float>& raw, std::vector<float>& act,
+                    std::vector<float>& logp, std::vector<float>& values, std::vector<float>& penalty,
+                    std::vector<float>& finals, Batch& b) {
   for (const TaskResult& r : results) {
     for (const LearnedPath& p : r.paths) {
       if (p.steps == 0) continue;
@@ -52,7 +52,8 @@ void append_results(const std::vector<TaskResult>& results, int dim, std::vector
       logp.insert(logp.end(), p.logp.begin(), p.logp.end());
       values.insert(values.end(), p.values.begin(), p.values.end());
       penalty.insert(penalty.end(), p.penalty.begin(), p.penalty.end());
-      if (p.final_obs.size() == static_cast<size_t>(dim)) finals.insert(finals.end(), p.final_obs.begin(), p.final_obs.end());
+      if (p.final_obs.size() == static_cast<size_t>(dim))
+        finals.insert(finals.end(), p.final_obs.begin(), p.final_obs.end());
       else finals.insert(finals.end(), static_cast<size_t>(dim), 0.0f);
       b.reached += p.reached ? 1 : 0;
       b.collided += p.collided ? 1 : 0;

@@ -10,8 +10,8 @@ namespace {
 using Mat = Eigen::MatrixXf;
 
 /// Column `out_col` of `out` from observation column `obs` (normalised) and action `act`.
-void put_disc_column(const ObsSpec& spec, bool absorbing, const float* obs, const float* act,
-                     Mat& out, Eigen::Index out_col) {
+void put_disc_column(const ObsSpec& spec, bool absorbing, const float* obs, const float* act, Mat& out,
+                     Eigen::Index out_col) {
   const int sd = spec.state_dim(), wd = spec.window_len() * ObsSpec::kTuple;
   float* o = out.col(out_col).data();
   std::copy(obs, obs + sd, o);
@@ -32,9 +32,9 @@ void put_absorbing_column(Mat& out, Eigen::Index out_col, int state_dim) {
 float reward_of(RewardKind kind, float l) {
   auto softplus = [](float x) { return x > 0 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x)); };
   switch (kind) {
-    case RewardKind::NegLog1mD: return softplus(l);    // -log(1 - D)
-    case RewardKind::LogD: return -softplus(-l);       // log D
-    case RewardKind::Logit: return l;                  // log D - log(1 - D)
+    case RewardKind::NegLog1mD: return softplus(l);  // -log(1 - D)
+    case RewardKind::LogD: return -softplus(-l);     // log D
+    case RewardKind::Logit: return l;                // log D - log(1 - D)
   }
   return l;
 }
@@ -65,7 +65,8 @@ nn::DiscStats update_discriminator(nn::Discriminator<float>& disc, nn::Adam<floa
   for (long u = 0; u < steps; ++u) {
     for (int j = 0; j < cfg.disc_batch; ++j) {
       const auto e = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(expert_pool));
-      if (e < demos.size()) put_disc_column(spec, cfg.absorbing, demo_obs.col(e).data(), demos.actions().col(e).data(), ein, j);
+      if (e < demos.size())
+        put_disc_column(spec, cfg.absorbing, demo_obs.col(e).data(), demos.actions().col(e).data(), ein, j);
       else put_absorbing_column(ein, j, sd);
       const auto p = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(policy_pool));
       if (p < N) put_disc_column(spec, cfg.absorbing, b.obs.col(p).data(), b.env_act.col(p).data(), pin, j);
@@ -83,7 +84,8 @@ void compute_rewards(nn::Discriminator<float>& disc, const TrainConfig& cfg, Bat
   const ObsSpec spec = cfg.obs_spec();
   const Eigen::Index N = b.size();
   Mat all(disc.input_rows(), N);
-  for (Eigen::Index k = 0; k < N; ++k) put_disc_column(spec, cfg.absorbing, b.obs.col(k).data(), b.env_act.col(k).data(), all, k);
+  for (Eigen::Index k = 0; k < N; ++k)
+    put_disc_column(spec, cfg.absorbing, b.obs.col(k).data(), b.env_act.col(k).data(), all, k);
   const Mat logits = disc.logits(all);
   b.rewards.resize(N);
   for (Eigen::Index k = 0; k < N; ++k) b.rewards(k) = reward_of(cfg.reward, logits(0, k)) - b.penalty(k);

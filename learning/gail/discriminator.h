@@ -23,8 +23,8 @@ nn::DiscriminatorDef disc_def(const TrainConfig& cfg);
 /// `demo_obs`: the demo buffer's observations, normalised (dim x demos.size()).
 /// Returns the last minibatch's statistics.
 nn::DiscStats update_discriminator(nn::Discriminator<float>& disc, nn::Adam<float>& adam, const TrainConfig& cfg,
-                                   const SequentialDemoBuffer& demos, const Eigen::MatrixXf& demo_obs,
-                                   const Batch& b, nn::Rng& rng);
+                                   const SequentialDemoBuffer& demos, const Eigen::MatrixXf& demo_obs, const Batch& b,
+                                   nn::Rng& rng);
 
 /// b.rewards(k) = reward(D(obs_k, env_act_k)) - penalty_k, the reward of cfg.reward.
 void compute_rewards(nn::Discriminator<float>& disc, const TrainConfig& cfg, Batch& b);

@@ -6,15 +6,13 @@ namespace cg::learn {
 
 void compute_returns_and_advantage(std::span<const PathSpan> paths, std::span<const float> rewards,
                                    std::span<const float> values, std::span<const float> final_values,
-                                   float absorbing_value, float gamma, float lambda,
-                                   std::span<float> advantages, std::span<float> returns) {
+                                   float absorbing_value, float gamma, float lambda, std::span<float> advantages,
+                                   std::span<float> returns) {
   assert(final_values.size() == paths.size());
   assert(rewards.size() == values.size() && advantages.size() == values.size() && returns.size() == values.size());
   for (std::size_t p = 0; p < paths.size(); ++p) {
     const PathSpan& path = paths[p];
-    float next = path.end == EndKind::Timeout ? final_values[p]
-                 : path.end == EndKind::Goal  ? absorbing_value
-                                              : 0.0f;
+    float next = path.end == EndKind::Timeout ? final_values[p] : path.end == EndKind::Goal ? absorbing_value : 0.0f;
     float gae = 0.0f;
     for (std::ptrdiff_t t = path.length - 1; t >= 0; --t) {
       const auto k = static_cast<std::size_t>(path.begin + t);

@@ -26,7 +26,7 @@ struct PathSpan {
 /// rewards, values, advantages, returns: one per sample (N); final_values: one per path.
 void compute_returns_and_advantage(std::span<const PathSpan> paths, std::span<const float> rewards,
                                    std::span<const float> values, std::span<const float> final_values,
-                                   float absorbing_value, float gamma, float lambda,
-                                   std::span<float> advantages, std::span<float> returns);
+                                   float absorbing_value, float gamma, float lambda, std::span<float> advantages,
+                                   std::span<float> returns);
 
 }  // namespace cg::learn

@@ -37,8 +37,7 @@ void put_str(std::string& out, const std::string& s) {
 // Bounds-checked little-endian reader over the file's bytes.
 class Reader {
  public:
-  Reader(const std::string& path, const std::string& bytes, std::size_t end)
-      : path_(path), bytes_(bytes), end_(end) {}
+  Reader(const std::string& path, const std::string& bytes, std::size_t end) : path_(path), bytes_(bytes), end_(end) {}
   std::size_t pos() const { return pos_; }
   [[noreturn]] void fail(const std::string& what) const {
     throw InputError({path_, 0, 0}, "corrupt checkpoint at byte " + std::to_string(pos_) + ": " + what +
@@ -50,14 +49,16 @@ class Reader {
   std::uint32_t u32(const char* what) {
     need(4, what);
     std::uint32_t v = 0;
-    for (int k = 0; k < 4; ++k) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(bytes_[pos_ + k])) << (8 * k);
+    for (int k = 0; k < 4; ++k)
+      v |= static_cast<std::uint32_t>(static_cast<unsigned char>(bytes_[pos_ + k])) << (8 * k);
     pos_ += 4;
     return v;
   }
   std::uint64_t u64(const char* what) {
     need(8, what);
     std::uint64_t v = 0;
-    for (int k = 0; k < 8; ++k) v |= static_cast<std::uint64_t>(static_cast<unsigned char>(bytes_[pos_ + k])) << (8 * k);
+    for (int k = 0; k < 8; ++k)
+      v |= static_cast<std::uint64_t>(static_cast<unsigned char>(bytes_[pos_ + k])) << (8 * k);
     pos_ += 8;
     return v;
   }
@@ -103,7 +104,8 @@ void Checkpoint::put(const std::string& name, std::vector<double> values) {
   arrays.emplace_back(name, std::move(values));
 }
 
-template <class S> void Checkpoint::put(const std::string& name, const Vec<S>& values) {
+template <class S>
+void Checkpoint::put(const std::string& name, const Vec<S>& values) {
   put(name, std::vector<double>(values.data(), values.data() + values.size()));
 }
 
@@ -152,8 +154,8 @@ Checkpoint load_checkpoint(const std::string& path) {
   for (int k = 0; k < 4; ++k)
     version |= static_cast<std::uint32_t>(static_cast<unsigned char>(bytes[sizeof kMagic + k])) << (8 * k);
   if (version != Checkpoint::kVersion)
-    throw InputError(where, "checkpoint version " + std::to_string(version) + " is not supported; this build reads version " +
-                                std::to_string(Checkpoint::kVersion));
+    throw InputError(where, "checkpoint version " + std::to_string(version) +
+                                " is not supported; this build reads version " + std::to_string(Checkpoint::kVersion));
   std::uint64_t stored = 0;
   for (int k = 0; k < 8; ++k)
     stored |= static_cast<std::uint64_t>(static_cast<unsigned char>(bytes[body + k])) << (8 * k);
@@ -191,10 +193,11 @@ void require_header(const Checkpoint& ckpt, const std::vector<std::pair<std::str
   for (const auto& [key, value] : expected) {
     const std::string* found = ckpt.find(key);
     if (!found)
-      throw InputError({path, 0, 0}, "architecture mismatch: the checkpoint has no '" + key + "'; expected '" + value + "'");
+      throw InputError({path, 0, 0},
+                       "architecture mismatch: the checkpoint has no '" + key + "'; expected '" + value + "'");
     if (*found != value)
-      throw InputError({path, 0, 0}, "architecture mismatch: '" + key + "' is '" + *found + "' in the file, expected '" +
-                                         value + "'");
+      throw InputError({path, 0, 0}, "architecture mismatch: '" + key + "' is '" + *found +
+                                         "' in the file, expected '" + value + "'");
   }
 }
 
@@ -207,7 +210,8 @@ void read_array(const Checkpoint& ckpt, const std::string& name, Index size, Vec
                                        std::to_string(size));
   for (Index i = 0; i < size; ++i)
     if (!std::isfinite((*a)[static_cast<std::size_t>(i)]))
-      throw InputError({path, 0, 0}, "array '" + name + "' value " + std::to_string(i) + " is not finite; only finite numbers are allowed");
+      throw InputError({path, 0, 0}, "array '" + name + "' value " + std::to_string(i) +
+                                         " is not finite; only finite numbers are allowed");
   // Copy into `out`'s own storage: models' layers hold views into their parameter vector,
   // so the vector must never be reallocated (a move would leave those views dangling).
   if (out.size() != size) out.resize(size);

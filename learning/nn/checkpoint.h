@@ -22,7 +22,7 @@ namespace cg::nn {
 
 struct Checkpoint {
   static constexpr std::uint32_t kVersion = 1;
-  std::vector<std::pair<std::string, std::string>> header;        ///< in insertion order
+  std::vector<std::pair<std::string, std::string>> header;          ///< in insertion order
   std::vector<std::pair<std::string, std::vector<double>>> arrays;  ///< in insertion order
 
   /// Sets (or replaces) a header entry.
@@ -30,7 +30,8 @@ struct Checkpoint {
   /// Header value, or nullptr when absent.
   const std::string* find(const std::string& key) const;
   /// Stores a vector under `name` (replacing an array of that name).
-  template <class S> void put(const std::string& name, const Vec<S>& values);
+  template <class S>
+  void put(const std::string& name, const Vec<S>& values);
   void put(const std::string& name, std::vector<double> values);
   /// The array `name`; nullptr when absent.
   const std::vector<double>* array(const std::string& name) const;
@@ -48,7 +49,7 @@ void require_header(const Checkpoint& ckpt, const std::vector<std::pair<std::str
                     const std::string& path);
 /// Copies array `name` into `out`; throws cg::InputError (naming `path`) when it is absent
 /// or does not hold exactly `size` values.
-template <class S> void read_array(const Checkpoint& ckpt, const std::string& name, Index size, Vec<S>& out,
-                                   const std::string& path);
+template <class S>
+void read_array(const Checkpoint& ckpt, const std::string& name, Index size, Vec<S>& out, const std::string& path);
 
 }  // namespace cg::nn

@@ -18,16 +18,25 @@
 namespace cg::nn {
 
 using Index = Eigen::Index;
-template <class S> using Mat = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;  // column-major
-template <class S> using Vec = Eigen::Matrix<S, Eigen::Dynamic, 1>;
-template <class S> using Row = Eigen::Matrix<S, 1, Eigen::Dynamic>;
-template <class S> using MatMap = Eigen::Map<Mat<S>>;
-template <class S> using CMatMap = Eigen::Map<const Mat<S>>;
-template <class S> using VecMap = Eigen::Map<Vec<S>>;
-template <class S> using CVecMap = Eigen::Map<const Vec<S>>;
+template <class S>
+using Mat = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;  // column-major
+template <class S>
+using Vec = Eigen::Matrix<S, Eigen::Dynamic, 1>;
+template <class S>
+using Row = Eigen::Matrix<S, 1, Eigen::Dynamic>;
+template <class S>
+using MatMap = Eigen::Map<Mat<S>>;
+template <class S>
+using CMatMap = Eigen::Map<const Mat<S>>;
+template <class S>
+using VecMap = Eigen::Map<Vec<S>>;
+template <class S>
+using CVecMap = Eigen::Map<const Vec<S>>;
 /// Read-only view of a batch (any column-major block, e.g. obs.middleRows(...)).
-template <class S> using MatRef = Eigen::Ref<const Mat<S>>;
-template <class S> using RowRef = Eigen::Ref<const Row<S>>;
+template <class S>
+using MatRef = Eigen::Ref<const Mat<S>>;
+template <class S>
+using RowRef = Eigen::Ref<const Row<S>>;
 
 /// Hands out consecutive slices of a model's flat parameter vector while the model is
 /// being built; `size` is the total once every layer has taken its slice.

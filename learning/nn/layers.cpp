@@ -26,7 +26,8 @@ namespace {
 
 // Z ← φ(Z + b 1ᵀ): the bias and the activation in one pass over Z (out x B), column by
 // column (a colwise-replicated bias would make Eigen fall back to scalar tanh).
-template <class S> void bias_activate_in_place(Activation act, const VecMap<S>& b, Mat<S>& Z) {
+template <class S>
+void bias_activate_in_place(Activation act, const VecMap<S>& b, Mat<S>& Z) {
   for (Index j = 0; j < Z.cols(); ++j) {
     auto z = Z.col(j).array();
     if (act == Activation::Tanh) {
@@ -38,7 +39,8 @@ template <class S> void bias_activate_in_place(Activation act, const VecMap<S>& 
 }
 
 // dZ ⊙= φ'(u), from the activation output z; in place, no temporaries.
-template <class S> void slope_in_place(Activation act, const Mat<S>& z, Mat<S>& dZ) {
+template <class S>
+void slope_in_place(Activation act, const Mat<S>& z, Mat<S>& dZ) {
   if (act == Activation::Tanh) {
     dZ.array() *= S(1) - z.array().square();
   } else {
@@ -50,16 +52,25 @@ template <class S> void slope_in_place(Activation act, const Mat<S>& z, Mat<S>& 
 
 // ---------------------------------------------------------------- activations
 
-template <class S> void Tanh<S>::forward(const MatRef<S>& X, Mat<S>& Y) { Y = X.array().tanh(); }
-template <class S> void Tanh<S>::backward(const MatRef<S>& Y, const MatRef<S>& dY, Mat<S>& dX) {
+template <class S>
+void Tanh<S>::forward(const MatRef<S>& X, Mat<S>& Y) {
+  Y = X.array().tanh();
+}
+template <class S>
+void Tanh<S>::backward(const MatRef<S>& Y, const MatRef<S>& dY, Mat<S>& dX) {
   dX = dY.array() * (S(1) - Y.array().square());  // d tanh(x)/dx = 1 - tanh²(x)
 }
-template <class S> void ReLU<S>::forward(const MatRef<S>& X, Mat<S>& Y) { Y = X.array().max(S(0)); }
-template <class S> void ReLU<S>::backward(const MatRef<S>& Y, const MatRef<S>& dY, Mat<S>& dX) {
+template <class S>
+void ReLU<S>::forward(const MatRef<S>& X, Mat<S>& Y) {
+  Y = X.array().max(S(0));
+}
+template <class S>
+void ReLU<S>::backward(const MatRef<S>& Y, const MatRef<S>& dY, Mat<S>& dX) {
   dX = (Y.array() > S(0)).select(dY.array(), S(0));
 }
 
-template <class S> void orthogonal_init(MatMap<S> W, double gain, Rng& rng) {
+template <class S>
+void orthogonal_init(MatMap<S> W, double gain, Rng& rng) {
   const Index r = W.rows(), c = W.cols();
   const Index big = std::max(r, c), small = std::min(r, c);
   Eigen::MatrixXd A(big, small);
@@ -83,24 +94,28 @@ template <class S>
 Linear<S>::Linear(Index in, Index out, ParamLayout& layout)
     : in_(in), out_(out), offset_(layout.take(out * (in + 1))) {}
 
-template <class S> void Linear<S>::bind(S* params, S* grads) {
+template <class S>
+void Linear<S>::bind(S* params, S* grads) {
   w_ = params + offset_;
   g_ = grads + offset_;
 }
 
-template <class S> void Linear<S>::init(double gain, Rng& rng) {
+template <class S>
+void Linear<S>::init(double gain, Rng& rng) {
   orthogonal_init<S>(W(), gain, rng);
   b().setZero();
 }
 
-template <class S> void Linear<S>::forward(const MatRef<S>& X, Mat<S>& Y) const {
+template <class S>
+void Linear<S>::forward(const MatRef<S>& X, Mat<S>& Y) const {
   assert(X.rows() == in_);
   Y.resize(out_, X.cols());
   product(X, Y);
   Y.colwise() += b();
 }
 
-template <class S> void Linear<S>::product(const MatRef<S>& X, Mat<S>& Y) const {
+template <class S>
+void Linear<S>::product(const MatRef<S>& X, Mat<S>& Y) const {
   assert(X.rows() == in_ && Y.rows() == out_ && Y.cols() == X.cols());
   if (X.cols() == 1) {
     Y.col(0).noalias() = W() * X.col(0);  // batch 1: matrix-vector, no GEMM dispatch
@@ -144,16 +159,19 @@ Mlp<S>::Mlp(const std::vector<Index>& sizes, Activation act, ParamLayout& layout
   ubar_.resize(n);
 }
 
-template <class S> void Mlp<S>::bind(S* params, S* grads) {
+template <class S>
+void Mlp<S>::bind(S* params, S* grads) {
   for (auto& l : layers_) l.bind(params, grads);
 }
 
-template <class S> void Mlp<S>::init(Rng& rng, double hidden_gain, double output_gain) {
+template <class S>
+void Mlp<S>::init(Rng& rng, double hidden_gain, double output_gain) {
   for (std::size_t k = 0; k < layers_.size(); ++k)
     layers_[k].init(k + 1 == layers_.size() ? output_gain : hidden_gain, rng);
 }
 
-template <class S> const Mat<S>& Mlp<S>::forward(const MatRef<S>& X) {
+template <class S>
+const Mat<S>& Mlp<S>::forward(const MatRef<S>& X) {
   const std::size_t L = layers_.size();
   z_[0] = X;
   for (std::size_t k = 0; k < L; ++k) {
@@ -168,7 +186,8 @@ template <class S> const Mat<S>& Mlp<S>::forward(const MatRef<S>& X) {
   return z_[L];
 }
 
-template <class S> void Mlp<S>::backward(const MatRef<S>& dY, Mat<S>* dX) {
+template <class S>
+void Mlp<S>::backward(const MatRef<S>& dY, Mat<S>* dX) {
   const std::size_t L = layers_.size();
   // Layer k maps z_k -> u_{k+1}; dL/du_{k+1} arrives in `g`, and for hidden layers
   // dL/du_k = (W_kᵀ dL/du_{k+1}) ⊙ φ'(u_k).
@@ -179,7 +198,8 @@ template <class S> void Mlp<S>::backward(const MatRef<S>& dY, Mat<S>* dX) {
   }
 }
 
-template <class S> const Mat<S>& Mlp<S>::input_gradient() {
+template <class S>
+const Mat<S>& Mlp<S>::input_gradient() {
   const std::size_t L = layers_.size();
   assert(out() == 1);
   const Index B = z_[0].cols();
@@ -196,7 +216,8 @@ template <class S> const Mat<S>& Mlp<S>::input_gradient() {
   return e_[0];
 }
 
-template <class S> void Mlp<S>::input_gradient_backward(const MatRef<S>& dG, Mat<S>* dX) {
+template <class S>
+void Mlp<S>::input_gradient_backward(const MatRef<S>& dG, Mat<S>* dX) {
   const std::size_t L = layers_.size();
   const Index B = dG.cols();
   // Reverse the chain of input_gradient(), from e_0 = G upwards. For layer k:
@@ -235,7 +256,8 @@ template <class S> void Mlp<S>::input_gradient_backward(const MatRef<S>& dG, Mat
   }
 }
 
-template <class S> void Mlp<S>::jvp(const S* v, const Mat<S>* dX, Mat<S>& dY) {
+template <class S>
+void Mlp<S>::jvp(const S* v, const Mat<S>* dX, Mat<S>& dY) {
   const std::size_t L = layers_.size();
   // Tangents t_k of z_k: t_{k+1} = φ'(u_{k+1}) ⊙ (V_k z_k + v_b + W_k t_k).
   const Mat<S>* tin = dX;
@@ -253,12 +275,14 @@ template <class S>
 Lstm<S>::Lstm(Index input, Index hidden, ParamLayout& layout)
     : in_(input), hid_(hidden), offset_(layout.take(4 * hidden * (input + hidden + 1))) {}
 
-template <class S> void Lstm<S>::bind(S* params, S* grads) {
+template <class S>
+void Lstm<S>::bind(S* params, S* grads) {
   w_ = params + offset_;
   g_ = grads + offset_;
 }
 
-template <class S> void Lstm<S>::init(Rng& rng) {
+template <class S>
+void Lstm<S>::init(Rng& rng) {
   const Index H = hid_, I = in_;
   MatMap<S> W(w_, 4 * H, I + H);
   VecMap<S> b(w_ + 4 * H * (I + H), 4 * H);
@@ -289,9 +313,9 @@ void cell_forward(Index H, const S* bias, S* u, const S* cprev, S* c, S* tc, S* 
   using A = Eigen::Array<S, Eigen::Dynamic, 1>;
   Eigen::Map<A> ifgo(u, 4 * H);
   Eigen::Map<const A> b(bias, 4 * H);
-  ifgo.head(2 * H) = (ifgo.head(2 * H) + b.head(2 * H)).logistic();          // i, f
+  ifgo.head(2 * H) = (ifgo.head(2 * H) + b.head(2 * H)).logistic();                // i, f
   ifgo.segment(2 * H, H) = (ifgo.segment(2 * H, H) + b.segment(2 * H, H)).tanh();  // g
-  ifgo.tail(H) = (ifgo.tail(H) + b.tail(H)).logistic();                      // o
+  ifgo.tail(H) = (ifgo.tail(H) + b.tail(H)).logistic();                            // o
   Eigen::Map<A> cm(c, H), tcm(tc, H), hm(h, H);
   if (cprev) {
     cm = ifgo.segment(H, H) * Eigen::Map<const A>(cprev, H) + ifgo.head(H) * ifgo.segment(2 * H, H);
@@ -327,7 +351,8 @@ void cell_backward(Index H, const S* gates, const S* cprev, const S* tc, const S
 
 }  // namespace
 
-template <class S> const Mat<S>& Lstm<S>::forward(const MatRef<S>& X) {
+template <class S>
+const Mat<S>& Lstm<S>::forward(const MatRef<S>& X) {
   const Index H = hid_, I = in_, B = X.cols(), T = X.rows() / I;
   assert(T * I == X.rows() && T >= 1);
   steps_ = T;
@@ -365,7 +390,8 @@ template <class S> const Mat<S>& Lstm<S>::forward(const MatRef<S>& X) {
   return hT_;
 }
 
-template <class S> void Lstm<S>::backward(const MatRef<S>& dh, Mat<S>* dX) {
+template <class S>
+void Lstm<S>::backward(const MatRef<S>& dh, Mat<S>* dX) {
   const Index H = hid_, I = in_, B = batch_, T = steps_;
   assert(dh.rows() == H && dh.cols() == B);
   CMatMap<S> W(w_, 4 * H, I + H);
@@ -401,7 +427,8 @@ template <class S> void Lstm<S>::backward(const MatRef<S>& dh, Mat<S>* dX) {
   }
 }
 
-template <class S> void Lstm<S>::jvp(const S* v, const Mat<S>* dX, Mat<S>& dh) {
+template <class S>
+void Lstm<S>::jvp(const S* v, const Mat<S>* dX, Mat<S>& dh) {
   const Index H = hid_, I = in_, B = batch_, T = steps_;
   CMatMap<S> W(w_, 4 * H, I + H);
   CMatMap<S> V(v + offset_, 4 * H, I + H);

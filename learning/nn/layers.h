@@ -13,23 +13,27 @@ namespace cg::nn {
 enum class Activation { Tanh, ReLU };
 
 /// Elementwise y = tanh(x); backward dX = dY ⊙ (1 - y²), from the cached output y.
-template <class S> struct Tanh {
+template <class S>
+struct Tanh {
   static void forward(const MatRef<S>& X, Mat<S>& Y);
   static void backward(const MatRef<S>& Y, const MatRef<S>& dY, Mat<S>& dX);
 };
 /// Elementwise y = max(x, 0); backward dX = dY ⊙ [y > 0] (the kink at 0 takes slope 0).
-template <class S> struct ReLU {
+template <class S>
+struct ReLU {
   static void forward(const MatRef<S>& X, Mat<S>& Y);
   static void backward(const MatRef<S>& Y, const MatRef<S>& dY, Mat<S>& dX);
 };
 
 /// Fills `W` (rows x cols) with a (semi-)orthogonal matrix times `gain` (Saxe et al. 2014,
 /// as torch.nn.init.orthogonal_: QR of a Gaussian matrix, signs fixed by diag(R)).
-template <class S> void orthogonal_init(MatMap<S> W, double gain, Rng& rng);
+template <class S>
+void orthogonal_init(MatMap<S> W, double gain, Rng& rng);
 
 /// Fully connected layer y = W x + b.  W: out x in, b: out; X: in x B, Y: out x B.
 /// Parameter slice layout: W column-major (out*in values) then b (out values).
-template <class S> class Linear {
+template <class S>
+class Linear {
  public:
   Linear(Index in, Index out, ParamLayout& layout);
   void bind(S* params, S* grads);
@@ -64,7 +68,8 @@ template <class S> class Linear {
 
 /// Multilayer perceptron: sizes {in, h1, ..., out}; `act` after every hidden layer, the
 /// output layer is linear. Caches its activations for backward (one forward in flight).
-template <class S> class Mlp {
+template <class S>
+class Mlp {
  public:
   Mlp() = default;
   Mlp(const std::vector<Index>& sizes, Activation act, ParamLayout& layout);
@@ -111,7 +116,8 @@ template <class S> class Mlp {
 /// Input window X: (T*I) x B, rows (t-1)*I .. t*I-1 hold x_t (oldest first), so a window
 /// flattened for an MLP and the LSTM's input are the same matrix. Output h_T: H x B.
 /// Parameter slice layout: W column-major (4H*(I+H) values) then b (4H values).
-template <class S> class Lstm {
+template <class S>
+class Lstm {
  public:
   Lstm() = default;
   Lstm(Index input, Index hidden, ParamLayout& layout);

@@ -45,11 +45,13 @@ void gaussian_log_prob_backward(const MatRef<S>& mu, const VecRef<S>& log_std, c
   }
 }
 
-template <class S> S gaussian_entropy(const VecRef<S>& log_std) {
+template <class S>
+S gaussian_entropy(const VecRef<S>& log_std) {
   return log_std.sum() + S(0.5 * static_cast<double>(log_std.size()) * (1.0 + kLog2Pi));
 }
 
-template <class S> void gaussian_sample(const MatRef<S>& mu, const VecRef<S>& log_std, Rng& rng, Mat<S>& a) {
+template <class S>
+void gaussian_sample(const MatRef<S>& mu, const VecRef<S>& log_std, Rng& rng, Mat<S>& a) {
   const Vec<S> std = log_std.array().exp();
   a.resize(mu.rows(), mu.cols());
   for (Index b = 0; b < mu.cols(); ++b)
@@ -75,8 +77,8 @@ void gaussian_kl(const MatRef<S>& mu_old, const VecRef<S>& log_std_old, const Ma
 }
 
 template <class S>
-S ppo_clip_loss(const RowRef<S>& logp, const RowRef<S>& logp_old, const RowRef<S>& adv, S clip_eps,
-                Row<S>& dlogp, double* clip_fraction) {
+S ppo_clip_loss(const RowRef<S>& logp, const RowRef<S>& logp_old, const RowRef<S>& adv, S clip_eps, Row<S>& dlogp,
+                double* clip_fraction) {
   const Index B = logp.size();
   const S inv_b = S(1) / static_cast<S>(B);
   dlogp.resize(B);
@@ -142,7 +144,8 @@ S value_loss(const RowRef<S>& v, const RowRef<S>& ret, const RowRef<S>* v_old, S
   return S(0.5) * total * inv_b;
 }
 
-template <class S> S bce_logits_loss(const RowRef<S>& logits, const RowRef<S>& labels, Row<S>& dlogits) {
+template <class S>
+S bce_logits_loss(const RowRef<S>& logits, const RowRef<S>& labels, Row<S>& dlogits) {
   const Index B = logits.size();
   const S inv_b = S(1) / static_cast<S>(B);
   dlogits.resize(B);
@@ -187,22 +190,20 @@ S gaussian_kl_loss(const MatRef<S>& mu_old, const VecRef<S>& log_std_old, const 
   return kl.sum() * inv_b;
 }
 
-#define CG_NN_INSTANTIATE(S)                                                                          \
-  template void gaussian_log_prob<S>(const MatRef<S>&, const VecRef<S>&, const MatRef<S>&, Row<S>&); \
-  template void gaussian_log_prob_backward<S>(const MatRef<S>&, const VecRef<S>&, const MatRef<S>&,   \
-                                              const RowRef<S>&, Mat<S>&, Eigen::Ref<Vec<S>>);         \
-  template S gaussian_entropy<S>(const VecRef<S>&);                                                   \
-  template void gaussian_sample<S>(const MatRef<S>&, const VecRef<S>&, Rng&, Mat<S>&);                \
-  template void gaussian_kl<S>(const MatRef<S>&, const VecRef<S>&, const MatRef<S>&, const VecRef<S>&, \
-                               Row<S>&);                                                              \
-  template S ppo_clip_loss<S>(const RowRef<S>&, const RowRef<S>&, const RowRef<S>&, S, Row<S>&, double*); \
-  template S surrogate_loss<S>(const RowRef<S>&, const RowRef<S>&, const RowRef<S>&, Row<S>&);        \
-  template S value_loss<S>(const RowRef<S>&, const RowRef<S>&, const RowRef<S>*, S, Row<S>&);         \
-  template S bce_logits_loss<S>(const RowRef<S>&, const RowRef<S>&, Row<S>&);                         \
-  template S gaussian_nll_loss<S>(const MatRef<S>&, const VecRef<S>&, const MatRef<S>&, Mat<S>&,      \
-                                  Eigen::Ref<Vec<S>>);                                                \
-  template S gaussian_kl_loss<S>(const MatRef<S>&, const VecRef<S>&, const MatRef<S>&, const VecRef<S>&, \
-                                 Mat<S>&, Eigen::Ref<Vec<S>>);
+#define CG_NN_INSTANTIATE(S)                                                                                          \
+  template void gaussian_log_prob<S>(const MatRef<S>&, const VecRef<S>&, const MatRef<S>&, Row<S>&);                  \
+  template void gaussian_log_prob_backward<S>(const MatRef<S>&, const VecRef<S>&, const MatRef<S>&, const RowRef<S>&, \
+                                              Mat<S>&, Eigen::Ref<Vec<S>>);                                           \
+  template S gaussian_entropy<S>(const VecRef<S>&);                                                                   \
+  template void gaussian_sample<S>(const MatRef<S>&, const VecRef<S>&, Rng&, Mat<S>&);                                \
+  template void gaussian_kl<S>(const MatRef<S>&, const VecRef<S>&, const MatRef<S>&, const VecRef<S>&, Row<S>&);      \
+  template S ppo_clip_loss<S>(const RowRef<S>&, const RowRef<S>&, const RowRef<S>&, S, Row<S>&, double*);             \
+  template S surrogate_loss<S>(const RowRef<S>&, const RowRef<S>&, const RowRef<S>&, Row<S>&);                        \
+  template S value_loss<S>(const RowRef<S>&, const RowRef<S>&, const RowRef<S>*, S, Row<S>&);                         \
+  template S bce_logits_loss<S>(const RowRef<S>&, const RowRef<S>&, Row<S>&);                                         \
+  template S gaussian_nll_loss<S>(const MatRef<S>&, const VecRef<S>&, const MatRef<S>&, Mat<S>&, Eigen::Ref<Vec<S>>); \
+  template S gaussian_kl_loss<S>(const MatRef<S>&, const VecRef<S>&, const MatRef<S>&, const VecRef<S>&, Mat<S>&,     \
+                                 Eigen::Ref<Vec<S>>);
 CG_NN_INSTANTIATE(float)
 CG_NN_INSTANTIATE(double)
 #undef CG_NN_INSTANTIATE

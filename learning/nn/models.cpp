@@ -43,23 +43,29 @@ void check_obs(const ObsSpec& obs, Index lstm_hidden, Index action_dim) {
 }
 
 // A 1 x B matrix seen as a row vector, without a copy.
-template <class S> Eigen::Map<const Row<S>> as_row(const Mat<S>& m) { return {m.data(), m.size()}; }
+template <class S>
+Eigen::Map<const Row<S>> as_row(const Mat<S>& m) {
+  return {m.data(), m.size()};
+}
 
 }  // namespace
 
 // ================================================================ ActorCritic
 
-template <class S> ActorCritic<S>::ActorCritic(const ActorCriticDef& def, std::uint64_t seed) : def_(def), seed_(seed) {
+template <class S>
+ActorCritic<S>::ActorCritic(const ActorCriticDef& def, std::uint64_t seed) : def_(def), seed_(seed) {
   build(seed);
 }
 
-template <class S> ActorCritic<S>::ActorCritic(const ActorCritic& o) : def_(o.def_), seed_(o.seed_) {
+template <class S>
+ActorCritic<S>::ActorCritic(const ActorCritic& o) : def_(o.def_), seed_(o.seed_) {
   build(seed_);
   params_ = o.params_;
   grads_ = o.grads_;
 }
 
-template <class S> ActorCritic<S>& ActorCritic<S>::operator=(const ActorCritic& o) {
+template <class S>
+ActorCritic<S>& ActorCritic<S>::operator=(const ActorCritic& o) {
   if (this != &o) {
     def_ = o.def_;
     seed_ = o.seed_;
@@ -70,7 +76,8 @@ template <class S> ActorCritic<S>& ActorCritic<S>::operator=(const ActorCritic& 
   return *this;
 }
 
-template <class S> void ActorCritic<S>::build(std::uint64_t seed) {
+template <class S>
+void ActorCritic<S>::build(std::uint64_t seed) {
   check_obs(def_.obs, def_.lstm_hidden, def_.action_dim);
   const Index H = def_.lstm_hidden, A = def_.action_dim;
   ParamLayout layout;
@@ -94,14 +101,16 @@ template <class S> void ActorCritic<S>::build(std::uint64_t seed) {
   log_std().setConstant(static_cast<S>(def_.init_log_std));
 }
 
-template <class S> void ActorCritic<S>::bind(S* grads) {
+template <class S>
+void ActorCritic<S>::bind(S* grads) {
   if (def_.lstm_hidden > 0) lstm_.bind(params_.data(), grads);
   pi_.bind(params_.data(), grads);
   if (own_critic_lstm()) critic_lstm_.bind(params_.data(), grads);
   v_.bind(params_.data(), grads);
 }
 
-template <class S> Description ActorCritic<S>::describe() const {
+template <class S>
+Description ActorCritic<S>::describe() const {
   Description d{{"model", "actor_critic"}};
   describe_obs(def_.obs, d);
   d.emplace_back("action_dim", std::to_string(def_.action_dim));
@@ -113,7 +122,8 @@ template <class S> Description ActorCritic<S>::describe() const {
   return d;
 }
 
-template <class S> const Mat<S>& ActorCritic<S>::features(const MatRef<S>& obs) {
+template <class S>
+const Mat<S>& ActorCritic<S>::features(const MatRef<S>& obs) {
   assert(obs.rows() == def_.obs.rows());
   const Index H = def_.lstm_hidden, sd = def_.obs.state_dim;
   if (H == 0) {
@@ -129,7 +139,8 @@ template <class S> const Mat<S>& ActorCritic<S>::features(const MatRef<S>& obs) 
 
 /// The value head's input: cat(state, h'_T) of the critic's LSTM, or (Detached, and
 /// without an LSTM) the actor's features of the same observations, which must be current.
-template <class S> const Mat<S>& ActorCritic<S>::value_features(const MatRef<S>& obs) {
+template <class S>
+const Mat<S>& ActorCritic<S>::value_features(const MatRef<S>& obs) {
   if (!own_critic_lstm()) return feat_;
   const Index H = def_.lstm_hidden, sd = def_.obs.state_dim;
   const Mat<S>& h = critic_lstm_.forward(obs.bottomRows(obs.rows() - sd));
@@ -139,14 +150,19 @@ template <class S> const Mat<S>& ActorCritic<S>::value_features(const MatRef<S>&
   return vfeat_;
 }
 
-template <class S> const Mat<S>& ActorCritic<S>::mean(const MatRef<S>& obs) { return pi_.forward(features(obs)); }
+template <class S>
+const Mat<S>& ActorCritic<S>::mean(const MatRef<S>& obs) {
+  return pi_.forward(features(obs));
+}
 
-template <class S> void ActorCritic<S>::forward(const MatRef<S>& obs) {
+template <class S>
+void ActorCritic<S>::forward(const MatRef<S>& obs) {
   pi_.forward(features(obs));
   v_.forward(value_features(obs));
 }
 
-template <class S> void ActorCritic<S>::backward(const Mat<S>* dmean, const Mat<S>* dvalue) {
+template <class S>
+void ActorCritic<S>::backward(const Mat<S>* dmean, const Mat<S>* dvalue) {
   const Index H = def_.lstm_hidden;
   if (dmean) {
     pi_.backward(*dmean, H > 0 ? &dfeat_ : nullptr);
@@ -159,7 +175,8 @@ template <class S> void ActorCritic<S>::backward(const Mat<S>* dmean, const Mat<
   }
 }
 
-template <class S> void ActorCritic<S>::sample(const MatRef<S>& mean, Rng& rng, Mat<S>& actions) const {
+template <class S>
+void ActorCritic<S>::sample(const MatRef<S>& mean, Rng& rng, Mat<S>& actions) const {
   gaussian_sample<S>(mean, CVecMap<S>(params_.data() + log_std_offset_, def_.action_dim), rng, actions);
 }
 
@@ -197,7 +214,8 @@ double ActorCritic<S>::surrogate_loss(const MatRef<S>& obs, const MatRef<S>& act
   return loss;
 }
 
-template <class S> double ActorCritic<S>::value_loss(const MatRef<S>& obs, const RowRef<S>& ret) {
+template <class S>
+double ActorCritic<S>::value_loss(const MatRef<S>& obs, const RowRef<S>& ret) {
   if (!own_critic_lstm()) features(obs);
   const Mat<S>& v = v_.forward(value_features(obs));
   const S loss = nn::value_loss<S>(as_row(v), ret, nullptr, S(0), dv_);
@@ -229,14 +247,16 @@ double ActorCritic<S>::mirror_loss(const MatRef<S>& obs, const MatRef<S>& mirror
   return static_cast<double>(weight * d.squaredNorm() / static_cast<S>(B));
 }
 
-template <class S> double ActorCritic<S>::bc_loss(const MatRef<S>& obs, const MatRef<S>& actions) {
+template <class S>
+double ActorCritic<S>::bc_loss(const MatRef<S>& obs, const MatRef<S>& actions) {
   const Mat<S>& mu = mean(obs);
   const S loss = gaussian_nll_loss<S>(mu, log_std(), actions, dmean_, grad_log_std());
   backward(&dmean_, nullptr);
   return loss;
 }
 
-template <class S> void ActorCritic<S>::log_prob(const MatRef<S>& obs, const MatRef<S>& actions, Row<S>& logp) {
+template <class S>
+void ActorCritic<S>::log_prob(const MatRef<S>& obs, const MatRef<S>& actions, Row<S>& logp) {
   gaussian_log_prob<S>(mean(obs), log_std(), actions, logp);
 }
 
@@ -286,13 +306,15 @@ Discriminator<S>::Discriminator(const DiscriminatorDef& def, std::uint64_t seed)
   build(seed);
 }
 
-template <class S> Discriminator<S>::Discriminator(const Discriminator& o) : def_(o.def_), seed_(o.seed_) {
+template <class S>
+Discriminator<S>::Discriminator(const Discriminator& o) : def_(o.def_), seed_(o.seed_) {
   build(seed_);
   params_ = o.params_;
   grads_ = o.grads_;
 }
 
-template <class S> Discriminator<S>& Discriminator<S>::operator=(const Discriminator& o) {
+template <class S>
+Discriminator<S>& Discriminator<S>::operator=(const Discriminator& o) {
   if (this != &o) {
     def_ = o.def_;
     seed_ = o.seed_;
@@ -303,7 +325,8 @@ template <class S> Discriminator<S>& Discriminator<S>::operator=(const Discrimin
   return *this;
 }
 
-template <class S> void Discriminator<S>::build(std::uint64_t seed) {
+template <class S>
+void Discriminator<S>::build(std::uint64_t seed) {
   check_obs(def_.obs, def_.lstm_hidden, def_.action_dim);
   const Index H = def_.lstm_hidden;
   ParamLayout layout;
@@ -319,7 +342,8 @@ template <class S> void Discriminator<S>::build(std::uint64_t seed) {
   mlp_.init(rng, kSqrt2, 1.0);
 }
 
-template <class S> Description Discriminator<S>::describe() const {
+template <class S>
+Description Discriminator<S>::describe() const {
   Description d{{"model", "discriminator"}};
   describe_obs(def_.obs, d);
   d.emplace_back("action_dim", std::to_string(def_.action_dim));
@@ -330,7 +354,8 @@ template <class S> Description Discriminator<S>::describe() const {
   return d;
 }
 
-template <class S> const Mat<S>& Discriminator<S>::features(const MatRef<S>& x) {
+template <class S>
+const Mat<S>& Discriminator<S>::features(const MatRef<S>& x) {
   assert(x.rows() == input_rows());
   const Index H = def_.lstm_hidden, sd = def_.obs.state_dim, A = def_.action_dim;
   if (H == 0) {
@@ -345,11 +370,13 @@ template <class S> const Mat<S>& Discriminator<S>::features(const MatRef<S>& x) 
   return feat_;
 }
 
-template <class S> void Discriminator<S>::backward_features(const Mat<S>& dz) {
+template <class S>
+void Discriminator<S>::backward_features(const Mat<S>& dz) {
   if (def_.lstm_hidden > 0) lstm_.backward(dz.middleRows(def_.obs.state_dim, def_.lstm_hidden), nullptr);
 }
 
-template <class S> const Mat<S>& Discriminator<S>::logits(const MatRef<S>& input) {
+template <class S>
+const Mat<S>& Discriminator<S>::logits(const MatRef<S>& input) {
   return mlp_.forward(features(input));
 }
 
@@ -377,7 +404,8 @@ DiscStats Discriminator<S>::loss(const MatRef<S>& expert, const MatRef<S>& polic
   mlp_.backward(dlogit_m_, lstm ? &dfeat_ : nullptr);
   backward_features(dfeat_);
   if (gp_lambda > 0) {
-    if (ne != np) throw std::invalid_argument("nn: the gradient penalty pairs expert and policy samples: equal batch sizes needed");
+    if (ne != np)
+      throw std::invalid_argument("nn: the gradient penalty pairs expert and policy samples: equal batch sizes needed");
     interp_.resize(input_rows(), ne);
     for (Index j = 0; j < ne; ++j) {
       const S alpha = static_cast<S>(rng.uniform());
@@ -389,7 +417,8 @@ DiscStats Discriminator<S>::loss(const MatRef<S>& expert, const MatRef<S>& polic
   return st;
 }
 
-template <class S> double Discriminator<S>::gradient_penalty(const MatRef<S>& interp, double gp_lambda) {
+template <class S>
+double Discriminator<S>::gradient_penalty(const MatRef<S>& interp, double gp_lambda) {
   const Index n = interp.cols();
   logits(interp);
   const Mat<S>& G = mlp_.input_gradient();  // ∇_z D: z x n

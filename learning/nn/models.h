@@ -38,12 +38,12 @@ enum class CriticInput {
 
 struct ActorCriticDef {
   ObsSpec obs;
-  Index action_dim = 2;                  ///< A
-  Index lstm_hidden = 0;                 ///< H of the actor's LSTM (and the critic's own); 0: no LSTM
+  Index action_dim = 2;                       ///< A
+  Index lstm_hidden = 0;                      ///< H of the actor's LSTM (and the critic's own); 0: no LSTM
   CriticInput critic = CriticInput::OwnLstm;  ///< with an LSTM: the value head's input
-  std::vector<Index> hidden{64, 64};     ///< hidden sizes of the policy and value MLPs
+  std::vector<Index> hidden{64, 64};          ///< hidden sizes of the policy and value MLPs
   Activation activation = Activation::Tanh;
-  double init_log_std = 0.0;             ///< initial log σ of every action dimension
+  double init_log_std = 0.0;  ///< initial log σ of every action dimension
 };
 
 struct PpoConfig {
@@ -59,7 +59,8 @@ struct PpoStats {
   double approx_kl = 0;      ///< mean (logp_old - logp), nats
 };
 
-template <class S> class ActorCritic {
+template <class S>
+class ActorCritic {
  public:
   explicit ActorCritic(const ActorCriticDef& def, std::uint64_t seed = 0);
   ActorCritic(const ActorCritic& other);
@@ -93,12 +94,11 @@ template <class S> class ActorCritic {
 
   /// PPO loss (Eq. 4.2 + value + entropy): forward, loss, backward into grads().
   /// obs: rows x B, actions: A x B, logp_old/adv/ret/v_old: 1 x B.
-  PpoStats ppo_loss(const MatRef<S>& obs, const MatRef<S>& actions, const RowRef<S>& logp_old,
-                    const RowRef<S>& adv, const RowRef<S>& ret, const RowRef<S>& v_old,
-                    const PpoConfig& cfg);
+  PpoStats ppo_loss(const MatRef<S>& obs, const MatRef<S>& actions, const RowRef<S>& logp_old, const RowRef<S>& adv,
+                    const RowRef<S>& ret, const RowRef<S>& v_old, const PpoConfig& cfg);
   /// TRPO surrogate -mean(r A) (value head untouched); gradient into grads() if `grad`.
-  double surrogate_loss(const MatRef<S>& obs, const MatRef<S>& actions, const RowRef<S>& logp_old,
-                        const RowRef<S>& adv, bool grad);
+  double surrogate_loss(const MatRef<S>& obs, const MatRef<S>& actions, const RowRef<S>& logp_old, const RowRef<S>& adv,
+                        bool grad);
   /// Value loss ½ mean (V - R)² alone (TRPO fits the value head with Adam); grad into grads().
   double value_loss(const MatRef<S>& obs, const RowRef<S>& ret);
   /// Mirror-symmetry loss (Yu, Turk & Liu 2018): weight · mean_b ‖μ(o_b) − M μ(m_b)‖², with
@@ -137,7 +137,7 @@ template <class S> class ActorCritic {
 struct DiscriminatorDef {
   ObsSpec obs;
   Index action_dim = 2;
-  Index lstm_hidden = 0;               ///< H of the discriminator's own LSTM; 0: none
+  Index lstm_hidden = 0;  ///< H of the discriminator's own LSTM; 0: none
   std::vector<Index> hidden{100, 100};
   Activation activation = Activation::Tanh;
 };
@@ -150,7 +150,8 @@ struct DiscStats {
 
 /// D(x) = σ(logit(x)) = P(expert | x). Input columns: [observation (obs.rows()); action (A)].
 /// The MLP's input z is x itself without an LSTM, and cat(state, h_T, action) with one.
-template <class S> class Discriminator {
+template <class S>
+class Discriminator {
  public:
   explicit Discriminator(const DiscriminatorDef& def, std::uint64_t seed = 0);
   Discriminator(const Discriminator& other);

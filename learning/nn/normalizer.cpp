@@ -10,7 +10,8 @@ namespace cg::nn {
 RunningNorm::RunningNorm(Index dim, double clip, double eps)
     : clip_(clip), eps_(eps), mean_(Eigen::VectorXd::Zero(dim)), m2_(Eigen::VectorXd::Zero(dim)) {}
 
-template <class S> void RunningNorm::update(const MatRef<S>& X) {
+template <class S>
+void RunningNorm::update(const MatRef<S>& X) {
   const Index n = X.cols();
   if (n == 0) return;
   const Eigen::MatrixXd x = X.template cast<double>();
@@ -29,7 +30,8 @@ Eigen::VectorXd RunningNorm::var() const {
   return m2_ / count_;
 }
 
-template <class S> void RunningNorm::normalize(const MatRef<S>& X, Mat<S>& Y) const {
+template <class S>
+void RunningNorm::normalize(const MatRef<S>& X, Mat<S>& Y) const {
   const Vec<S> mean = mean_.cast<S>();
   const Vec<S> inv_std = (var().array() + eps_).rsqrt().matrix().cast<S>();
   const S c = static_cast<S>(clip_);

@@ -17,10 +17,12 @@ class RunningNorm {
   Index dim() const { return mean_.size(); }
   /// Adds the columns of X (dim x B) to the statistics (exact in double, order-dependent
   /// only through rounding).
-  template <class S> void update(const MatRef<S>& X);
+  template <class S>
+  void update(const MatRef<S>& X);
   /// Y = clip((X - mean) / √(var + eps), ±clip), X, Y: dim x B. Before any update the
   /// statistics are mean 0, var 1.
-  template <class S> void normalize(const MatRef<S>& X, Mat<S>& Y) const;
+  template <class S>
+  void normalize(const MatRef<S>& X, Mat<S>& Y) const;
   double count() const { return count_; }
   const Eigen::VectorXd& mean() const { return mean_; }
   /// Population variance (M2 / count), 1 before any update.

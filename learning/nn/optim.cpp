@@ -7,12 +7,14 @@
 
 namespace cg::nn {
 
-template <class S> Adam<S>::Adam(Index size, const AdamConfig& cfg) : cfg_(cfg) {
+template <class S>
+Adam<S>::Adam(Index size, const AdamConfig& cfg) : cfg_(cfg) {
   m_.setZero(size);
   v_.setZero(size);
 }
 
-template <class S> void Adam<S>::step(Eigen::Ref<Vec<S>> params, const Eigen::Ref<const Vec<S>>& grads) {
+template <class S>
+void Adam<S>::step(Eigen::Ref<Vec<S>> params, const Eigen::Ref<const Vec<S>>& grads) {
   ++t_;
   const S b1 = static_cast<S>(cfg_.beta1), b2 = static_cast<S>(cfg_.beta2);
   // Bias corrections in double, as PyTorch computes them in Python floats.
@@ -26,13 +28,15 @@ template <class S> void Adam<S>::step(Eigen::Ref<Vec<S>> params, const Eigen::Re
   params.array() -= step_size * m_.array() / (v_.array().sqrt() / bc2_sqrt + eps);
 }
 
-template <class S> void Adam<S>::save(Checkpoint& ckpt, const std::string& prefix) const {
+template <class S>
+void Adam<S>::save(Checkpoint& ckpt, const std::string& prefix) const {
   ckpt.put(prefix + ".m", m_);
   ckpt.put(prefix + ".v", v_);
   ckpt.put(prefix + ".t", std::vector<double>{static_cast<double>(t_)});
 }
 
-template <class S> void Adam<S>::load(const Checkpoint& ckpt, const std::string& prefix, const std::string& path) {
+template <class S>
+void Adam<S>::load(const Checkpoint& ckpt, const std::string& prefix, const std::string& path) {
   Vec<S> m, v;
   Vec<double> t;
   read_array(ckpt, prefix + ".m", m_.size(), m, path);

@@ -19,7 +19,8 @@ struct AdamConfig {
 /// Adam exactly as torch.optim.Adam (no weight decay, no amsgrad):
 ///   m ← β1 m + (1-β1) g,  v ← β2 v + (1-β2) g²,
 ///   θ ← θ - (lr / (1-β1^t)) · m / (√v / √(1-β2^t) + ε).
-template <class S> class Adam {
+template <class S>
+class Adam {
  public:
   Adam() = default;
   Adam(Index size, const AdamConfig& cfg = {});
@@ -42,7 +43,8 @@ template <class S> class Adam {
 /// max_norm / (‖g‖ + 1e-6) when below 1). Returns the norm before clipping.
 /// Defined here, not instantiated in optim.cpp: clang 14 mangles the Eigen::Ref default
 /// stride argument differently across translation units (an undefined reference at link).
-template <class S> double clip_grad_norm(Eigen::Ref<Vec<S>> grads, double max_norm) {
+template <class S>
+double clip_grad_norm(Eigen::Ref<Vec<S>> grads, double max_norm) {
   const double norm = std::sqrt(grads.template cast<double>().squaredNorm());
   const double coef = max_norm / (norm + 1e-6);
   if (coef < 1.0) grads *= static_cast<S>(coef);

@@ -10,8 +10,8 @@
 #include <nlohmann/json.hpp>
 
 #include "sim/episode.h"
-#include "sim/util/errors.h"
 #include "sim/experts/experts.h"
+#include "sim/util/errors.h"
 #include "sim/world.h"
 
 namespace cg {
@@ -35,7 +35,7 @@ void StraightLineController::act(const World& world, std::span<const int> ids, s
   for (std::size_t k = 0; k < ids.size(); ++k) {
     const AgentDef& a = world.agents()[ids[k]];
     const Vec2 to_goal = a.goal - world.states()[ids[k]].position;  // m
-    const double reach = a.v_pref * dt;                               // m covered in one step at v_pref
+    const double reach = a.v_pref * dt;                             // m covered in one step at v_pref
     actions[k] = reach > 0.0 ? clip_length(to_goal, reach) / reach : Vec2{};
   }
 }
@@ -95,8 +95,8 @@ AgentDef eval_agent_defaults(const Scene& scene) {
 void check_demo_time_step(const Scene& scene, const TrajectorySet& demos, const std::string& demos_path) {
   const double dt = demos.time_step();
   if (dt > 0.0 && std::abs(dt - scene.time_step) > 1e-9 * scene.time_step)
-    throw InputError({demos_path}, "demonstrations advance " + fmt_time_step(dt) + " s per step but scene '" + scene.name +
-                                       "' has time_step " + fmt_time_step(scene.time_step) +
+    throw InputError({demos_path}, "demonstrations advance " + fmt_time_step(dt) + " s per step but scene '" +
+                                       scene.name + "' has time_step " + fmt_time_step(scene.time_step) +
                                        " s; evaluation compares step by step, so the two must be equal");
 }
 
@@ -125,8 +125,7 @@ std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentT
 }
 
 EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, const std::string& demos_path,
-                               const std::string& algo, const ControllerFactory& factory,
-                               const EvalOptions& options) {
+                               const std::string& algo, const ControllerFactory& factory, const EvalOptions& options) {
   check_demo_time_step(scene, demos, demos_path);
   EvalReport report;
   report.algo = algo;
@@ -180,9 +179,9 @@ EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, c
   return report;
 }
 
-TrajectoryMetrics score_rollout(int episode, int agent, const AgentTrajectory& rollout,
-                                const AgentTrajectory& expert, Outcome outcome, double time_to_goal_s,
-                                std::span<const AgentTrajectory* const> others, double comfort_distance) {
+TrajectoryMetrics score_rollout(int episode, int agent, const AgentTrajectory& rollout, const AgentTrajectory& expert,
+                                Outcome outcome, double time_to_goal_s, std::span<const AgentTrajectory* const> others,
+                                double comfort_distance) {
   TrajectoryMetrics m;
   m.episode = episode;
   m.agent = agent;

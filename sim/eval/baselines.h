@@ -99,9 +99,9 @@ EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, c
 
 /// Scores one evaluated agent: its rollout against the demonstration it imitates, how its
 /// episode ended, and its separation from `others` (their trajectories in the same run).
-TrajectoryMetrics score_rollout(int episode, int agent, const AgentTrajectory& rollout,
-                                const AgentTrajectory& expert, Outcome outcome, double time_to_goal,
-                                std::span<const AgentTrajectory* const> others, double comfort_distance);
+TrajectoryMetrics score_rollout(int episode, int agent, const AgentTrajectory& rollout, const AgentTrajectory& expert,
+                                Outcome outcome, double time_to_goal, std::span<const AgentTrajectory* const> others,
+                                double comfort_distance);
 
 /// {"algo","episodes","trajectories","success_rate","collision_rate","timeout_rate","ade",
 ///  "ade_std","fde","fde_std","comfort_violation_step_rate","min_separation", then extras:

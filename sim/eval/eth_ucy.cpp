@@ -46,11 +46,12 @@ double parse_number(const CsvField& f, const char* name, const std::string& path
                      std::string(name) + " '" + std::string(f.text) +
                          "' is not a number; each line is `frame_id ped_id x y` in decimal numbers");
   if (!std::isfinite(v))
-    throw InputError({path, line, f.column},
-                     std::string(name) + " '" + std::string(f.text) + "' is not finite; only finite numbers are allowed");
+    throw InputError({path, line, f.column}, std::string(name) + " '" + std::string(f.text) +
+                                                 "' is not finite; only finite numbers are allowed");
   if (std::abs(v) > max_abs)
     throw InputError({path, line, f.column}, std::string(name) + " '" + std::string(f.text) +
-                                                 "' is out of range; allowed: -" + fmt(max_abs) + " to " + fmt(max_abs));
+                                                 "' is out of range; allowed: -" + fmt(max_abs) + " to " +
+                                                 fmt(max_abs));
   return v;
 }
 
@@ -77,10 +78,9 @@ std::vector<Track> tracks_of(const EthUcyFile& file) {
       const double gap = t.rows[k]->frame - t.rows[k - 1]->frame;
       if (gap != kEthUcyFrameStep)
         throw InputError({file.path, t.rows[k]->line, 1},
-                         "pedestrian " + fmt(ped) + " goes from frame " + fmt(t.rows[k - 1]->frame) +
-                             " (line " + std::to_string(t.rows[k - 1]->line) + ") to frame " +
-                             fmt(t.rows[k]->frame) + "; a track's annotations must be " +
-                             fmt(kEthUcyFrameStep) + " frame ids apart");
+                         "pedestrian " + fmt(ped) + " goes from frame " + fmt(t.rows[k - 1]->frame) + " (line " +
+                             std::to_string(t.rows[k - 1]->line) + ") to frame " + fmt(t.rows[k]->frame) +
+                             "; a track's annotations must be " + fmt(kEthUcyFrameStep) + " frame ids apart");
     }
     out.push_back(std::move(t));
   }
@@ -100,10 +100,10 @@ void add_agent(TrajectorySet& set, int episode, int agent, double first_frame,
   for (std::size_t k = 0; k < rows.size(); ++k) {
     const double steps = (rows[k]->frame - first_frame) / kEthUcyFrameStep;
     if (steps != std::floor(steps))
-      throw InputError({path, rows[k]->line, 1},
-                       "frame " + fmt(rows[k]->frame) + " is not a multiple of " + fmt(kEthUcyFrameStep) +
-                           " frames after the episode's first frame " + fmt(first_frame) +
-                           "; annotations must lie on one 10-frame grid");
+      throw InputError({path, rows[k]->line, 1}, "frame " + fmt(rows[k]->frame) + " is not a multiple of " +
+                                                     fmt(kEthUcyFrameStep) +
+                                                     " frames after the episode's first frame " + fmt(first_frame) +
+                                                     "; annotations must lie on one 10-frame grid");
     TrajectoryPoint p;
     p.step = static_cast<int>(steps);
     p.t = p.step * kDt;
@@ -171,8 +171,7 @@ std::vector<std::string> eth_ucy_files(const std::string& path) {
   return out;
 }
 
-ImportResult import_eth_ucy(const std::vector<EthUcyFile>& files, const ImportOptions& options,
-                            int first_episode) {
+ImportResult import_eth_ucy(const std::vector<EthUcyFile>& files, const ImportOptions& options, int first_episode) {
   if (!(options.radius > 0.0) || !std::isfinite(options.radius))
     throw std::invalid_argument("import_eth_ucy: radius must be a positive finite number of metres");
   if (!(options.window >= 0.0) || !std::isfinite(options.window))
@@ -194,8 +193,7 @@ ImportResult import_eth_ucy(const std::vector<EthUcyFile>& files, const ImportOp
         const long w = window_of(t.rows[k]->frame);
         std::vector<const EthUcyRow*> piece;
         while (k < t.rows.size() && window_of(t.rows[k]->frame) == w) piece.push_back(t.rows[k++]);
-        if (static_cast<int>(piece.size()) >= std::max(1, options.min_points))
-          windows[w].push_back(std::move(piece));
+        if (static_cast<int>(piece.size()) >= std::max(1, options.min_points)) windows[w].push_back(std::move(piece));
       }
     }
     for (const auto& [w, pieces] : windows) {
@@ -273,7 +271,8 @@ std::vector<SganWindow> sgan_windows(const EthUcyFile& file, const SganOptions& 
 std::vector<SganWindow> track_windows(const EthUcyFile& file, const TrackWindowOptions& o) {
   const int len = o.obs_len + o.pred_len;  // Schöller's sequence_length
   if (o.obs_len < 2 || o.pred_len < 1 || o.min_length <= o.obs_len || o.min_length > len)
-    throw std::invalid_argument("track_windows: need obs_len >= 2, pred_len >= 1, obs_len < min_length <= obs_len + pred_len");
+    throw std::invalid_argument(
+        "track_windows: need obs_len >= 2, pred_len >= 1, obs_len < min_length <= obs_len + pred_len");
   const std::vector<double> frames = distinct_frames(file);
   auto frame_index = [&](double f) {
     return static_cast<int>(std::lower_bound(frames.begin(), frames.end(), f) - frames.begin());
@@ -313,8 +312,7 @@ std::vector<SganWindow> track_windows(const EthUcyFile& file, const TrackWindowO
   return out;
 }
 
-std::vector<Vec2> constant_velocity_prediction(const SganTrack& track, int obs_len, int pred_len,
-                                               double angle) {
+std::vector<Vec2> constant_velocity_prediction(const SganTrack& track, int obs_len, int pred_len, double angle) {
   const Vec2 last = track.positions.at(obs_len - 1);
   const Vec2 d = last - track.positions.at(obs_len - 2);  // m per step
   const double c = std::cos(angle), s = std::sin(angle);
@@ -329,8 +327,8 @@ int future_steps(const SganTrack& track, int obs_len, int pred_len) {
   return std::min(pred_len, static_cast<int>(track.positions.size()) - obs_len);
 }
 
-DisplacementErrors prediction_errors(const std::vector<Vec2>& prediction, const SganTrack& track,
-                                     int obs_len, int pred_len) {
+DisplacementErrors prediction_errors(const std::vector<Vec2>& prediction, const SganTrack& track, int obs_len,
+                                     int pred_len) {
   const int steps = future_steps(track, obs_len, pred_len);  // the mask's valid length T
   if (steps < 1) throw std::invalid_argument("prediction_errors: the track has no point after the observed ones");
   DisplacementErrors e;
@@ -353,8 +351,8 @@ void add_present_pedestrians(const EthUcyFile& file, std::vector<SganWindow>& wi
   for (auto& [frame, peds] : peds_at) std::sort(peds.begin(), peds.end());
   for (auto& w : windows) {
     if (at < 0 || at >= static_cast<int>(w.frames.size()))
-      throw std::invalid_argument("add_present_pedestrians: frame index " + std::to_string(at) + " outside a window of " +
-                                  std::to_string(w.frames.size()) + " frames");
+      throw std::invalid_argument("add_present_pedestrians: frame index " + std::to_string(at) +
+                                  " outside a window of " + std::to_string(w.frames.size()) + " frames");
     w.present.clear();
     w.present_from = at;
     const auto it = peds_at.find(w.frames[static_cast<std::size_t>(at)]);
@@ -434,17 +432,18 @@ SganSceneResult evaluate_straight_line(const std::vector<SganWindow>& windows, c
   std::vector<std::vector<DisplacementErrors>> errors;
   for (const auto& w : windows)
     for (const auto& t : w.tracks)
-      errors.push_back({prediction_errors(straight_line_prediction(t, sgan.obs_len, sgan.pred_len, speed.of(t, sgan.obs_len)),
-                                          t, sgan.obs_len, sgan.pred_len)});
+      errors.push_back(
+          {prediction_errors(straight_line_prediction(t, sgan.obs_len, sgan.pred_len, speed.of(t, sgan.obs_len)), t,
+                             sgan.obs_len, sgan.pred_len)});
   return pool_sample_errors(errors, BestOfK::MinAde, static_cast<int>(windows.size()), scene_name);
 }
 
-SganSceneResult evaluate_cvm(const std::vector<SganWindow>& windows, const SganOptions& sgan,
-                             const CvmOptions& cvm, const std::string& scene_name) {
+SganSceneResult evaluate_cvm(const std::vector<SganWindow>& windows, const SganOptions& sgan, const CvmOptions& cvm,
+                             const std::string& scene_name) {
   if (cvm.samples < 1) throw std::invalid_argument("evaluate_cvm: samples must be >= 1");
   std::mt19937_64 rng(cvm.seed);
   const double sigma = cvm.angle_std_deg * std::numbers::pi / 180.0;  // rad
-  std::vector<std::vector<DisplacementErrors>> errors;  // [trajectory][sample]
+  std::vector<std::vector<DisplacementErrors>> errors;                // [trajectory][sample]
   for (const auto& w : windows) {
     for (const auto& t : w.tracks) {
       auto& ks = errors.emplace_back();

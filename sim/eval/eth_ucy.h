@@ -71,16 +71,15 @@ struct ImportResult {
 /// v_0 = (p_1 - p_0) / 0.4 s (the first observed velocity, as pedestrians are already
 /// walking when annotation starts). Throws InputError at the offending line when a track
 /// skips annotations (frame ids not 10 apart).
-ImportResult import_eth_ucy(const std::vector<EthUcyFile>& files, const ImportOptions& options,
-                            int first_episode = 0);
+ImportResult import_eth_ucy(const std::vector<EthUcyFile>& files, const ImportOptions& options, int first_episode = 0);
 
 // ---- Social-GAN protocol (sgan/data/trajectories.py, TrajectoryDataset) ----
 
 struct SganOptions {
-  int obs_len = 8;   ///< observed steps (3.2 s)
-  int pred_len = 12; ///< predicted steps (4.8 s)
-  int skip = 1;      ///< windows start every `skip` distinct frames.
-  int min_ped = 1;   ///< keep a window only with MORE than min_ped full tracks.
+  int obs_len = 8;    ///< observed steps (3.2 s)
+  int pred_len = 12;  ///< predicted steps (4.8 s)
+  int skip = 1;       ///< windows start every `skip` distinct frames.
+  int min_ped = 1;    ///< keep a window only with MORE than min_ped full tracks.
 };
 
 /// One pedestrian fully present in a window.
@@ -93,9 +92,9 @@ struct SganTrack {
 /// consecutive frames) or, from track_windows, one piece of one pedestrian's track.
 struct SganWindow {
   std::string file;
-  int start = 0;                   ///< index of the window's first frame among the file's distinct frames.
-  std::vector<double> frames;      ///< the window's frame ids (obs_len + pred_len, or a track window's).
-  std::vector<SganTrack> tracks;   ///< by ascending pedestrian id.
+  int start = 0;                  ///< index of the window's first frame among the file's distinct frames.
+  std::vector<double> frames;     ///< the window's frame ids (obs_len + pred_len, or a track window's).
+  std::vector<SganTrack> tracks;  ///< by ascending pedestrian id.
   /// Filled by add_present_pedestrians (empty otherwise): every pedestrian of the file with a
   /// row at the window's frame `present_from`, by ascending id, positions (m) from that frame
   /// on through the window's frames while its track lasts (positions[0] at frames[present_from]).
@@ -131,9 +130,9 @@ enum class TrackSlicing {
 };
 
 struct TrackWindowOptions {
-  int obs_len = 8;     ///< observed steps (3.2 s)
-  int pred_len = 12;   ///< predicted steps at most (4.8 s); a window holds at most obs_len + pred_len points
-  int min_length = 10; ///< points: a track with fewer gives nothing; see TrackSlicing for windows
+  int obs_len = 8;      ///< observed steps (3.2 s)
+  int pred_len = 12;    ///< predicted steps at most (4.8 s); a window holds at most obs_len + pred_len points
+  int min_length = 10;  ///< points: a track with fewer gives nothing; see TrackSlicing for windows
   TrackSlicing slicing = TrackSlicing::Fixed;
 };
 
@@ -150,8 +149,7 @@ std::vector<SganWindow> track_windows(const EthUcyFile& file, const TrackWindowO
 /// displacement d = x_{obs-1} - x_{obs-2} per step, rotated by `angle` (rad, counter-
 /// clockwise; 0 for the deterministic model), repeated: x_{obs-1+k} = x_{obs-1} + k R d.
 /// Returns pred_len positions (m).
-std::vector<Vec2> constant_velocity_prediction(const SganTrack& track, int obs_len, int pred_len,
-                                               double angle = 0.0);
+std::vector<Vec2> constant_velocity_prediction(const SganTrack& track, int obs_len, int pred_len, double angle = 0.0);
 
 /// m/s: mean speed over the observed points, (sum_{k=1}^{obs_len-1} |x_k - x_{k-1}|) / ((obs_len - 1) 0.4 s).
 double observed_speed(const SganTrack& track, int obs_len);
@@ -184,8 +182,8 @@ int future_steps(const SganTrack& track, int obs_len, int pred_len);
 struct DisplacementErrors {
   double ade = 0.0, fde = 0.0;
 };
-DisplacementErrors prediction_errors(const std::vector<Vec2>& prediction, const SganTrack& track,
-                                     int obs_len, int pred_len);
+DisplacementErrors prediction_errors(const std::vector<Vec2>& prediction, const SganTrack& track, int obs_len,
+                                     int pred_len);
 
 /// Errors of a predictor on one test scene (all its windows pooled).
 struct SganSceneResult {
@@ -216,8 +214,8 @@ SganSceneResult evaluate_straight_line(const std::vector<SganWindow>& windows, c
                                        const PredictionSpeed& speed, const std::string& scene_name);
 
 struct CvmOptions {
-  int samples = 1;             ///< 1: deterministic CVM; K > 1: best of K noisy samples (CVM-S).
-  double angle_std_deg = 25.0; ///< degrees: std of the Gaussian heading noise of CVM-S.
+  int samples = 1;              ///< 1: deterministic CVM; K > 1: best of K noisy samples (CVM-S).
+  double angle_std_deg = 25.0;  ///< degrees: std of the Gaussian heading noise of CVM-S.
   std::uint64_t seed = 0;
   BestOfK best = BestOfK::MinAde;  ///< which FDE `fde` reports when samples > 1.
 };
@@ -226,7 +224,7 @@ struct CvmOptions {
 /// future_steps). With samples K > 1 each trajectory draws K headings
 /// theta ~ N(0, angle_std^2) and keeps the best by `cvm.best`: an optimistic "oracle" rule, as
 /// every best-of-K number is.
-SganSceneResult evaluate_cvm(const std::vector<SganWindow>& windows, const SganOptions& sgan,
-                             const CvmOptions& cvm, const std::string& scene_name);
+SganSceneResult evaluate_cvm(const std::vector<SganWindow>& windows, const SganOptions& sgan, const CvmOptions& cvm,
+                             const std::string& scene_name);
 
 }  // namespace cg

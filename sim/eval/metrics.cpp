@@ -62,8 +62,7 @@ double time_to_goal(const AgentTrajectory& traj) {
   return -1.0;
 }
 
-SeparationStats separation(const AgentTrajectory& agent,
-                           std::span<const AgentTrajectory* const> others,
+SeparationStats separation(const AgentTrajectory& agent, std::span<const AgentTrajectory* const> others,
                            double comfort_distance) {
   SeparationStats s;
   // Each other's points are sorted by step: walk them with one cursor per other.
@@ -106,7 +105,12 @@ MeanStd mean_std(std::span<const double> values) {
   MeanStd r;
   double sum = 0.0;
   for (double v : values) {
-    if (std::isfinite(v)) { sum += v; ++r.n; } else { ++r.skipped; }
+    if (std::isfinite(v)) {
+      sum += v;
+      ++r.n;
+    } else {
+      ++r.skipped;
+    }
   }
   if (r.n == 0) return r;
   r.mean = sum / r.n;
@@ -132,7 +136,10 @@ MetricsSummary summarize(std::span<const TrajectoryMetrics> items) {
     mse.push_back(m.mse);
     plr.push_back(m.path_length_ratio);
     switch (m.outcome) {
-      case Outcome::Success: ++success; ttg.push_back(m.time_to_goal); break;
+      case Outcome::Success:
+        ++success;
+        ttg.push_back(m.time_to_goal);
+        break;
       case Outcome::Collision: ++collision; break;
       case Outcome::Timeout: ++timeout; break;
     }

@@ -45,8 +45,7 @@ struct SeparationStats {
 };
 /// Compares `agent`'s point k with the point of each `other` that has the same `step`
 /// number (others without such a point are absent at that step). comfort_distance in m.
-SeparationStats separation(const AgentTrajectory& agent,
-                           std::span<const AgentTrajectory* const> others,
+SeparationStats separation(const AgentTrajectory& agent, std::span<const AgentTrajectory* const> others,
                            double comfort_distance);
 
 /// How an evaluated episode ended for one agent (CrowdNav's order: a collision ends the
@@ -60,12 +59,12 @@ Outcome classify_outcome(bool collided, double reach_time, double time_limit);
 struct TrajectoryMetrics {
   int episode = 0;
   int agent = 0;
-  double ade = 0.0;                ///< m
-  double fde = 0.0;                ///< m
-  double mse = 0.0;                ///< m^2
-  double path_length_ratio = 0.0;  ///< rollout / expert path length, NaN if undefined.
-  double time_to_goal = -1.0;      ///< s, -1 if the goal was never reached.
-  double expert_time_to_goal = -1.0; ///< s, the expert's, for comparison.
+  double ade = 0.0;                   ///< m
+  double fde = 0.0;                   ///< m
+  double mse = 0.0;                   ///< m^2
+  double path_length_ratio = 0.0;     ///< rollout / expert path length, NaN if undefined.
+  double time_to_goal = -1.0;         ///< s, -1 if the goal was never reached.
+  double expert_time_to_goal = -1.0;  ///< s, the expert's, for comparison.
   Outcome outcome = Outcome::Timeout;
   SeparationStats separation;
 };
@@ -84,12 +83,12 @@ MeanStd mean_std(std::span<const double> values);
 
 /// Aggregate over evaluated trajectories.
 struct MetricsSummary {
-  int episodes = 0;       ///< distinct episode ids.
+  int episodes = 0;  ///< distinct episode ids.
   int trajectories = 0;
   double success_rate = 0.0, collision_rate = 0.0, timeout_rate = 0.0;  ///< fractions of trajectories.
-  MeanStd ade, fde, mse;                  ///< m, m, m^2
-  MeanStd path_length_ratio;              ///< unitless
-  MeanStd time_to_goal;                   ///< s, over successful trajectories only.
+  MeanStd ade, fde, mse;                                                ///< m, m, m^2
+  MeanStd path_length_ratio;                                            ///< unitless
+  MeanStd time_to_goal;                                                 ///< s, over successful trajectories only.
   /// steps with a comfort violation / steps, summed over all trajectories (step-weighted).
   double comfort_violation_step_rate = 0.0;
   /// m: minimum surface distance over all trajectories (+infinity if none had company).

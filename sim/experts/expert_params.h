@@ -23,22 +23,23 @@ struct OrcaParams {
 
 /// Social force (Helbing & Molnar 1995) in PySocialForce / libpedsim form.
 struct SocialForceParams {
-  double relaxation_time = 0.5;  ///< s: tau, how fast the desired velocity is reached.
-  double agent_strength = 2.1;   ///< m^2/s^2: V0 of the agent repulsive potential.
-  double agent_range = 0.3;      ///< m: sigma of the agent repulsive potential.
-  double wall_strength = 10.0;   ///< m^2/s^2: U0 of the obstacle repulsive potential.
-  double wall_range = 0.2;       ///< m: R of the obstacle repulsive potential.
-  double fov_degrees = 200.0;    ///< full field-of-view angle, degrees.
-  double fov_weight = 0.5;       ///< weight of forces from outside the field of view.
-  double max_speed_factor = 1.3; ///< speed is clipped to this multiple of v_pref.
+  double relaxation_time = 0.5;   ///< s: tau, how fast the desired velocity is reached.
+  double agent_strength = 2.1;    ///< m^2/s^2: V0 of the agent repulsive potential.
+  double agent_range = 0.3;       ///< m: sigma of the agent repulsive potential.
+  double wall_strength = 10.0;    ///< m^2/s^2: U0 of the obstacle repulsive potential.
+  double wall_range = 0.2;        ///< m: R of the obstacle repulsive potential.
+  double fov_degrees = 200.0;     ///< full field-of-view angle, degrees.
+  double fov_weight = 0.5;        ///< weight of forces from outside the field of view.
+  double max_speed_factor = 1.3;  ///< speed is clipped to this multiple of v_pref.
   // Added with sim/experts/social_force.h (PySocialForce default.toml values unless noted):
-  double agent_factor = 1.5;     ///< ped_repulsive_force.factor: multiplies the agent force.
-  double wall_factor = 3.0;      ///< space_repulsive_force.factor: multiplies the obstacle force.
-  double neighbor_dist = 5.0;    ///< m: agents/obstacles farther are ignored (force < 1e-5 m/s^2 there; ours).
-  double slowdown_distance = 1.0;///< m: desired speed ramps down to 0 within this distance of the goal (ours; 0 = off).
+  double agent_factor = 1.5;   ///< ped_repulsive_force.factor: multiplies the agent force.
+  double wall_factor = 3.0;    ///< space_repulsive_force.factor: multiplies the obstacle force.
+  double neighbor_dist = 5.0;  ///< m: agents/obstacles farther are ignored (force < 1e-5 m/s^2 there; ours).
+  double slowdown_distance =
+      1.0;                       ///< m: desired speed ramps down to 0 within this distance of the goal (ours; 0 = off).
   double group_coherence = 2.0;  ///< m/s^2: group_coherence_force.factor (pull to the group centre).
   double group_repulsion = 1.0;  ///< 1/s^2: group_repulsive_force.factor.
-  double group_repulsion_range = 0.5; ///< m: group_repulsive_force.threshold.
+  double group_repulsion_range = 0.5;  ///< m: group_repulsive_force.threshold.
 };
 
 }  // namespace cg

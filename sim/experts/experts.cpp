@@ -6,8 +6,8 @@
 #include <limits>
 #include <stdexcept>
 
-#include "sim/util/errors.h"
 #include "sim/experts/social_force.h"
+#include "sim/util/errors.h"
 #include "sim/world.h"
 
 namespace cg {
@@ -69,7 +69,7 @@ struct SocialForceController::Impl {
   std::vector<SocialForceAgent> view;  ///< active agents as the model sees them.
   std::vector<int> view_of;            ///< agent id -> index in view, -1 when inactive.
   std::vector<int> query;
-  std::vector<Vec2> velocity;          ///< m/s
+  std::vector<Vec2> velocity;  ///< m/s
 };
 
 SocialForceController::SocialForceController(const Scene& scene) : impl_(std::make_unique<Impl>(scene)) {}
@@ -120,8 +120,8 @@ Vec2 ReplayController::position_at(int agent, int step) const {
   const auto& pts = paths_[agent].points;
   if (step <= pts.front().step) return pts.front().position;
   if (step >= pts.back().step) return pts.back().position;  // the recording ended: hold
-  const auto hi = std::lower_bound(pts.begin(), pts.end(), step,
-                                   [](const TrajectoryPoint& p, int s) { return p.step < s; });
+  const auto hi =
+      std::lower_bound(pts.begin(), pts.end(), step, [](const TrajectoryPoint& p, int s) { return p.step < s; });
   if (hi->step == step) return hi->position;
   const auto lo = hi - 1;  // a gap in the recording: interpolate linearly in steps
   const double u = static_cast<double>(step - lo->step) / (hi->step - lo->step);
@@ -147,8 +147,9 @@ std::vector<AgentDef> replay_agents(std::span<const AgentTrajectory* const> epis
   for (std::size_t i = 0; i < episode.size(); ++i) {
     const AgentTrajectory* t = episode[i];
     if (t == nullptr || t->agent != static_cast<int>(i) || t->points.empty())
-      throw InputError({}, "replay: the episode's agents must be numbered 0..n-1, each with at least one point; agent " +
-                               std::to_string(i) + " is missing or empty");
+      throw InputError({},
+                       "replay: the episode's agents must be numbered 0..n-1, each with at least one point; agent " +
+                           std::to_string(i) + " is missing or empty");
     AgentDef a = defaults;
     a.id = static_cast<int>(i);
     a.start = t->points.front().position;

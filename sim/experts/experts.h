@@ -26,10 +26,10 @@ class OrcaController final : public Controller {
 
  private:
   OrcaSolver solver_;
-  std::vector<OrcaAgent> view_;   ///< active agents as ORCA sees them.
-  std::vector<int> view_of_;      ///< agent id -> index in view_, -1 when inactive.
-  std::vector<int> query_;        ///< indices in view_ of the agents asked for.
-  std::vector<Vec2> velocity_;    ///< m/s, ORCA's answer per query.
+  std::vector<OrcaAgent> view_;  ///< active agents as ORCA sees them.
+  std::vector<int> view_of_;     ///< agent id -> index in view_, -1 when inactive.
+  std::vector<int> query_;       ///< indices in view_ of the agents asked for.
+  std::vector<Vec2> velocity_;   ///< m/s, ORCA's answer per query.
 };
 
 class SocialForceModel;
@@ -79,7 +79,6 @@ std::unique_ptr<Controller> make_expert_controller(const std::string& name, cons
 /// trajectory, starting at its first point, goal and radius from the recording, other
 /// fields from `defaults`. `episode` holds the trajectories of one episode by agent id
 /// 0..n-1 (as TrajectorySet::episode returns them); throws InputError otherwise.
-std::vector<AgentDef> replay_agents(std::span<const AgentTrajectory* const> episode,
-                                    const AgentDef& defaults = {});
+std::vector<AgentDef> replay_agents(std::span<const AgentTrajectory* const> episode, const AgentDef& defaults = {});
 
 }  // namespace cg

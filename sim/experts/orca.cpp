@@ -22,10 +22,12 @@ namespace {
 
 constexpr double kEpsilon = 1e-5;  // RVO_EPSILON: parallel-line test in the LPs.
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr int kMaxLeafSize = 10;   // RVO2's MAX_LEAF_SIZE.
+constexpr int kMaxLeafSize = 10;  // RVO2's MAX_LEAF_SIZE.
 
 template <class T>
-T sqr(T x) { return x * x; }
+T sqr(T x) {
+  return x * x;
+}
 
 /// RVO2's Vector2 (OrcaParams::float_arithmetic): float coordinates, and division as a
 /// multiplication by the reciprocal, as RVO2 divides. The LPs and agent half-planes below
@@ -66,8 +68,8 @@ using Line = LineT<Vec2>;
 /// One vertex of an obstacle polygon, as RVO2's Obstacle: the edge from this vertex to
 /// `next` has the obstacle on its left (CCW polygons; a segment is seen from both sides).
 struct ObstacleVertex {
-  Vec2 point;      ///< m
-  Vec2 unit_dir;   ///< unit vector from point to next's point
+  Vec2 point;     ///< m
+  Vec2 unit_dir;  ///< unit vector from point to next's point
   int next = -1;
   int prev = -1;
   bool convex = true;
@@ -116,7 +118,7 @@ bool linear_program1(const std::vector<LineT<V>>& lines, std::size_t line_no, st
     if (denominator >= T(0)) {
       t_right = std::min(t_right, t);  // Line i bounds line line_no on the right.
     } else {
-      t_left = std::max(t_left, t);    // Line i bounds line line_no on the left.
+      t_left = std::max(t_left, t);  // Line i bounds line line_no on the left.
     }
     if (t_left > t_right) return false;
   }
@@ -140,11 +142,11 @@ template <class V, class T = Scalar<V>>
 std::size_t linear_program2(const std::vector<LineT<V>>& lines, std::type_identity_t<T> radius, V opt_velocity,
                             bool direction_opt, V& result) {
   if (direction_opt) {
-    result = opt_velocity * radius;              // opt_velocity is a unit vector here.
+    result = opt_velocity * radius;  // opt_velocity is a unit vector here.
   } else if (norm_sq(opt_velocity) > sqr(radius)) {
     result = normalized(opt_velocity) * radius;  // Closest point, outside the circle.
   } else {
-    result = opt_velocity;                       // Closest point, inside the circle.
+    result = opt_velocity;  // Closest point, inside the circle.
   }
   for (std::size_t i = 0; i < lines.size(); ++i) {
     if (det(lines[i].direction, lines[i].point - result) > T(0)) {
@@ -164,9 +166,8 @@ std::size_t linear_program2(const std::vector<LineT<V>>& lines, std::type_identi
 /// [0, num_obst_lines) kept as hard constraints, by projecting each violated constraint's
 /// neighbours onto it and solving a direction-optimising 2-D LP.
 template <class V, class T = Scalar<V>>
-void linear_program3(const std::vector<LineT<V>>& lines, std::size_t num_obst_lines,
-                     std::size_t begin_line, std::type_identity_t<T> radius, V& result,
-                     std::vector<LineT<V>>& proj_lines) {
+void linear_program3(const std::vector<LineT<V>>& lines, std::size_t num_obst_lines, std::size_t begin_line,
+                     std::type_identity_t<T> radius, V& result, std::vector<LineT<V>>& proj_lines) {
   T distance = T(0);
   for (std::size_t i = begin_line; i < lines.size(); ++i) {
     if (det(lines[i].direction, lines[i].point - result) <= distance) continue;
@@ -181,8 +182,7 @@ void linear_program3(const std::vector<LineT<V>>& lines, std::size_t num_obst_li
         line.point = T(0.5) * (lines[i].point + lines[j].point);           // Opposite.
       } else {
         line.point = lines[i].point +
-                     (det(lines[j].direction, lines[i].point - lines[j].point) / determinant) *
-                         lines[i].direction;
+                     (det(lines[j].direction, lines[i].point - lines[j].point) / determinant) * lines[i].direction;
       }
       line.direction = normalized(lines[j].direction - lines[i].direction);
       proj_lines.push_back(line);
@@ -302,8 +302,8 @@ class AgentTree {
   }
 
   static double box_dist_sq(const Node& n, Vec2 p) {
-    return sqr(std::max(0.0, n.min_x - p.x)) + sqr(std::max(0.0, p.x - n.max_x)) +
-           sqr(std::max(0.0, n.min_y - p.y)) + sqr(std::max(0.0, p.y - n.max_y));
+    return sqr(std::max(0.0, n.min_x - p.x)) + sqr(std::max(0.0, p.x - n.max_x)) + sqr(std::max(0.0, n.min_y - p.y)) +
+           sqr(std::max(0.0, p.y - n.max_y));
   }
 
   void query_node(int id, int self, Vec2 p, NeighborList& list) const {
@@ -384,7 +384,7 @@ class EdgeGrid {
   }
 
  private:
-  static constexpr double kMinCell = 2.0;          // m
+  static constexpr double kMinCell = 2.0;  // m
   static constexpr double kMaxCellsPerSide = 128.0;
 
   int cell_x(double x) const { return std::clamp(static_cast<int>(std::floor((x - origin_.x) / cell_)), 0, nx_ - 1); }
@@ -401,8 +401,8 @@ class EdgeGrid {
 struct Scratch {
   std::vector<Line> lines;
   std::vector<Line> proj_lines;
-  std::vector<LineT<Vec2f>> lines_f;       // float_arithmetic
-  std::vector<LineT<Vec2f>> proj_lines_f;  // float_arithmetic
+  std::vector<LineT<Vec2f>> lines_f;               // float_arithmetic
+  std::vector<LineT<Vec2f>> proj_lines_f;          // float_arithmetic
   std::vector<std::pair<float, int>> neighbors_f;  // float_arithmetic: (m^2, agent index)
   NeighborList neighbors;
   std::vector<std::pair<double, int>> obstacle_neighbors;  // (m^2, vertex index)
@@ -439,7 +439,8 @@ void OrcaSolver::Impl::add_obstacle(const Obstacle& ob) {
                                    " vertices; a segment has exactly 2, a box or polygon at least 3");
   }
   for (const Vec2& p : pts) {
-    if (!is_finite(p)) throw InputError(ob.where, "obstacle vertex is not finite; coordinates must be finite numbers (m)");
+    if (!is_finite(p))
+      throw InputError(ob.where, "obstacle vertex is not finite; coordinates must be finite numbers (m)");
   }
   if (!segment) {
     double area2 = 0.0;  // twice the signed area, m^2 (> 0 for CCW)
@@ -523,7 +524,8 @@ void OrcaSolver::Impl::obstacle_lines(const OrcaAgent& agent, double radius, Scr
     if (t_seg > 1.0 && dist_sq2 <= radius_sq) {
       // Collision with the right vertex; ignored if non-convex or if the neighbouring edge
       // will take care of it.
-      if (ob2->convex && det(rel2, ob2->unit_dir) >= 0.0) s.lines.push_back({{0, 0}, normalized(Vec2{-rel2.y, rel2.x})});
+      if (ob2->convex && det(rel2, ob2->unit_dir) >= 0.0)
+        s.lines.push_back({{0, 0}, normalized(Vec2{-rel2.y, rel2.x})});
       continue;
     }
     if (t_seg >= 0.0 && t_seg < 1.0 && dist_sq_line <= radius_sq) {
@@ -570,7 +572,7 @@ void OrcaSolver::Impl::obstacle_lines(const OrcaAgent& agent, double radius, Scr
       left_foreign = true;
     }
     if (ob2->convex && det(right_leg, ob2->unit_dir) <= 0.0) {
-      right_leg = ob2->unit_dir;           // Right leg points into the obstacle.
+      right_leg = ob2->unit_dir;  // Right leg points into the obstacle.
       right_foreign = true;
     }
 
@@ -635,7 +637,8 @@ void OrcaSolver::Impl::obstacle_lines(const OrcaAgent& agent, double radius, Scr
 /// a_first: a's index is below b's (only for coincident centres).
 template <class V, class T = Scalar<V>>
 void agent_half_plane(V rel_pos, V rel_vel, std::type_identity_t<T> dist_sq, std::type_identity_t<T> combined_radius,
-                      std::type_identity_t<T> inv_th, std::type_identity_t<T> inv_dt, bool a_first, V& direction, V& u) {
+                      std::type_identity_t<T> inv_th, std::type_identity_t<T> inv_dt, bool a_first, V& direction,
+                      V& u) {
   const T combined_radius_sq = sqr(combined_radius);
   if (dist_sq > combined_radius_sq) {
     // No collision. w: from the cut-off centre to the relative velocity.
@@ -653,12 +656,12 @@ void agent_half_plane(V rel_pos, V rel_vel, std::type_identity_t<T> dist_sq, std
       const T leg = std::sqrt(dist_sq - combined_radius_sq);
       if (det(rel_pos, w) > T(0)) {
         // Project on the left leg.
-        direction = V{rel_pos.x * leg - rel_pos.y * combined_radius,
-                      rel_pos.x * combined_radius + rel_pos.y * leg} / dist_sq;
+        direction =
+            V{rel_pos.x * leg - rel_pos.y * combined_radius, rel_pos.x * combined_radius + rel_pos.y * leg} / dist_sq;
       } else {
         // Project on the right leg.
-        direction = -(V{rel_pos.x * leg + rel_pos.y * combined_radius,
-                        -rel_pos.x * combined_radius + rel_pos.y * leg} / dist_sq);
+        direction = -(V{rel_pos.x * leg + rel_pos.y * combined_radius, -rel_pos.x * combined_radius + rel_pos.y * leg} /
+                      dist_sq);
       }
       u = dot(rel_vel, direction) * direction - rel_vel;
     }
@@ -680,8 +683,7 @@ void agent_half_plane(V rel_pos, V rel_vel, std::type_identity_t<T> dist_sq, std
   u = (combined_radius * inv_dt - w_length) * unit_w;
 }
 
-void OrcaSolver::Impl::agent_lines(std::span<const OrcaAgent> agents, int self, double time_step,
-                                   Scratch& s) const {
+void OrcaSolver::Impl::agent_lines(std::span<const OrcaAgent> agents, int self, double time_step, Scratch& s) const {
   const OrcaAgent& a = agents[self];
   const double radius = a.radius + params.radius_margin;
   const double inv_th = 1.0 / params.time_horizon;
@@ -707,10 +709,12 @@ Vec2 OrcaSolver::Impl::solve_float(std::span<const OrcaAgent> agents, int self, 
   const float inv_th = 1.0f / static_cast<float>(params.time_horizon);
   const float inv_dt = 1.0f / static_cast<float>(time_step);
   s.lines_f.clear();
-  for (std::size_t k = 0; k < num_obst_lines; ++k) s.lines_f.push_back({to_float(s.lines[k].point), to_float(s.lines[k].direction)});
+  for (std::size_t k = 0; k < num_obst_lines; ++k)
+    s.lines_f.push_back({to_float(s.lines[k].point), to_float(s.lines[k].direction)});
   // RVO2's neighbour order: float distance, ties in agent order.
   s.neighbors_f.clear();
-  for (const auto& [unused_dist_sq, j] : s.neighbors.items) s.neighbors_f.emplace_back(norm_sq(pos - to_float(agents[j].position)), j);
+  for (const auto& [unused_dist_sq, j] : s.neighbors.items)
+    s.neighbors_f.emplace_back(norm_sq(pos - to_float(agents[j].position)), j);
   std::sort(s.neighbors_f.begin(), s.neighbors_f.end());
   for (const auto& [unused_dist_sq, j] : s.neighbors_f) {
     const OrcaAgent& b = agents[j];

@@ -19,13 +19,13 @@ namespace cg {
 
 /// One agent as ORCA sees it.
 struct OrcaAgent {
-  Vec2 position;              ///< m
-  Vec2 velocity;              ///< m/s: current velocity (the reciprocity assumption uses it).
-  Vec2 pref_velocity;         ///< m/s: preferred velocity, see orca_pref_velocity().
-  double radius = 0.3;        ///< m: physical radius (radius_margin is added inside).
-  double max_speed = 1.0;     ///< m/s: the new velocity lies within this disc (CrowdNav: v_pref).
-  bool visible = true;        ///< false: the other agents ignore it (it still avoids them).
-  bool stopped = false;       ///< it will not move again (OrcaParams::stopped_as_obstacle).
+  Vec2 position;           ///< m
+  Vec2 velocity;           ///< m/s: current velocity (the reciprocity assumption uses it).
+  Vec2 pref_velocity;      ///< m/s: preferred velocity, see orca_pref_velocity().
+  double radius = 0.3;     ///< m: physical radius (radius_margin is added inside).
+  double max_speed = 1.0;  ///< m/s: the new velocity lies within this disc (CrowdNav: v_pref).
+  bool visible = true;     ///< false: the other agents ignore it (it still avoids them).
+  bool stopped = false;    ///< it will not move again (OrcaParams::stopped_as_obstacle).
 };
 
 /// CrowdNav's preferred velocity (m/s): goal - position, clipped to length `max_length`

@@ -19,7 +19,7 @@ namespace {
 struct Chain {
   std::vector<Vec2> points;  ///< m
   bool closed = false;
-  Vec2 lo, hi;               ///< m: bounding box
+  Vec2 lo, hi;  ///< m: bounding box
 };
 
 std::string fmt_double(double v) {
@@ -259,7 +259,8 @@ SocialForceModel::SocialForceModel(const SocialForceParams& params, std::span<co
     c.closed = !segment;
     c.lo = c.hi = c.points[0];
     for (const Vec2& v : c.points) {
-      if (!is_finite(v)) throw InputError(ob.where, "obstacle vertex is not finite; coordinates must be finite numbers (m)");
+      if (!is_finite(v))
+        throw InputError(ob.where, "obstacle vertex is not finite; coordinates must be finite numbers (m)");
       c.lo = {std::min(c.lo.x, v.x), std::min(c.lo.y, v.y)};
       c.hi = {std::max(c.hi.x, v.x), std::max(c.hi.y, v.y)};
     }
@@ -278,8 +279,10 @@ SocialForces SocialForceModel::forces(std::span<const SocialForceAgent> agents, 
   const double cut_sq = impl_->params.neighbor_dist * impl_->params.neighbor_dist;
   std::vector<int> neighbors, group;
   for (int j = 0; j < static_cast<int>(agents.size()); ++j) {
-    if (j != id && agents[j].visible && norm_sq(agents[j].position - agents[id].position) < cut_sq) neighbors.push_back(j);
-    if (agents[id].group >= 0 && agents[j].group == agents[id].group && (j == id || agents[j].visible)) group.push_back(j);
+    if (j != id && agents[j].visible && norm_sq(agents[j].position - agents[id].position) < cut_sq)
+      neighbors.push_back(j);
+    if (agents[id].group >= 0 && agents[j].group == agents[id].group && (j == id || agents[j].visible))
+      group.push_back(j);
   }
   return impl_->forces(agents, id, time_step, neighbors, group);
 }

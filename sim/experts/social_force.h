@@ -19,13 +19,13 @@ namespace cg {
 
 /// One agent as the social force model sees it.
 struct SocialForceAgent {
-  Vec2 position;          ///< m
-  Vec2 velocity;          ///< m/s
-  Vec2 goal;              ///< m
-  double radius = 0.3;    ///< m (unused by the forces, as in PySocialForce; kept for callers)
-  double v_pref = 1.0;    ///< m/s: desired speed (PySocialForce's initial speed)
-  bool visible = true;    ///< false: the others ignore it (it still reacts to them)
-  int group = -1;         ///< agents sharing a group id >= 0 keep together; -1 for none
+  Vec2 position;        ///< m
+  Vec2 velocity;        ///< m/s
+  Vec2 goal;            ///< m
+  double radius = 0.3;  ///< m (unused by the forces, as in PySocialForce; kept for callers)
+  double v_pref = 1.0;  ///< m/s: desired speed (PySocialForce's initial speed)
+  bool visible = true;  ///< false: the others ignore it (it still reacts to them)
+  int group = -1;       ///< agents sharing a group id >= 0 keep together; -1 for none
 };
 
 /// The forces (m/s^2, i.e. per unit mass) acting on one agent, term by term.

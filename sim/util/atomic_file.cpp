@@ -15,8 +15,7 @@ namespace cg {
 
 AtomicFile::AtomicFile(std::string path, bool binary) : path_(std::move(path)) {
   temp_ = path_ + ".tmp." + std::to_string(::getpid());
-  out_.open(temp_, binary ? std::ios::out | std::ios::binary | std::ios::trunc
-                          : std::ios::out | std::ios::trunc);
+  out_.open(temp_, binary ? std::ios::out | std::ios::binary | std::ios::trunc : std::ios::out | std::ios::trunc);
   if (!out_) {
     throw std::runtime_error(path_ + ": cannot open for writing: " + std::strerror(errno));
   }
@@ -65,7 +64,8 @@ std::string read_file(const std::string& path, std::uintmax_t max_bytes) {
   std::string out;
   char block[1 << 16];
   while (in.read(block, sizeof block) || in.gcount() > 0) {
-    if (out.size() + static_cast<std::uintmax_t>(in.gcount()) > max_bytes) throw too_big("more than " + std::to_string(max_bytes));
+    if (out.size() + static_cast<std::uintmax_t>(in.gcount()) > max_bytes)
+      throw too_big("more than " + std::to_string(max_bytes));
     out.append(block, static_cast<std::size_t>(in.gcount()));
   }
   if (in.bad()) throw InputError({path, 0, 0}, "read error");

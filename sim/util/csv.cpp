@@ -22,9 +22,9 @@ bool CsvReader::next() {
     if (!line_text_.empty() && line_text_.back() == '\r') line_text_.remove_suffix(1);
     if (line_text_.find_first_not_of(blanks) == std::string_view::npos) continue;
     if (line_text_.size() > kMaxLineBytes)
-      fail(static_cast<int>(kMaxLineBytes) + 1,
-           "line is " + std::to_string(line_text_.size()) + " bytes long; at most " + std::to_string(kMaxLineBytes) +
-               " are allowed");
+      fail(static_cast<int>(kMaxLineBytes) + 1, "line is " + std::to_string(line_text_.size()) +
+                                                    " bytes long; at most " + std::to_string(kMaxLineBytes) +
+                                                    " are allowed");
     split();
     return true;
   }

@@ -41,7 +41,8 @@ std::string as_file(std::string_view bytes, const char* ext) {
 
 /// Runs `read`; an InputError must start with "PATH:" or "PATH " (its position prefix), any
 /// other exception is a finding.
-template <class F> void expect(const std::string& path, F&& read) {
+template <class F>
+void expect(const std::string& path, F&& read) {
   try {
     read();
   } catch (const InputError& e) {
@@ -95,7 +96,8 @@ void fuzz_trajectory(std::string_view bytes) {
     const TrajectorySet set = parse_trajectory_csv(std::string(bytes), path);
     for (const AgentTrajectory& a : set.trajectories) {
       check(!a.points.empty(), "an empty trajectory");
-      for (std::size_t i = 1; i < a.points.size(); ++i) check(a.points[i - 1].step < a.points[i].step, "steps not sorted");
+      for (std::size_t i = 1; i < a.points.size(); ++i)
+        check(a.points[i - 1].step < a.points[i].step, "steps not sorted");
     }
     // Written and read back, the set is the same bytes.
     const std::string text = format_trajectory_csv(set);
@@ -108,8 +110,9 @@ void fuzz_eth_ucy(std::string_view bytes) {
   expect(path, [&] {
     const EthUcyFile f = parse_eth_ucy(bytes, path);
     for (const EthUcyRow& r : f.rows)
-      check(std::isfinite(r.frame) && std::isfinite(r.ped) && std::isfinite(r.position.x) && std::isfinite(r.position.y),
-            "a non-finite row");
+      check(
+          std::isfinite(r.frame) && std::isfinite(r.ped) && std::isfinite(r.position.x) && std::isfinite(r.position.y),
+          "a non-finite row");
     // The three uses of a file: import, Social-GAN windows, per-track windows.
     import_eth_ucy({f}, ImportOptions{});
     sgan_windows(f);
@@ -162,9 +165,14 @@ void fuzz_done(std::string_view bytes) {
 
 const std::vector<Target>& targets() {
   static const std::vector<Target> all = {
-      {"scene", fuzz_scene},           {"config", fuzz_config}, {"trajectory", fuzz_trajectory},
-      {"eth_ucy", fuzz_eth_ucy},       {"checkpoint", fuzz_checkpoint}, {"chart", fuzz_chart},
-      {"plan", fuzz_plan},             {"done", fuzz_done},
+      {"scene", fuzz_scene},
+      {"config", fuzz_config},
+      {"trajectory", fuzz_trajectory},
+      {"eth_ucy", fuzz_eth_ucy},
+      {"checkpoint", fuzz_checkpoint},
+      {"chart", fuzz_chart},
+      {"plan", fuzz_plan},
+      {"done", fuzz_done},
   };
   return all;
 }

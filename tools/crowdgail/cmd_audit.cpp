@@ -11,9 +11,9 @@
 #include <vector>
 
 #include "sim/audit.h"
-#include "sim/util/errors.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
+#include "sim/util/errors.h"
 #include "tools/crowdgail/command.h"
 
 namespace {

@@ -9,8 +9,8 @@
 #include <algorithm>
 #include <filesystem>
 #include <iomanip>
-#include <memory>
 #include <iostream>
+#include <memory>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -21,12 +21,12 @@
 #include "learning/evaluate.h"
 #include "learning/policy.h"
 #include "learning/prediction.h"
-#include "sim/util/atomic_file.h"
 #include "sim/eval/baselines.h"
-#include "sim/util/errors.h"
 #include "sim/eval/eth_ucy.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 #include "tools/crowdgail/command.h"
 
 namespace {
@@ -36,16 +36,16 @@ namespace fs = std::filesystem;
 struct EvalOptions {
   std::string baseline;
   std::string scene, demos, json, out;
-  std::string protocol;   // sgan | track: ETH/UCY trajectory prediction
-  std::string best_rule;  // min_ade | independent; empty = the protocol's default
+  std::string protocol;           // sgan | track: ETH/UCY trajectory prediction
+  std::string best_rule;          // min_ade | independent; empty = the protocol's default
   std::string slicing = "fixed";  // track: fixed | initial (the two versions of Schöller's Sample.slice)
   std::string dataset;
   int samples = 1;
   double angle_std = 25.0;  // degrees
   std::uint64_t seed = 0;
-  std::string model;   // a trained policy's directory (crowdgail train --out)
-  int rollouts = 0;    // model: average K stochastic samples per step; 0 = mean action
-  bool joint = false;  // model: all agents of an episode learned at once
+  std::string model;      // a trained policy's directory (crowdgail train --out)
+  int rollouts = 0;       // model: average K stochastic samples per step; 0 = mean action
+  bool joint = false;     // model: all agents of an episode learned at once
   bool no_joint = false;  // model: one learned agent among replayed ones, even for crowdgail
   int threads = cg::cli::default_threads();
   double radius = 0.3;  // m: --model with --protocol, every pedestrian's body
@@ -91,7 +91,9 @@ void run_model(const EvalOptions& a) {
 std::vector<fs::path> sgan_scenes(const std::string& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec))
-    throw cg::InputError({dir}, "no such folder; --dataset takes a scene folder with test/ (e.g. eth_ucy/eth) or the folder holding them");
+    throw cg::InputError(
+        {dir},
+        "no such folder; --dataset takes a scene folder with test/ (e.g. eth_ucy/eth) or the folder holding them");
   if (fs::is_directory(fs::path(dir) / "test", ec)) return {fs::path(dir)};
   std::vector<fs::path> scenes;
   for (const auto& e : fs::directory_iterator(dir))
@@ -150,9 +152,9 @@ void run_prediction(const EvalOptions& a) {
   po.seed = a.seed;
   po.threads = a.threads;
   po.radius = a.radius;
-  const std::string method = model               ? std::string(cg::learn::to_string(policy->algo()))
-                             : !oracle_goal      ? (a.samples == 1 ? "constant_velocity" : "constant_velocity_sampled")
-                                                 : "straight_line";
+  const std::string method = model          ? std::string(cg::learn::to_string(policy->algo()))
+                             : !oracle_goal ? (a.samples == 1 ? "constant_velocity" : "constant_velocity_sampled")
+                                            : "straight_line";
 
   std::vector<cg::SganSceneResult> results;
   for (const auto& scene_dir : sgan_scenes(a.dataset)) {
@@ -174,10 +176,11 @@ void run_prediction(const EvalOptions& a) {
   std::ostringstream table;
   table << std::fixed << std::setprecision(3);
   table << method << " ("
-        << (!track ? "Social-GAN's windows, " : "Schöller et al.'s per-track windows, " + a.slicing + " slicing, ") << "obs "
-        << sg.obs_len << ", pred " << (track ? "up to " : "") << sg.pred_len;
+        << (!track ? "Social-GAN's windows, " : "Schöller et al.'s per-track windows, " + a.slicing + " slicing, ")
+        << "obs " << sg.obs_len << ", pred " << (track ? "up to " : "") << sg.pred_len;
   if (a.samples > 1) {
-    table << ", best of " << a.samples << (cvm.best == cg::BestOfK::MinAde ? " by ADE" : ", min ADE and min FDE separately");
+    table << ", best of " << a.samples
+          << (cvm.best == cg::BestOfK::MinAde ? " by ADE" : ", min ADE and min FDE separately");
     if (model) table << " of sampled rollouts";
     else table << ", heading noise " << a.angle_std << " deg";
   } else if (model) {
@@ -195,23 +198,27 @@ void run_prediction(const EvalOptions& a) {
     fde += r.fde / results.size();
     table << "  " << std::left << std::setw(10) << r.scene << std::right << std::setw(8) << r.windows << std::setw(14)
           << r.trajectories << std::setw(11) << r.ade << std::setw(9) << r.fde << "\n";
-    scenes.push_back({{"scene", r.scene}, {"windows", r.windows}, {"trajectories", r.trajectories}, {"ade", r.ade},
-                      {"fde", r.fde}, {"fde_independent_min", r.fde_independent_min}});
+    scenes.push_back({{"scene", r.scene},
+                      {"windows", r.windows},
+                      {"trajectories", r.trajectories},
+                      {"ade", r.ade},
+                      {"fde", r.fde},
+                      {"fde_independent_min", r.fde_independent_min}});
   }
   table << "  " << std::left << std::setw(10) << "average" << std::right << std::setw(8) << windows << std::setw(14)
         << trajectories << std::setw(11) << ade << std::setw(9) << fde << "   (mean of the scenes' values)\n";
 
   nlohmann::ordered_json j{{"protocol", a.protocol},
-                   {"dataset", a.dataset},
-                   {"method", method},
-                   {"obs_len", sg.obs_len},
-                   {"pred_len", sg.pred_len},
-                   {"windows", windows},
-                   {"trajectories", trajectories},
-                   {"ade", ade},
-                   {"fde", fde},
-                   {"average", "mean over scenes"},
-                   {"samples", a.samples}};
+                           {"dataset", a.dataset},
+                           {"method", method},
+                           {"obs_len", sg.obs_len},
+                           {"pred_len", sg.pred_len},
+                           {"windows", windows},
+                           {"trajectories", trajectories},
+                           {"ade", ade},
+                           {"fde", fde},
+                           {"average", "mean over scenes"},
+                           {"samples", a.samples}};
   if (oracle_goal) {
     j["goal"] = "true_endpoint";
     j["goal_note"] =
@@ -246,10 +253,11 @@ void run_prediction(const EvalOptions& a) {
     if (!model) j["angle_std_deg"] = a.angle_std;
     j["seed"] = a.seed;
     j["best_rule"] = best_rule;
-    j["selection"] = cvm.best == cg::BestOfK::MinAde
-                         ? "per trajectory, the sample of minimum ADE; fde is that sample's (optimistic: uses the ground truth)"
-                         : "per trajectory, min ADE and min FDE over the samples, chosen separately (Schöller et al.'s "
-                           "evaluate.py; optimistic: uses the ground truth)";
+    j["selection"] =
+        cvm.best == cg::BestOfK::MinAde
+            ? "per trajectory, the sample of minimum ADE; fde is that sample's (optimistic: uses the ground truth)"
+            : "per trajectory, min ADE and min FDE over the samples, chosen separately (Schöller et al.'s "
+              "evaluate.py; optimistic: uses the ground truth)";
   }
   if (!a.json.empty()) cg::write_file_atomic(a.json, j.dump(2) + "\n");
   std::cout << table.str();
@@ -259,21 +267,29 @@ void run_prediction(const EvalOptions& a) {
 
 void add_eval_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("eval", "Score a method: goal-conditioned navigation against demonstrations, "
-                                          "or trajectory prediction on ETH/UCY (--protocol sgan|track)");
+                                         "or trajectory prediction on ETH/UCY (--protocol sgan|track)");
   auto o = std::make_shared<EvalOptions>();
   EvalOptions& a = *o;
   std::string names;
   for (const auto& n : cg::baseline_names()) names += (names.empty() ? "" : ", ") + n;
-  auto* baseline = cmd->add_option("--baseline", a.baseline, "method: " + names)->check(CLI::IsMember(cg::baseline_names()));
+  auto* baseline =
+      cmd->add_option("--baseline", a.baseline, "method: " + names)->check(CLI::IsMember(cg::baseline_names()));
   auto* model = cmd->add_option("--model", a.model, "a trained policy's directory (crowdgail train --out)")
                     ->check(CLI::ExistingDirectory);
   baseline->excludes(model);
-  cmd->add_option("--rollouts", a.rollouts, "model: average the actions of K stochastic samples per step (0: mean action)")
+  cmd->add_option("--rollouts", a.rollouts,
+                  "model: average the actions of K stochastic samples per step (0: mean action)")
       ->check(CLI::Range(0, 1000));
-  auto* joint = cmd->add_flag("--joint", a.joint, "run every agent of an episode with the method at once, nobody replayed (a model's or a baseline's; crowdgail's default)");
-  cmd->add_flag("--no-joint", a.no_joint, "model: one learned agent per test trajectory, the others replayed (any model)")
+  auto* joint = cmd->add_flag("--joint", a.joint,
+                              "run every agent of an episode with the method at once, nobody replayed (a model's or a "
+                              "baseline's; crowdgail's default)");
+  cmd->add_flag("--no-joint", a.no_joint,
+                "model: one learned agent per test trajectory, the others replayed (any model)")
       ->excludes(joint);
-  cmd->add_option("--threads", a.threads, "model: rollout threads, or windows in parallel with --protocol (results do not depend on it; default: all cores)")->check(CLI::Range(1, 256));
+  cmd->add_option("--threads", a.threads,
+                  "model: rollout threads, or windows in parallel with --protocol (results do not depend on it; "
+                  "default: all cores)")
+      ->check(CLI::Range(1, 256));
   cmd->add_option("--scene", a.scene, "scene file (goal-conditioned protocol)")->check(CLI::ExistingFile);
   cmd->add_option("--demos", a.demos, "test demonstrations CSV (goal-conditioned protocol)")->check(CLI::ExistingFile);
   cmd->add_option("--json", a.json, "metrics JSON to write");
@@ -282,8 +298,11 @@ void add_eval_command(CLI::App& app) {
                   "ETH/UCY trajectory prediction (obs 8, pred 12): sgan = Social-GAN's frame windows, "
                   "track = Schöller et al.'s per-track windows")
       ->check(CLI::IsMember(prediction_protocols()));
-  cmd->add_option("--dataset", a.dataset, "sgan/track: a scene folder with test/ (eth_ucy/eth) or the folder of all scenes");
-  cmd->add_option("--samples", a.samples, "sgan/track: 1 = deterministic (a model's mean action); K > 1 = best of K noisy CVM samples or K sampled policy rollouts")
+  cmd->add_option("--dataset", a.dataset,
+                  "sgan/track: a scene folder with test/ (eth_ucy/eth) or the folder of all scenes");
+  cmd->add_option("--samples", a.samples,
+                  "sgan/track: 1 = deterministic (a model's mean action); K > 1 = best of K noisy CVM samples or K "
+                  "sampled policy rollouts")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--best-rule", a.best_rule,
                   "sgan/track with --samples K > 1: min_ade = the min-ADE sample's ADE and FDE (sgan's default), "
@@ -297,7 +316,9 @@ void add_eval_command(CLI::App& app) {
       ->check(CLI::Range(0.01, 2.0));
   cmd->add_option("--angle-std", a.angle_std, "sgan/track: degrees, std of the heading noise of the sampled model")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--seed", a.seed, "seed of the sampled CVM (sgan/track) or of the policy's samples (--model with --rollouts, or --samples with --protocol)");
+  cmd->add_option("--seed", a.seed,
+                  "seed of the sampled CVM (sgan/track) or of the policy's samples (--model with --rollouts, or "
+                  "--samples with --protocol)");
   cmd->callback([o] {
     const EvalOptions& a = *o;
     if (a.baseline.empty() && a.model.empty())
@@ -305,8 +326,9 @@ void add_eval_command(CLI::App& app) {
     if (!a.protocol.empty()) {
       const std::string p = "--protocol " + a.protocol;
       if (a.rollouts > 0)
-        throw cg::InputError({"--rollouts"}, "not with " + p + ": it averages actions in goal-conditioned navigation; "
-                                             "here --samples K runs K sampled rollouts (1 = the mean action)");
+        throw cg::InputError({"--rollouts"}, "not with " + p +
+                                                 ": it averages actions in goal-conditioned navigation; "
+                                                 "here --samples K runs K sampled rollouts (1 = the mean action)");
       if (a.joint || a.no_joint)
         throw cg::InputError({a.joint ? "--joint" : "--no-joint"},
                              "not with " + p + ": each scored pedestrian is predicted alone, the others replayed");

@@ -11,11 +11,11 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sim/util/atomic_file.h"
 #include "sim/episode.h"
-#include "sim/util/errors.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 #include "tools/crowdgail/command.h"
 
 namespace {
@@ -56,10 +56,11 @@ void run_expert(const ExpertOptions& o) {
   for (const nlohmann::json* r : {&robot, &humans}) {
     if ((*r)["agents"].get<int>() == 0) continue;
     char buf[256];
-    std::snprintf(buf, sizeof buf, "%-6s success %d (%.4f)  collision %d (%.4f)  timeout %d (%.4f)  mean time to goal %s s\n",
-                  (*r)["role"].get<std::string>().c_str(), (*r)["success"].get<int>(), (*r)["success_rate"].get<double>(),
-                  (*r)["collision"].get<int>(), (*r)["collision_rate"].get<double>(), (*r)["timeout"].get<int>(),
-                  (*r)["timeout_rate"].get<double>(), (*r)["mean_time_to_goal"].dump().c_str());
+    std::snprintf(
+        buf, sizeof buf, "%-6s success %d (%.4f)  collision %d (%.4f)  timeout %d (%.4f)  mean time to goal %s s\n",
+        (*r)["role"].get<std::string>().c_str(), (*r)["success"].get<int>(), (*r)["success_rate"].get<double>(),
+        (*r)["collision"].get<int>(), (*r)["collision_rate"].get<double>(), (*r)["timeout"].get<int>(),
+        (*r)["timeout_rate"].get<double>(), (*r)["mean_time_to_goal"].dump().c_str());
     std::cout << buf;
   }
   if (!o.out.empty()) std::cout << "trajectories: " << o.out << "\n";
@@ -84,7 +85,8 @@ void add_expert_command(CLI::App& app) {
       ->check(CLI::IsMember({"orca", "social_force"}));
   cmd->add_option("--out", o->out, "Trajectory CSV to write (atomically); --out, --json or both");
   cmd->add_option("--json", o->json, "Summary JSON to write (atomically)");
-  cmd->add_option("--threads", o->threads, "Episodes run in parallel; results do not depend on it (default: all cores)");
+  cmd->add_option("--threads", o->threads,
+                  "Episodes run in parallel; results do not depend on it (default: all cores)");
   cmd->add_flag("--no-audit", o->no_audit, "Skip the FCL audit (faster; collisions and comfort not measured)");
   cmd->callback([o] { run_expert(*o); });
 }

@@ -5,9 +5,9 @@
 #include <memory>
 #include <string>
 
-#include "sim/util/errors.h"
 #include "sim/eval/eth_ucy.h"
 #include "sim/trajectory.h"
+#include "sim/util/errors.h"
 #include "tools/crowdgail/command.h"
 
 namespace {
@@ -30,8 +30,8 @@ void run_import(const ImportOptions& a) {
     throw cg::InputError({a.path}, "no pedestrian track with at least 2 annotations; nothing to import");
   cg::write_trajectory_csv(a.out, r.set);
   for (const auto& e : r.episodes)
-    std::cout << "episode " << e.episode << ": " << e.file << " frames " << e.first_frame << ".." << e.last_frame << ", "
-              << e.agents << " pedestrians\n";
+    std::cout << "episode " << e.episode << ": " << e.file << " frames " << e.first_frame << ".." << e.last_frame
+              << ", " << e.agents << " pedestrians\n";
   std::cout << "wrote " << a.out << ": " << r.episodes.size() << " episodes, " << r.set.trajectories.size()
             << " trajectories (dt 0.4 s, radius " << a.radius << " m)\n";
 }
@@ -45,8 +45,7 @@ void add_import_commands(CLI::App& app) {
   eth->add_option("--out", args->out, "trajectory CSV to write")->required();
   eth->add_option("--window", args->window, "s: one episode per time window of this length (default: one per file)")
       ->check(CLI::NonNegativeNumber);
-  eth->add_option("--radius", args->radius, "m: radius given to every pedestrian")
-      ->check(CLI::PositiveNumber);
+  eth->add_option("--radius", args->radius, "m: radius given to every pedestrian")->check(CLI::PositiveNumber);
   eth->callback([args] {
     if (!std::isfinite(args->window) || !std::isfinite(args->radius))
       throw cg::InputError({"--window/--radius"}, "must be finite numbers");

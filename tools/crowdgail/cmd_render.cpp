@@ -17,9 +17,9 @@
 #include "render/image.h"
 #include "render/video.h"
 #include "sim/audit.h"
-#include "sim/util/errors.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
+#include "sim/util/errors.h"
 #include "tools/crowdgail/command.h"
 
 namespace {
@@ -66,7 +66,7 @@ std::string stem(const std::string& path) { return fs::path(path).stem().string(
 /// A trajectory file and the audit of the chosen episode.
 struct Loaded {
   std::string path;
-  cg::TrajectorySet set;   // only the chosen episode
+  cg::TrajectorySet set;  // only the chosen episode
   cg::AuditReport audit;
 };
 
@@ -88,8 +88,7 @@ std::unique_ptr<Loaded> load(const std::string& path, std::optional<int>& episod
     if (t.episode == *episode) l->set.trajectories.push_back(std::move(t));
   const std::span<const cg::Obstacle> obstacles =
       scene ? std::span<const cg::Obstacle>(scene->obstacles) : std::span<const cg::Obstacle>();
-  l->audit = cg::audit_trajectories(l->set, obstacles,
-                                    scene ? scene->comfort_distance : cg::kDefaultComfortDistance);
+  l->audit = cg::audit_trajectories(l->set, obstacles, scene ? scene->comfort_distance : cg::kDefaultComfortDistance);
   return l;
 }
 
@@ -158,8 +157,8 @@ void run_strip(const RenderOptions& a) {
   std::vector<Layer> rows;
   for (std::size_t i = 0; i < a.trajs.size(); ++i) {
     files.push_back(load(a.trajs[i], episode, sp));
-    rows.push_back(layer_of(*files.back(), a.labels.empty() ? (a.trajs.size() > 1 ? stem(a.trajs[i]) : "") : a.labels[i],
-                            false));
+    rows.push_back(
+        layer_of(*files.back(), a.labels.empty() ? (a.trajs.size() > 1 ? stem(a.trajs[i]) : "") : a.labels[i], false));
   }
   if (static_cast<long>(a.frames) * a.cell > 8192 || static_cast<long>(rows.size()) * a.cell > 8192) {
     throw CLI::ValidationError("--cell", "the strip would exceed 8192 pixels a side; use a smaller --cell");
@@ -271,7 +270,9 @@ void add_render_commands(CLI::App& app) {
   panel->callback([args] { run_panel(*args); });
 
   auto* strip = render->add_subcommand("strip", "Figure 6: frames of an episode along time, one row per file");
-  strip->add_option("--traj", args->trajs, "Trajectory CSV (repeat for more rows)")->required()->check(CLI::ExistingFile);
+  strip->add_option("--traj", args->trajs, "Trajectory CSV (repeat for more rows)")
+      ->required()
+      ->check(CLI::ExistingFile);
   strip->add_option("--label", args->labels, "Row label per --traj");
   strip->add_option("--scene", args->scene, "Scene file, for obstacles")->check(CLI::ExistingFile);
   strip->add_option("--episode", args->episode, "Episode id (default: the first in the file)");
@@ -281,7 +282,9 @@ void add_render_commands(CLI::App& app) {
   strip->callback([args] { run_strip(*args); });
 
   auto* chart = render->add_subcommand("chart", "Figures 3/4: bars of mean with std error bars per metric and method");
-  chart->add_option("--csv", args->csv, "CSV with columns method,metric,mean,std")->required()->check(CLI::ExistingFile);
+  chart->add_option("--csv", args->csv, "CSV with columns method,metric,mean,std")
+      ->required()
+      ->check(CLI::ExistingFile);
   chart->add_option("--out", args->out, "Output PNG")->required();
   chart->add_option("--size", args->size, "Figure size (default 420*metrics x 520)")->check(kSizeValidator);
   chart->add_option("--title", args->title, "Title (default: the CSV's file name)");

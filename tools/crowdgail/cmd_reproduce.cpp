@@ -23,10 +23,13 @@ void add_reproduce_command(CLI::App& app) {
       ->check(CLI::Range(1, 256));
   cmd->add_option("--scene", o->scene, "circle-crossing scene (default: scenes/circle_crossing.toml)")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--eth-ucy", o->eth_ucy, std::string("ETH/UCY dataset folder (default: ") + cg::reproduce::kDefaultEthUcyText + " of the repository)")
+  cmd->add_option(
+         "--eth-ucy", o->eth_ucy,
+         std::string("ETH/UCY dataset folder (default: ") + cg::reproduce::kDefaultEthUcyText + " of the repository)")
       ->check(CLI::ExistingDirectory);
   cmd->add_flag("--no-eth-ucy", o->no_eth_ucy, "skip the goal-conditioned ETH/UCY stage");
-  cmd->add_flag("--quiet", [o](std::int64_t) { o->progress = false; }, "no stage or training progress lines");
+  cmd->add_flag(
+      "--quiet", [o](std::int64_t) { o->progress = false; }, "no stage or training progress lines");
   // Hidden: for tests, seconds instead of minutes.
   cmd->add_option("--budget-scale", o->budget_scale)->group("")->check(CLI::PositiveNumber);
   cmd->add_option("--eth-windows", o->eth_windows)->group("")->check(CLI::Range(1, 100000));

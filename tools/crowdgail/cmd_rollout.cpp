@@ -29,12 +29,16 @@ void add_rollout_command(CLI::App& app) {
   cmd->add_option("--scene", a->scene, "scene file")->required();
   cmd->add_option("--demos", a->demos, "test trajectory CSV (starts, goals, replayed others)")->required();
   cmd->add_option("--out", a->out, "rollout trajectory CSV to write")->required();
-  cmd->add_option("--rollouts", a->rollouts, "average the actions of K stochastic samples per step (default: the mean action)")
+  cmd->add_option("--rollouts", a->rollouts,
+                  "average the actions of K stochastic samples per step (default: the mean action)")
       ->check(CLI::Range(0, 1000));
   cmd->add_option("--seed", a->seed, "seed of the stochastic samples");
-  cmd->add_option("--threads", a->threads, "threads (results do not depend on it; default: all cores)")->check(CLI::Range(1, 256));
-  auto* joint = cmd->add_flag("--joint", a->joint, "run every agent of an episode with the policy at once (default for crowdgail)");
-  cmd->add_flag("--no-joint", a->no_joint, "one learned agent per test trajectory, the others replayed (any model)")->excludes(joint);
+  cmd->add_option("--threads", a->threads, "threads (results do not depend on it; default: all cores)")
+      ->check(CLI::Range(1, 256));
+  auto* joint = cmd->add_flag("--joint", a->joint,
+                              "run every agent of an episode with the policy at once (default for crowdgail)");
+  cmd->add_flag("--no-joint", a->no_joint, "one learned agent per test trajectory, the others replayed (any model)")
+      ->excludes(joint);
   cmd->callback([a] {
     const cg::Scene scene = cg::load_scene(a->scene);
     const cg::TrajectorySet demos = cg::read_trajectory_csv(a->demos);

@@ -10,8 +10,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sim/util/errors.h"
 #include "sim/scene.h"
+#include "sim/util/errors.h"
 #include "tools/crowdgail/command.h"
 
 namespace {

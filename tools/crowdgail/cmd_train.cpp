@@ -23,7 +23,8 @@ struct TrainOptions {
 
 void add_train_command(CLI::App& app) {
   auto a = std::make_shared<TrainOptions>();
-  auto* cmd = app.add_subcommand("train", "Train a policy on expert demonstrations (GAIL/PPO/TRPO, MemoryGAIL, CrowdGAIL, BC)");
+  auto* cmd =
+      app.add_subcommand("train", "Train a policy on expert demonstrations (GAIL/PPO/TRPO, MemoryGAIL, CrowdGAIL, BC)");
   cmd->add_option("--algo", a->algo, "gail-trpo | gail-ppo | gail-ppo-padding | memorygail | crowdgail | bc")
       ->required()
       ->check(CLI::IsMember(cg::learn::algo_names()));
@@ -33,7 +34,8 @@ void add_train_command(CLI::App& app) {
   cmd->add_option("--steps", a->steps, "environment (agent-)steps in all (default: the config's)")
       ->check(CLI::Range(0L, 1000000000000L));
   auto* seed = cmd->add_option("--seed", a->seed, "random seed (default 1)");
-  cmd->add_option("--threads", a->threads, "rollout threads (results do not depend on it; default: all cores)")->check(CLI::Range(1, 256));
+  cmd->add_option("--threads", a->threads, "rollout threads (results do not depend on it; default: all cores)")
+      ->check(CLI::Range(1, 256));
   cmd->add_option("--config", a->config, "TOML file of hyper-parameters over the algorithm's defaults");
   cmd->add_flag("--resume", a->resume, "continue the run saved in --out");
   cmd->add_flag("--quiet", a->quiet, "no progress line");
@@ -52,8 +54,10 @@ void add_train_command(CLI::App& app) {
     // command with --resume" still works, from the start.
     std::error_code ec;
     if (r.resume && !std::filesystem::is_regular_file(std::filesystem::path(a->out) / "state.ckpt", ec)) {
-      std::fprintf(stderr, "crowdgail train --resume: %s has no checkpoint yet (the run stopped before its first); "
-                           "training from the start\n", a->out.c_str());
+      std::fprintf(stderr,
+                   "crowdgail train --resume: %s has no checkpoint yet (the run stopped before its first); "
+                   "training from the start\n",
+                   a->out.c_str());
       r.resume = false;
     }
     r.steps_override = a->steps;

@@ -13,8 +13,8 @@ namespace cg::reproduce {
 
 /// plan.json: what a rerun must match to continue the folder.
 struct Plan {
-  std::string mode;          ///< "quick" or "full".
-  double budget_scale = 1;   ///< > 0, finite.
+  std::string mode;         ///< "quick" or "full".
+  double budget_scale = 1;  ///< > 0, finite.
 };
 
 /// Parses plan.json's text; throws InputError naming `path` unless it is a JSON object with

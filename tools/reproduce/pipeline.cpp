@@ -66,8 +66,7 @@ bool run(const Options& options) {
     throw InputError({"--budget-scale"}, "must be a finite number > 0");
   if (options.threads < 1) throw InputError({"--threads"}, "must be at least 1");
   if (options.seeds < 0) throw InputError({"--seeds"}, "must be at least 1");
-  const std::string scene_src =
-      options.scene.empty() ? find_scene_file("circle_crossing.toml") : options.scene;
+  const std::string scene_src = options.scene.empty() ? find_scene_file("circle_crossing.toml") : options.scene;
   if (scene_src.empty())
     throw InputError({"--scene"}, "scenes/circle_crossing.toml not found in the current folder or next to the "
                                   "program; give --scene FILE");

@@ -48,20 +48,21 @@ std::string label_of_baseline(const std::string& name) {
   return name;
 }
 
-const std::vector<std::string> kTable1Keys = {"gail-trpo", "gail-ppo",      "gail-ppo-padding",  "memorygail", "crowdgail",
-                                              "bc",        "straight_line", "constant_velocity", "orca",       "social_force"};
+const std::vector<std::string> kTable1Keys = {"gail-trpo", "gail-ppo",    "gail-ppo-padding", "memorygail",
+                                              "crowdgail", "bc",          "straight_line",    "constant_velocity",
+                                              "orca",      "social_force"};
 const std::vector<std::string> kFigure3Keys = {"gail-trpo",         "gail-ppo", "straight_line",
                                                "constant_velocity", "orca",     "social_force"};
 const std::vector<std::string> kFigure4Keys = {"memorygail", "gail-ppo-padding", "gail-ppo"};
 const std::vector<std::string> kSocialKeys = {"crowdgail", "memorygail_joint", "straight_line_joint"};
 const std::vector<std::string> kSocialLabels = {"CrowdGAIL (with neighbours)", "MemoryGAIL --joint (without)",
                                                 "Straight line --joint (same condition)"};
-const std::vector<std::string> kSocialMetrics = {"collision_rate", "comfort_violation_step_rate", "min_separation",
-                                                 "closest_approach", "ade", "success_rate"};
-const std::vector<std::string> kEthKeys = {"straight_line", "constant_velocity", "orca", "social_force", "memorygail",
-                                           "crowdgail"};
-const std::vector<std::string> kEthMetrics = {"ade", "fde", "success_rate", "collision_rate",
-                                              "comfort_violation_step_rate", "path_length_ratio"};
+const std::vector<std::string> kSocialMetrics = {
+    "collision_rate", "comfort_violation_step_rate", "min_separation", "closest_approach", "ade", "success_rate"};
+const std::vector<std::string> kEthKeys = {"straight_line", "constant_velocity", "orca",
+                                           "social_force",  "memorygail",        "crowdgail"};
+const std::vector<std::string> kEthMetrics = {
+    "ade", "fde", "success_rate", "collision_rate", "comfort_violation_step_rate", "path_length_ratio"};
 
 const char* const kDefaultEthUcyText = "assets/eth_ucy";
 

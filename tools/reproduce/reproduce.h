@@ -11,18 +11,18 @@
 namespace cg::reproduce {
 
 struct Options {
-  std::string out;            ///< output folder (created).
-  bool quick = false;         ///< the <= 10 minute budget (1 training seed).
-  int seeds = 0;              ///< training seeds 1..K; 0 = 3 (full) or 1 (quick).
-  int threads = 1;            ///< rollout threads; results do not depend on it.
-  std::string scene;          ///< circle-crossing scene; empty = find scenes/circle_crossing.toml.
-  std::string eth_ucy;        ///< ETH/UCY dataset folder; empty = the repository's assets/eth_ucy.
-  bool no_eth_ucy = false;    ///< skip the ETH/UCY stage.
+  std::string out;          ///< output folder (created).
+  bool quick = false;       ///< the <= 10 minute budget (1 training seed).
+  int seeds = 0;            ///< training seeds 1..K; 0 = 3 (full) or 1 (quick).
+  int threads = 1;          ///< rollout threads; results do not depend on it.
+  std::string scene;        ///< circle-crossing scene; empty = find scenes/circle_crossing.toml.
+  std::string eth_ucy;      ///< ETH/UCY dataset folder; empty = the repository's assets/eth_ucy.
+  bool no_eth_ucy = false;  ///< skip the ETH/UCY stage.
   /// Hidden (tests): multiplies every training budget (env steps and BC epochs), > 0.
   double budget_scale = 1.0;
   /// Hidden (tests): ETH/UCY windows (episodes) evaluated; 0 = the mode's default.
   int eth_windows = 0;
-  bool progress = true;       ///< stage lines and training progress on stderr.
+  bool progress = true;  ///< stage lines and training progress on stderr.
 };
 
 /// The `crowdgail reproduce` command that gives these options (the report's "command").

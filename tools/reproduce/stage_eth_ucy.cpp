@@ -82,9 +82,9 @@ std::string command(const ImportRequest& r) {
 void eth_ucy(Run& run) {
   const std::string dataset = find_eth_ucy(run);
   if (dataset.empty()) {
-    run.notes.push_back(run.opt.no_eth_ucy ? "ETH/UCY: skipped (--no-eth-ucy)."
-                                           : std::string("ETH/UCY: dataset not found (") + kDefaultEthUcyText +
-                                                 "); stage skipped.");
+    run.notes.push_back(run.opt.no_eth_ucy
+                            ? "ETH/UCY: skipped (--no-eth-ucy)."
+                            : std::string("ETH/UCY: dataset not found (") + kDefaultEthUcyText + "); stage skipped.");
     return;
   }
   const std::string scene_src = find_scene_file("eth_ucy_open.toml");
@@ -108,14 +108,10 @@ void eth_ucy(Run& run) {
   if (!test) return;
   int late = 0;
   for (const auto& t : test->trajectories) late += !t.points.empty() && t.points.front().step > 0;
-  run.eth_info = {{"dataset", dataset},
-                  {"test_scene", kEthTestScene},
-                  {"window_s", kEthWindow},
-                  {"radius_m", kEthRadius},
-                  {"episodes", test->episodes().size()},
-                  {"trajectories", test->trajectories.size()},
-                  {"entering_late", late},
-                  {"scene", run.rel(scene_path)}};
+  run.eth_info = {
+      {"dataset", dataset},     {"test_scene", kEthTestScene},         {"window_s", kEthWindow},
+      {"radius_m", kEthRadius}, {"episodes", test->episodes().size()}, {"trajectories", test->trajectories.size()},
+      {"entering_late", late},  {"scene", run.rel(scene_path)}};
   EvalRequest on_eth;
   on_eth.scene_path = scene_path;
   on_eth.scene = &scene;

@@ -112,7 +112,10 @@ void strip(Run& run, CanvasCache& canvas, const StripRequest& r, const std::stri
   run.commands.push_back(command(r));
   const std::string png = run.rel(r.out);
   stage(
-      run, "figure " + png, [&] { return png_ok(r.out, {r.trajs.begin(), r.trajs.end()}); },
+      run, "figure " + png,
+      [&] {
+        return png_ok(r.out, {r.trajs.begin(), r.trajs.end()});
+      },
       [&] {
         const Layers rows = load_layers(r.trajs, r.labels, r.episode, run.scene, false);
         render::Image img;
@@ -151,14 +154,17 @@ void figures(Run& run, FigureList& made) {
   const std::string seed = "seed_" + std::to_string(run.training_seeds.front());
   const int episode = kTestFirstSeed;
   CanvasCache canvas;
+  chart(
+      run, canvas,
+      {run.path("figure3.csv"), run.path("figure3.png"), "Figure 3: ADE / FDE (m), GAIL-TRPO vs GAIL-PPO vs baselines"},
+      made);
   chart(run, canvas,
-        {run.path("figure3.csv"), run.path("figure3.png"), "Figure 3: ADE / FDE (m), GAIL-TRPO vs GAIL-PPO vs baselines"},
+        {run.path("figure4.csv"), run.path("figure4.png"),
+         "Figure 4: ablation, MemoryGAIL vs GAIL-PPO-Padding vs GAIL-PPO"},
         made);
   chart(run, canvas,
-        {run.path("figure4.csv"), run.path("figure4.png"), "Figure 4: ablation, MemoryGAIL vs GAIL-PPO-Padding vs GAIL-PPO"},
+        {run.path("social.csv"), run.path("social.png"), "Social awareness: CrowdGAIL with vs without neighbours"},
         made);
-  chart(run, canvas,
-        {run.path("social.csv"), run.path("social.png"), "Social awareness: CrowdGAIL with vs without neighbours"}, made);
 
   // Figure 5: the expert against each learned method on the first test episode.
   PanelRequest f5;

@@ -33,7 +33,8 @@ std::string load_average() {
 
 std::string budgets_md(const Run& run) {
   std::ostringstream o;
-  o << "| model | env steps (budget) | BC epochs | iterations | env steps (done) | wall time | last training success |\n"
+  o << "| model | env steps (budget) | BC epochs | iterations | env steps (done) | wall time | last training success "
+       "|\n"
        "|---|---:|---:|---:|---:|---:|---:|\n";
   for (const auto& j : run.training) {
     char buf[64];
@@ -54,11 +55,11 @@ std::string timings_md(const Run& run) {
     const double t = run.timings.seconds(s);
     if (std::isfinite(t)) total += t;
     o << "| " << s << " | " << (std::isfinite(t) ? secs(t) : "—") << " | " << run.timings.status(s) << " |\n";
-    const std::string kind = s.rfind("train", 0) == 0      ? "training"
-                             : s.rfind("eval", 0) == 0     ? "evaluation"
-                             : s.rfind("eth_ucy", 0) == 0  ? "ETH/UCY"
-                             : s.rfind("figure", 0) == 0   ? "figures"
-                                                           : "demonstrations";
+    const std::string kind = s.rfind("train", 0) == 0     ? "training"
+                             : s.rfind("eval", 0) == 0    ? "evaluation"
+                             : s.rfind("eth_ucy", 0) == 0 ? "ETH/UCY"
+                             : s.rfind("figure", 0) == 0  ? "figures"
+                                                          : "demonstrations";
     if (std::isfinite(t)) by_kind[kind] += t;
   }
   o << "| **all stages** | **" << secs(total) << "** | |\n\n";
@@ -85,7 +86,8 @@ void write_report(Run& run, const Tables& t, const FigureList& figs) {
   o << "- training seeds: ";
   for (std::size_t i = 0; i < run.training_seeds.size(); ++i) o << (i ? ", " : "") << run.training_seeds[i];
   o << "; evaluation: " << kEvalRollouts << " stochastic samples averaged per step (the paper's protocol), sample seed "
-    << kEvalSeed << "; CrowdGAIL and MemoryGAIL --joint run every agent learned, the others one learned agent among "
+    << kEvalSeed
+    << "; CrowdGAIL and MemoryGAIL --joint run every agent learned, the others one learned agent among "
        "replayed neighbours\n";
   for (const auto& n : run.notes) o << "- note: " << n << "\n";
   o << "\nStatistics: `mean ± std across test cases (± std across training seeds)`, population standard deviations; "
@@ -101,12 +103,13 @@ void write_report(Run& run, const Tables& t, const FigureList& figs) {
     o << "Test recording `" << run.eth_info.value("test_scene", std::string()) << "` (leave-one-scene-out test split), "
       << run.eth_info.value("episodes", 0) << " windows of " << run.eth_info.value("window_s", 0.0) << " s, "
       << run.eth_info.value("trajectories", 0) << " pedestrians (" << run.eth_info.value("entering_late", 0)
-      << " enter after their window's first frame), radius " << run.eth_info.value("radius_m", 0.0)
-      << " m, scene `" << run.eth_info.value("scene", std::string())
+      << " enter after their window's first frame), radius " << run.eth_info.value("radius_m", 0.0) << " m, scene `"
+      << run.eth_info.value("scene", std::string())
       << "`. Each pedestrian starts at its first position with its last as goal among the others replayed; ADE/FDE "
          "are against the real track. The learned models are zero-shot: trained on circle crossing (0.25 s), run "
          "at 0.4 s among real people.\n\n"
-      << t.eth_md << "\n" << t.eth_metrics_md;
+      << t.eth_md << "\n"
+      << t.eth_metrics_md;
   }
   if (!figs.empty()) {
     o << "\n## Figures\n\n";

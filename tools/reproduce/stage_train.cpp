@@ -32,8 +32,7 @@ learn::TrainRequest train_request(const Run& run, const Variant& v, int seed) {
   // --budget-scale scales the env-step budget and the BC epochs (at least 1 when any).
   if (r.config.bc_epochs > 0)
     r.config.bc_epochs = std::max(1, static_cast<int>(std::lround(r.config.bc_epochs * run.opt.budget_scale)));
-  r.steps_override =
-      static_cast<long>(std::llround(static_cast<double>(r.config.total_steps) * run.opt.budget_scale));
+  r.steps_override = static_cast<long>(std::llround(static_cast<double>(r.config.total_steps) * run.opt.budget_scale));
   r.scene_path = run.scene_path;
   r.demos_path = run.train_csv;
   r.out_dir = model_dir(run, v.algo, seed);

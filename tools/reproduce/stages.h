@@ -85,8 +85,8 @@ void evaluate_all(Run& run);
 
 /// `crowdgail import eth-ucy`: the recording folder as a trajectory CSV.
 struct ImportRequest {
-  std::string source;  ///< ETH/UCY folder of .txt files.
-  std::string out;     ///< trajectory CSV.
+  std::string source;          ///< ETH/UCY folder of .txt files.
+  std::string out;             ///< trajectory CSV.
   double window = kEthWindow;  ///< s
   double radius = kEthRadius;  ///< m
 };
@@ -119,7 +119,7 @@ struct PanelRequest {
 /// `crowdgail render strip`: frames of an episode along time, one row per file.
 struct StripRequest {
   std::string scene_path;
-  std::vector<std::string> trajs, labels;  ///< one label per trajectory file.
+  std::vector<std::string> trajs, labels;   ///< one label per trajectory file.
   int episode = 0, frames = 5, cell = 320;  ///< cell: px per frame.
   std::string out;
 };

@@ -5,9 +5,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <iterator>
 #include <limits>
 #include <sstream>
-#include <iterator>
 #include <stdexcept>
 
 #include "sim/util/csv.h"
@@ -149,8 +149,8 @@ std::optional<std::vector<TrajectoryMetrics>> parse_items_csv(std::string_view t
       ok = ok && parse_double(f[3].text, t.ade) && parse_double(f[4].text, t.fde) && parse_double(f[5].text, t.mse) &&
            parse_double(f[6].text, t.path_length_ratio) && parse_double(f[7].text, t.time_to_goal) &&
            parse_double(f[8].text, t.expert_time_to_goal) && parse_int(f[9].text, t.separation.steps) &&
-           parse_int(f[10].text, t.separation.violation_steps) &&
-           parse_int(f[11].text, t.separation.collision_steps) && parse_double(f[12].text, t.separation.min_separation);
+           parse_int(f[10].text, t.separation.violation_steps) && parse_int(f[11].text, t.separation.collision_steps) &&
+           parse_double(f[12].text, t.separation.min_separation);
       if (!ok) return std::nullopt;
       items.push_back(t);
     }
@@ -168,8 +168,7 @@ std::string chart_csv(const std::vector<const MethodRuns*>& methods, const std::
     for (const MethodRuns* m : methods) {
       const Stat s = metric_stat(*m, metric);
       o << m->label << ',' << metric << ',' << num(s.mean) << ',' << num(extremal(metric) ? s.std_seeds : s.std_cases)
-        << ',' << num(s.std_seeds) << ','
-        << s.cases << ',' << s.seeds << "\n";
+        << ',' << num(s.std_seeds) << ',' << s.cases << ',' << s.seeds << "\n";
     }
   return o.str();
 }
