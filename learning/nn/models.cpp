@@ -122,6 +122,17 @@ Description ActorCritic<S>::describe() const {
   return d;
 }
 
+/// out = cat(state, h): (state_dim + H) x batch, the heads' input (state part, then the
+/// LSTM's last hidden state h: H x batch).
+namespace {
+template <class S, class StateBlock>
+void stack_state_and_memory(const StateBlock& state, const Mat<S>& h, Mat<S>& out) {
+  out.resize(state.rows() + h.rows(), state.cols());
+  out.topRows(state.rows()) = state;
+  out.bottomRows(h.rows()) = h;
+}
+}  // namespace
+
 template <class S>
 const Mat<S>& ActorCritic<S>::features(const MatRef<S>& obs) {
   assert(obs.rows() == def_.obs.rows());
@@ -130,10 +141,7 @@ const Mat<S>& ActorCritic<S>::features(const MatRef<S>& obs) {
     feat_ = obs;
     return feat_;
   }
-  const Mat<S>& h = lstm_.forward(obs.bottomRows(obs.rows() - sd));
-  feat_.resize(sd + H, obs.cols());
-  feat_.topRows(sd) = obs.topRows(sd);
-  feat_.bottomRows(H) = h;
+  stack_state_and_memory(obs.topRows(sd), lstm_.forward(obs.bottomRows(obs.rows() - sd)), feat_);
   return feat_;
 }
 
@@ -142,11 +150,8 @@ const Mat<S>& ActorCritic<S>::features(const MatRef<S>& obs) {
 template <class S>
 const Mat<S>& ActorCritic<S>::value_features(const MatRef<S>& obs) {
   if (!own_critic_lstm()) return feat_;
-  const Index H = def_.lstm_hidden, sd = def_.obs.state_dim;
-  const Mat<S>& h = critic_lstm_.forward(obs.bottomRows(obs.rows() - sd));
-  vfeat_.resize(sd + H, obs.cols());
-  vfeat_.topRows(sd) = obs.topRows(sd);
-  vfeat_.bottomRows(H) = h;
+  const Index sd = def_.obs.state_dim;
+  stack_state_and_memory(obs.topRows(sd), critic_lstm_.forward(obs.bottomRows(obs.rows() - sd)), vfeat_);
   return vfeat_;
 }
 
