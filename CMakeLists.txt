@@ -46,6 +46,20 @@ pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng16)         # libpng-dev
 pkg_check_modules(FREETYPE REQUIRED IMPORTED_TARGET freetype2)   # libfreetype-dev
 pkg_check_modules(AV REQUIRED IMPORTED_TARGET libavcodec libavformat libavutil libswscale) # FFmpeg
 
+# The Python module (tools/python/, docs/python.md): on when pybind11-dev and Debian's python3-dev
+# are found; not in sanitizer or fuzz builds (an instrumented extension needs an instrumented
+# interpreter).
+if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python_EXECUTABLE /usr/bin/python3)  # Debian's, which has python3-numpy (not a pyenv shim)
+endif()
+find_package(Python 3 QUIET COMPONENTS Interpreter Development.Module)
+find_package(pybind11 2.10 CONFIG QUIET)  # pybind11-dev
+set(_cg_python_default OFF)
+if(Python_FOUND AND pybind11_FOUND AND NOT CROWDGAIL_SANITIZE AND NOT CROWDGAIL_FUZZ)
+  set(_cg_python_default ON)
+endif()
+option(CROWDGAIL_PYTHON "build the Python module into build/python (pybind11)" ${_cg_python_default})
+
 set(CROWDGAIL_SCENES_DIR "${CMAKE_SOURCE_DIR}/scenes")
 set(CROWDGAIL_ASSETS_DIR "${CMAKE_SOURCE_DIR}/assets")
 

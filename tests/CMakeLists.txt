@@ -29,3 +29,12 @@ add_test(NAME eth_ucy_checksums
 
 # The fuzz corpora and regression inputs, replayed through the fuzz targets' bodies.
 target_link_libraries(test_fuzz_replay PRIVATE crowdgail_fuzz_targets)
+
+# The Python module's pytest suite (tools/python/tests/, and docs/python.md's examples).
+if(TARGET crowdgail_python)
+  add_test(NAME python
+           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/tools/python/tests
+           WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+  set_tests_properties(python PROPERTIES ENVIRONMENT
+    "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;CROWDGAIL_BIN=${CMAKE_BINARY_DIR}/crowdgail;CROWDGAIL_ROOT=${CMAKE_SOURCE_DIR}")
+endif()

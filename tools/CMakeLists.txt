@@ -10,3 +10,8 @@ add_executable(crowdgail ${CLI_SOURCES})
 target_include_directories(crowdgail PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(crowdgail PRIVATE crowdgail_reproduce crowdgail_learning crowdgail_render crowdgail_sim CLI11::CLI11)
 set_target_properties(crowdgail PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+# The Python module crowdgail (tools/python/, docs/python.md), into build/python/.
+if(CROWDGAIL_PYTHON)
+  add_subdirectory(python)
+endif()
