@@ -48,6 +48,7 @@ class PyPolicy {
     const int dim = policy_.spec().dim();
     bool single = false;
     Eigen::MatrixXf raw = read_observations(obs, dim, single);
+    if (raw.cols() == 0) return py::array_t<float>(std::vector<py::ssize_t>{0, 2});
     policy_.normalize(raw, normed_);
     auto& net = policy_.net();
     Eigen::MatrixXf act = net.mean(normed_);
