@@ -137,6 +137,8 @@ class PyEnv {
     next_seed_ = env_.seed() + 1;  // the next episode, as `expert --episodes N --seed S` runs them
     py::dict info;
     info["episode"] = env_.seed();
+    info["collisions"] = events_list(env_.audit().collisions);  // the audit of step 0, the start
+    info["comfort"] = events_list(env_.audit().comfort_violations);
     return py::make_tuple(observation(), info);
   }
 
