@@ -7,8 +7,9 @@ Cases (scenes/crowdnav_circle_crossing.toml: CrowdNav's robot + 5 humans, 6 agen
   env_step_6    Env.step from a Python loop, the robot driven straight at its goal, CrowdNav's
                 observation and reward, audit on; resets included (CrowdNav's gym env: 6,728
                 steps/s on this machine kind, issue 17).
-  vec_env_64    VecEnv with 64 environments on 2 threads, everyone driven by the scene's ORCA
-                (controlled=()), auto-reset; agent-steps = 6 per environment step.
+  vec_env_64    VecEnv with 64 environments on 2 threads (and on 1, for the scaling), everyone
+                driven by the scene's ORCA (controlled=()), auto-reset, audit on and off;
+                agent-steps = 6 per environment step.
 The machine is shared: each line carries the 1-minute load average and both the wall-clock
 rate and the rate per CPU-second of this process (for the 2-thread case, x2 is what two idle
 cores would give). Compare ratios measured in one run, never absolute numbers across runs.
@@ -77,6 +78,7 @@ def main():
     for _ in range(args.repeat):
         env_step(int(200000 * scale))
         vec_env(int(2000 * scale))
+        vec_env(int(2000 * scale), threads=1)
         vec_env(int(2000 * scale), audit=False)
 
 

@@ -1,6 +1,7 @@
 #pragma once
 // Point-to-obstacle distances used to validate scene placements (explicit agents at parse
-// time, generated agents at resolve time). Obstacles are vertex lists (sim/scene.h):
+// time, generated agents at resolve time), and CrowdNav's point-to-segment distance of its
+// end test (World) and discomfort reward (the Python module). Obstacles are vertex lists (sim/scene.h):
 // a segment has 2 points, boxes and polygons are convex and counter-clockwise.
 #include <algorithm>
 #include <cmath>
@@ -17,6 +18,16 @@ inline double point_segment_distance(Vec2 p, Vec2 a, Vec2 b) {
   const double len2 = norm_sq(ab);
   const double t = len2 > 0.0 ? std::clamp(dot(p - a, ab) / len2, 0.0, 1.0) : 0.0;
   return norm(p - (a + ab * t));
+}
+
+/// CrowdNav's point_to_segment_dist (crowd_sim/envs/utils/utils.py), the same arithmetic:
+/// distance (m) from (x3, y3) to the segment (x1, y1)-(x2, y2).
+inline double point_to_segment_dist(double x1, double y1, double x2, double y2, double x3, double y3) {
+  const double px = x2 - x1, py = y2 - y1;
+  if (px == 0.0 && py == 0.0) return std::sqrt((x3 - x1) * (x3 - x1) + (y3 - y1) * (y3 - y1));
+  const double u = std::clamp(((x3 - x1) * px + (y3 - y1) * py) / (px * px + py * py), 0.0, 1.0);
+  const double x = x1 + u * px, y = y1 + u * py;
+  return std::sqrt((x - x3) * (x - x3) + (y - y3) * (y - y3));
 }
 
 /// Signed distance (m) from p to the obstacle's surface: positive outside, negative

@@ -119,16 +119,6 @@ struct FixtureQuery : b2QueryCallback {
     return true;
   }
 };
-/// CrowdNav's point_to_segment_dist (crowd_sim/envs/utils/utils.py), the same arithmetic:
-/// distance (m) from (x3, y3) to the segment (x1, y1)-(x2, y2).
-double point_to_segment_dist(double x1, double y1, double x2, double y2, double x3, double y3) {
-  const double px = x2 - x1, py = y2 - y1;
-  if (px == 0.0 && py == 0.0) return std::sqrt((x3 - x1) * (x3 - x1) + (y3 - y1) * (y3 - y1));
-  const double u = std::clamp(((x3 - x1) * px + (y3 - y1) * py) / (px * px + py * py), 0.0, 1.0);
-  const double x = x1 + u * px, y = y1 + u * py;
-  return std::sqrt((x - x3) * (x - x3) + (y - y3) * (y - y3));
-}
-
 /// CrowdSim.step's end test for robot `r`, before the move: `command` (m/s) is what every
 /// agent will move at during this step, `states` their state now, `time` (s) now.
 CrowdNavEnd crowdnav_robot_end(const std::vector<AgentDef>& agents, const std::vector<AgentState>& states,

@@ -6,8 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
-
 namespace cg::python {
+using namespace pybind11::literals;
 namespace {
 
 std::string shape_str(const py::array& a) {
@@ -117,18 +117,10 @@ py::array_t<int> agent_ids(const World& world) {
 py::list agents_list(const World& world) {
   py::list l;
   for (const AgentDef& a : world.agents()) {
-    py::dict d;
-    d["id"] = a.id;
-    d["role"] = a.role;
-    d["start"] = py::make_tuple(a.start.x, a.start.y);
-    d["goal"] = py::make_tuple(a.goal.x, a.goal.y);
-    d["radius"] = a.radius;
-    d["v_pref"] = a.v_pref;
-    d["controller"] = a.controller;
-    d["visible"] = a.visible;
-    d["comfort_distance"] = a.comfort_distance;
-    d["group"] = a.group;
-    l.append(d);
+    l.append(py::dict("id"_a = a.id, "role"_a = a.role, "start"_a = py::make_tuple(a.start.x, a.start.y),
+                      "goal"_a = py::make_tuple(a.goal.x, a.goal.y), "radius"_a = a.radius, "v_pref"_a = a.v_pref,
+                      "controller"_a = a.controller, "visible"_a = a.visible, "comfort_distance"_a = a.comfort_distance,
+                      "group"_a = a.group));
   }
   return l;
 }
@@ -240,18 +232,8 @@ py::dict trajectory_columns(const TrajectorySet& set) {
       radius.mutable_data()[r] = tr.radius;
       ++r;
     }
-  py::dict d;
-  d["episode"] = episode;
-  d["agent"] = agent;
-  d["step"] = step;
-  d["t"] = t;
-  d["x"] = x;
-  d["y"] = y;
-  d["vx"] = vx;
-  d["vy"] = vy;
-  d["goal_x"] = gx;
-  d["goal_y"] = gy;
-  d["radius"] = radius;
+  py::dict d("episode"_a = episode, "agent"_a = agent, "step"_a = step, "t"_a = t, "x"_a = x, "y"_a = y, "vx"_a = vx,
+             "vy"_a = vy, "goal_x"_a = gx, "goal_y"_a = gy, "radius"_a = radius);
   if (set.has_group) d["group"] = group;
   return d;
 }

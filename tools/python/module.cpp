@@ -30,6 +30,7 @@
 #include "tools/python/vec_env.h"
 
 namespace py = pybind11;
+using namespace py::literals;
 using namespace cg;
 using namespace cg::python;
 
@@ -117,16 +118,18 @@ EnvConfig make_config(const py::object& observation, std::vector<int> controlled
 
 std::uint64_t checked_seed(std::int64_t seed) {
   if (seed < 0 || seed > std::numeric_limits<int>::max())
-    throw std::invalid_argument("seed " + std::to_string(seed) + " is not allowed; seeds (episode ids) lie in 0..2147483647");
+    throw std::invalid_argument("seed " + std::to_string(seed) +
+                                " is not allowed; seeds (episode ids) lie in 0..2147483647");
   return static_cast<std::uint64_t>(seed);
 }
 
 /// One environment: Gymnasium's Env API over a StepEnv.
 class PyEnv {
  public:
-  PyEnv(const std::filesystem::path& scene_path, std::int64_t seed, std::vector<int> controlled, const py::object& observation,
-        bool audit, std::optional<double> comfort, const std::string& expert)
-      : env_(load_shared_scene(scene_path.string()), make_config(observation, std::move(controlled), audit, comfort, expert)),
+  PyEnv(const std::filesystem::path& scene_path, std::int64_t seed, std::vector<int> controlled,
+        const py::object& observation, bool audit, std::optional<double> comfort, const std::string& expert)
+      : env_(load_shared_scene(scene_path.string()),
+             make_config(observation, std::move(controlled), audit, comfort, expert)),
         next_seed_(checked_seed(seed)) {
     env_.reset(next_seed_);  // fixes the observation shape; reset() then runs episode `seed` afresh
   }
@@ -148,13 +151,9 @@ class PyEnv {
     env_.step(actions_, out_);
     double reward = 0.0;
     for (double r : out_.rewards) reward += r;
-    py::dict info;
-    info["rewards"] = to_array(out_.rewards);
-    info["agent_done"] = to_bool_array(out_.agent_done);
-    info["collisions"] = events_list(out_.collisions);
-    info["comfort"] = events_list(out_.comfort);
-    info["contacts"] = contacts_list(out_.contacts);
-    info["episode"] = env_.seed();
+    py::dict info("rewards"_a = to_array(out_.rewards), "agent_done"_a = to_bool_array(out_.agent_done),
+                  "collisions"_a = events_list(out_.collisions), "comfort"_a = events_list(out_.comfort),
+                  "contacts"_a = contacts_list(out_.contacts), "episode"_a = env_.seed());
     return py::make_tuple(observation(), reward, out_.terminated, out_.truncated, info);
   }
 
@@ -178,10 +177,12 @@ class PyEnv {
 /// Many environments stepped in C++ threads (the GIL released), Gymnasium's vector API.
 class PyVecEnv {
  public:
-  PyVecEnv(const std::filesystem::path& scene_path, int num_envs, std::int64_t seed, int threads, std::vector<int> controlled,
-           const py::object& observation, bool audit, std::optional<double> comfort, const std::string& expert)
-      : env_(load_shared_scene(scene_path.string()), make_config(observation, std::move(controlled), audit, comfort, expert),
-             num_envs, checked_seed(seed), threads),
+  PyVecEnv(const std::filesystem::path& scene_path, int num_envs, std::int64_t seed, int threads,
+           std::vector<int> controlled, const py::object& observation, bool audit, std::optional<double> comfort,
+           const std::string& expert)
+      : env_(load_shared_scene(scene_path.string()),
+             make_config(observation, std::move(controlled), audit, comfort, expert), num_envs, checked_seed(seed),
+             threads),
         seed_(checked_seed(seed)) {}
 
   py::tuple reset(std::optional<std::int64_t> seed) {
@@ -222,13 +223,8 @@ class PyVecEnv {
       reward.mutable_data()[e] = r;
       ended.mutable_data()[e] = b.terminated[e] || b.truncated[e];
     }
-    py::dict info;
-    info["rewards"] = rewards;
-    info["episode"] = episode;
-    info["collisions"] = collisions;
-    info["comfort"] = comfort;
-    info["final_observation"] = final_obs;
-    info["_final_observation"] = ended;
+    py::dict info("rewards"_a = rewards, "episode"_a = episode, "collisions"_a = collisions, "comfort"_a = comfort,
+                  "final_observation"_a = final_obs, "_final_observation"_a = ended);
     return py::make_tuple(obs, reward, terminated, truncated, info);
   }
 
@@ -246,17 +242,9 @@ class PyVecEnv {
 };
 
 py::dict spec_dict(const learn::ObsSpec& s) {
-  py::dict d;
-  d["stage"] = s.stage;
-  d["window"] = s.window;
-  d["neighbours"] = s.neighbours;
-  d["goal_relative"] = s.goal_relative;
-  d["recurrent"] = s.recurrent;
-  d["time"] = s.time;
-  d["goal_frame"] = s.goal_frame;
-  d["neighbour_velocity"] = s.neighbour_velocity;
-  d["dim"] = s.dim();
-  return d;
+  return py::dict("stage"_a = s.stage, "window"_a = s.window, "neighbours"_a = s.neighbours,
+                  "goal_relative"_a = s.goal_relative, "recurrent"_a = s.recurrent, "time"_a = s.time,
+                  "goal_frame"_a = s.goal_frame, "neighbour_velocity"_a = s.neighbour_velocity, "dim"_a = s.dim());
 }
 
 }  // namespace
@@ -278,39 +266,45 @@ PYBIND11_MODULE(_core, m) {
       if (dynamic_cast<const std::invalid_argument*>(&e) || dynamic_cast<const std::domain_error*>(&e) ||
           dynamic_cast<const std::length_error*>(&e))
         PyErr_SetString(PyExc_ValueError, e.what());
-      else if (dynamic_cast<const std::out_of_range*>(&e))
-        PyErr_SetString(PyExc_IndexError, e.what());
-      else
-        PyErr_SetString(PyExc_RuntimeError, e.what());
+      else if (dynamic_cast<const std::out_of_range*>(&e)) PyErr_SetString(PyExc_IndexError, e.what());
+      else PyErr_SetString(PyExc_RuntimeError, e.what());
     }
   });
 
   py::class_<PyEnv>(m, "Env", py::dynamic_attr())
-      .def(py::init<const std::filesystem::path&, std::int64_t, std::vector<int>, const py::object&, bool, std::optional<double>,
-                    const std::string&>(),
+      .def(py::init<const std::filesystem::path&, std::int64_t, std::vector<int>, const py::object&, bool,
+                    std::optional<double>, const std::string&>(),
            py::arg("scene_path"), py::kw_only(), py::arg("seed") = 0, py::arg("controlled") = std::vector<int>{0},
            py::arg("observation") = "memorygail", py::arg("audit") = true, py::arg("comfort") = py::none(),
            py::arg("expert") = "")
       .def("reset", &PyEnv::reset, py::kw_only(), py::arg("seed") = py::none())
       .def("step", &PyEnv::step, py::arg("action"))
-      .def("positions", [](const PyEnv& e) { return positions_array(e.env().world(), false); },
-           "(n, 2) float64: every agent's position (m)")
-      .def("velocities", [](const PyEnv& e) { return positions_array(e.env().world(), true); },
-           "(n, 2) float64: every agent's velocity (m/s)")
+      .def(
+          "positions", [](const PyEnv& e) { return positions_array(e.env().world(), false); },
+          "(n, 2) float64: every agent's position (m)")
+      .def(
+          "velocities", [](const PyEnv& e) { return positions_array(e.env().world(), true); },
+          "(n, 2) float64: every agent's velocity (m/s)")
       .def("agent_ids", [](const PyEnv& e) { return agent_ids(e.env().world()); })
-      .def("agents", [](const PyEnv& e) { return agents_list(e.env().world()); },
-           "the agents' definitions: list of dicts (id, role, start, goal, radius, v_pref, controller, visible)")
-      .def("active", [](const PyEnv& e) { return active_array(e.env().world()); }, "(n,) bool")
-      .def("reached", [](const PyEnv& e) { return reached_array(e.env().world()); }, "(n,) bool")
-      .def("audit_report", [](const PyEnv& e) { return json_to_python(e.env().audit().to_json()); },
-           "this episode's audit so far, as `crowdgail audit --json` writes it")
-      .def_property_readonly("time", [](const PyEnv& e) { return e.env().world().time(); }, "s since the episode began")
+      .def(
+          "agents", [](const PyEnv& e) { return agents_list(e.env().world()); },
+          "the agents' definitions: list of dicts (id, role, start, goal, radius, v_pref, controller, visible)")
+      .def(
+          "active", [](const PyEnv& e) { return active_array(e.env().world()); }, "(n,) bool")
+      .def(
+          "reached", [](const PyEnv& e) { return reached_array(e.env().world()); }, "(n,) bool")
+      .def(
+          "audit_report", [](const PyEnv& e) { return json_to_python(e.env().audit().to_json()); },
+          "this episode's audit so far, as `crowdgail audit --json` writes it")
+      .def_property_readonly(
+          "time", [](const PyEnv& e) { return e.env().world().time(); }, "s since the episode began")
       .def_property_readonly("step_index", [](const PyEnv& e) { return e.env().world().step_index(); })
       .def_property_readonly("episode", [](const PyEnv& e) { return e.env().seed(); })
       .def_property_readonly("num_agents", [](const PyEnv& e) { return e.env().world().num_agents(); })
       .def_property_readonly("controlled", [](const PyEnv& e) { return e.env().config().controlled; })
-      .def_property_readonly("obs_shape", [](const PyEnv& e) { return e.env().obs_shape(); },
-                             "one controlled agent's observation shape (fixed by the first reset)")
+      .def_property_readonly(
+          "obs_shape", [](const PyEnv& e) { return e.env().obs_shape(); },
+          "one controlled agent's observation shape (fixed by the first reset)")
       .def_property_readonly("time_step", [](const PyEnv& e) { return e.env().scene().time_step; })
       .def_property_readonly("time_limit", [](const PyEnv& e) { return e.env().scene().time_limit; })
       .def_property_readonly("scene_name", [](const PyEnv& e) { return e.env().scene().name; });
@@ -319,14 +313,16 @@ PYBIND11_MODULE(_core, m) {
       .def(py::init<const std::filesystem::path&, int, std::int64_t, int, std::vector<int>, const py::object&, bool,
                     std::optional<double>, const std::string&>(),
            py::arg("scene_path"), py::arg("num_envs"), py::kw_only(), py::arg("seed") = 0, py::arg("threads") = 0,
-           py::arg("controlled") = std::vector<int>{0}, py::arg("observation") = "memorygail",
-           py::arg("audit") = true, py::arg("comfort") = py::none(), py::arg("expert") = "")
+           py::arg("controlled") = std::vector<int>{0}, py::arg("observation") = "memorygail", py::arg("audit") = true,
+           py::arg("comfort") = py::none(), py::arg("expert") = "")
       .def("reset", &PyVecEnv::reset, py::kw_only(), py::arg("seed") = py::none())
       .def("step", &PyVecEnv::step, py::arg("actions"))
-      .def("positions", [](const PyVecEnv& v, int e) { return positions_array(v.env().env(e).world(), false); },
-           py::arg("env"))
-      .def("velocities", [](const PyVecEnv& v, int e) { return positions_array(v.env().env(e).world(), true); },
-           py::arg("env"))
+      .def(
+          "positions", [](const PyVecEnv& v, int e) { return positions_array(v.env().env(e).world(), false); },
+          py::arg("env"))
+      .def(
+          "velocities", [](const PyVecEnv& v, int e) { return positions_array(v.env().env(e).world(), true); },
+          py::arg("env"))
       .def_property_readonly("num_envs", [](const PyVecEnv& v) { return v.env().num_envs(); })
       .def_property_readonly("threads", [](const PyVecEnv& v) { return v.env().threads(); })
       .def_property_readonly("controlled", [](const PyVecEnv& v) { return v.env().env(0).config().controlled; })
@@ -350,11 +346,12 @@ PYBIND11_MODULE(_core, m) {
 
   m.def(
       "audit",
-      [](const py::object& positions, const py::object& radii, double comfort, const py::object& obstacles,
-         bool swept, double time_step, int episode) {
+      [](const py::object& positions, const py::object& radii, double comfort, const py::object& obstacles, bool swept,
+         double time_step, int episode) {
         const TrajectorySet set = trajectories_from_arrays(positions, radii, time_step, episode);
         const std::vector<Obstacle> obs = obstacles_from_python(obstacles);
-        if (!(std::isfinite(comfort) && comfort >= 0)) throw std::invalid_argument("comfort must be finite and >= 0 (m)");
+        if (!(std::isfinite(comfort) && comfort >= 0))
+          throw std::invalid_argument("comfort must be finite and >= 0 (m)");
         return json_to_python(audit_trajectories(set, obs, comfort, swept).to_json());
       },
       py::arg("positions"), py::arg("radii"), py::arg("comfort") = kDefaultComfortDistance,

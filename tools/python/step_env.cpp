@@ -8,6 +8,7 @@
 
 #include "learning/rollout.h"  // observe_agent
 #include "sim/experts/experts.h"
+#include "sim/scene_geometry.h"  // point_to_segment_dist
 #include "sim/util/errors.h"
 
 namespace cg::python {
@@ -22,14 +23,6 @@ struct Group {
 
 /// World::step's speed clip (kinematic physics lets RVO2's float velocities through).
 double max_action_length(const Scene& scene) { return scene.physics == Physics::Kinematic ? 1.05 : 1.0; }
-
-/// CrowdNav's point_to_segment_dist: distance (m) from (x3, y3) to the segment (x1, y1)-(x2, y2).
-double point_to_segment_dist(double x1, double y1, double x2, double y2, double x3, double y3) {
-  const double px = x2 - x1, py = y2 - y1;
-  if (px == 0.0 && py == 0.0) return std::hypot(x3 - x1, y3 - y1);
-  const double u = std::clamp(((x3 - x1) * px + (y3 - y1) * py) / (px * px + py * py), 0.0, 1.0);
-  return std::hypot(x1 + u * px - x3, y1 + u * py - y3);
-}
 
 constexpr int kCrowdNavRow = 14;  ///< full state (9) + observable state (5)
 
@@ -71,7 +64,8 @@ StepEnv::StepEnv(std::shared_ptr<const Scene> scene, EnvConfig config)
   const auto& c = config_.controlled;
   for (std::size_t k = 0; k < c.size(); ++k) {
     if (c[k] < 0) throw std::invalid_argument("controlled agent id " + std::to_string(c[k]) + " is negative");
-    if (std::find(c.begin(), c.begin() + static_cast<std::ptrdiff_t>(k), c[k]) != c.begin() + static_cast<std::ptrdiff_t>(k))
+    if (std::find(c.begin(), c.begin() + static_cast<std::ptrdiff_t>(k), c[k]) !=
+        c.begin() + static_cast<std::ptrdiff_t>(k))
       throw std::invalid_argument("controlled agent id " + std::to_string(c[k]) + " is listed twice");
   }
   const std::string& over = config_.expert_override;
@@ -136,7 +130,8 @@ void StepEnv::reset(std::uint64_t seed) {
   }
   for (int i = 0; i < n; ++i) {
     if (by_agent[i] == nullptr) continue;
-    auto g = std::find_if(next.groups.begin(), next.groups.end(), [&](const Group& x) { return x.controller == by_agent[i]; });
+    auto g = std::find_if(next.groups.begin(), next.groups.end(),
+                          [&](const Group& x) { return x.controller == by_agent[i]; });
     if (g == next.groups.end()) {
       next.groups.push_back({by_agent[i], {}, {}});
       g = next.groups.end() - 1;
@@ -262,7 +257,8 @@ void StepEnv::step(std::span<const Vec2> actions, StepOutcome& out) {
     m.audit->check_step(static_cast<int>(seed_), world.step_index(), world.time(), m.pos, m.radius, m.comfort,
                         m.present, report_);
   }
-  out.collisions.assign(report_.collisions.begin() + static_cast<std::ptrdiff_t>(first_collision), report_.collisions.end());
+  out.collisions.assign(report_.collisions.begin() + static_cast<std::ptrdiff_t>(first_collision),
+                        report_.collisions.end());
   out.comfort.assign(report_.comfort_violations.begin() + static_cast<std::ptrdiff_t>(first_violation),
                      report_.comfort_violations.end());
   out.contacts.assign(world.contacts().begin() + static_cast<std::ptrdiff_t>(first_contact), world.contacts().end());
@@ -309,8 +305,8 @@ void StepEnv::step(std::span<const Vec2> actions, StepOutcome& out) {
       any_crowdnav_event = true;
     }
   }
-  const bool time_up = world.time() >= scene.time_limit - 1e-9 * dt ||
-                       (crowdnav_end && world.crowdnav_end() == CrowdNavEnd::Timeout);
+  const bool time_up =
+      world.time() >= scene.time_limit - 1e-9 * dt || (crowdnav_end && world.crowdnav_end() == CrowdNavEnd::Timeout);
   const bool natural = (crowdnav_end && (world.crowdnav_end() == CrowdNavEnd::Collision ||
                                          world.crowdnav_end() == CrowdNavEnd::ReachGoal)) ||
                        any_crowdnav_event || (world.done() && !time_up);
@@ -338,8 +334,9 @@ void StepEnv::observe(std::span<float> out) const {
     }
     const Vec2 dir = defs[a].goal - impl_->start[a];
     const double theta = std::atan2(dir.y, dir.x);
-    const double self[9] = {st[a].position.x, st[a].position.y, st[a].velocity.x, st[a].velocity.y, defs[a].radius,
-                            defs[a].goal.x,   defs[a].goal.y,   defs[a].v_pref,   theta};
+    const double self[9] = {st[a].position.x, st[a].position.y, st[a].velocity.x,
+                            st[a].velocity.y, defs[a].radius,   defs[a].goal.x,
+                            defs[a].goal.y,   defs[a].v_pref,   theta};
     const int rows = obs_shape_[0];
     for (int r = 0; r < rows; ++r) {
       const int j = impl_->crowdnav_others[k * static_cast<std::size_t>(rows) + r];

@@ -55,10 +55,10 @@ struct EnvConfig {
 
 /// What one step did.
 struct StepOutcome {
-  std::vector<double> rewards;       ///< per controlled agent.
-  std::vector<char> agent_done;      ///< per controlled agent: its own episode is over.
-  bool terminated = false;           ///< the episode ended before its time limit.
-  bool truncated = false;            ///< the time limit ended it.
+  std::vector<double> rewards;         ///< per controlled agent.
+  std::vector<char> agent_done;        ///< per controlled agent: its own episode is over.
+  bool terminated = false;             ///< the episode ended before its time limit.
+  bool truncated = false;              ///< the time limit ended it.
   std::vector<AuditEvent> collisions;  ///< this step's audit collisions.
   std::vector<AuditEvent> comfort;     ///< this step's audit comfort violations.
   std::vector<Contact> contacts;       ///< this step's World contacts.

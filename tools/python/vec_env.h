@@ -48,12 +48,12 @@ class WorkerPool {
 
 /// What one vector step wrote, per environment e (c controlled agents, D floats each).
 struct VecStepBuffers {
-  float* obs = nullptr;        ///< E x c x D: after the step (the new episode's first where it ended).
-  float* final_obs = nullptr;  ///< E x c x D: the ended episode's last observation (where it ended).
-  double* rewards = nullptr;   ///< E x c
-  bool* terminated = nullptr;  ///< E
-  bool* truncated = nullptr;   ///< E
-  std::int64_t* episode = nullptr;  ///< E: the episode the step was taken in.
+  float* obs = nullptr;                ///< E x c x D: after the step (the new episode's first where it ended).
+  float* final_obs = nullptr;          ///< E x c x D: the ended episode's last observation (where it ended).
+  double* rewards = nullptr;           ///< E x c
+  bool* terminated = nullptr;          ///< E
+  bool* truncated = nullptr;           ///< E
+  std::int64_t* episode = nullptr;     ///< E: the episode the step was taken in.
   std::int32_t* collisions = nullptr;  ///< E: audit collisions + World contacts of the step.
   std::int32_t* comfort = nullptr;     ///< E: audit comfort violations of the step.
 };
