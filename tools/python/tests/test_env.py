@@ -106,3 +106,28 @@ def test_controlled_agent_follows_action():
     env.step(np.array([[0.0, 1.0]], np.float32))
     np.testing.assert_allclose(env.positions()[0], start + [0, 0.25], atol=1e-12)
     np.testing.assert_allclose(env.velocities()[0], [0, 1], atol=1e-12)
+
+
+def test_crowdnav_discomfort_is_crowdnavs_formula():
+    """Recomputes CrowdSim.step's dmin in numpy from the state before each step."""
+    env = crowdgail.Env(CROWDNAV, observation="crowdnav")
+    checked = 0
+    for seed in range(1000, 1010):
+        env.reset(seed=seed)
+        action = np.array([[0.3, 0.9]], np.float32)
+        done = False
+        while not done:
+            p, v = env.positions(), env.velocities()
+            rel = p[1:] - p[0]
+            end = rel + (v[1:] - action[0].astype(np.float64)) * 0.25
+            seg = end - rel
+            u = np.clip(-(rel * seg).sum(1) / np.maximum((seg * seg).sum(1), 1e-300), 0, 1)
+            dmin = (np.hypot(*(rel + u[:, None] * seg).T) - 0.6).min()
+            _, reward, terminated, truncated, _ = env.step(action)
+            done = terminated or truncated
+            if not done and dmin < 0.2:
+                assert reward == pytest.approx((dmin - 0.2) * 0.5 * 0.25, abs=1e-12)
+                checked += 1
+            elif not done:
+                assert reward == 0.0
+    assert checked > 0
