@@ -131,3 +131,34 @@ def test_crowdnav_discomfort_is_crowdnavs_formula():
             elif not done:
                 assert reward == 0.0
     assert checked > 0
+
+
+def test_learner_reward_is_the_rollouts_penalty():
+    """crowdgail layout: reward = -(0.3 * depth per comfort violation + 1.0 at a collision),
+    CrowdGAIL's defaults (learn::run_task's penalty), from the step's own audit events."""
+    env = crowdgail.Env(CIRCLE, controlled=(0, 1, 2, 3, 4), observation="crowdgail")
+    env.reset(seed=4)
+    straight = np.tile(np.array([[1.0, 0.0]], np.float32), (5, 1))  # the goal frame: x is toward the goal
+    seen = 0
+    done = False
+    while not done:
+        _, reward, terminated, truncated, info = env.step(straight)
+        done = terminated or truncated
+        for k in range(5):
+            depth = sum((0.2 - e[4]) / 0.2 for e in info["comfort"] if k in (e[2], e[3]))
+            hit = any(k in (e[2], e[3]) for e in info["collisions"] + info["contacts"])
+            assert info["rewards"][k] == pytest.approx(-(0.3 * depth + 1.0 * hit), abs=1e-12)
+            seen += depth > 0 or hit
+        assert reward == pytest.approx(info["rewards"].sum())
+    assert seen > 0
+
+
+def test_spaces_contain_what_the_env_gives():
+    env = crowdgail.Env(CROWDNAV, observation="crowdnav")
+    obs, _ = env.reset(seed=1001)
+    assert env.observation_space.contains(obs)
+    env.action_space.seed(0)
+    action = env.action_space.sample()
+    assert env.action_space.contains(action) and action.dtype == np.float32
+    obs, *_ = env.step(action)
+    assert env.observation_space.contains(obs)
