@@ -8,8 +8,7 @@
 namespace cg::python {
 
 WorkerPool::WorkerPool(int threads) {
-  const int t = threads > 0 ? threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-  for (int k = 1; k < t; ++k) workers_.emplace_back([this, k] { work(k); });
+  for (int k = 1; k < threads; ++k) workers_.emplace_back([this, k] { work(k); });
 }
 
 WorkerPool::~WorkerPool() {
@@ -66,11 +65,25 @@ void WorkerPool::run(std::size_t n, const std::function<void(std::size_t)>& job)
     if (e) std::rethrow_exception(e);
 }
 
+namespace {
+
+/// Checks num_envs and threads (VecStepEnv's limits); the pool's thread count.
+int pool_threads(int threads, int num_envs) {
+  if (num_envs < 1 || num_envs > VecStepEnv::kMaxEnvs)
+    throw std::invalid_argument("num_envs " + std::to_string(num_envs) + " is not allowed; expected 1.." +
+                                std::to_string(VecStepEnv::kMaxEnvs));
+  if (threads < 0 || threads > VecStepEnv::kMaxThreads)
+    throw std::invalid_argument("threads " + std::to_string(threads) + " is not allowed; expected 0 (every core).." +
+                                std::to_string(VecStepEnv::kMaxThreads));
+  const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  return std::min(threads > 0 ? threads : cores, num_envs);
+}
+
+}  // namespace
+
 VecStepEnv::VecStepEnv(std::shared_ptr<const Scene> scene, const EnvConfig& config, int num_envs, std::uint64_t seed,
                        int threads)
-    : pool_(std::min(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()),
-                     std::max(1, num_envs))) {
-  if (num_envs < 1) throw std::invalid_argument("num_envs must be at least 1, not " + std::to_string(num_envs));
+    : pool_(pool_threads(threads, num_envs)) {
   for (int e = 0; e < num_envs; ++e) envs_.emplace_back(scene, config);
   outcomes_.resize(static_cast<std::size_t>(num_envs));
   reset(seed, nullptr);

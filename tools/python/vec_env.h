@@ -20,7 +20,7 @@
 
 namespace cg::python {
 
-/// Runs job(i) for every i in [0, n) on `threads` threads kept between calls (the caller's
+/// Runs job(i) for every i in [0, n) on `threads` (>= 1) threads kept between calls (the caller's
 /// thread is one of them); thread t takes i = t, t + T, ... The first exception (lowest i)
 /// is rethrown.
 class WorkerPool {
@@ -60,7 +60,10 @@ struct VecStepBuffers {
 
 class VecStepEnv {
  public:
-  /// threads <= 0: every core.
+  static constexpr int kMaxEnvs = 65536;   ///< environments in one VecEnv (docs/reliability.md, "Limits").
+  static constexpr int kMaxThreads = 256;  ///< as the CLI's --threads.
+  /// threads = 0: every core; num_envs in 1..kMaxEnvs, threads in 0..kMaxThreads, else
+  /// std::invalid_argument.
   VecStepEnv(std::shared_ptr<const Scene> scene, const EnvConfig& config, int num_envs, std::uint64_t seed,
              int threads);
   int num_envs() const { return static_cast<int>(envs_.size()); }

@@ -78,8 +78,9 @@ def test_step_after_the_end_and_reset_errors():
 
 
 def test_vec_env_errors():
-    with pytest.raises(ValueError):
-        crowdgail.VecEnv(CIRCLE, 0)
+    for num_envs, threads in [(0, 0), (65537, 0), (2, -1), (2, 257)]:
+        with pytest.raises(ValueError):
+            crowdgail.VecEnv(CIRCLE, num_envs, threads=threads)
     env = crowdgail.VecEnv(CIRCLE, 2, threads=2)
     env.reset()
     for bad, error in [(np.zeros((2, 2), np.float32), ValueError), (np.full((2, 1, 2), np.nan, np.float32), ValueError),
