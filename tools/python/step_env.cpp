@@ -57,7 +57,52 @@ struct StepEnv::Impl {
   std::vector<char> present, recording;
   std::vector<char> was_reached;  ///< per controlled agent, before this step
   std::vector<Vec2> start;        ///< per agent: for CrowdNav's theta
+
+  /// The scene's controllers for the agents not controlled, one object per name, grouped as
+  /// run_world groups them (run_episode's rules; `over` is EnvConfig::expert_override).
+  void drive_others(const Scene& scene, const std::vector<char>& is_controlled, const std::string& over);
+  /// Audits the World's current step into `report`, with run_world's rule for who is present.
+  void audit_step(int episode, AuditReport& report);
 };
+
+void StepEnv::Impl::drive_others(const Scene& scene, const std::vector<char>& is_controlled, const std::string& over) {
+  std::vector<Controller*> by_agent(is_controlled.size(), nullptr);
+  for (const AgentDef& a : world->agents()) {
+    if (is_controlled[a.id]) continue;
+    std::string name = a.controller;
+    if (!over.empty() && (name == "orca" || name == "social_force" || name == "policy")) name = over;
+    if (name == "policy" || name == "replay")
+      throw InputError({scene.path}, "agent " + std::to_string(a.id) + " has controller \"" + name +
+                                         "\"; control it from Python (controlled=...) or give expert=\"orca\"");
+    auto it = std::find_if(owned.begin(), owned.end(), [&](const auto& p) { return p.first == name; });
+    if (it == owned.end()) {
+      owned.emplace_back(name, make_expert_controller(name, scene));
+      it = owned.end() - 1;
+    }
+    by_agent[a.id] = it->second.get();
+  }
+  for (std::size_t i = 0; i < by_agent.size(); ++i) {
+    if (by_agent[i] == nullptr) continue;
+    auto g = std::find_if(groups.begin(), groups.end(), [&](const Group& x) { return x.controller == by_agent[i]; });
+    if (g == groups.end()) {
+      groups.push_back({by_agent[i], {}, {}});
+      g = groups.end() - 1;
+    }
+    g->ids.push_back(static_cast<int>(i));
+  }
+  for (Group& g : groups) g.actions.resize(g.ids.size());
+}
+
+void StepEnv::Impl::audit_step(int episode, AuditReport& report) {
+  const auto& st = world->states();
+  for (std::size_t i = 0; i < st.size(); ++i) {
+    pos[i] = st[i].position;
+    // A row at every step the agent was active at the start of (run_world's recording).
+    present[i] = recording[i];
+    if (!st[i].active) recording[i] = 0;
+  }
+  if (audit) audit->check_step(episode, world->step_index(), world->time(), pos, radius, comfort, present, report);
+}
 
 StepEnv::StepEnv(std::shared_ptr<const Scene> scene, EnvConfig config)
     : scene_(std::move(scene)), config_(std::move(config)), impl_(std::make_unique<Impl>()) {
@@ -111,34 +156,7 @@ void StepEnv::reset(std::uint64_t seed) {
       throw InputError({scene.path}, "agent " + std::to_string(a) + " is a \"replay\" agent and cannot be controlled");
     is_controlled[a] = 1;
   }
-  // The scene's controllers for the others, one object per name (run_episode's rule).
-  std::vector<Controller*> by_agent(n, nullptr);
-  const std::string& over = config_.expert_override;
-  for (const AgentDef& a : world.agents()) {
-    if (is_controlled[a.id]) continue;
-    std::string name = a.controller;
-    if (!over.empty() && (name == "orca" || name == "social_force" || name == "policy")) name = over;
-    if (name == "policy" || name == "replay")
-      throw InputError({scene.path}, "agent " + std::to_string(a.id) + " has controller \"" + name +
-                                         "\"; control it from Python (controlled=...) or give expert=\"orca\"");
-    auto it = std::find_if(next.owned.begin(), next.owned.end(), [&](const auto& p) { return p.first == name; });
-    if (it == next.owned.end()) {
-      next.owned.emplace_back(name, make_expert_controller(name, scene));
-      it = next.owned.end() - 1;
-    }
-    by_agent[a.id] = it->second.get();
-  }
-  for (int i = 0; i < n; ++i) {
-    if (by_agent[i] == nullptr) continue;
-    auto g = std::find_if(next.groups.begin(), next.groups.end(),
-                          [&](const Group& x) { return x.controller == by_agent[i]; });
-    if (g == next.groups.end()) {
-      next.groups.push_back({by_agent[i], {}, {}});
-      g = next.groups.end() - 1;
-    }
-    g->ids.push_back(i);
-  }
-  for (Group& g : next.groups) g.actions.resize(g.ids.size());
+  next.drive_others(scene, is_controlled, config_.expert_override);
 
   if (config_.audit) {
     next.audit = std::make_unique<ComfortAudit>(scene.obstacles);
@@ -173,11 +191,6 @@ void StepEnv::reset(std::uint64_t seed) {
       rows = r;
     }
     shape = {std::max(rows, 0), kCrowdNavRow};
-    if (controlled.empty()) {
-      int visible = 0;
-      for (const AgentDef& o : world.agents()) visible += o.visible;
-      shape = {std::max(visible - 1, 0), kCrowdNavRow};
-    }
   }
   if (!obs_shape_.empty() && shape != obs_shape_)
     throw std::invalid_argument("episode " + std::to_string(seed) + " of " + scene.path +
@@ -190,15 +203,7 @@ void StepEnv::reset(std::uint64_t seed) {
   report_ = AuditReport{};
   // Step 0, as run_world records it.
   for (int i = 0; i < n; ++i) impl_->recording[i] = world.states()[i].active;
-  if (impl_->audit) {
-    for (int i = 0; i < n; ++i) {
-      impl_->pos[i] = world.states()[i].position;
-      impl_->present[i] = impl_->recording[i];
-      if (!world.states()[i].active) impl_->recording[i] = 0;
-    }
-    impl_->audit->check_step(static_cast<int>(seed), 0, world.time(), impl_->pos, impl_->radius, impl_->comfort,
-                             impl_->present, report_);
-  }
+  impl_->audit_step(static_cast<int>(seed), report_);
 }
 
 void StepEnv::step(std::span<const Vec2> actions, StepOutcome& out) {
@@ -213,7 +218,6 @@ void StepEnv::step(std::span<const Vec2> actions, StepOutcome& out) {
                                 " controlled agents");
   for (const Vec2& a : actions)
     if (!is_finite(a)) throw std::invalid_argument("an action is not finite (NaN or infinity); actions are in [-1, 1]");
-  const int n = world.num_agents();
   const int c = static_cast<int>(controlled.size());
 
   // Observe: the scene's controllers read the World before anything moves.
@@ -248,15 +252,7 @@ void StepEnv::step(std::span<const Vec2> actions, StepOutcome& out) {
   world.step(m.actions);
   const std::size_t first_collision = report_.collisions.size();
   const std::size_t first_violation = report_.comfort_violations.size();
-  if (m.audit) {
-    for (int i = 0; i < n; ++i) {
-      m.pos[i] = world.states()[i].position;
-      m.present[i] = m.recording[i];
-      if (!world.states()[i].active) m.recording[i] = 0;
-    }
-    m.audit->check_step(static_cast<int>(seed_), world.step_index(), world.time(), m.pos, m.radius, m.comfort,
-                        m.present, report_);
-  }
+  m.audit_step(static_cast<int>(seed_), report_);
   out.collisions.assign(report_.collisions.begin() + static_cast<std::ptrdiff_t>(first_collision),
                         report_.collisions.end());
   out.comfort.assign(report_.comfort_violations.begin() + static_cast<std::ptrdiff_t>(first_violation),
