@@ -40,6 +40,14 @@ find_package(CLI11 2 REQUIRED)            # libcli11-dev
 find_package(doctest REQUIRED)            # doctest-dev
 find_package(tomlplusplus 3 REQUIRED)     # libtomlplusplus-dev
 find_package(nlohmann_json 3 REQUIRED)    # nlohmann-json3-dev (JSON reports)
+# MPI (libopenmpi-dev, openmpi-bin): `mpirun -np N crowdgail ...` shares episodes and rollouts
+# out over ranks (sim/util/ranks.h, docs/scaling.md). On when found; without it there is one rank.
+set(MPI_CXX_SKIP_MPICXX ON)  # the C API only
+find_package(MPI COMPONENTS CXX)
+option(CROWDGAIL_MPI "build with MPI (OpenMPI)" ${MPI_CXX_FOUND})
+if(CROWDGAIL_MPI AND NOT MPI_CXX_FOUND)
+  message(FATAL_ERROR "CROWDGAIL_MPI=ON but no MPI was found: install libopenmpi-dev openmpi-bin (tools/setup)")
+endif()
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)        # libosmesa6-dev
 pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng16)         # libpng-dev

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "sim/distributed.h"
 #include "sim/experts/experts.h"
 #include "sim/util/parallel.h"
 #include "sim/world.h"
@@ -59,6 +60,54 @@ struct Learner {
   bool running = true;
   std::vector<HistoryPoint> history;
 };
+
+static_assert(sizeof(LearnedPath) == 240 && sizeof(TaskResult) == 104,
+              "a rollout result struct changed: update encode_result/decode_result in learning/rollout.cpp");
+
+/// One task's result as bytes, for the ranks of an MPI job (sim/util/wire.h).
+void encode_result(ByteWriter& w, const TaskResult& r) {
+  w.put(r.paths.size());
+  for (const LearnedPath& p : r.paths) {
+    w.put(p.episode);
+    w.put(p.agent);
+    w.put(p.steps);
+    w.put(p.obs);
+    w.put(p.actions);
+    w.put(p.logp);
+    w.put(p.values);
+    w.put(p.penalty);
+    w.put(p.final_obs);
+    w.put(p.end);
+    w.put(p.reached);
+    w.put(p.collided);
+    w.put(p.time_to_goal);
+    encode(w, p.path);
+  }
+  encode(w, r.audit);
+}
+
+void decode_result(ByteReader& in, TaskResult& r) {
+  std::size_t n = 0;
+  in.get(n);
+  r.paths.resize(n);
+  for (LearnedPath& p : r.paths) {
+    in.get(p.episode);
+    in.get(p.agent);
+    in.get(p.steps);
+    in.get(p.obs);
+    in.get(p.actions);
+    in.get(p.logp);
+    in.get(p.values);
+    in.get(p.penalty);
+    in.get(p.final_obs);
+    in.get(p.end);
+    in.get(p.reached);
+    in.get(p.collided);
+    in.get(p.time_to_goal);
+    decode(in, p.path);
+  }
+  decode(in, r.audit);
+}
 
 }  // namespace
 
@@ -243,14 +292,19 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
 std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> tasks,
                                   const NavPolicy& policy, const RolloutOptions& options, std::uint64_t seed,
                                   int threads) {
-  std::vector<TaskResult> results(tasks.size());
-  parallel_for(
-      tasks.size(), threads, [&] { return NavPolicy(policy); },  // networks keep scratch buffers: a copy per thread
-      [&](NavPolicy& local, size_t k) {
-        nn::Rng rng(task_seed(seed, k));
-        results[k] = run_task(scene, demos, tasks[k], local, options, rng);
-      });
-  return results;
+  // Under MPI each rank runs a block of the tasks (task k keeps its own random stream),
+  // and every rank gets all results back in task order (sim/util/wire.h).
+  auto run_block = [&](std::size_t begin, std::size_t end) {
+    std::vector<TaskResult> results(end - begin);
+    parallel_for(
+        end - begin, threads, [&] { return NavPolicy(policy); },  // networks keep scratch buffers: a copy per thread
+        [&](NavPolicy& local, size_t i) {
+          nn::Rng rng(task_seed(seed, begin + i));
+          results[i] = run_task(scene, demos, tasks[begin + i], local, options, rng);
+        });
+    return results;
+  };
+  return gather_in_order<TaskResult>(tasks.size(), run_block, encode_result, decode_result);
 }
 
 TrajectorySet paths_to_trajectories(std::span<const TaskResult> results, bool with_group) {

@@ -32,6 +32,7 @@
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
+#include "sim/util/ranks.h"
 #include "sim/util/csv.h"
 #include "sim/util/errors.h"
 
@@ -343,10 +344,13 @@ TrainSummary train(const TrainRequest& req) {
   const SequentialDemoBuffer buffer = demo_buffer(in, req.demos_path);
   std::vector<LogRow> log = in.log;
 
+  // Under MPI every rank runs this loop on the same data (run_tasks shares the rollouts
+  // out and gathers them back); rank 0 alone writes.
+  const bool writes = ranks::is_root();
   std::error_code ec;
-  std::filesystem::create_directories(req.out_dir, ec);
+  if (writes) std::filesystem::create_directories(req.out_dir, ec);
   if (ec) throw std::runtime_error(req.out_dir + ": cannot create directory: " + ec.message());
-  write_file_atomic(req.out_dir + "/config.toml", to_toml(cfg));
+  if (writes) write_file_atomic(req.out_dir + "/config.toml", to_toml(cfg));
 
   const auto t0 = Clock::now();
   const double wall_before = s.wall_seconds;
@@ -432,7 +436,7 @@ TrainSummary train(const TrainRequest& req) {
                    duration(eta).c_str(), tty ? "" : "\n");
       std::fflush(stderr);
     }
-    if (s.iteration % cfg.checkpoint_every == 0) {
+    if (s.iteration % cfg.checkpoint_every == 0 && writes) {
       s.wall_seconds = total_wall;
       save_state(req.out_dir, s);
       write_file_atomic(req.out_dir + "/train_log.csv", log_csv(log));
@@ -441,8 +445,10 @@ TrainSummary train(const TrainRequest& req) {
   if (req.progress && tty && gail) std::fprintf(stderr, "\n");
   summary.interrupted = interrupt_flag().load();
   s.wall_seconds = wall();
-  save_state(req.out_dir, s);
-  write_file_atomic(req.out_dir + "/train_log.csv", log_csv(log));
+  if (writes) {
+    save_state(req.out_dir, s);
+    write_file_atomic(req.out_dir + "/train_log.csv", log_csv(log));
+  }
   summary.iterations = s.iteration;
   summary.env_steps = s.env_steps;
   summary.wall_seconds = s.wall_seconds;

@@ -6,3 +6,8 @@ add_library(crowdgail_sim STATIC ${SIM_SOURCES})
 target_include_directories(crowdgail_sim PUBLIC ${CMAKE_SOURCE_DIR})
 # Box2D, FCL and toml++ stay behind sim's headers (pimpl); JSON is part of its API (reports).
 target_link_libraries(crowdgail_sim PRIVATE box2d::box2d fcl tomlplusplus::tomlplusplus PUBLIC nlohmann_json::nlohmann_json)
+# MPI stays behind sim/util/ranks.h: only ranks.cpp sees it.
+if(CROWDGAIL_MPI)
+  set_source_files_properties(util/ranks.cpp PROPERTIES COMPILE_DEFINITIONS CROWDGAIL_MPI=1)
+  target_link_libraries(crowdgail_sim PRIVATE MPI::MPI_CXX)
+endif()

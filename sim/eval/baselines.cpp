@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "sim/distributed.h"
 #include "sim/episode.h"
 #include "sim/experts/experts.h"
 #include "sim/util/errors.h"
@@ -25,6 +26,62 @@ std::string fmt_time_step(double dt) {
   std::ostringstream s;
   s << dt;
   return s.str();
+}
+
+/// The scored rollouts of one demonstrated episode: one run per evaluated agent among the
+/// replayed others, or (joint) one run with all of them evaluated.
+struct EpisodeEval {
+  std::vector<TrajectoryMetrics> items;
+  std::vector<AgentTrajectory> rollouts;
+};
+
+EpisodeEval evaluate_episode(const Scene& scene, const TrajectorySet& demos, int episode_id,
+                             const ControllerFactory& factory, const EvalOptions& options) {
+  EpisodeEval result;
+  const std::vector<const AgentTrajectory*> episode = demos.episode(episode_id);
+  const int n = static_cast<int>(episode.size());
+  // One run per evaluated agent among the replayed others, or (joint) one run with all.
+  for (int first = 0; first < n; first += options.joint ? n : 1) {
+    const int last = options.joint ? n : first + 1;  // evaluated: [first, last)
+    auto evaluated = [&](int j) { return j >= first && j < last; };
+    // Evaluated agents start at their demonstrated starts; everyone else is replayed.
+    std::vector<AgentDef> defs = demo_agent_defs(scene, episode);
+    std::vector<AgentTrajectory> paths;
+    for (int j = 0; j < n; ++j) {
+      paths.push_back(evaluated(j) ? AgentTrajectory{} : *episode[j]);
+      if (!evaluated(j)) continue;
+      defs[j].controller = "policy";
+      defs[j].v_pref = options.agent_defaults.v_pref;
+      defs[j].on_goal = options.agent_defaults.on_goal;
+      defs[j].comfort_distance = options.agent_defaults.comfort_distance;
+    }
+    ReplayController replay(std::move(paths));
+    std::vector<std::unique_ptr<Controller>> methods;  // one per evaluated agent
+    std::vector<Controller*> controllers(defs.size(), &replay);
+    for (int j = first; j < last; ++j) {
+      methods.push_back(factory(scene, episode, j));
+      controllers[j] = methods.back().get();
+    }
+
+    World world(scene, defs);
+    const EpisodeResult run = run_world(world, controllers, episode_id);
+    for (int j = first; j < last; ++j) {
+      const AgentTrajectory& rollout = run.trajectories.at(j);
+      const AgentTrajectory& expert = *episode[j];
+      std::vector<const AgentTrajectory*> others;
+      for (int k = 0; k < static_cast<int>(run.trajectories.size()); ++k)
+        if (k != j) others.push_back(&run.trajectories[k]);
+      result.items.push_back(score_rollout(episode_id, j, rollout, expert, run.agents.at(j).outcome,
+                                           run.agents.at(j).time_to_goal, others, defs[j].comfort_distance));
+      AgentTrajectory out = rollout;
+      out.episode = episode_id;
+      out.agent = j;
+      out.goal = expert.goal;
+      out.group = expert.group;
+      result.rollouts.push_back(std::move(out));
+    }
+  }
+  return result;
 }
 
 }  // namespace
@@ -130,50 +187,30 @@ EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, c
   EvalReport report;
   report.algo = algo;
   report.rollouts.has_group = demos.has_group;
-  for (int episode_id : demos.episodes()) {
-    const std::vector<const AgentTrajectory*> episode = demos.episode(episode_id);
-    const int n = static_cast<int>(episode.size());
-    // One run per evaluated agent among the replayed others, or (joint) one run with all.
-    for (int first = 0; first < n; first += options.joint ? n : 1) {
-      const int last = options.joint ? n : first + 1;  // evaluated: [first, last)
-      auto evaluated = [&](int j) { return j >= first && j < last; };
-      // Evaluated agents start at their demonstrated starts; everyone else is replayed.
-      std::vector<AgentDef> defs = demo_agent_defs(scene, episode);
-      std::vector<AgentTrajectory> paths;
-      for (int j = 0; j < n; ++j) {
-        paths.push_back(evaluated(j) ? AgentTrajectory{} : *episode[j]);
-        if (!evaluated(j)) continue;
-        defs[j].controller = "policy";
-        defs[j].v_pref = options.agent_defaults.v_pref;
-        defs[j].on_goal = options.agent_defaults.on_goal;
-        defs[j].comfort_distance = options.agent_defaults.comfort_distance;
-      }
-      ReplayController replay(std::move(paths));
-      std::vector<std::unique_ptr<Controller>> methods;  // one per evaluated agent
-      std::vector<Controller*> controllers(defs.size(), &replay);
-      for (int j = first; j < last; ++j) {
-        methods.push_back(factory(scene, episode, j));
-        controllers[j] = methods.back().get();
-      }
-
-      World world(scene, defs);
-      const EpisodeResult run = run_world(world, controllers, episode_id);
-      for (int j = first; j < last; ++j) {
-        const AgentTrajectory& rollout = run.trajectories.at(j);
-        const AgentTrajectory& expert = *episode[j];
-        std::vector<const AgentTrajectory*> others;
-        for (int k = 0; k < static_cast<int>(run.trajectories.size()); ++k)
-          if (k != j) others.push_back(&run.trajectories[k]);
-        report.items.push_back(score_rollout(episode_id, j, rollout, expert, run.agents.at(j).outcome,
-                                             run.agents.at(j).time_to_goal, others, defs[j].comfort_distance));
-        AgentTrajectory out = rollout;
-        out.episode = episode_id;
-        out.agent = j;
-        out.goal = expert.goal;
-        out.group = expert.group;
-        report.rollouts.trajectories.push_back(std::move(out));
-      }
-    }
+  // Episodes are independent: under MPI each rank scores a block of them (sim/distributed.h).
+  const std::vector<int> ids = demos.episodes();
+  const std::vector<EpisodeEval> episodes = gather_in_order<EpisodeEval>(
+      ids.size(),
+      [&](std::size_t begin, std::size_t end) {
+        std::vector<EpisodeEval> part;
+        for (std::size_t k = begin; k < end; ++k) part.push_back(evaluate_episode(scene, demos, ids[k], factory, options));
+        return part;
+      },
+      [](ByteWriter& w, const EpisodeEval& e) {
+        w.put(e.items);
+        w.put(e.rollouts.size());
+        for (const AgentTrajectory& t : e.rollouts) encode(w, t);
+      },
+      [](ByteReader& r, EpisodeEval& e) {
+        r.get(e.items);
+        std::size_t n = 0;
+        r.get(n);
+        e.rollouts.resize(n);
+        for (AgentTrajectory& t : e.rollouts) decode(r, t);
+      });
+  for (const EpisodeEval& e : episodes) {
+    report.items.insert(report.items.end(), e.items.begin(), e.items.end());
+    report.rollouts.trajectories.insert(report.rollouts.trajectories.end(), e.rollouts.begin(), e.rollouts.end());
   }
   report.summary = summarize(report.items);
   return report;

@@ -27,6 +27,7 @@
 #include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
+#include "sim/util/ranks.h"
 #include "tools/crowdgail/command.h"
 
 namespace {
@@ -55,6 +56,7 @@ struct EvalOptions {
 
 /// Outputs are written only after everything was computed.
 void write_eval(const EvalOptions& a, const cg::EvalReport& r) {
+  if (!cg::ranks::is_root()) return;  // under MPI rank 0 writes what one process would
   if (!a.out.empty()) cg::write_trajectory_csv(a.out, r.rollouts);
   if (!a.json.empty()) cg::write_file_atomic(a.json, cg::eval_json(r).dump(2) + "\n");
   std::cout << cg::eval_table(r);
@@ -259,6 +261,7 @@ void run_prediction(const EvalOptions& a) {
             : "per trajectory, min ADE and min FDE over the samples, chosen separately (Schöller et al.'s "
               "evaluate.py; optimistic: uses the ground truth)";
   }
+  if (!cg::ranks::is_root()) return;
   if (!a.json.empty()) cg::write_file_atomic(a.json, j.dump(2) + "\n");
   std::cout << table.str();
 }

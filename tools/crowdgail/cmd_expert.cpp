@@ -11,11 +11,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include "sim/distributed.h"
 #include "sim/episode.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
+#include "sim/util/ranks.h"
 #include "tools/crowdgail/command.h"
 
 namespace {
@@ -45,7 +47,8 @@ void run_expert(const ExpertOptions& o) {
   cg::EpisodeOptions opt;
   opt.audit = !o.no_audit;
   opt.expert_override = o.policy;
-  const auto results = cg::run_episodes(scene, static_cast<std::uint64_t>(o.seed), o.episodes, opt, o.threads);
+  const auto results = cg::run_episodes_on_ranks(scene, static_cast<std::uint64_t>(o.seed), o.episodes, opt, o.threads);
+  if (!cg::ranks::is_root()) return;  // under MPI rank 0 writes what one process would
   if (!o.out.empty()) cg::write_trajectory_csv(o.out, cg::merge_trajectories(results));
   const cg::EpisodeSummary summary = cg::summarize(results, opt.audit);
   // The robot's outcome apart from the humans' (CrowdNav reports the robot's only).

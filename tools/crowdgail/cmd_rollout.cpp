@@ -9,6 +9,7 @@
 #include "learning/policy.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
+#include "sim/util/ranks.h"
 #include "tools/crowdgail/command.h"
 
 namespace {
@@ -51,6 +52,7 @@ void add_rollout_command(CLI::App& app) {
     const auto eval = cg::learn::evaluate_policy(scene, demos, a->demos, policy, o);
     const bool joint = o.joint;
     const auto& results = eval.results;
+    if (!cg::ranks::is_root()) return;  // under MPI rank 0 writes what one process would
     cg::write_trajectory_csv(a->out, eval.report.rollouts);
     int reached = 0, collided = 0, total = 0;
     for (const auto& r : results)

@@ -9,6 +9,7 @@
 #include "learning/config.h"
 #include "learning/trainer.h"
 #include "sim/util/errors.h"
+#include "sim/util/ranks.h"
 #include "tools/crowdgail/command.h"
 
 namespace {
@@ -61,7 +62,7 @@ void add_train_command(CLI::App& app) {
       r.resume = false;
     }
     r.steps_override = a->steps;
-    r.progress = !a->quiet;
+    r.progress = !a->quiet && cg::ranks::is_root();  // one progress line per MPI job
     cg::learn::TrainSummary s;
     {
       const cg::cli::SigintScope sigint;

@@ -1,10 +1,37 @@
 // crowdgail: the command-line program. Subcommands live in cmd_*.cpp files (command.h).
+// Under mpirun/srun every rank runs the same command; rank 0 alone prints and writes
+// (sim/util/ranks.h, docs/scaling.md).
+#include <chrono>
+#include <cstdio>
 #include <iostream>
+#include <thread>
 
 #include "sim/util/errors.h"
+#include "sim/util/ranks.h"
 #include "tools/crowdgail/command.h"
 
+namespace {
+
+/// The exit status for an error on this rank. Alone, that is just the status. In an MPI job
+/// the other ranks may be waiting for this one, so the job is ended; a rank other than 0
+/// first gives rank 0 a moment to report the same error (most errors are in the input, which
+/// every rank reads), so that it is printed once.
+int fail(int code, const std::string& message) {
+  if (cg::ranks::size() == 1) {
+    std::cerr << message << "\n";
+    return code;
+  }
+  if (!cg::ranks::is_root()) std::this_thread::sleep_for(std::chrono::seconds(2));
+  std::cerr << message << "\n";
+  std::cerr.flush();
+  cg::ranks::abort_all(code);
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
+  const cg::ranks::Session mpi(argc, argv);
+  if (!cg::ranks::is_root() && std::freopen("/dev/null", "w", stdout) == nullptr) return 1;
   CLI::App app{"crowdgail: physics-backed crowd navigation simulator and imitation learner"};
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Show help for every subcommand");
@@ -18,14 +45,12 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    app.exit(e);  // prints CLI11's message naming the flag
-    return 2;
+    if (cg::ranks::is_root()) app.exit(e);  // prints CLI11's message naming the flag
+    return 2;                               // every rank parses the same words
   } catch (const cg::InputError& e) {
-    std::cerr << e.what() << "\n";
-    return 2;
+    return fail(2, e.what());
   } catch (const std::exception& e) {
-    std::cerr << "crowdgail: error: " << e.what() << "\n";
-    return 1;
+    return fail(1, std::string("crowdgail: error: ") + e.what());
   }
   return 0;
 }

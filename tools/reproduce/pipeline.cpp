@@ -1,11 +1,13 @@
 // `crowdgail reproduce`: the set-up, then the stages in order (reproduce.h, stages.h,
 // docs/reproduce.md).
 #include <cmath>
+#include <optional>
 #include <string>
 #include <system_error>
 
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
+#include "sim/util/ranks.h"
 #include "tools/reproduce/command_line.h"
 #include "tools/reproduce/folder_state.h"
 #include "tools/reproduce/stages.h"
@@ -34,6 +36,29 @@ void write_plan(Run& run) {
          {"eval_seed", kEvalSeed},
          {"threads", run.opt.threads}};
   write_file_atomic(p.string(), j.dump(2) + "\n");
+}
+
+/// Every variant at every training seed.
+void train_all(Run& run) {
+  for (const Variant& v : variants())
+    for (int seed : run.training_seeds) {
+      if (run.stop()) return;
+      train_model(run, v, seed);
+    }
+}
+
+/// One sharing pass of `stages` over the ranks of an MPI job (stage() in Run::sharing
+/// mode): each rank runs its stages alone (their rollouts stay on it), and every rank
+/// learns the wall times of all of them (collective).
+void share_out(Run& run, void (*stages)(Run&)) {
+  Run mine = run;
+  mine.sharing = {true, ranks::rank(), ranks::size(), 0};
+  {
+    const ranks::Alone alone;
+    stages(mine);
+  }
+  for (const std::string& part : ranks::all_gather(json(mine.ran_here).dump()))
+    for (const auto& [name, seconds] : json::parse(part).items()) run.ran_elsewhere[name] = seconds.get<double>();
 }
 
 }  // namespace
@@ -74,38 +99,54 @@ bool run(const Options& options) {
     std::error_code ec;
     if (!fs::is_regular_file(scene_src, ec)) throw InputError({scene_src}, "no such scene file");
   }
-  std::error_code ec;
-  fs::create_directories(options.out, ec);
-  if (ec) throw InputError({options.out}, "cannot create the output folder: " + ec.message());
-  const FolderLock lock(options.out);  // one run per folder at a time
+  // Under MPI (docs/scaling.md) rank 0 holds the folder and makes the demonstrations; the
+  // ranks then share out the trainings and the evaluations, and rank 0 alone goes on.
+  const bool root = ranks::is_root();
+  std::optional<FolderLock> lock;  // one run per folder at a time
+  if (root) {
+    std::error_code ec;
+    fs::create_directories(options.out, ec);
+    if (ec) throw InputError({options.out}, "cannot create the output folder: " + ec.message());
+    lock.emplace(options.out);
+  }
 
   Run run(options);
-  run.scene_path = copy_scene(run, scene_src);
-  run.scene = load_scene(run.scene_path);
   const int k = options.seeds > 0 ? options.seeds : options.quick ? 1 : 3;
   for (int s = 1; s <= k; ++s) run.training_seeds.push_back(s);
-  write_plan(run);
-  fs::create_directories(run.dir / "demos");
   run.train_csv = run.path("demos/train.csv");
   run.test_csv = run.path("demos/test.csv");
-
-  auto demos = [&](const std::string& name, const std::string& csv, int first) {
-    DemoRequest d;
-    d.scene_path = run.scene_path;
-    d.first_seed = first;
-    d.out = csv;
-    d.json = csv.substr(0, csv.size() - 4) + ".json";  // demos/train.json beside demos/train.csv
-    d.threads = run.opt.threads;
-    demonstrations(run, name, d);
-  };
-  demos("demonstrations train", run.train_csv, kTrainFirstSeed);
-  demos("demonstrations test", run.test_csv, kTestFirstSeed);
+  if (root) {
+    const ranks::Alone alone;
+    run.scene_path = copy_scene(run, scene_src);
+    run.scene = load_scene(run.scene_path);
+    write_plan(run);
+    fs::create_directories(run.dir / "demos");
+    auto demos = [&](const std::string& name, const std::string& csv, int first) {
+      DemoRequest d;
+      d.scene_path = run.scene_path;
+      d.first_seed = first;
+      d.out = csv;
+      d.json = csv.substr(0, csv.size() - 4) + ".json";  // demos/train.json beside demos/train.csv
+      d.threads = run.opt.threads;
+      demonstrations(run, name, d);
+    };
+    demos("demonstrations train", run.train_csv, kTrainFirstSeed);
+    demos("demonstrations test", run.test_csv, kTestFirstSeed);
+  }
+  ranks::barrier();  // the other ranks wait for the demonstrations
+  if (!root) {
+    run.scene_path = run.path("scenes/" + fs::path(scene_src).filename().string());
+    run.scene = load_scene(run.scene_path);
+  }
   run.test = read_trajectory_csv(run.test_csv);
-  for (const Variant& v : variants())
-    for (int seed : run.training_seeds) {
-      if (run.stop()) return false;
-      train_model(run, v, seed);
-    }
+  if (ranks::size() > 1) {
+    share_out(run, train_all);
+    if (!run.stop()) share_out(run, evaluate_all);
+    if (!root) return true;
+  }
+
+  const ranks::Alone alone;  // rank 0 walks every stage; those shared out are reused
+  train_all(run);
   if (run.stop()) return false;
   evaluate_all(run);
   if (run.stop()) return false;

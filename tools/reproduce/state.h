@@ -82,6 +82,16 @@ struct Run {
   std::map<std::string, MethodRuns> eth;      // ETH/UCY, by key
   json eth_info;                              // what was imported
   Clock::time_point started = Clock::now();
+  /// MPI (pipeline.cpp, docs/scaling.md). In a sharing pass every rank walks the same
+  /// stages and runs the k-th only when k % size == rank, recording its wall time in
+  /// ran_here; rank 0 then walks them again, reusing the outputs the others made.
+  struct Sharing {
+    bool on = false;
+    int rank = 0, size = 1;
+    int next = 0;  ///< stages met so far in this pass
+  } sharing;
+  std::map<std::string, double> ran_here;       ///< s: stages this rank ran in a sharing pass
+  std::map<std::string, double> ran_elsewhere;  ///< s: stages a sharing pass ran (any rank)
 
   explicit Run(const Options& o) : opt(o), dir(o.out), timings(fs::path(o.out) / "timings.json") {}
   std::string rel(const fs::path& p) const { return fs::relative(p, dir).string(); }
@@ -96,7 +106,20 @@ struct Run {
 /// Runs `work` unless `done()` says the outputs are there; records the wall time.
 template <class Done, class Work>
 void stage(Run& run, const std::string& name, Done done, Work work) {
+  if (run.sharing.on) {
+    if (run.sharing.next++ % run.sharing.size != run.sharing.rank || done()) return;
+    run.say(name + ": running on rank " + std::to_string(run.sharing.rank));
+    const auto t0 = Clock::now();
+    work();
+    if (!run.stop()) run.ran_here[name] = std::chrono::duration<double>(Clock::now() - t0).count();
+    return;
+  }
   run.timings.note(name);
+  if (const auto it = run.ran_elsewhere.find(name); it != run.ran_elsewhere.end() && done()) {
+    run.timings.ran(name, it->second);  // computed in this invocation, by a sharing pass
+    run.say(name + ": done in " + secs(it->second));
+    return;
+  }
   if (done()) {
     run.timings.reused(name);
     run.say(name + ": reused (outputs present and valid)");

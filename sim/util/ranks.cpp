@@ -1,0 +1,123 @@
+#include "sim/util/ranks.h"
+
+#include <cstdlib>
+#include <limits>
+#include <stdexcept>
+
+#ifdef CROWDGAIL_MPI
+#include <mpi.h>
+#endif
+
+namespace cg::ranks {
+namespace {
+
+bool started = false;  // MPI_Init_thread was called by a Session
+bool alone = false;    // inside an Alone scope
+
+bool launched() {
+  for (const char* v : {"OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_RANK"})
+    if (std::getenv(v) != nullptr) return true;
+  return false;
+}
+
+#ifdef CROWDGAIL_MPI
+bool collective() { return started && !alone; }
+#endif
+
+}  // namespace
+
+Session::Session([[maybe_unused]] int& argc, [[maybe_unused]] char**& argv) {
+#ifdef CROWDGAIL_MPI
+  if (!launched()) return;
+  int provided = 0;
+  MPI_Init_thread(&argc, &argv, MPI_THREAD_FUNNELED, &provided);
+  MPI_Comm_set_errhandler(MPI_COMM_WORLD, MPI_ERRORS_ARE_FATAL);
+  started = true;
+#else
+  (void)launched;
+#endif
+}
+
+Session::~Session() {
+#ifdef CROWDGAIL_MPI
+  if (started) MPI_Finalize();
+  started = false;
+#endif
+}
+
+bool active() { return started; }
+
+int rank() {
+#ifdef CROWDGAIL_MPI
+  if (collective()) {
+    int r = 0;
+    MPI_Comm_rank(MPI_COMM_WORLD, &r);
+    return r;
+  }
+#endif
+  return 0;
+}
+
+int size() {
+#ifdef CROWDGAIL_MPI
+  if (collective()) {
+    int p = 1;
+    MPI_Comm_size(MPI_COMM_WORLD, &p);
+    return p;
+  }
+#endif
+  return 1;
+}
+
+Range share(std::size_t n, int r) {
+  const auto p = static_cast<std::size_t>(size()), k = static_cast<std::size_t>(r);
+  return {k * n / p, (k + 1) * n / p};
+}
+
+std::vector<std::string> all_gather(const std::string& mine) {
+#ifdef CROWDGAIL_MPI
+  if (collective()) {
+    if (mine.size() > static_cast<std::size_t>(std::numeric_limits<int>::max()))
+      throw std::runtime_error("MPI: one rank's results exceed 2 GiB; use more ranks or fewer items per run");
+    const int p = size();
+    std::vector<int> counts(static_cast<std::size_t>(p)), offsets(static_cast<std::size_t>(p));
+    const int n = static_cast<int>(mine.size());
+    MPI_Allgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, MPI_COMM_WORLD);
+    long long total = 0;
+    for (int k = 0; k < p; ++k) {
+      if (total > std::numeric_limits<int>::max())
+        throw std::runtime_error("MPI: the gathered results exceed 2 GiB; give fewer items per run");
+      offsets[static_cast<std::size_t>(k)] = static_cast<int>(total);
+      total += counts[static_cast<std::size_t>(k)];
+    }
+    if (total > std::numeric_limits<int>::max())
+      throw std::runtime_error("MPI: the gathered results exceed 2 GiB; give fewer items per run");
+    std::string all(static_cast<std::size_t>(total), '\0');
+    MPI_Allgatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), offsets.data(), MPI_BYTE, MPI_COMM_WORLD);
+    std::vector<std::string> parts;
+    for (int k = 0; k < p; ++k)
+      parts.push_back(all.substr(static_cast<std::size_t>(offsets[static_cast<std::size_t>(k)]),
+                                 static_cast<std::size_t>(counts[static_cast<std::size_t>(k)])));
+    return parts;
+  }
+#endif
+  return {mine};
+}
+
+void barrier() {
+#ifdef CROWDGAIL_MPI
+  if (collective()) MPI_Barrier(MPI_COMM_WORLD);
+#endif
+}
+
+Alone::Alone() : was_alone_(alone) { alone = true; }
+Alone::~Alone() { alone = was_alone_; }
+
+void abort_all(int code) {
+#ifdef CROWDGAIL_MPI
+  if (started) MPI_Abort(MPI_COMM_WORLD, code);
+#endif
+  std::exit(code);
+}
+
+}  // namespace cg::ranks
