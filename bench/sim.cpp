@@ -9,9 +9,17 @@
 // the episode ends with the robot's, as in CrowdNav); 50, 500, 5000 agents = a
 // jittered grid crowd made here at constant density (one person per 2.25 m^2), each walking
 // 6 m in a random direction, so cost per agent-step can be compared across sizes.
+// stadium_50000 = scenes/stadium_exit.toml (50,000 spectators, eight gates), its first 10 s,
+// with the per-step latency percentiles. cli_expert_500 = the user's job `crowdgail expert
+// --scene scenes/crowdnav_circle_crossing.toml --episodes 500 --seed 1000 --threads 2 --out
+// F.csv` on the CLI's path (scene load, episodes with the audit, summary, CSV written), in
+// wall-clock seconds beside CrowdNav's 2.24 s for those 500 cases (process start excluded).
 // Usage: sim [--quick] [--case NAME] (--quick: fewer repetitions, for smoke tests; --case:
 // only that case, e.g. orca_6, for profiling).
+#include <unistd.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -23,6 +31,7 @@
 #include "sim/episode.h"
 #include "sim/experts/experts.h"
 #include "sim/scene.h"
+#include "sim/trajectory.h"
 #include "sim/world.h"
 
 namespace {
@@ -58,8 +67,8 @@ std::vector<cg::AgentDef> grid_crowd(int n, std::uint32_t seed) {
 
 struct Measure {
   double agent_steps_per_s = 0;
-  double step_latency_us = 0;  ///< mean wall time of one control step (all agents)
-  double p99_latency_us = 0;
+  double step_latency_us = 0;  ///< mean CPU time of one control step (all agents)
+  double p50_latency_us = 0, p90_latency_us = 0, p99_latency_us = 0;
 };
 
 /// Runs the episode loop on `agents` for the scene's time limit, `reps` times.
@@ -90,7 +99,10 @@ Measure run(const cg::Scene& scene, const std::vector<std::vector<cg::AgentDef>>
   for (double v : lat) sum += v;
   m.step_latency_us = sum / lat.size();
   std::sort(lat.begin(), lat.end());
-  m.p99_latency_us = lat[static_cast<std::size_t>(0.99 * (lat.size() - 1))];
+  auto pct = [&](double q) { return lat[static_cast<std::size_t>(q * static_cast<double>(lat.size() - 1))]; };
+  m.p50_latency_us = pct(0.5);
+  m.p90_latency_us = pct(0.9);
+  m.p99_latency_us = pct(0.99);
   return m;
 }
 
@@ -101,10 +113,32 @@ void print(const char* c, const char* metric, double value, const char* unit, in
   std::fflush(stdout);
 }
 
-void report(const std::string& name, int agents, bool audit, const Measure& m) {
+void report(const std::string& name, int agents, bool audit, const Measure& m, bool percentiles = false) {
   print(name.c_str(), "agent_steps_per_s", m.agent_steps_per_s, "agent-steps/s", agents, audit);
   print(name.c_str(), "step_latency_us", m.step_latency_us, "us", agents, audit);
+  if (percentiles) {
+    print(name.c_str(), "step_latency_p50_us", m.p50_latency_us, "us", agents, audit);
+    print(name.c_str(), "step_latency_p90_us", m.p90_latency_us, "us", agents, audit);
+  }
   print(name.c_str(), "step_latency_p99_us", m.p99_latency_us, "us", agents, audit);
+}
+
+/// The user's expert job on the CLI's path, in wall-clock seconds (the best of `reps`).
+double cli_expert_seconds(int reps) {
+  const std::string out = "/tmp/crowdgail_bench_sim_" + std::to_string(::getpid()) + ".csv";
+  double best = 1e300;
+  for (int r = 0; r < reps; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml");
+    const auto results = cg::run_episodes(scene, 1000, 500, {}, 2);
+    cg::write_trajectory_csv(out, cg::merge_trajectories(results));
+    const std::string text = cg::summarize(results, true).to_text();
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (text.empty()) return -1;
+    best = std::min(best, s);
+  }
+  std::remove(out.c_str());
+  return best;
 }
 
 }  // namespace
@@ -118,7 +152,9 @@ int main(int argc, char** argv) {
     } else if (std::strcmp(argv[i], "--case") == 0 && i + 1 < argc) {
       only = argv[++i];
     } else {
-      std::fprintf(stderr, "usage: sim [--quick] [--case orca_6|crowdnav_6|orca_50|orca_500|orca_5000]\n");
+      std::fprintf(stderr,
+                   "usage: sim [--quick] [--case orca_6|crowdnav_6|orca_50|orca_500|orca_5000|stadium_50000|"
+                   "cli_expert_500]\n");
       return 2;
     }
   }
@@ -149,6 +185,22 @@ int main(int argc, char** argv) {
     std::vector<std::vector<cg::AgentDef>> eps;
     for (int s = 0; s < reps; ++s) eps.push_back(grid_crowd(n, 1000 + s));
     for (bool audit : {true, false}) report("orca_" + std::to_string(n), n, audit, run(scene, eps, audit));
+  }
+  // 50,000 agents: the stadium exit's first 10 s (40 steps), one episode, audit on.
+  if (wanted("stadium_50000")) {
+    cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/stadium_exit.toml");
+    scene.time_limit = quick ? 2.5 : 10.0;
+    const std::vector<std::vector<cg::AgentDef>> eps{cg::resolve_agents(scene, 0)};
+    report("stadium_50000", static_cast<int>(eps[0].size()), true, run(scene, eps, true), true);
+  }
+  if (wanted("cli_expert_500")) {
+    const double s = cli_expert_seconds(quick ? 1 : 5);
+    std::printf("{\"bench\":\"sim\",\"case\":\"cli_expert_500\",\"metric\":\"wall_s\",\"value\":%.6g,\"unit\":\"s\","
+                "\"threads\":2,\"clock\":\"wall\"}\n",
+                s);
+    std::printf("{\"bench\":\"sim\",\"case\":\"cli_expert_500\",\"metric\":\"speedup_vs_crowdnav\",\"value\":%.4g,"
+                "\"unit\":\"x\",\"baseline_s\":2.24}\n",
+                2.24 / s);
   }
   return 0;
 }

@@ -31,7 +31,7 @@ constexpr double kMaxMagnitude = 1e6;
 /// shipped scenes have at most 160 control steps of at most 8 substeps and 20 agents.
 constexpr double kMaxEpisodeSteps = 100000;   // control steps: ceil(time_limit / time_step)
 constexpr double kMaxPhysicsSteps = 1000000;  // Box2D steps an episode: control steps * substeps
-constexpr long long kMaxAgents = 10000;       // per scene: explicit + every generator's
+constexpr long long kMaxAgents = 100000;      // per scene: explicit + every generator's
 /// Box2D 2.4's b2_maxPolygonVertices.
 constexpr std::size_t kMaxPolygonVertices = 8;
 /// Shortest polygon edge (m): Box2D welds vertices closer than half its linear slop.

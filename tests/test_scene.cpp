@@ -332,15 +332,15 @@ TEST_CASE("hostile but valid scenes stop at a named limit before any work") {
   CHECK(parse_error("time_limit = 25000" + agent) == "");  // 100000 steps of 4 substeps: allowed
   CHECK(parse_error("substeps = 1000000" + agent)
             .rfind("t.toml:1:12: substeps = 1000000 is out of range; allowed: 1 to 1000", 0) == 0);
-  // Agents: a billion in one generator, or 10001 over two.
+  // Agents: a billion in one generator, or 100001 over two.
   CHECK(parse_error("[[generators]]\nkind = 'circle_crossing'\nnum_agents = 1000000000\n")
-            .rfind("t.toml:3:14: num_agents = 1000000000 is out of range; allowed: 1 to 10000", 0) == 0);
-  CHECK(parse_error("[[generators]]\nkind = 'circle_crossing'\nnum_agents = 6000\n"
-                    "[[generators]]\nkind = 'square_crossing'\nnum_agents = 4001\n")
-            .rfind("t.toml:6:14: the scene would have up to 10001 agents; allowed: at most 10000 per scene", 0) == 0);
+            .rfind("t.toml:3:14: num_agents = 1000000000 is out of range; allowed: 1 to 100000", 0) == 0);
+  CHECK(parse_error("[[generators]]\nkind = 'circle_crossing'\nnum_agents = 60000\n"
+                    "[[generators]]\nkind = 'square_crossing'\nnum_agents = 40001\n")
+            .rfind("t.toml:6:14: the scene would have up to 100001 agents; allowed: at most 100000 per scene", 0) == 0);
   CHECK(parse_error(
-            "[[generators]]\nkind = 'group_crossing'\nnum_groups = 5000\ngroup_size_min = 1\ngroup_size_max = 3\n")
-            .rfind("t.toml:3:14: the scene would have up to 15000 agents", 0) == 0);
+            "[[generators]]\nkind = 'group_crossing'\nnum_groups = 50000\ngroup_size_min = 1\ngroup_size_max = 3\n")
+            .rfind("t.toml:3:14: the scene would have up to 150000 agents", 0) == 0);
 }
 
 TEST_CASE("numpy's legacy random_sample, bit for bit") {
