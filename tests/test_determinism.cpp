@@ -59,7 +59,8 @@ std::string hex(std::uint64_t h) {
 }
 
 /// Expected hash of seeds 0..2 of each scenes/*.toml with its own controllers (audit off,
-/// it does not move anything), and of circle_crossing under --policy social_force.
+/// it does not move anything), and of circle_crossing under --policy social_force. A scene
+/// of more than 1000 agents (stadium_exit) is hashed over seed 0's first second only.
 const std::map<std::string, std::uint64_t> kExpected = {
     {"bottleneck.toml", 0xda3216833bc85b0full},
     {"circle_crossing.toml", 0xbf5691c44008f355ull},
@@ -69,6 +70,7 @@ const std::map<std::string, std::uint64_t> kExpected = {
     {"eth_ucy_open.toml", 0x4c541c8eb87f7dd5ull},
     {"group_crossing.toml", 0x6d63ebda2a2571b7ull},
     {"square_crossing.toml", 0xac16140c222fd849ull},
+    {"stadium_exit.toml", 0xcd552414139fea7bull},  // 50,000 agents, seed 0's first second
 };
 
 std::vector<fs::path> shipped_scenes() {
@@ -85,7 +87,12 @@ TEST_CASE("every shipped scene rolls out to its expected hash, on 1 and 2 thread
   const auto files = shipped_scenes();
   REQUIRE(files.size() >= 6);
   for (const fs::path& file : files) {
-    const cg::Scene scene = cg::load_scene(file.string());
+    cg::Scene scene = cg::load_scene(file.string());
+    int episodes = kEpisodes;
+    if (cg::resolve_agents(scene, 0).size() > 1000) {  // a crowd of thousands: its first second, seed 0
+      scene.time_limit = 1.0;
+      episodes = 1;
+    }
     for (const std::string policy : {"", "social_force"}) {
       const std::string key = file.filename().string() + (policy.empty() ? "" : "+" + policy);
       if (!policy.empty() && !kExpected.count(key)) continue;
@@ -93,8 +100,8 @@ TEST_CASE("every shipped scene rolls out to its expected hash, on 1 and 2 thread
       cg::EpisodeOptions opt;
       opt.audit = false;
       opt.expert_override = policy;
-      const auto one = cg::run_episodes(scene, 0, kEpisodes, opt, 1);
-      const auto two = cg::run_episodes(scene, 0, kEpisodes, opt, 2);
+      const auto one = cg::run_episodes(scene, 0, episodes, opt, 1);
+      const auto two = cg::run_episodes(scene, 0, episodes, opt, 2);
       const std::uint64_t h1 = hash_rollout(one), h2 = hash_rollout(two);
       CHECK(h1 == h2);
       // Every shipped scene must have an expected hash here.
