@@ -1,7 +1,9 @@
 #include "sim/util/ranks.h"
 
+#include <chrono>
 #include <cstdlib>
 #include <limits>
+#include <thread>
 #include <stdexcept>
 
 #ifdef CROWDGAIL_MPI
@@ -22,6 +24,17 @@ bool launched() {
 
 #ifdef CROWDGAIL_MPI
 bool collective() { return started && !alone; }
+
+/// Waits for a non-blocking collective, sleeping between tests: a rank that finished its
+/// share early then leaves the cores to the ranks still working (MPI's blocking calls
+/// poll at full speed, which on shared or oversubscribed cores slows the others down).
+void wait(MPI_Request& request) {
+  for (int done = 0;;) {
+    MPI_Test(&request, &done, MPI_STATUS_IGNORE);
+    if (done) return;
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+}
 #endif
 
 }  // namespace
@@ -82,7 +95,9 @@ std::vector<std::string> all_gather(const std::string& mine) {
     const int p = size();
     std::vector<int> counts(static_cast<std::size_t>(p)), offsets(static_cast<std::size_t>(p));
     const int n = static_cast<int>(mine.size());
-    MPI_Allgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, MPI_COMM_WORLD);
+    MPI_Request request;
+    MPI_Iallgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, MPI_COMM_WORLD, &request);
+    wait(request);
     long long total = 0;
     for (int k = 0; k < p; ++k) {
       if (total > std::numeric_limits<int>::max())
@@ -93,7 +108,9 @@ std::vector<std::string> all_gather(const std::string& mine) {
     if (total > std::numeric_limits<int>::max())
       throw std::runtime_error("MPI: the gathered results exceed 2 GiB; give fewer items per run");
     std::string all(static_cast<std::size_t>(total), '\0');
-    MPI_Allgatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), offsets.data(), MPI_BYTE, MPI_COMM_WORLD);
+    MPI_Iallgatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), offsets.data(), MPI_BYTE, MPI_COMM_WORLD,
+                    &request);
+    wait(request);
     std::vector<std::string> parts;
     for (int k = 0; k < p; ++k)
       parts.push_back(all.substr(static_cast<std::size_t>(offsets[static_cast<std::size_t>(k)]),
@@ -106,7 +123,11 @@ std::vector<std::string> all_gather(const std::string& mine) {
 
 void barrier() {
 #ifdef CROWDGAIL_MPI
-  if (collective()) MPI_Barrier(MPI_COMM_WORLD);
+  if (collective()) {
+    MPI_Request request;
+    MPI_Ibarrier(MPI_COMM_WORLD, &request);
+    wait(request);
+  }
 #endif
 }
 
