@@ -123,19 +123,33 @@ void report(const std::string& name, int agents, bool audit, const Measure& m, b
   print(name.c_str(), "step_latency_p99_us", m.p99_latency_us, "us", agents, audit);
 }
 
-/// The user's expert job on the CLI's path, in wall-clock seconds (the best of `reps`).
-double cli_expert_seconds(int reps) {
+/// CPU time of the whole process, every thread (s).
+double process_cpu_seconds() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+struct JobTime {
+  double wall_s = 1e300;  ///< the best of the repetitions
+  double cpu_s = 1e300;   ///< the best, summed over the threads
+};
+
+/// The user's expert job on the CLI's path (the best of `reps`).
+JobTime cli_expert_seconds(int reps) {
   const std::string out = "/tmp/crowdgail_bench_sim_" + std::to_string(::getpid()) + ".csv";
-  double best = 1e300;
+  JobTime best;
   for (int r = 0; r < reps; ++r) {
+    const double c0 = process_cpu_seconds();
     const auto t0 = std::chrono::steady_clock::now();
     const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml");
     const auto results = cg::run_episodes(scene, 1000, 500, {}, 2);
     cg::write_trajectory_csv(out, cg::merge_trajectories(results));
     const std::string text = cg::summarize(results, true).to_text();
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (text.empty()) return -1;
-    best = std::min(best, s);
+    if (text.empty()) return {};
+    best.wall_s = std::min(best.wall_s, s);
+    best.cpu_s = std::min(best.cpu_s, process_cpu_seconds() - c0);
   }
   std::remove(out.c_str());
   return best;
@@ -194,13 +208,21 @@ int main(int argc, char** argv) {
     report("stadium_50000", static_cast<int>(eps[0].size()), true, run(scene, eps, true), true);
   }
   if (wanted("cli_expert_500")) {
-    const double s = cli_expert_seconds(quick ? 1 : 5);
+    // Wall time counts other processes' time slices on a shared machine; the CPU time over
+    // both threads is what the job costs, and 2.24 s / cpu_s is its speed-up on one core.
+    const JobTime t = cli_expert_seconds(quick ? 1 : 5);
     std::printf("{\"bench\":\"sim\",\"case\":\"cli_expert_500\",\"metric\":\"wall_s\",\"value\":%.6g,\"unit\":\"s\","
                 "\"threads\":2,\"clock\":\"wall\"}\n",
-                s);
-    std::printf("{\"bench\":\"sim\",\"case\":\"cli_expert_500\",\"metric\":\"speedup_vs_crowdnav\",\"value\":%.4g,"
+                t.wall_s);
+    std::printf("{\"bench\":\"sim\",\"case\":\"cli_expert_500\",\"metric\":\"cpu_s\",\"value\":%.6g,\"unit\":\"s\","
+                "\"threads\":2,\"clock\":\"process_cpu\"}\n",
+                t.cpu_s);
+    std::printf("{\"bench\":\"sim\",\"case\":\"cli_expert_500\",\"metric\":\"speedup_vs_crowdnav_wall\",\"value\":%.4g,"
                 "\"unit\":\"x\",\"baseline_s\":2.24}\n",
-                2.24 / s);
+                2.24 / t.wall_s);
+    std::printf("{\"bench\":\"sim\",\"case\":\"cli_expert_500\",\"metric\":\"speedup_vs_crowdnav_one_core\",\"value\":%.4g,"
+                "\"unit\":\"x\",\"baseline_s\":2.24}\n",
+                2.24 / t.cpu_s);
   }
   return 0;
 }

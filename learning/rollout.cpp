@@ -53,6 +53,20 @@ void observe_agent(const World& world, int agent, std::span<const HistoryPoint> 
           std::span<float>(out, static_cast<size_t>(spec.dim())));
 }
 
+static_assert(sizeof(LearnedPath) == 240 && sizeof(TaskResult) == 104,
+              "a rollout result struct changed: update its fields() in learning/rollout.cpp");
+
+/// What of a task's result travels between the ranks of an MPI job (sim/util/wire.h).
+template <class Archive>
+void fields(Archive& a, LearnedPath& p) {
+  a(p.episode, p.agent, p.steps, p.obs, p.actions, p.logp, p.values, p.penalty, p.final_obs, p.end, p.reached,
+    p.collided, p.time_to_goal, p.path);
+}
+template <class Archive>
+void fields(Archive& a, TaskResult& r) {
+  a(r.paths, r.audit);
+}
+
 namespace {
 
 struct Learner {
@@ -60,54 +74,6 @@ struct Learner {
   bool running = true;
   std::vector<HistoryPoint> history;
 };
-
-static_assert(sizeof(LearnedPath) == 240 && sizeof(TaskResult) == 104,
-              "a rollout result struct changed: update encode_result/decode_result in learning/rollout.cpp");
-
-/// One task's result as bytes, for the ranks of an MPI job (sim/util/wire.h).
-void encode_result(ByteWriter& w, const TaskResult& r) {
-  w.put(r.paths.size());
-  for (const LearnedPath& p : r.paths) {
-    w.put(p.episode);
-    w.put(p.agent);
-    w.put(p.steps);
-    w.put(p.obs);
-    w.put(p.actions);
-    w.put(p.logp);
-    w.put(p.values);
-    w.put(p.penalty);
-    w.put(p.final_obs);
-    w.put(p.end);
-    w.put(p.reached);
-    w.put(p.collided);
-    w.put(p.time_to_goal);
-    encode(w, p.path);
-  }
-  encode(w, r.audit);
-}
-
-void decode_result(ByteReader& in, TaskResult& r) {
-  std::size_t n = 0;
-  in.get(n);
-  r.paths.resize(n);
-  for (LearnedPath& p : r.paths) {
-    in.get(p.episode);
-    in.get(p.agent);
-    in.get(p.steps);
-    in.get(p.obs);
-    in.get(p.actions);
-    in.get(p.logp);
-    in.get(p.values);
-    in.get(p.penalty);
-    in.get(p.final_obs);
-    in.get(p.end);
-    in.get(p.reached);
-    in.get(p.collided);
-    in.get(p.time_to_goal);
-    decode(in, p.path);
-  }
-  decode(in, r.audit);
-}
 
 }  // namespace
 
@@ -304,7 +270,7 @@ std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos
         });
     return results;
   };
-  return gather_in_order<TaskResult>(tasks.size(), run_block, encode_result, decode_result);
+  return gather_in_order<TaskResult>(tasks.size(), run_block);
 }
 
 TrajectorySet paths_to_trajectories(std::span<const TaskResult> results, bool with_group) {

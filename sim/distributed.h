@@ -2,7 +2,7 @@
 // Episodes shared out over MPI ranks (sim/util/ranks.h): each rank runs a contiguous block
 // of the seeds and every rank gets all results back in seed order, bit-identical to
 // run_episodes in one process (an episode depends on nothing but the Scene and its seed).
-// Also the byte encodings (sim/util/wire.h) of the sim results that travel between ranks.
+// Also the field lists (sim/util/wire.h) of the sim results that travel between ranks.
 #include <cstdint>
 #include <vector>
 
@@ -19,11 +19,23 @@ std::vector<EpisodeResult> run_episodes_on_ranks(const Scene& scene, std::uint64
                                                  const EpisodeOptions& options = {}, int threads = 1,
                                                  const PolicyFactory& policy = {});
 
-void encode(ByteWriter& w, const AgentTrajectory& t);
-void decode(ByteReader& r, AgentTrajectory& t);
-void encode(ByteWriter& w, const AuditReport& a);
-void decode(ByteReader& r, AuditReport& a);
-void encode(ByteWriter& w, const EpisodeResult& e);
-void decode(ByteReader& r, EpisodeResult& e);
+// A field added to one of these structs must be added to its list too (the sizes are
+// checked in sim/distributed.cpp).
+template <class Archive>
+void fields(Archive& a, AgentTrajectory& t) {
+  a(t.episode, t.agent, t.goal, t.radius, t.group, t.points);
+}
+template <class Archive>
+void fields(Archive& a, AuditReport& r) {
+  a(r.agents, r.episodes, r.collisions, r.comfort_violations);
+}
+template <class Archive>
+void fields(Archive& a, AgentOutcome& o) {
+  a(o.agent, o.role, o.reached, o.collided, o.contact, o.time_to_goal, o.outcome);
+}
+template <class Archive>
+void fields(Archive& a, EpisodeResult& e) {
+  a(e.episode, e.steps, e.trajectories, e.agents, e.contacts, e.audit);
+}
 
 }  // namespace cg

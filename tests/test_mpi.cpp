@@ -68,11 +68,11 @@ TEST_CASE("the encoding between ranks gives back every field of an episode's res
   REQUIRE_FALSE(found.audit.collisions.empty());  // a robot collision: audit events to carry
   found.contacts.push_back({3, 0.75, 0, 2, 0.01});  // kinematic physics resolves none: one by hand
   cg::ByteWriter w;
-  cg::encode(w, found);
+  w(found);
   const std::string bytes = w.take();
   cg::ByteReader r(bytes);
   cg::EpisodeResult back;
-  cg::decode(r, back);
+  r(back);
   CHECK(r.done());
   CHECK(back.episode == found.episode);
   CHECK(back.steps == found.steps);
@@ -88,7 +88,7 @@ TEST_CASE("the encoding between ranks gives back every field of an episode's res
   const std::string csv = cg::format_trajectory_csv(cg::merge_trajectories(std::span(&found, 1)));
   CHECK(cg::format_trajectory_csv(cg::merge_trajectories(std::span(&back, 1))) == csv);
   cg::ByteReader short_read(bytes.substr(0, bytes.size() - 1));
-  CHECK_THROWS(cg::decode(short_read, back));
+  CHECK_THROWS(short_read(back));
 }
 
 TEST_CASE("mpirun -np 2 and 3: expert and eval write the bytes one process writes") {

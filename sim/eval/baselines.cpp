@@ -34,6 +34,10 @@ struct EpisodeEval {
   std::vector<TrajectoryMetrics> items;
   std::vector<AgentTrajectory> rollouts;
 };
+template <class Archive>
+void fields(Archive& a, EpisodeEval& e) {  // what travels between MPI ranks (sim/util/wire.h)
+  a(e.items, e.rollouts);
+}
 
 EpisodeEval evaluate_episode(const Scene& scene, const TrajectorySet& demos, int episode_id,
                              const ControllerFactory& factory, const EvalOptions& options) {
@@ -189,24 +193,11 @@ EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, c
   report.rollouts.has_group = demos.has_group;
   // Episodes are independent: under MPI each rank scores a block of them (sim/distributed.h).
   const std::vector<int> ids = demos.episodes();
-  const std::vector<EpisodeEval> episodes = gather_in_order<EpisodeEval>(
-      ids.size(),
-      [&](std::size_t begin, std::size_t end) {
+  const std::vector<EpisodeEval> episodes =
+      gather_in_order<EpisodeEval>(ids.size(), [&](std::size_t begin, std::size_t end) {
         std::vector<EpisodeEval> part;
         for (std::size_t k = begin; k < end; ++k) part.push_back(evaluate_episode(scene, demos, ids[k], factory, options));
         return part;
-      },
-      [](ByteWriter& w, const EpisodeEval& e) {
-        w.put(e.items);
-        w.put(e.rollouts.size());
-        for (const AgentTrajectory& t : e.rollouts) encode(w, t);
-      },
-      [](ByteReader& r, EpisodeEval& e) {
-        r.get(e.items);
-        std::size_t n = 0;
-        r.get(n);
-        e.rollouts.resize(n);
-        for (AgentTrajectory& t : e.rollouts) decode(r, t);
       });
   for (const EpisodeEval& e : episodes) {
     report.items.insert(report.items.end(), e.items.begin(), e.items.end());
