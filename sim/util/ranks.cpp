@@ -60,27 +60,23 @@ Session::~Session() {
 
 bool active() { return started; }
 
-int rank() {
 #ifdef CROWDGAIL_MPI
-  if (collective()) {
-    int r = 0;
-    MPI_Comm_rank(MPI_COMM_WORLD, &r);
-    return r;
-  }
-#endif
-  return 0;
+namespace {
+/// MPI_Comm_rank or MPI_Comm_size of the job, or `alone` outside one (or in an Alone scope).
+int ask(int (*query)(MPI_Comm, int*), int alone) {
+  if (!collective()) return alone;
+  int v = alone;
+  query(MPI_COMM_WORLD, &v);
+  return v;
 }
+}  // namespace
 
-int size() {
-#ifdef CROWDGAIL_MPI
-  if (collective()) {
-    int p = 1;
-    MPI_Comm_size(MPI_COMM_WORLD, &p);
-    return p;
-  }
+int rank() { return ask(MPI_Comm_rank, 0); }
+int size() { return ask(MPI_Comm_size, 1); }
+#else
+int rank() { return 0; }
+int size() { return 1; }
 #endif
-  return 1;
-}
 
 Range share(std::size_t n, int r) {
   const auto p = static_cast<std::size_t>(size()), k = static_cast<std::size_t>(r);
