@@ -12,11 +12,14 @@ static_assert(sizeof(AgentTrajectory) == 64 && sizeof(AgentOutcome) == 64 && siz
 
 std::vector<EpisodeResult> run_episodes_on_ranks(const Scene& scene, std::uint64_t first_seed, int count,
                                                  const EpisodeOptions& options, int threads,
-                                                 const PolicyFactory& policy) {
+                                                 const PolicyFactory& policy, ranks::Deliver to) {
   if (count < 0) throw std::invalid_argument("run_episodes_on_ranks: negative episode count");
-  return gather_in_order<EpisodeResult>(static_cast<std::size_t>(count), [&](std::size_t begin, std::size_t end) {
-    return run_episodes(scene, first_seed + begin, static_cast<int>(end - begin), options, threads, policy);
-  });
+  return gather_in_order<EpisodeResult>(
+      static_cast<std::size_t>(count),
+      [&](std::size_t begin, std::size_t end) {
+        return run_episodes(scene, first_seed + begin, static_cast<int>(end - begin), options, threads, policy);
+      },
+      to);
 }
 
 }  // namespace cg

@@ -14,10 +14,12 @@
 namespace cg {
 
 /// run_episodes(scene, first_seed, count, options, threads, policy), the seeds shared out
-/// over the ranks of the current group, each rank using `threads` threads. Collective.
+/// over the ranks of the current group, each rank using `threads` threads; the results on
+/// every rank, or (Deliver::Root) on rank 0 only. Collective.
 std::vector<EpisodeResult> run_episodes_on_ranks(const Scene& scene, std::uint64_t first_seed, int count,
                                                  const EpisodeOptions& options = {}, int threads = 1,
-                                                 const PolicyFactory& policy = {});
+                                                 const PolicyFactory& policy = {},
+                                                 ranks::Deliver to = ranks::Deliver::Everyone);
 
 // A field added to one of these structs must be added to its list too (the sizes are
 // checked in sim/distributed.cpp).

@@ -1,5 +1,6 @@
 #include "sim/util/ranks.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <limits>
@@ -83,37 +84,40 @@ Range share(std::size_t n, int r) {
   return {k * n / p, (k + 1) * n / p};
 }
 
-std::vector<std::string> all_gather(const std::string& mine) {
+std::vector<std::string> gather(const std::string& mine, Deliver to) {
 #ifdef CROWDGAIL_MPI
   if (collective()) {
-    if (mine.size() > static_cast<std::size_t>(std::numeric_limits<int>::max()))
-      throw std::runtime_error("MPI: one rank's results exceed 2 GiB; use more ranks or fewer items per run");
-    const int p = size();
+    // Every rank learns every part's size, so all of them agree on the 2 GiB check.
+    const long long limit = std::numeric_limits<int>::max();
+    const int p = size(), n = static_cast<int>(std::min<std::size_t>(mine.size(), static_cast<std::size_t>(limit)));
     std::vector<int> counts(static_cast<std::size_t>(p)), offsets(static_cast<std::size_t>(p));
-    const int n = static_cast<int>(mine.size());
     MPI_Request request;
     MPI_Iallgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, MPI_COMM_WORLD, &request);
     wait(request);
     long long total = 0;
     for (int k = 0; k < p; ++k) {
-      if (total > std::numeric_limits<int>::max())
-        throw std::runtime_error("MPI: the gathered results exceed 2 GiB; give fewer items per run");
-      offsets[static_cast<std::size_t>(k)] = static_cast<int>(total);
+      offsets[static_cast<std::size_t>(k)] = static_cast<int>(std::min(total, limit));
       total += counts[static_cast<std::size_t>(k)];
+      if (counts[static_cast<std::size_t>(k)] == limit || total > limit)
+        throw std::runtime_error("MPI: the results to gather exceed 2 GiB; give fewer items per run");
     }
-    if (total > std::numeric_limits<int>::max())
-      throw std::runtime_error("MPI: the gathered results exceed 2 GiB; give fewer items per run");
-    std::string all(static_cast<std::size_t>(total), '\0');
-    MPI_Iallgatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), offsets.data(), MPI_BYTE, MPI_COMM_WORLD,
-                    &request);
+    const bool receives = to == Deliver::Everyone || rank() == 0;
+    std::string all(receives ? static_cast<std::size_t>(total) : 0, '\0');
+    if (to == Deliver::Everyone)
+      MPI_Iallgatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), offsets.data(), MPI_BYTE, MPI_COMM_WORLD,
+                      &request);
+    else
+      MPI_Igatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), offsets.data(), MPI_BYTE, 0, MPI_COMM_WORLD,
+                   &request);
     wait(request);
     std::vector<std::string> parts;
-    for (int k = 0; k < p; ++k)
+    for (int k = 0; receives && k < p; ++k)
       parts.push_back(all.substr(static_cast<std::size_t>(offsets[static_cast<std::size_t>(k)]),
                                  static_cast<std::size_t>(counts[static_cast<std::size_t>(k)])));
     return parts;
   }
 #endif
+  (void)to;
   return {mine};
 }
 

@@ -4,7 +4,7 @@
 // results, which every rank then holds in item order. Without MPI (a build without it, or
 // a program started without a launcher) there is one rank and every call is local.
 //
-// Collective calls (all_gather, barrier) are made by every rank of the current group, in
+// Collective calls (gather, barrier) are made by every rank of the current group, in
 // the same order, from the thread that created the Session (MPI_THREAD_FUNNELED).
 #include <cstddef>
 #include <string>
@@ -38,8 +38,11 @@ struct Range {
 Range share(std::size_t n, int r);
 inline Range share(std::size_t n) { return share(n, rank()); }
 
-/// Every rank's `mine`, in rank order (collective). Throws when a part exceeds 2 GiB.
-std::vector<std::string> all_gather(const std::string& mine);
+/// Who receives what gather() collects.
+enum class Deliver { Everyone, Root };
+/// Every rank's `mine`, in rank order (collective): on every rank, or (Root) on rank 0 only,
+/// the others getting an empty vector. Throws on every rank when the parts exceed 2 GiB.
+std::vector<std::string> gather(const std::string& mine, Deliver to = Deliver::Everyone);
 /// Waits for every rank of the current group (collective).
 void barrier();
 

@@ -102,9 +102,10 @@ class ByteReader {
 
 /// Runs make(begin, end) -> std::vector<T> (end - begin items) on this rank's share of
 /// [0, n) (ranks::share) and returns all n items, in order, on every rank of the current
-/// group (collective). With one rank this is make(0, n).
+/// group, or (Deliver::Root) on rank 0 only, the others getting none (collective). With one
+/// rank this is make(0, n).
 template <class T, class Make>
-std::vector<T> gather_in_order(std::size_t n, Make make) {
+std::vector<T> gather_in_order(std::size_t n, Make make, ranks::Deliver to = ranks::Deliver::Everyone) {
   if (ranks::size() == 1) return make(std::size_t{0}, n);
   const ranks::Range mine = ranks::share(n);
   std::string bytes;
@@ -113,8 +114,9 @@ std::vector<T> gather_in_order(std::size_t n, Make make) {
     w(make(mine.begin, mine.end));
     bytes = w.take();
   }
-  const std::vector<std::string> parts = ranks::all_gather(bytes);
+  const std::vector<std::string> parts = ranks::gather(bytes, to);
   std::vector<T> all;
+  if (parts.empty()) return all;  // Deliver::Root, on a rank other than 0
   all.reserve(n);
   for (int r = 0; r < static_cast<int>(parts.size()); ++r) {
     ByteReader in(parts[static_cast<std::size_t>(r)]);

@@ -47,7 +47,8 @@ void run_expert(const ExpertOptions& o) {
   cg::EpisodeOptions opt;
   opt.audit = !o.no_audit;
   opt.expert_override = o.policy;
-  const auto results = cg::run_episodes_on_ranks(scene, static_cast<std::uint64_t>(o.seed), o.episodes, opt, o.threads);
+  const auto results = cg::run_episodes_on_ranks(scene, static_cast<std::uint64_t>(o.seed), o.episodes, opt, o.threads,
+                                                 {}, cg::ranks::Deliver::Root);
   if (!cg::ranks::is_root()) return;  // under MPI rank 0 writes what one process would
   if (!o.out.empty()) cg::write_trajectory_csv(o.out, cg::merge_trajectories(results));
   const cg::EpisodeSummary summary = cg::summarize(results, opt.audit);

@@ -57,7 +57,7 @@ void share_out(Run& run, void (*stages)(Run&)) {
     const ranks::Alone alone;
     stages(mine);
   }
-  for (const std::string& part : ranks::all_gather(json(mine.ran_here).dump())) {
+  for (const std::string& part : ranks::gather(json(mine.ran_here).dump())) {
     const json times = json::parse(part);  // {stage: seconds}
     for (const auto& [name, seconds] : times.items()) run.ran_elsewhere[name] = seconds.get<double>();
   }
