@@ -12,6 +12,7 @@
 #include <charconv>
 #include <climits>
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <optional>
 #include <string_view>
@@ -284,39 +285,110 @@ TrajectorySet parse_trajectory_csv(const std::string& text, const std::string& p
 
 TrajectorySet read_trajectory_csv(const std::string& path) { return parse_trajectory_csv(read_file(path), path); }
 
+namespace {
+
+/// One CSV row: a point of a trajectory.
+struct Row {
+  const AgentTrajectory* tr;
+  const TrajectoryPoint* p;
+};
+
+/// True when trajectories are sorted by (episode, agent) with no pair repeated and every
+/// trajectory's steps strictly increase: then (episode, step, agent) orders the rows without
+/// ties, and a merge of each episode's trajectories gives the rows in that order.
+bool merge_applies(const TrajectorySet& set) {
+  for (std::size_t k = 0; k < set.trajectories.size(); ++k) {
+    const AgentTrajectory& t = set.trajectories[k];
+    if (k > 0) {
+      const AgentTrajectory& prev = set.trajectories[k - 1];
+      if (std::tie(prev.episode, prev.agent) >= std::tie(t.episode, t.agent)) return false;
+    }
+    for (std::size_t i = 1; i < t.points.size(); ++i)
+      if (t.points[i - 1].step >= t.points[i].step) return false;
+  }
+  return true;
+}
+
+/// Rows by (episode, step, agent), ties in file order: the order a simulation produces them.
+std::vector<Row> rows_in_order(const TrajectorySet& set) {
+  std::vector<Row> rows;
+  if (merge_applies(set)) {
+    // Each episode's trajectories side by side, step by step (a handful per episode).
+    for (std::size_t first = 0; first < set.trajectories.size();) {
+      std::size_t last = first;
+      while (last < set.trajectories.size() && set.trajectories[last].episode == set.trajectories[first].episode)
+        ++last;
+      std::vector<std::size_t> next(last - first, 0);
+      while (true) {
+        int step = INT_MAX;
+        for (std::size_t k = first; k < last; ++k)
+          if (next[k - first] < set.trajectories[k].points.size())
+            step = std::min(step, set.trajectories[k].points[next[k - first]].step);
+        if (step == INT_MAX) break;
+        for (std::size_t k = first; k < last; ++k) {
+          const AgentTrajectory& t = set.trajectories[k];
+          if (next[k - first] < t.points.size() && t.points[next[k - first]].step == step)
+            rows.push_back({&t, &t.points[next[k - first]++]});
+        }
+      }
+      first = last;
+    }
+    return rows;
+  }
+  for (const auto& tr : set.trajectories)
+    for (const auto& p : tr.points) rows.push_back({&tr, &p});
+  std::stable_sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) {
+    return std::tie(a.tr->episode, a.p->step, a.tr->agent) < std::tie(b.tr->episode, b.p->step, b.tr->agent);
+  });
+  return rows;
+}
+
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+}  // namespace
+
 std::string format_trajectory_csv(const TrajectorySet& set) {
   std::string out = "episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius";
   out += set.has_group ? ",group\n" : "\n";
-  // Rows by (episode, step, agent): the order a simulation produces them.
-  struct Ref {
-    int episode, step, agent;
-    const AgentTrajectory* tr;
-    const TrajectoryPoint* p;
-  };
-  std::vector<Ref> refs;
-  for (const auto& tr : set.trajectories) {
-    for (const auto& p : tr.points) refs.push_back({tr.episode, p.step, tr.agent, &tr, &p});
+  // What a trajectory repeats on each of its rows ("episode,agent," and ",goal_x,goal_y,
+  // radius[,group]\n") is formatted once; so is t while consecutive rows share it.
+  std::vector<std::string> head(set.trajectories.size()), tail(set.trajectories.size());
+  for (std::size_t k = 0; k < set.trajectories.size(); ++k) {
+    const AgentTrajectory& t = set.trajectories[k];
+    append_int(head[k], t.episode);
+    head[k] += ',';
+    append_int(head[k], t.agent);
+    head[k] += ',';
+    for (double v : {t.goal.x, t.goal.y, t.radius}) {
+      tail[k] += ',';
+      append_number(tail[k], v);
+    }
+    if (set.has_group) {
+      tail[k] += ',';
+      append_int(tail[k], t.group);
+    }
+    tail[k] += '\n';
   }
-  std::stable_sort(refs.begin(), refs.end(), [](const Ref& a, const Ref& b) {
-    return std::tie(a.episode, a.step, a.agent) < std::tie(b.episode, b.step, b.agent);
-  });
-  out.reserve(refs.size() * 96 + out.size());
-  for (const Ref& r : refs) {
-    append_int(out, r.episode);
+  const std::vector<Row> rows = rows_in_order(set);
+  out.reserve(rows.size() * 96 + out.size());
+  std::string t_text;
+  double t_last = 0;
+  for (const Row& r : rows) {
+    const auto k = static_cast<std::size_t>(r.tr - set.trajectories.data());
+    out += head[k];
+    append_int(out, r.p->step);
     out += ',';
-    append_int(out, r.agent);
-    out += ',';
-    append_int(out, r.step);
-    for (double v : {r.p->t, r.p->position.x, r.p->position.y, r.p->velocity.x, r.p->velocity.y, r.tr->goal.x,
-                     r.tr->goal.y, r.tr->radius}) {
+    if (t_text.empty() || !same_bits(r.p->t, t_last)) {
+      t_text.clear();
+      append_number(t_text, r.p->t);
+      t_last = r.p->t;
+    }
+    out += t_text;
+    for (double v : {r.p->position.x, r.p->position.y, r.p->velocity.x, r.p->velocity.y}) {
       out += ',';
       append_number(out, v);
     }
-    if (set.has_group) {
-      out += ',';
-      append_int(out, r.tr->group);
-    }
-    out += '\n';
+    out += tail[k];
   }
   return out;
 }
