@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "sim/distributed.h"
 #include "sim/experts/experts.h"
 #include "sim/util/parallel.h"
 #include "sim/world.h"
@@ -50,6 +51,20 @@ void observe_agent(const World& world, int agent, std::span<const HistoryPoint> 
   }
   observe(spec, history, defs[static_cast<size_t>(agent)].goal, others,
           std::span<float>(out, static_cast<size_t>(spec.dim())));
+}
+
+static_assert(sizeof(LearnedPath) == 240 && sizeof(TaskResult) == 104,
+              "a rollout result struct changed: update its fields() in learning/rollout.cpp");
+
+/// What of a task's result travels between the ranks of an MPI job (sim/util/wire.h).
+template <class Archive>
+void fields(Archive& a, LearnedPath& p) {
+  a(p.episode, p.agent, p.steps, p.obs, p.actions, p.logp, p.values, p.penalty, p.final_obs, p.end, p.reached,
+    p.collided, p.time_to_goal, p.path);
+}
+template <class Archive>
+void fields(Archive& a, TaskResult& r) {
+  a(r.paths, r.audit);
 }
 
 namespace {
@@ -243,14 +258,19 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
 std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> tasks,
                                   const NavPolicy& policy, const RolloutOptions& options, std::uint64_t seed,
                                   int threads) {
-  std::vector<TaskResult> results(tasks.size());
-  parallel_for(
-      tasks.size(), threads, [&] { return NavPolicy(policy); },  // networks keep scratch buffers: a copy per thread
-      [&](NavPolicy& local, size_t k) {
-        nn::Rng rng(task_seed(seed, k));
-        results[k] = run_task(scene, demos, tasks[k], local, options, rng);
-      });
-  return results;
+  // Under MPI each rank runs a block of the tasks (task k keeps its own random stream),
+  // and every rank gets all results back in task order (sim/util/wire.h).
+  auto run_block = [&](std::size_t begin, std::size_t end) {
+    std::vector<TaskResult> results(end - begin);
+    parallel_for(
+        end - begin, threads, [&] { return NavPolicy(policy); },  // networks keep scratch buffers: a copy per thread
+        [&](NavPolicy& local, size_t i) {
+          nn::Rng rng(task_seed(seed, begin + i));
+          results[i] = run_task(scene, demos, tasks[begin + i], local, options, rng);
+        });
+    return results;
+  };
+  return gather_in_order<TaskResult>(tasks.size(), run_block);
 }
 
 TrajectorySet paths_to_trajectories(std::span<const TaskResult> results, bool with_group) {
