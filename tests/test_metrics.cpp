@@ -88,6 +88,11 @@ TEST_CASE("path length, its ratio, and time to goal") {
   CHECK(cg::time_to_goal(t) == doctest::Approx(1.5));  // 0.5 is not < 0.5: the World's strict rule
   t.goal = {10, 0};
   CHECK(cg::time_to_goal(t) == -1.0);
+  // The paper's success: only the final position counts, with the same strict radius.
+  CHECK(cg::final_position_at_goal(t, {2.4, 0}, 0.5));
+  CHECK_FALSE(cg::final_position_at_goal(t, {2.5, 0}, 0.5));
+  CHECK_FALSE(cg::final_position_at_goal(t, {1.5, 0}, 0.4));  // passed through, did not end there
+  CHECK_FALSE(cg::final_position_at_goal(cg::AgentTrajectory{}, {0, 0}, 1.0));
 }
 
 TEST_CASE("separation: collisions, comfort violations, min surface distance") {
@@ -139,7 +144,10 @@ TEST_CASE("outcome order and aggregation with population std") {
   items[1].outcome = cg::Outcome::Success;
   items[1].time_to_goal = 10.0;
   items[2].outcome = cg::Outcome::Collision;
+  items[0].goal_reached = items[1].goal_reached = true;
+  items[2].goal_reached = true;  // reached its goal after a collision: the paper counts it, we do not
   const auto s = cg::summarize(items);
+  CHECK(s.goal_reach_rate == 0.75);
   CHECK(s.episodes == 2);
   CHECK(s.trajectories == 4);
   CHECK(s.success_rate == 0.5);
@@ -214,6 +222,24 @@ TEST_CASE("goal-conditioned evaluation: straight line reproduces a straight demo
   scene.time_step = 0.4;
   CHECK_THROWS_AS(cg::evaluate_controller(scene, demos, "demo.csv", "x", cg::baseline_factory("straight_line"), o),
                   cg::InputError);
+}
+
+TEST_CASE("start offset: the evaluated agent starts beside its demonstrated start, to its left") {
+  const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml");
+  const cg::TrajectorySet demos = expert_demos(scene, 7);
+  cg::EvalOptions o;
+  o.agent_defaults = cg::eval_agent_defaults(scene);
+  o.start_offset = 0.2;
+  const auto r = cg::evaluate_controller(scene, demos, "demo.csv", "orca", cg::baseline_factory("orca"), o);
+  REQUIRE(r.rollouts.trajectories.size() == demos.trajectories.size());
+  for (size_t k = 0; k < demos.trajectories.size(); ++k) {
+    const auto& demo = demos.trajectories[k];
+    const cg::Vec2 along = demo.goal - demo.points.front().position;
+    const cg::Vec2 left = cg::Vec2{-along.y, along.x} / cg::norm(along);
+    const cg::Vec2 moved = r.rollouts.trajectories[k].points.front().position - demo.points.front().position;
+    CHECK(cg::norm(moved - 0.2 * left) < 1e-5);  // Box2D keeps positions in float
+    CHECK(r.items[k].ade > 0.0);  // no longer the recording it replays against
+  }
 }
 
 TEST_CASE("joint evaluation: ORCA driving everyone replays ORCA's demonstrations exactly") {
@@ -343,6 +369,9 @@ TEST_CASE("five straight walkers through the centre collide: the World, eval and
   // eval: most walkers collide (measured: all 50).
   CHECK(r.summary.collision_rate >= 0.5);
   CHECK(cg::eval_json(r)["collision_rate"].get<double>() == r.summary.collision_rate);
+  // The paper's definition ignores the collisions: the walkers still end at their goals.
+  CHECK(cg::eval_json(r)["goal_reach_rate"].get<double>() == r.summary.goal_reach_rate);
+  CHECK(r.summary.goal_reach_rate >= 0.9);
   // The file audit of the rollouts: a collision in most episodes (measured: all 10), and
   // every walker eval counts as collided is in one of them.
   const cg::AuditReport file =

@@ -134,6 +134,7 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   CHECK(t1[0][0] == "method");
   CHECK(t1[0][1] == "paper_success_rate");
   CHECK(t1[0][2] == "success_rate");
+  CHECK(t1[0][6] == "goal_reach_rate");  // the paper's success definition, beside ours
   std::map<std::string, std::vector<std::string>> t1rows;
   for (std::size_t i = 1; i < t1.size(); ++i) t1rows[t1[i][0]] = t1[i];
   CHECK(t1rows.at("GAIL-TRPO")[1] == "0.11");
@@ -145,6 +146,9 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   const double mg0 = evals["memorygail"][0]["success_rate"], mg1 = evals["memorygail"][1]["success_rate"];
   CHECK(std::stod(t1rows.at("MemoryGAIL")[2]) == doctest::Approx((mg0 + mg1) / 2).epsilon(1e-12));
   CHECK(std::stod(t1rows.at("MemoryGAIL")[3]) == doctest::Approx(population_std(mg0, mg1)).epsilon(1e-9));
+  const double mg_reach0 = evals["memorygail"][0]["goal_reach_rate"], mg_reach1 = evals["memorygail"][1]["goal_reach_rate"];
+  CHECK(std::stod(t1rows.at("MemoryGAIL")[6]) == doctest::Approx((mg_reach0 + mg_reach1) / 2).epsilon(1e-12));
+  CHECK(mg_reach0 >= mg0);  // collisions are not subtracted from the paper's definition
   CHECK(std::stod(t1rows.at("ORCA (expert)")[2]) == doctest::Approx(evals["orca"][0]["success_rate"].get<double>()));
   CHECK(fs::file_size(kOut / "table1.md") > 100);
 

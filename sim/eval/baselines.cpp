@@ -147,6 +147,9 @@ EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, c
         defs[j].v_pref = options.agent_defaults.v_pref;
         defs[j].on_goal = options.agent_defaults.on_goal;
         defs[j].comfort_distance = options.agent_defaults.comfort_distance;
+        const Vec2 along = defs[j].goal - defs[j].start;
+        if (options.start_offset != 0.0 && norm(along) > 0.0)
+          defs[j].start += Vec2{-along.y, along.x} * (options.start_offset / norm(along));
       }
       ReplayController replay(std::move(paths));
       std::vector<std::unique_ptr<Controller>> methods;  // one per evaluated agent
@@ -192,6 +195,7 @@ TrajectoryMetrics score_rollout(int episode, int agent, const AgentTrajectory& r
   m.time_to_goal = time_to_goal_s;
   m.expert_time_to_goal = time_to_goal(expert);
   m.outcome = outcome;
+  m.goal_reached = final_position_at_goal(rollout, expert.goal, expert.radius);
   m.separation = separation(rollout, others, comfort_distance);
   return m;
 }
@@ -205,6 +209,7 @@ nlohmann::ordered_json eval_json(const EvalReport& r) {
   j["success_rate"] = s.success_rate;
   j["collision_rate"] = s.collision_rate;
   j["timeout_rate"] = s.timeout_rate;
+  j["goal_reach_rate"] = s.goal_reach_rate;  // the paper's success: final position at the goal, collisions kept
   j["ade"] = number_or_null(s.ade.mean);
   j["ade_std"] = number_or_null(s.ade.std);
   j["fde"] = number_or_null(s.fde.mean);
@@ -234,6 +239,8 @@ std::string eval_table(const EvalReport& r) {
   o << "  " << std::left << std::setw(28) << "success rate" << std::right << std::setw(9) << s.success_rate << "\n";
   o << "  " << std::left << std::setw(28) << "collision rate" << std::right << std::setw(9) << s.collision_rate << "\n";
   o << "  " << std::left << std::setw(28) << "timeout rate" << std::right << std::setw(9) << s.timeout_rate << "\n";
+  o << "  " << std::left << std::setw(28) << "goal reached (paper's succ.)" << std::right << std::setw(9)
+    << s.goal_reach_rate << "\n";
   ms("ADE", s.ade, "m");
   ms("FDE", s.fde, "m");
   ms("MSE (mean squared dist.)", s.mse, "m^2");

@@ -64,6 +64,10 @@ struct EvalOptions {
   /// the factory), nobody replayed: the condition of a joint CrowdGAIL rollout. Each agent
   /// is scored against its own demonstration.
   bool joint = false;
+  /// m: each evaluated agent starts this far to the left of its demonstrated start
+  /// (perpendicular to its start-goal line), with the same goal; 0 = at the start. A method
+  /// that reacts to its neighbours is then tested off the path its demonstration cleared.
+  double start_offset = 0.0;
 };
 
 struct EvalReport {
@@ -103,7 +107,9 @@ TrajectoryMetrics score_rollout(int episode, int agent, const AgentTrajectory& r
                                 Outcome outcome, double time_to_goal, std::span<const AgentTrajectory* const> others,
                                 double comfort_distance);
 
-/// {"algo","episodes","trajectories","success_rate","collision_rate","timeout_rate","ade",
+/// {"algo","episodes","trajectories","success_rate","collision_rate","timeout_rate",
+///  "goal_reach_rate" (the paper's success: final position at the goal, collisions not
+///  subtracted; success_rate is ours: reached without a collision),"ade",
 ///  "ade_std","fde","fde_std","comfort_violation_step_rate","min_separation", then extras:
 ///  "mse","mse_std","path_length_ratio","path_length_ratio_std","time_to_goal",
 ///  "time_to_goal_std","min_separation_mean","std":"population"}; non-finite numbers are null.

@@ -62,6 +62,10 @@ double time_to_goal(const AgentTrajectory& traj) {
   return -1.0;
 }
 
+bool final_position_at_goal(const AgentTrajectory& traj, Vec2 goal, double radius) {
+  return !traj.points.empty() && norm(traj.points.back().position - goal) < radius;
+}
+
 SeparationStats separation(const AgentTrajectory& agent, std::span<const AgentTrajectory* const> others,
                            double comfort_distance) {
   SeparationStats s;
@@ -127,7 +131,7 @@ MetricsSummary summarize(std::span<const TrajectoryMetrics> items) {
   if (items.empty()) return s;
   std::set<int> episodes;
   std::vector<double> ade, fde, mse, plr, ttg, minsep;
-  int success = 0, collision = 0, timeout = 0;
+  int success = 0, collision = 0, timeout = 0, goal_reached = 0;
   long steps = 0, violation_steps = 0;
   for (const auto& m : items) {
     episodes.insert(m.episode);
@@ -135,6 +139,7 @@ MetricsSummary summarize(std::span<const TrajectoryMetrics> items) {
     fde.push_back(m.fde);
     mse.push_back(m.mse);
     plr.push_back(m.path_length_ratio);
+    goal_reached += m.goal_reached ? 1 : 0;
     switch (m.outcome) {
       case Outcome::Success:
         ++success;
@@ -153,6 +158,7 @@ MetricsSummary summarize(std::span<const TrajectoryMetrics> items) {
   s.success_rate = success / n;
   s.collision_rate = collision / n;
   s.timeout_rate = timeout / n;
+  s.goal_reach_rate = goal_reached / n;
   s.ade = mean_std(ade);
   s.fde = mean_std(fde);
   s.mse = mean_std(mse);

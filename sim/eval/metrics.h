@@ -31,6 +31,9 @@ double path_length_ratio(const AgentTrajectory& rollout, const AgentTrajectory& 
 /// s: time of the first point closer than `traj.radius` to `traj.goal` (the World's
 /// reaching rule), or -1 if none.
 double time_to_goal(const AgentTrajectory& traj);
+/// The paper's success (CrowdGAIL, Table 1): the trajectory's last point is closer than
+/// `radius` (m) to `goal` (m); collisions are not subtracted. False for no points.
+bool final_position_at_goal(const AgentTrajectory& traj, Vec2 goal, double radius);
 
 /// Closeness of one agent to the others along its trajectory. Conventions are those of
 /// sim/audit.h: surface distance d = |p_a - p_b| - r_a - r_b; collision d < 0; comfort
@@ -66,6 +69,7 @@ struct TrajectoryMetrics {
   double time_to_goal = -1.0;         ///< s, -1 if the goal was never reached.
   double expert_time_to_goal = -1.0;  ///< s, the expert's, for comparison.
   Outcome outcome = Outcome::Timeout;
+  bool goal_reached = false;  ///< final_position_at_goal: the paper's success, collisions not subtracted.
   SeparationStats separation;
 };
 
@@ -86,6 +90,9 @@ struct MetricsSummary {
   int episodes = 0;  ///< distinct episode ids.
   int trajectories = 0;
   double success_rate = 0.0, collision_rate = 0.0, timeout_rate = 0.0;  ///< fractions of trajectories.
+  /// Fraction of trajectories whose final position is at the goal (the paper's success
+  /// definition, collisions not subtracted); success_rate is ours (goal reached, no collision).
+  double goal_reach_rate = 0.0;
   MeanStd ade, fde, mse;                                                ///< m, m, m^2
   MeanStd path_length_ratio;                                            ///< unitless
   MeanStd time_to_goal;                                                 ///< s, over successful trajectories only.

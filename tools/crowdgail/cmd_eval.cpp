@@ -47,6 +47,7 @@ struct EvalOptions {
   int rollouts = 0;       // model: average K stochastic samples per step; 0 = mean action
   bool joint = false;     // model: all agents of an episode learned at once
   bool no_joint = false;  // model: one learned agent among replayed ones, even for crowdgail
+  double start_offset = 0.0;  // m: baseline, evaluated agents start this far left of their demonstrated start
   int threads = cg::cli::default_threads();
   double radius = 0.3;  // m: --model with --protocol, every pedestrian's body
 };
@@ -68,6 +69,7 @@ void run_goal_conditioned(const EvalOptions& a, const std::string& algo, const c
   cg::EvalOptions o;
   o.agent_defaults = cg::eval_agent_defaults(scene);
   o.joint = a.joint;  // every agent of an episode driven by the baseline, nobody replayed
+  o.start_offset = a.start_offset;
   write_eval(a, cg::evaluate_controller(scene, demos, a.demos, algo, factory, o));
 }
 
@@ -286,6 +288,10 @@ void add_eval_command(CLI::App& app) {
   cmd->add_flag("--no-joint", a.no_joint,
                 "model: one learned agent per test trajectory, the others replayed (any model)")
       ->excludes(joint);
+  cmd->add_option("--start-offset", a.start_offset,
+                  "baseline: m, each evaluated agent starts this far left of its demonstrated start (perpendicular "
+                  "to start-goal; negative = right), same goal")
+      ->check(CLI::Range(-2.0, 2.0));
   cmd->add_option("--threads", a.threads,
                   "model: rollout threads, or windows in parallel with --protocol (results do not depend on it; "
                   "default: all cores)")
@@ -332,6 +338,7 @@ void add_eval_command(CLI::App& app) {
       if (a.joint || a.no_joint)
         throw cg::InputError({a.joint ? "--joint" : "--no-joint"},
                              "not with " + p + ": each scored pedestrian is predicted alone, the others replayed");
+      if (a.start_offset != 0.0) throw cg::InputError({"--start-offset"}, "not with " + p);
       if (a.dataset.empty()) throw cg::InputError({"--dataset"}, "required with " + p);
       if (!a.scene.empty() || !a.demos.empty() || !a.out.empty())
         throw cg::InputError({p}, "takes --dataset, not --scene/--demos/--out");
@@ -346,6 +353,8 @@ void add_eval_command(CLI::App& app) {
       throw cg::InputError({"crowdgail eval"}, "--scene and --demos are required (or --protocol sgan --dataset DIR)");
     if (a.json.empty() && a.out.empty())
       std::cerr << "crowdgail eval: no --json or --out given; printing the table only\n";
+    if (!a.model.empty() && a.start_offset != 0.0)
+      throw cg::InputError({"--start-offset"}, "only with --baseline (a model starts at the demonstrated start)");
     if (!a.model.empty()) run_model(a);
     else run_goal_conditioned(a, a.baseline, cg::baseline_factory(a.baseline));
   });

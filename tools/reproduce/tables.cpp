@@ -23,6 +23,7 @@ double case_value(const TrajectoryMetrics& t, std::string_view metric) {
   if (metric == "success_rate") return t.outcome == Outcome::Success ? 1.0 : 0.0;
   if (metric == "collision_rate") return t.outcome == Outcome::Collision ? 1.0 : 0.0;
   if (metric == "timeout_rate") return t.outcome == Outcome::Timeout ? 1.0 : 0.0;
+  if (metric == "goal_reach_rate") return t.goal_reached ? 1.0 : 0.0;
   if (metric == "ade") return t.ade;
   if (metric == "fde") return t.fde;
   if (metric == "mse") return t.mse;
@@ -42,6 +43,7 @@ double seed_value(const MetricsSummary& s, std::string_view metric) {
   if (metric == "success_rate") return s.success_rate;
   if (metric == "collision_rate") return s.collision_rate;
   if (metric == "timeout_rate") return s.timeout_rate;
+  if (metric == "goal_reach_rate") return s.goal_reach_rate;
   if (metric == "ade") return s.ade.mean;
   if (metric == "fde") return s.fde.mean;
   if (metric == "mse") return s.mse.mean;
@@ -98,7 +100,7 @@ bool parse_int(std::string_view s, int& v) {
 
 const char* kItemsHeader =
     "episode,agent,outcome,ade,fde,mse,path_length_ratio,time_to_goal,expert_time_to_goal,steps,violation_steps,"
-    "collision_steps,min_separation";
+    "collision_steps,min_separation,goal_reached";
 
 }  // namespace
 
@@ -126,7 +128,8 @@ std::string items_csv(const std::vector<TrajectoryMetrics>& items) {
     o << t.episode << ',' << t.agent << ',' << to_string(t.outcome) << ',' << num(t.ade) << ',' << num(t.fde) << ','
       << num(t.mse) << ',' << num(t.path_length_ratio) << ',' << num(t.time_to_goal) << ','
       << num(t.expert_time_to_goal) << ',' << t.separation.steps << ',' << t.separation.violation_steps << ','
-      << t.separation.collision_steps << ',' << num(t.separation.min_separation) << "\n";
+      << t.separation.collision_steps << ',' << num(t.separation.min_separation) << ',' << (t.goal_reached ? 1 : 0)
+      << "\n";
   }
   return o.str();
 }
@@ -139,7 +142,7 @@ std::optional<std::vector<TrajectoryMetrics>> parse_items_csv(std::string_view t
     if (!csv.next() || csv.line_text() != kItemsHeader) return std::nullopt;
     while (csv.next()) {
       const std::vector<CsvField>& f = csv.fields();
-      if (f.size() != 13) return std::nullopt;
+      if (f.size() != 14) return std::nullopt;
       TrajectoryMetrics t;
       bool ok = parse_int(f[0].text, t.episode) && parse_int(f[1].text, t.agent);
       if (f[2].text == to_string(Outcome::Success)) t.outcome = Outcome::Success;
@@ -150,8 +153,9 @@ std::optional<std::vector<TrajectoryMetrics>> parse_items_csv(std::string_view t
            parse_double(f[6].text, t.path_length_ratio) && parse_double(f[7].text, t.time_to_goal) &&
            parse_double(f[8].text, t.expert_time_to_goal) && parse_int(f[9].text, t.separation.steps) &&
            parse_int(f[10].text, t.separation.violation_steps) && parse_int(f[11].text, t.separation.collision_steps) &&
-           parse_double(f[12].text, t.separation.min_separation);
+           parse_double(f[12].text, t.separation.min_separation) && (f[13].text == "0" || f[13].text == "1");
       if (!ok) return std::nullopt;
+      t.goal_reached = f[13].text == "1";
       items.push_back(t);
     }
   } catch (const InputError&) {
@@ -184,31 +188,38 @@ std::optional<double> paper_success(std::string_view label) {
 
 std::string table1_csv(const std::vector<const MethodRuns*>& methods) {
   std::ostringstream o;
-  o << "method,paper_success_rate,success_rate,success_std_seeds,collision_rate,timeout_rate,seeds,cases,note\n";
+  // goal_reach_rate: the paper's success definition (final position at the goal, collisions not
+  // subtracted) measured on our runs, beside ours (success_rate: reached and never collided).
+  o << "method,paper_success_rate,success_rate,success_std_seeds,collision_rate,timeout_rate,goal_reach_rate,seeds,"
+       "cases,note\n";
   for (const MethodRuns* m : methods) {
     const auto paper = paper_success(m->label);
     const Stat s = metric_stat(*m, "success_rate");
     o << m->label << ',' << (paper ? num(*paper) : "") << ',' << num(s.mean) << ',' << num(s.std_seeds) << ','
       << num(metric_stat(*m, "collision_rate").mean) << ',' << num(metric_stat(*m, "timeout_rate").mean) << ','
-      << s.seeds << ',' << s.cases << ',' << (m->learned ? "learned" : "baseline") << "\n";
+      << num(metric_stat(*m, "goal_reach_rate").mean) << ',' << s.seeds << ',' << s.cases << ',' << (m->learned ? "learned" : "baseline") << "\n";
   }
-  o << "Social-GAN," << num(*paper_success("Social-GAN")) << ",,,,,0,0,not run (no Social-GAN implementation here)\n";
+  o << "Social-GAN," << num(*paper_success("Social-GAN")) << ",,,,,,0,0,not run (no Social-GAN implementation here)\n";
   return o.str();
 }
 
 std::string table1_md(const std::vector<const MethodRuns*>& methods) {
   std::ostringstream o;
-  o << "| method | paper success | our success | ± seeds | collision | timeout | seeds × cases |\n"
-       "|---|---:|---:|---:|---:|---:|---:|\n";
+  // Two success definitions, each labelled: the paper's (final position within the goal radius,
+  // collisions not subtracted), measured on our runs, and ours (goal reached without any contact).
+  o << "| method | paper success (paper's runs) | goal reached (paper's definition) | our success (no contact) | "
+       "± seeds | collision | timeout | seeds × cases |\n"
+       "|---|---:|---:|---:|---:|---:|---:|---:|\n";
   for (const MethodRuns* m : methods) {
     const auto paper = paper_success(m->label);
     const Stat s = metric_stat(*m, "success_rate");
-    o << "| " << m->label << " | " << (paper ? fixed(*paper, 2) : "—") << " | **" << fixed(s.mean) << "** | "
+    o << "| " << m->label << " | " << (paper ? fixed(*paper, 2) : "—") << " | "
+      << fixed(metric_stat(*m, "goal_reach_rate").mean) << " | **" << fixed(s.mean) << "** | "
       << (s.seeds > 1 ? fixed(s.std_seeds) : "—") << " | " << fixed(metric_stat(*m, "collision_rate").mean) << " | "
       << fixed(metric_stat(*m, "timeout_rate").mean) << " | " << s.seeds << " × " << s.cases / std::max(1, s.seeds)
       << " |\n";
   }
-  o << "| Social-GAN | 0.00 | not run | — | — | — | — |\n";
+  o << "| Social-GAN | 0.00 | not run | — | — | — | — | — |\n";
   return o.str();
 }
 
@@ -219,6 +230,7 @@ std::string metrics_md(const std::vector<const MethodRuns*>& methods) {
     int digits;
   };
   const Col cols[] = {{"success_rate", "success", 3},
+                      {"goal_reach_rate", "goal reached (paper's success)", 3},
                       {"collision_rate", "collision", 3},
                       {"timeout_rate", "timeout", 3},
                       {"ade", "ADE (m)", 3},

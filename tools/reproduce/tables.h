@@ -37,7 +37,8 @@ struct MethodRuns {
   std::vector<SeedRun> runs;
 };
 
-/// Metric names: success_rate, collision_rate, timeout_rate, ade (m), fde (m), mse (m^2),
+/// Metric names: success_rate, collision_rate, timeout_rate, goal_reach_rate (the paper's
+/// success: final position at the goal, collisions not subtracted), ade (m), fde (m), mse (m^2),
 /// comfort_violation_step_rate, min_separation (m), closest_approach (m), path_length_ratio,
 /// time_to_goal (s).
 struct Stat {
@@ -48,7 +49,8 @@ struct Stat {
 Stat metric_stat(const MethodRuns& m, std::string_view metric);
 
 /// Per-test-case metrics as CSV (episode,agent,outcome,ade,fde,mse,path_length_ratio,
-/// time_to_goal,expert_time_to_goal,steps,violation_steps,collision_steps,min_separation),
+/// time_to_goal,expert_time_to_goal,steps,violation_steps,collision_steps,min_separation,
+/// goal_reached),
 /// doubles printed to round-trip.
 std::string items_csv(const std::vector<TrajectoryMetrics>& items);
 /// Parses items_csv's output; nullopt when the text is not such a file (the stage is redone).
@@ -62,7 +64,8 @@ std::string chart_csv(const std::vector<const MethodRuns*>& methods, const std::
 /// GAIL-PPO-Padding 0.55, MemoryGAIL 0.82, Social-GAN 0); nullopt when the paper has none.
 std::optional<double> paper_success(std::string_view label);
 
-/// Table 1: every method (and Social-GAN, not run) with the paper's success rate beside ours.
+/// Table 1: every method (and Social-GAN, not run) with the paper's reported success rate,
+/// the paper's success definition measured on our runs (goal_reach_rate) and ours.
 std::string table1_csv(const std::vector<const MethodRuns*>& methods);
 std::string table1_md(const std::vector<const MethodRuns*>& methods);
 /// Every metric of every method as a Markdown table ("mean ± std_cases (± std_seeds)").
