@@ -292,6 +292,12 @@ TrainConfig default_config(Algo algo) {
       c.scene_episodes = 10;
       c.lr_anneal = true;
       c.disc_updates = 4;
+      // Contact-free (issue 11, docs/learning.md "CrowdGAIL without contacts"): a learned
+      // agent's training episode ends at its first contact with value 0, so touching someone
+      // costs the whole remaining return (about 1 / (1 - gamma) rewards); and it sees its
+      // neighbours' velocities, so it can tell one closing in from one walking beside it.
+      c.collision_terminal = true;
+      c.neighbour_velocity = true;
       break;
     case Algo::Bc:
       c.bc_epochs = 200;

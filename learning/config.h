@@ -42,7 +42,7 @@ struct TrainConfig {
   bool time = true;                 ///< keep t in the tuples (false: 0 in its place).
   bool goal_frame = true;           ///< agent-centric frame, x toward the goal (needs goal_relative;
                                     ///< docs/learning.md, "Observations", measures it).
-  bool neighbour_velocity = false;  ///< CrowdGAIL also sees the neighbours' velocities.
+  bool neighbour_velocity = false;  ///< CrowdGAIL also sees the neighbours' velocities (crowdgail: true).
 
   // Networks.
   std::vector<int> policy_hidden{64, 64};
@@ -86,7 +86,7 @@ struct TrainConfig {
   bool absorbing = true;  ///< DAC absorbing state at goal (see docs/learning.md).
 
   // Episodes.
-  bool collision_terminal = false;  ///< end a learned agent's episode at its first collision.
+  bool collision_terminal = false;  ///< end a learned agent's episode at its first collision (crowdgail: true).
   double collision_penalty = 0.0;   ///< subtracted from the reward at a collision step.
   double comfort_coef = 0.0;        ///< CrowdGAIL: reward -= coef * (c - d) / c per violation.
   double comfort_distance = -1.0;   ///< m: c of that term; negative = each agent's own (the scene's).
