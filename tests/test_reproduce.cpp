@@ -169,7 +169,7 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   const auto f4 = cg::render::read_chart_csv((kOut / "figure4.csv").string());
   CHECK(f4.size() == 6);  // MemoryGAIL, GAIL-PPO-Padding, GAIL-PPO x ADE, FDE
   const auto social = cg::render::read_chart_csv((kOut / "social.csv").string());
-  CHECK(social.size() == 18);  // with, without and straight line --joint x 6 metrics
+  CHECK(social.size() == 21);  // with, without and straight line --joint x 7 metrics
   bool straight_row = false;
   for (const auto& bar : social)
     if (bar.method == "Straight line --joint (same condition)" && bar.metric == "ade") {

@@ -58,7 +58,8 @@ const std::vector<std::string> kSocialKeys = {"crowdgail", "memorygail_joint", "
 const std::vector<std::string> kSocialLabels = {"CrowdGAIL (with neighbours)", "MemoryGAIL --joint (without)",
                                                 "Straight line --joint (same condition)"};
 const std::vector<std::string> kSocialMetrics = {
-    "collision_rate", "comfort_violation_step_rate", "min_separation", "closest_approach", "ade", "success_rate"};
+    "collision_rate", "comfort_violation_step_rate", "min_separation", "closest_approach", "ade", "success_rate",
+    "goal_reach_rate"};  // ours, then the paper's success definition
 const std::vector<std::string> kEthKeys = {"straight_line", "constant_velocity", "orca",
                                            "social_force",  "memorygail",        "crowdgail"};
 const std::vector<std::string> kEthMetrics = {
