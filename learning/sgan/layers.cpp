@@ -1,0 +1,253 @@
+// Social-GAN's step-wise LSTM, pooling module and variety loss (layers.h), with their
+// backward passes written beside the forward equations.
+#include "learning/sgan/layers.h"
+
+#include <cassert>
+#include <limits>
+
+namespace cg::sgan {
+
+// ---------------------------------------------------------------- LstmSteps
+
+template <class S>
+LstmSteps<S>::LstmSteps(Index input, Index hidden, ParamLayout& layout)
+    : in_(input), hid_(hidden), offset_(layout.take(4 * hidden * (input + hidden + 1))) {}
+
+template <class S>
+void LstmSteps<S>::bind(S* params, S* grads) {
+  w_ = params + offset_;
+  g_ = grads + offset_;
+}
+
+template <class S>
+void LstmSteps<S>::start(const MatRef<S>& h0, Index steps) {
+  const Index I = in_, H = hid_, B = h0.cols();
+  assert(h0.rows() == H && steps >= 1);
+  batch_ = B;
+  steps_ = back_ = 0;
+  xh_.resize(I + H, steps * B);
+  gates_.resize(4 * H, steps * B);
+  c_.resize(H, steps * B);
+  tc_.resize(H, steps * B);
+  h_.resize(H, steps * B);
+  xh_.block(I, 0, H, B) = h0;
+}
+
+template <class S>
+Eigen::Block<Mat<S>, Eigen::Dynamic, Eigen::Dynamic, true> LstmSteps<S>::step(const MatRef<S>& x) {
+  const Index I = in_, H = hid_, B = batch_, t = steps_;
+  assert(x.rows() == I && x.cols() == B && (t + 1) * B <= xh_.cols());
+  xh_.block(0, t * B, I, B) = x;
+  auto G = gates_.middleCols(t * B, B);
+  G.noalias() = W() * xh_.middleCols(t * B, B);
+  G.colwise() += b();
+  G.topRows(2 * H).array() = G.topRows(2 * H).array().logistic();          // i, f
+  G.middleRows(2 * H, H).array() = G.middleRows(2 * H, H).array().tanh();  // g
+  G.bottomRows(H).array() = G.bottomRows(H).array().logistic();            // o
+  auto c = c_.middleCols(t * B, B);
+  c.array() = G.topRows(H).array() * G.middleRows(2 * H, H).array();
+  if (t > 0) c.array() += G.middleRows(H, H).array() * c_.middleCols((t - 1) * B, B).array();
+  auto tc = tc_.middleCols(t * B, B);
+  tc.array() = c.array().tanh();
+  auto h = h_.middleCols(t * B, B);
+  h.array() = G.bottomRows(H).array() * tc.array();
+  if ((t + 2) * B <= xh_.cols()) xh_.block(I, (t + 1) * B, H, B) = h;
+  back_ = ++steps_;
+  return h;
+}
+
+// Backward of step t for all columns. With dh = dL/dh_t (outside + through h_{t+1}) and
+// dc = dL/dc_t (through c_{t+1}):
+//   h = o tc:              d(o pre) = dh tc o(1-o),  dc += dh o (1 - tc²)
+//   c = f c_{t-1} + i g:   d(i pre) = dc g i(1-i), d(f pre) = dc c_{t-1} f(1-f), d(g pre) = dc i (1-g²)
+//   then dL/dc_{t-1} = dc f and [dx_t; dL/dh_{t-1}] = Wᵀ dG_t.
+template <class S>
+void LstmSteps<S>::backward_step(const MatRef<S>& dh, Mat<S>& dx) {
+  const Index I = in_, H = hid_, B = batch_;
+  assert(back_ > 0 && dh.rows() == H && dh.cols() == B);
+  const Index t = --back_;
+  if (t + 1 == steps_) {
+    dh_carry_.setZero(H, B);
+    dc_.setZero(H, B);
+    dgates_.resize(4 * H, steps_ * B);
+  }
+  dh_carry_ += dh;  // now dL/dh_t
+  const auto G = gates_.middleCols(t * B, B);
+  const auto i = G.topRows(H).array(), f = G.middleRows(H, H).array(), g = G.middleRows(2 * H, H).array(),
+             o = G.bottomRows(H).array();
+  const auto tc = tc_.middleCols(t * B, B).array();
+  auto dG = dgates_.middleCols(t * B, B);
+  dG.bottomRows(H).array() = dh_carry_.array() * tc * o * (S(1) - o);
+  dc_.array() += dh_carry_.array() * o * (S(1) - tc.square());
+  dG.topRows(H).array() = dc_.array() * g * i * (S(1) - i);
+  if (t > 0) {
+    dG.middleRows(H, H).array() = dc_.array() * c_.middleCols((t - 1) * B, B).array() * f * (S(1) - f);
+  } else {
+    dG.middleRows(H, H).setZero();  // c_0 = 0
+  }
+  dG.middleRows(2 * H, H).array() = dc_.array() * i * (S(1) - g.square());
+  dc_.array() *= f;
+  dxh_.noalias() = W().transpose() * dG;
+  dx = dxh_.topRows(I);
+  dh_carry_ = dxh_.bottomRows(H);
+}
+
+template <class S>
+void LstmSteps<S>::finish_backward(Mat<S>& dh0) {
+  assert(back_ == 0 && steps_ > 0);
+  const Index n = steps_ * batch_;
+  MatMap<S> gW(g_, 4 * hid_, in_ + hid_);
+  nn::VecMap<S> gb(g_ + 4 * hid_ * (in_ + hid_), 4 * hid_);
+  gW.noalias() += dgates_.leftCols(n) * xh_.leftCols(n).transpose();  // dW = Σ_t dG_t [x_t; h_{t-1}]ᵀ
+  gb += dgates_.leftCols(n).rowwise().sum();
+  dh0 = dh_carry_;
+}
+
+// ---------------------------------------------------------------- SocialPooling
+
+template <class S>
+SocialPooling<S>::SocialPooling(Index embed, Index hidden, Index mlp, Index out, ParamLayout& layout)
+    : embed_(2, embed, layout), layer1_(embed + hidden, mlp, layout), layer2_(mlp, out, layout) {}
+
+template <class S>
+void SocialPooling<S>::bind(S* params, S* grads) {
+  embed_.bind(params, grads);
+  layer1_.bind(params, grads);
+  layer2_.bind(params, grads);
+}
+
+template <class S>
+const Mat<S>& SocialPooling<S>::forward(const MatRef<S>& h, const MatRef<S>& pos, const SceneRanges& scenes) {
+  const Index E = embed_.out(), Hd = h.rows(), N = h.cols(), Bn = layer2_.out();
+  assert(Hd + E == layer1_.in() && pos.rows() == 2 && pos.cols() == N);
+  h_ = h;
+  pos_ = pos;
+  scenes_ = scenes;
+  const auto W1 = layer1_.W();
+  const Mat<S> P = W1.leftCols(E) * embed_.W();  // M x 2: W_1e W_e
+  u_.noalias() = P * pos;
+  a_ = u_;
+  a_.noalias() += W1.rightCols(Hd) * h;
+  c_.noalias() = W1.leftCols(E) * embed_.b();
+  c_ += layer1_.b();
+  out_.resize(Bn, N);
+  arg_.resize(Bn, N);
+  for (const auto& [s, e] : scenes) {
+    const Index n = e - s;
+    // Every pair of the scene at once: column il * n + jl of z holds relu(a_j - u_i + c).
+    z_.resize(a_.rows(), n * n);
+    for (Index il = 0; il < n; ++il) {
+      auto zi = z_.middleCols(il * n, n);
+      zi = a_.middleCols(s, n);
+      zi.colwise() += c_ - u_.col(s + il);
+      zi = zi.cwiseMax(S(0));
+    }
+    v_.noalias() = layer2_.W() * z_;  // Bn x n²; the bias is the same for every j
+    for (Index il = 0; il < n; ++il)
+      for (Index d = 0; d < Bn; ++d) {
+        Index best = 0;
+        S vmax = v_(d, il * n);
+        for (Index jl = 1; jl < n; ++jl)
+          if (v_(d, il * n + jl) > vmax) vmax = v_(d, il * n + (best = jl));
+        out_(d, s + il) = std::max(S(0), vmax + layer2_.b()(d));
+        arg_(d, s + il) = s + best;
+      }
+  }
+  return out_;
+}
+
+template <class S>
+void SocialPooling<S>::backward(const MatRef<S>& dout, Mat<S>* dh) {
+  const Index E = embed_.out(), Hd = h_.rows(), N = h_.cols(), M = layer1_.out(), Bn = layer2_.out();
+  assert(dout.rows() == Bn && dout.cols() == N);
+  // The pairs (i, j) that maximise some output of i with a positive value, each with its
+  // dL/dy_ij (Bn, zero where j is not the maximiser).
+  std::vector<std::pair<Index, Index>> pairs;
+  Mat<S> dv(Bn, 0);
+  for (Index i = 0; i < N; ++i) {
+    const size_t first = pairs.size();
+    for (Index d = 0; d < Bn; ++d) {
+      if (out_(d, i) <= S(0) || dout(d, i) == S(0)) continue;
+      const Index j = arg_(d, i);
+      size_t k = first;
+      while (k < pairs.size() && pairs[k].second != j) ++k;
+      if (k == pairs.size()) {
+        pairs.emplace_back(i, j);
+        dv.conservativeResize(Eigen::NoChange, static_cast<Index>(pairs.size()));
+        dv.col(static_cast<Index>(k)).setZero();
+      }
+      dv(d, static_cast<Index>(k)) = dout(d, i);
+    }
+  }
+  const Index Q = static_cast<Index>(pairs.size());
+  Mat<S> z(M, Q);
+  for (Index q = 0; q < Q; ++q) {
+    const auto [i, j] = pairs[static_cast<size_t>(q)];
+    z.col(q) = (a_.col(j) - u_.col(i) + c_).cwiseMax(S(0));
+  }
+  // y = relu(W_2 z + b_2): dW_2 += dv zᵀ, db_2 += dv 1, dz = W_2ᵀ dv ⊙ [z > 0].
+  layer2_.dW().noalias() += dv * z.transpose();
+  layer2_.db() += dv.rowwise().sum();
+  Mat<S> dz = layer2_.W().transpose() * dv;
+  dz = (z.array() > S(0)).select(dz.array(), S(0));
+  // z = relu(a_j - u_i + c): scatter into dL/da, dL/du, dL/dc.
+  Mat<S> da = Mat<S>::Zero(M, N), du = Mat<S>::Zero(M, N);
+  Vec<S> dc = Vec<S>::Zero(M);
+  for (Index q = 0; q < Q; ++q) {
+    const auto [i, j] = pairs[static_cast<size_t>(q)];
+    da.col(j) += dz.col(q);
+    du.col(i) -= dz.col(q);
+    dc += dz.col(q);
+  }
+  // a = u + W_1h h, u = P p with P = W_1e W_e, c = W_1e b_e + b_1.
+  auto dW1 = layer1_.dW();
+  const auto W1 = layer1_.W();
+  dW1.rightCols(Hd).noalias() += da * h_.transpose();
+  if (dh) dh->noalias() += W1.rightCols(Hd).transpose() * da;
+  du += da;
+  const Mat<S> dP = du * pos_.transpose();  // M x 2
+  dW1.leftCols(E).noalias() += dP * embed_.W().transpose();
+  embed_.dW().noalias() += W1.leftCols(E).transpose() * dP;
+  dW1.leftCols(E).noalias() += dc * embed_.b().transpose();
+  embed_.db().noalias() += W1.leftCols(E).transpose() * dc;
+  layer1_.db() += dc;
+}
+
+// ---------------------------------------------------------------- variety loss
+
+template <class S>
+S variety_loss(const std::vector<Mat<S>>& samples, const MatRef<S>& truth, const SceneRanges& scenes,
+               std::vector<int>& best, Mat<S>& dbest) {
+  assert(!samples.empty());
+  const Index T = truth.rows() / 2;
+  best.assign(scenes.size(), 0);
+  dbest.setZero(truth.rows(), truth.cols());
+  S total = 0;
+  for (size_t s = 0; s < scenes.size(); ++s) {
+    const auto [b, e] = scenes[s];
+    const S norm = static_cast<S>((e - b) * T);  // the authors divide by Σ loss_mask: pedestrians x pred_len
+    S lowest = std::numeric_limits<S>::infinity();
+    for (size_t k = 0; k < samples.size(); ++k) {
+      const S err = (samples[k].middleCols(b, e - b) - truth.middleCols(b, e - b)).squaredNorm();
+      if (err < lowest) {
+        lowest = err;
+        best[s] = static_cast<int>(k);
+      }
+    }
+    total += lowest / norm;
+    dbest.middleCols(b, e - b) =
+        (samples[static_cast<size_t>(best[s])].middleCols(b, e - b) - truth.middleCols(b, e - b)) * (S(2) / norm);
+  }
+  return total;
+}
+
+template class LstmSteps<float>;
+template class LstmSteps<double>;
+template class SocialPooling<float>;
+template class SocialPooling<double>;
+template float variety_loss<float>(const std::vector<Mat<float>>&, const MatRef<float>&, const SceneRanges&,
+                                   std::vector<int>&, Mat<float>&);
+template double variety_loss<double>(const std::vector<Mat<double>>&, const MatRef<double>&, const SceneRanges&,
+                                     std::vector<int>&, Mat<double>&);
+
+}  // namespace cg::sgan

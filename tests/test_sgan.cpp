@@ -1,0 +1,227 @@
+// Social-GAN (learning/sgan/): central-difference gradient checks in double for the step-wise
+// LSTM, the pooling module, the variety loss and both networks end to end; the pooling module
+// against its definition written out pair by pair; the batch builder; determinism.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <functional>
+
+#include "learning/sgan/layers.h"
+#include "learning/sgan/model.h"
+
+using namespace cg::sgan;
+using cg::nn::Rng;
+using Md = Mat<double>;
+using Vd = Vec<double>;
+
+namespace {
+
+constexpr double kTol = 1e-6;  // relative error of analytic vs central-difference gradients
+
+Md random_mat(Index r, Index c, Rng& rng, double scale = 1.0) {
+  Md m(r, c);
+  for (Index j = 0; j < c; ++j)
+    for (Index i = 0; i < r; ++i) m(i, j) = scale * rng.normal();
+  return m;
+}
+
+Vd numeric_grad(double* x, Index n, const std::function<double()>& loss, double h = 1e-6) {
+  Vd g(n);
+  for (Index i = 0; i < n; ++i) {
+    const double saved = x[i];
+    x[i] = saved + h;
+    const double lp = loss();
+    x[i] = saved - h;
+    const double lm = loss();
+    x[i] = saved;
+    g(i) = (lp - lm) / (2 * h);
+  }
+  return g;
+}
+
+double rel_error(const Vd& a, const Vd& b) {
+  const double denom = a.norm() + b.norm();
+  return denom == 0 ? 0.0 : (a - b).norm() / denom;
+}
+
+Vd flat(const Md& m) { return Eigen::Map<const Vd>(m.data(), m.size()); }
+
+/// Small dimensions so that central differences over every parameter stay fast.
+SganDef small_def(bool pooling) {
+  SganDef d = sgan_def(pooling);
+  d.obs_len = 3;
+  d.pred_len = 4;
+  d.embed = 4;
+  d.encoder_h = 6;
+  d.decoder_h = 7;
+  d.noise = 3;
+  d.mlp = 5;
+  d.pool_mlp = 9;
+  d.bottleneck = 3;
+  d.disc_h = 5;
+  return d;
+}
+
+const SceneRanges kScenes{{0, 3}, {3, 7}};  // two scenes of 3 and 4 pedestrians
+
+}  // namespace
+
+TEST_CASE("LstmSteps: BPTT from every step's output matches central differences (params, inputs, h0)") {
+  const Index I = 3, H = 4, B = 5, T = 4;
+  ParamLayout layout;
+  layout.take(2);  // the cell's slice need not start at 0
+  LstmSteps<double> cell(I, H, layout);
+  Vd p(layout.size), g = Vd::Zero(layout.size);
+  cell.bind(p.data(), g.data());
+  Rng rng(1);
+  p = Vd::Random(layout.size) * 0.8;
+  Md h0 = random_mat(H, B, rng), X = random_mat(I, T * B, rng), R = random_mat(H, T * B, rng);
+  auto loss = [&] {
+    cell.start(h0, T);
+    double l = 0;
+    for (Index t = 0; t < T; ++t) l += (R.middleCols(t * B, B).array() * cell.step(X.middleCols(t * B, B)).array()).sum();
+    return l;
+  };
+  loss();
+  Md dX(I, T * B), dx, dh0;
+  for (Index t = T; t-- > 0;) {
+    cell.backward_step(R.middleCols(t * B, B), dx);
+    dX.middleCols(t * B, B) = dx;
+  }
+  cell.finish_backward(dh0);
+  CHECK(rel_error(g, numeric_grad(p.data(), p.size(), loss)) < kTol);
+  CHECK(g.head(2).isZero());
+  CHECK(rel_error(flat(dX), numeric_grad(X.data(), X.size(), loss)) < kTol);
+  CHECK(rel_error(flat(dh0), numeric_grad(h0.data(), h0.size(), loss)) < kTol);
+}
+
+TEST_CASE("SocialPooling equals its definition pair by pair, and its gradients match central differences") {
+  const Index E = 4, Hd = 5, M = 11, Bn = 6, N = 7;
+  ParamLayout layout;
+  SocialPooling<double> pool(E, Hd, M, Bn, layout);
+  Vd p(layout.size), g = Vd::Zero(layout.size);
+  pool.bind(p.data(), g.data());
+  Rng rng(2);
+  for (Index i = 0; i < p.size(); ++i) p(i) = 0.7 * rng.normal();
+  Md h = random_mat(Hd, N, rng), pos = random_mat(2, N, rng, 3.0), R = random_mat(Bn, N, rng);
+  const Md& out = pool.forward(h, pos, kScenes);
+
+  // The authors' formulation: embed p_j - p_i, concatenate h_j, MLP with ReLU after both
+  // layers, max over j of the same scene.
+  for (const auto& [s, e] : kScenes)
+    for (Index i = s; i < e; ++i) {
+      Vd best = Vd::Constant(Bn, -1e300);
+      for (Index j = s; j < e; ++j) {
+        Vd in(E + Hd);
+        in.head(E) = pool.embedding().W() * (pos.col(j) - pos.col(i)) + pool.embedding().b();
+        in.tail(Hd) = h.col(j);
+        const Vd z = (pool.layer1().W() * in + pool.layer1().b()).cwiseMax(0.0);
+        best = best.cwiseMax((pool.layer2().W() * z + pool.layer2().b()).cwiseMax(0.0));
+      }
+      CHECK((best - out.col(i)).norm() < 1e-12);
+    }
+
+  auto loss = [&] { return (R.array() * pool.forward(h, pos, kScenes).array()).sum(); };
+  loss();
+  Md dh = Md::Zero(Hd, N);
+  pool.backward(R, &dh);
+  CHECK(rel_error(g, numeric_grad(p.data(), p.size(), loss)) < kTol);
+  CHECK(rel_error(flat(dh), numeric_grad(h.data(), h.size(), loss)) < kTol);
+}
+
+TEST_CASE("variety loss: min over samples per scene, normalised by pedestrians x steps; its gradient") {
+  const Index T = 3, N = 7;
+  Rng rng(3);
+  std::vector<Md> samples;
+  for (int k = 0; k < 4; ++k) samples.push_back(random_mat(2 * T, N, rng));
+  Md truth = random_mat(2 * T, N, rng);
+  std::vector<int> best;
+  Md dbest;
+  const double l = variety_loss<double>(samples, truth, kScenes, best, dbest);
+  // By hand: each scene's best sample and its mean squared error per (pedestrian, step).
+  double expect = 0;
+  for (size_t s = 0; s < kScenes.size(); ++s) {
+    const auto [b, e] = kScenes[s];
+    double lowest = 1e300;
+    int arg = -1;
+    for (int k = 0; k < 4; ++k) {
+      double err = 0;
+      for (Index i = b; i < e; ++i)
+        for (Index r = 0; r < 2 * T; ++r) err += std::pow(samples[k](r, i) - truth(r, i), 2);
+      if (err < lowest) lowest = err, arg = k;
+    }
+    CHECK(best[s] == arg);
+    expect += lowest / static_cast<double>((e - b) * T);
+  }
+  CHECK(l == doctest::Approx(expect).epsilon(1e-12));
+  // The gradient with respect to every sample: dbest at the chosen one's columns, 0 elsewhere.
+  for (int k = 0; k < 4; ++k) {
+    Md analytic = Md::Zero(2 * T, N);
+    for (size_t s = 0; s < kScenes.size(); ++s)
+      if (best[s] == k) analytic.middleCols(kScenes[s].first, kScenes[s].second - kScenes[s].first) =
+                            dbest.middleCols(kScenes[s].first, kScenes[s].second - kScenes[s].first);
+    auto f = [&] {
+      std::vector<int> b2;
+      Md d2;
+      return variety_loss<double>(samples, truth, kScenes, b2, d2);
+    };
+    CHECK(rel_error(flat(analytic), numeric_grad(samples[k].data(), samples[k].size(), f)) < kTol);
+  }
+}
+
+TEST_CASE("Generator: encoder, pooling, context, noise and decoder backward match central differences") {
+  for (bool pooling : {false, true}) {
+    CAPTURE(pooling);
+    const SganDef d = small_def(pooling);
+    Generator<double> gen(d, 4);
+    Rng rng(5);
+    const Index N = 7;
+    Md obs_rel = random_mat(2 * d.obs_len, N, rng, 0.4), last = random_mat(2, N, rng, 2.0);
+    Md z = random_mat(d.noise, 2, rng), R = random_mat(2 * d.pred_len, N, rng);
+    auto loss = [&] {
+      Md h0;
+      initial_state<double>(gen.encode(obs_rel, last, kScenes), z, kScenes, h0);
+      return (R.array() * gen.decode(h0, obs_rel.bottomRows(2)).array()).sum();
+    };
+    loss();
+    gen.zero_grad();
+    Md dh0;
+    gen.decode_backward(R, dh0);
+    gen.encode_backward(dh0.topRows(gen.context_size()));
+    CHECK(rel_error(gen.grads(), numeric_grad(gen.params().data(), gen.size(), loss)) < kTol);
+  }
+}
+
+TEST_CASE("TrajectoryDiscriminator (local and global, ReLU on the score or not) matches central differences") {
+  for (bool global : {false, true})
+    for (bool relu : {false, true}) {
+      CAPTURE(global);
+      CAPTURE(relu);
+      SganDef d = small_def(global);
+      d.disc_output_relu = relu;
+      TrajectoryDiscriminator<double> disc(d, 6);
+      Rng rng(7);
+      const Index N = 7;
+      Md traj = random_mat(2 * (d.obs_len + d.pred_len), N, rng, 0.4), first = random_mat(2, N, rng, 2.0);
+      Md R = random_mat(1, N, rng);
+      auto loss = [&] { return (R.array() * disc.forward(traj, first, kScenes).array()).sum(); };
+      loss();
+      disc.zero_grad();
+      Md dtraj;
+      disc.backward(R, &dtraj);
+      CHECK(rel_error(disc.grads(), numeric_grad(disc.params().data(), disc.size(), loss)) < kTol);
+      CHECK(rel_error(flat(dtraj), numeric_grad(traj.data(), traj.size(), loss)) < kTol);
+    }
+}
+
+TEST_CASE("networks are seeded and copies are independent") {
+  const SganDef d = sgan_def(true);
+  Generator<float> a(d, 11), b(d, 11), c(d, 12);
+  CHECK(a.params() == b.params());
+  CHECK(a.params() != c.params());
+  Generator<float> copy = a;
+  copy.params()(0) += 1.0f;
+  CHECK(copy.params()(0) != a.params()(0));
+  // Released configuration's sizes: SGAN-20VP-20's generator holds the pooling MLP 48 -> 512 -> 8.
+  CHECK(a.size() > Generator<float>(sgan_def(false), 1).size() + 48 * 512);
+}
