@@ -12,6 +12,12 @@
 // 7 -> 64 -> 64 -> 1; memorygail = window 8 x 5 through an LSTM of 64, cat(state 5, h) ->
 // 64 -> 64 -> 2, value head on the shared LSTM, discriminator with its own LSTM plus the
 // action -> 64 -> 64 -> 1.
+// sgan / sgan-p (issue 14): Social-GAN SGAN-20V-20 / SGAN-20VP-20 on zara1's train windows
+// (assets/eth_ucy/zara1/train), "metric":"ped_traj_per_s": "train_iter" = one training iteration
+// (a discriminator step on one batch of 64 windows, a generator step with k = 20 on the next),
+// pedestrian-trajectories of both batches per second, the figure the authors' 2,078-2,809
+// compares with; "infer_20" = 20 samples for every pedestrian of a batch of 64 windows,
+// pedestrian-trajectories (each with its 20 samples) per second. "threads" 1 and 2.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -22,6 +28,8 @@
 
 #include "learning/nn/models.h"
 #include "learning/nn/optim.h"
+#include "learning/sgan/evaluate.h"
+#include "learning/sgan/train.h"
 
 using namespace cg::nn;
 
@@ -128,13 +136,50 @@ void run_case(const char* name, const ActorCriticDef& pdef, const DiscriminatorD
   }
 }
 
+void report_sgan(const char* name, const char* measure, int threads, Index batch, Rate r) {
+  std::printf("{\"bench\":\"learn\",\"case\":\"%s\",\"measure\":\"%s\",\"batch\":%ld,\"threads\":%d,"
+              "\"metric\":\"ped_traj_per_s\",\"value\":%.0f,\"cpu_value\":%.0f,\"load_avg\":%.2f}\n",
+              name, measure, static_cast<long>(batch), threads, r.wall, r.cpu, load_average());
+  std::fflush(stdout);
+}
+
+void run_sgan(const char* name, bool pooling) {
+  cg::SganOptions so;
+  const auto windows = cg::sgan::folder_windows(std::string(CROWDGAIL_SCENES_DIR) + "/../assets/eth_ucy/zara1/train", so);
+  std::vector<int> first(64), second(64);
+  for (int i = 0; i < 64; ++i) first[i] = 37 * i % static_cast<int>(windows.size()), second[i] = (37 * i + 11) % static_cast<int>(windows.size());
+  const auto a = cg::sgan::make_batch(windows, first, so.obs_len, so.pred_len);
+  const auto b = cg::sgan::make_batch(windows, second, so.obs_len, so.pred_len);
+  for (int threads : {1, 2}) {
+    cg::sgan::SganLearner learner(cg::sgan::sgan_def(pooling), cg::sgan::SganHyper{}, 1, threads);
+    Rng rng(3);
+    cg::sgan::SganStepStats st;
+    // CPU time of the calling thread only would miss the helper thread: with 2 threads the
+    // cpu figure is per CPU-second of the main thread.
+    const Rate r = samples_per_s(a.peds() + b.peds(), [&] {
+      learner.discriminator_step(a, rng, st);
+      learner.generator_step(b, rng, st);
+    });
+    report_sgan(name, "train_iter", threads, 64, r);
+  }
+  std::vector<cg::SganWindow> some(windows.begin(), windows.begin() + 64);
+  cg::sgan::SampleOptions o;
+  o.samples = 20;
+  cg::sgan::Generator<float> gen(cg::sgan::sgan_def(pooling), 1);
+  volatile float sink = 0;
+  const Rate r = samples_per_s(cg::sgan::count_trajectories(some), [&] {
+    sink = sink + cg::sgan::sample_windows(gen, some, o)[0][0](0, 0);
+  });
+  report_sgan(name, "infer_20", 1, 64, r);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   // Optional argument: run only the named case (for profiling), e.g. `learn memorygail`.
   const std::string only = argc > 1 ? argv[1] : "";
-  if (!only.empty() && only != "mlp" && only != "memorygail") {
-    std::fprintf(stderr, "learn: unknown case '%s'; allowed: mlp, memorygail\n", only.c_str());
+  if (!only.empty() && only != "mlp" && only != "memorygail" && only != "sgan" && only != "sgan-p") {
+    std::fprintf(stderr, "learn: unknown case '%s'; allowed: mlp, memorygail, sgan, sgan-p\n", only.c_str());
     return 2;
   }
   ActorCriticDef mlp;
@@ -154,5 +199,7 @@ int main(int argc, char** argv) {
   mem_d.lstm_hidden = 64;
   mem_d.hidden = {64, 64};
   if (only.empty() || only == "memorygail") run_case("memorygail", mem, mem_d);
+  if (only.empty() || only == "sgan") run_sgan("sgan", false);
+  if (only.empty() || only == "sgan-p") run_sgan("sgan-p", true);
   return 0;
 }

@@ -40,17 +40,21 @@ Eigen::Block<Mat<S>, Eigen::Dynamic, Eigen::Dynamic, true> LstmSteps<S>::step(co
   xh_.block(0, t * B, I, B) = x;
   auto G = gates_.middleCols(t * B, B);
   G.noalias() = W() * xh_.middleCols(t * B, B);
-  G.colwise() += b();
-  G.topRows(2 * H).array() = G.topRows(2 * H).array().logistic();          // i, f
-  G.middleRows(2 * H, H).array() = G.middleRows(2 * H, H).array().tanh();  // g
-  G.bottomRows(H).array() = G.bottomRows(H).array().logistic();            // o
-  auto c = c_.middleCols(t * B, B);
-  c.array() = G.topRows(H).array() * G.middleRows(2 * H, H).array();
-  if (t > 0) c.array() += G.middleRows(H, H).array() * c_.middleCols((t - 1) * B, B).array();
-  auto tc = tc_.middleCols(t * B, B);
-  tc.array() = c.array().tanh();
+  // Bias, gates, c, tanh(c) and h of one column at a time, so a column's 7H values stay in L1.
+  using A = Eigen::Array<S, Eigen::Dynamic, 1>;
+  const Eigen::Map<const A> bias(b().data(), 4 * H);
+  for (Index j = 0; j < B; ++j) {
+    const Index col = t * B + j;
+    Eigen::Map<A> ifgo(&gates_(0, col), 4 * H), c(&c_(0, col), H), tc(&tc_(0, col), H), h(&h_(0, col), H);
+    ifgo.head(2 * H) = (ifgo.head(2 * H) + bias.head(2 * H)).logistic();                // i, f
+    ifgo.segment(2 * H, H) = (ifgo.segment(2 * H, H) + bias.segment(2 * H, H)).tanh();  // g
+    ifgo.tail(H) = (ifgo.tail(H) + bias.tail(H)).logistic();                            // o
+    c = ifgo.head(H) * ifgo.segment(2 * H, H);
+    if (t > 0) c += ifgo.segment(H, H) * Eigen::Map<const A>(&c_(0, col - B), H);
+    tc = c.tanh();
+    h = ifgo.tail(H) * tc;
+  }
   auto h = h_.middleCols(t * B, B);
-  h.array() = G.bottomRows(H).array() * tc.array();
   if ((t + 2) * B <= xh_.cols()) xh_.block(I, (t + 1) * B, H, B) = h;
   back_ = ++steps_;
   return h;

@@ -28,6 +28,7 @@
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
 #include "tools/crowdgail/command.h"
+#include "tools/crowdgail/sgan_cli.h"
 
 namespace {
 
@@ -325,6 +326,12 @@ void add_eval_command(CLI::App& app) {
       throw cg::InputError({"crowdgail eval"}, "give a method: --baseline NAME or --model MODEL_DIR");
     if (!a.protocol.empty()) {
       const std::string p = "--protocol " + a.protocol;
+      if (!a.model.empty() && cg::cli::is_sgan_model(a.model)) {  // Social-GAN: a generative predictor
+        if (a.protocol != "sgan") throw cg::InputError({p}, "a Social-GAN model is scored with --protocol sgan");
+        if (a.dataset.empty()) throw cg::InputError({"--dataset"}, "required with " + p);
+        cg::cli::run_sgan_eval({a.dataset, a.model, a.json, a.out, a.samples, a.seed, a.threads});
+        return;
+      }
       if (a.rollouts > 0)
         throw cg::InputError({"--rollouts"}, "not with " + p +
                                                  ": it averages actions in goal-conditioned navigation; "

@@ -1,5 +1,7 @@
 // `crowdgail train --algo ALGO --scene FILE --demos TRAIN.csv --out MODEL_DIR [--steps N] [--seed S]
-//  [--threads T] [--config CFG.toml] [--resume] [--quiet]`: trains a policy (learning/trainer.h).
+//  [--threads T] [--config CFG.toml] [--resume] [--quiet]`: trains a policy (learning/trainer.h);
+// `crowdgail train --algo sgan|sgan-p --dataset DIR/<scene> --out MODEL_DIR [--iterations N] ...`:
+// Social-GAN on an ETH/UCY split (learning/sgan/train.h).
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
@@ -10,12 +12,13 @@
 #include "learning/trainer.h"
 #include "sim/util/errors.h"
 #include "tools/crowdgail/command.h"
+#include "tools/crowdgail/sgan_cli.h"
 
 namespace {
 
 struct TrainOptions {
-  std::string algo, scene, demos, out, config;
-  long steps = -1;
+  std::string algo, scene, demos, out, config, dataset;
+  long steps = -1, iterations = -1;
   std::uint64_t seed = 1;
   int threads = cg::cli::default_threads();
   bool resume = false, quiet = false;
@@ -25,11 +28,18 @@ void add_train_command(CLI::App& app) {
   auto a = std::make_shared<TrainOptions>();
   auto* cmd =
       app.add_subcommand("train", "Train a policy on expert demonstrations (GAIL/PPO/TRPO, MemoryGAIL, CrowdGAIL, BC)");
-  cmd->add_option("--algo", a->algo, "gail-trpo | gail-ppo | gail-ppo-padding | memorygail | crowdgail | bc")
+  std::vector<std::string> algos = cg::learn::algo_names();
+  algos.insert(algos.end(), {"sgan", "sgan-p"});
+  cmd->add_option("--algo", a->algo,
+                  "gail-trpo | gail-ppo | gail-ppo-padding | memorygail | crowdgail | bc | sgan | sgan-p "
+                  "(Social-GAN SGAN-20V-20 / SGAN-20VP-20)")
       ->required()
-      ->check(CLI::IsMember(cg::learn::algo_names()));
-  cmd->add_option("--scene", a->scene, "scene file (scenes/*.toml)")->required();
-  cmd->add_option("--demos", a->demos, "demonstration trajectory CSV (crowdgail expert --out)")->required();
+      ->check(CLI::IsMember(algos));
+  cmd->add_option("--scene", a->scene, "scene file (scenes/*.toml); not with sgan");
+  cmd->add_option("--demos", a->demos, "demonstration trajectory CSV (crowdgail expert --out); not with sgan");
+  cmd->add_option("--dataset", a->dataset, "sgan: one ETH/UCY scene folder with train/ and val/ (assets/eth_ucy/zara1)");
+  cmd->add_option("--iterations", a->iterations, "sgan: iterations in all (default: 200 epochs, int(200 windows / 64))")
+      ->check(CLI::Range(0L, 100000000L));
   cmd->add_option("--out", a->out, "model directory to write")->required();
   cmd->add_option("--steps", a->steps, "environment (agent-)steps in all (default: the config's)")
       ->check(CLI::Range(0L, 1000000000000L));
@@ -40,6 +50,18 @@ void add_train_command(CLI::App& app) {
   cmd->add_flag("--resume", a->resume, "continue the run saved in --out");
   cmd->add_flag("--quiet", a->quiet, "no progress line");
   cmd->callback([a, seed] {
+    const bool sgan = a->algo == "sgan" || a->algo == "sgan-p";
+    if (sgan) {
+      if (a->dataset.empty()) throw cg::InputError({"--dataset"}, "required with --algo " + a->algo);
+      if (!a->scene.empty() || !a->demos.empty() || !a->config.empty() || a->steps >= 0)
+        throw cg::InputError({"--algo " + a->algo}, "takes --dataset (and --iterations), not --scene/--demos/--config/--steps");
+      cg::cli::run_sgan_train({a->algo, a->dataset, a->out, a->seed, a->threads, a->resume, a->quiet, a->iterations});
+      return;
+    }
+    if (a->scene.empty() || a->demos.empty())
+      throw cg::InputError({"--algo " + a->algo}, "--scene and --demos are required");
+    if (!a->dataset.empty() || a->iterations >= 0)
+      throw cg::InputError({"--dataset"}, "--dataset and --iterations are for --algo sgan|sgan-p");
     cg::learn::TrainRequest r;
     r.scene_path = a->scene;
     r.demos_path = a->demos;

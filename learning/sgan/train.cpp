@@ -1,0 +1,416 @@
+// Social-GAN's training loop (train.h): the two steps of an iteration, then the schedule,
+// validation, log and checkpoints, the only files written.
+#include "learning/sgan/train.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <numeric>
+#include <optional>
+#include <sstream>
+#include <thread>
+
+#include "learning/nn/checkpoint.h"
+#include "learning/nn/losses.h"
+#include "learning/rollout.h"
+#include "learning/sgan/evaluate.h"
+#include "learning/trainer.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
+
+namespace cg::sgan {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using MatF = Mat<float>;
+
+/// noise x scenes standard normal draws.
+MatF draw_noise(Index noise, size_t scenes, nn::Rng& rng) {
+  MatF z(noise, static_cast<Index>(scenes));
+  for (Index j = 0; j < z.cols(); ++j)
+    for (Index i = 0; i < noise; ++i) z(i, j) = static_cast<float>(rng.normal());
+  return z;
+}
+
+/// The scenes twice: [0, N) and [N, 2N) (two copies of a batch side by side).
+SceneRanges doubled(const SceneRanges& s, Index n) {
+  SceneRanges d = s;
+  for (const auto& [b, e] : s) d.emplace_back(b + n, e + n);
+  return d;
+}
+
+/// Mean BCE on scores with one label for all; dscores = dL/dscores.
+double bce(const MatF& scores, float label, nn::Row<float>& dscores) {
+  const nn::Row<float> s = scores.row(0);
+  const nn::Row<float> y = nn::Row<float>::Constant(s.size(), label);
+  return nn::bce_logits_loss<float>(s, y, dscores);
+}
+
+}  // namespace
+
+SganLearner::SganLearner(const SganDef& d, const SganHyper& h, std::uint64_t seed, int threads)
+    : def(d),
+      hyper(h),
+      gen(d, seed),
+      disc(d, seed + 7919),
+      gen_adam(gen.size(), nn::AdamConfig{h.g_lr}),
+      disc_adam(disc.size(), nn::AdamConfig{h.d_lr}),
+      threads_(std::clamp(threads, 1, h.k)) {}
+
+void SganLearner::discriminator_step(const SganBatch& b, nn::Rng& rng, SganStepStats& st) {
+  const Index N = b.peds(), L2 = 2 * (def.obs_len + def.pred_len);
+  MatF h0;
+  initial_state<float>(gen.encode(b.obs_rel, b.last_pos, b.scenes), draw_noise(def.noise, b.scenes.size(), rng),
+                       b.scenes, h0);
+  const MatF& pred = gen.decode(h0, b.obs_rel.bottomRows(2));
+  // Real in columns [0, N), fake in [N, 2N): one pass scores both.
+  MatF traj(L2, 2 * N), first(2, 2 * N);
+  traj.leftCols(N) = b.traj_rel;
+  traj.block(0, N, 2 * def.obs_len, N) = b.obs_rel;
+  traj.block(2 * def.obs_len, N, 2 * def.pred_len, N) = pred;
+  first << b.first_pos, b.first_pos;
+  const MatF& scores = disc.forward(traj, first, doubled(b.scenes, N));
+  // The authors' labels: real ~ U(0.7, 1.2) (one draw per step); fake = zeros_like * U = 0.
+  const auto real_label = static_cast<float>(hyper.real_label_min +
+                                             (hyper.real_label_max - hyper.real_label_min) * rng.uniform());
+  nn::Row<float> dr, df;
+  const double lr = bce(scores.leftCols(N), real_label, dr), lf = bce(scores.rightCols(N), 0.0f, df);
+  MatF dscores(1, 2 * N);
+  dscores << dr, df;
+  disc.zero_grad();
+  disc.backward(dscores, nullptr);
+  disc_adam.step(disc.params(), disc.grads());
+  st.d_loss = lr + lf;
+  st.d_real = scores.leftCols(N).mean();
+  st.d_fake = scores.rightCols(N).mean();
+}
+
+void SganLearner::generator_step(const SganBatch& b, nn::Rng& rng, SganStepStats& st) {
+  const Index N = b.peds(), T2 = 2 * def.pred_len, O2 = 2 * def.obs_len;
+  const MatF ctx = gen.encode(b.obs_rel, b.last_pos, b.scenes);
+  // k samples, forward only: the variety loss needs them all, its gradient only the best.
+  std::vector<MatF> z(static_cast<size_t>(hyper.k)), samples(static_cast<size_t>(hyper.k));
+  for (auto& zk : z) zk = draw_noise(def.noise, b.scenes.size(), rng);
+  // Thread w decodes samples w, w + threads, ... with its own copy of the generator.
+  workers_.resize(static_cast<size_t>(threads_ - 1), gen);
+  auto decode_share = [&](Generator<float>& g, int w) {
+    MatF h0w;
+    for (int k = w; k < hyper.k; k += threads_) {
+      initial_state<float>(ctx, z[static_cast<size_t>(k)], b.scenes, h0w);
+      samples[static_cast<size_t>(k)] = g.decode(h0w, b.obs_rel.bottomRows(2));
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int w = 1; w < threads_; ++w) {
+    Generator<float>* copy = &workers_[static_cast<size_t>(w - 1)];
+    copy->params() = gen.params();
+    pool.emplace_back([&decode_share, copy, w] { decode_share(*copy, w); });
+  }
+  decode_share(gen, 0);
+  for (auto& t : pool) t.join();
+  MatF h0;
+  std::vector<int> best;
+  MatF dbest;
+  st.g_l2 = hyper.l2_weight * variety_loss<float>(samples, b.pred_rel, b.scenes, best, dbest);
+  // The differentiated pass: each scene's best sample in [0, N), the last sample (whose
+  // trajectories the authors give the discriminator) in [N, 2N).
+  const SceneRanges scenes2 = doubled(b.scenes, N);
+  MatF z2(def.noise, static_cast<Index>(scenes2.size())), ctx2(ctx.rows(), 2 * N), last2(2, 2 * N);
+  const auto S = static_cast<Index>(b.scenes.size());
+  for (Index s = 0; s < S; ++s) {
+    z2.col(s) = z[static_cast<size_t>(best[static_cast<size_t>(s)])].col(s);
+    z2.col(S + s) = z.back().col(s);
+  }
+  ctx2 << ctx, ctx;
+  last2 << b.obs_rel.bottomRows(2), b.obs_rel.bottomRows(2);
+  initial_state<float>(ctx2, z2, scenes2, h0);
+  const MatF pred2 = gen.decode(h0, last2);
+  MatF fake(O2 + T2, N);
+  fake.topRows(O2) = b.obs_rel;
+  fake.bottomRows(T2) = pred2.rightCols(N);
+  const MatF& scores = disc.forward(fake, b.first_pos, b.scenes);
+  const auto label = static_cast<float>(hyper.real_label_min +
+                                        (hyper.real_label_max - hyper.real_label_min) * rng.uniform());
+  nn::Row<float> dscores;
+  st.g_adv = bce(scores, label, dscores);
+  MatF dfake;
+  disc.backward(dscores, &dfake);  // D's own gradients are discarded: its step zeroes them first
+  MatF dpred(T2, 2 * N), dh0;
+  dpred.leftCols(N) = dbest * static_cast<float>(hyper.l2_weight);
+  dpred.rightCols(N) = dfake.bottomRows(T2);
+  gen.zero_grad();
+  gen.decode_backward(dpred, dh0);
+  const Index C = gen.context_size();
+  gen.encode_backward(dh0.topLeftCorner(C, N) + dh0.topRightCorner(C, N));
+  if (hyper.g_clip > 0) nn::clip_grad_norm<float>(gen.grads(), hyper.g_clip);
+  gen_adam.step(gen.params(), gen.grads());
+}
+
+namespace {
+
+// ------------------------------------------------------------------ the inputs and the schedule
+
+std::string algo_name(bool pooling) { return pooling ? "sgan-p" : "sgan"; }
+
+/// Batch g of the run: epoch g / per_epoch reshuffles all windows (a permutation drawn from
+/// the seed and the epoch alone), the last batch of an epoch may be short (the authors'
+/// DataLoader keeps it). Stateless, so a resumed run draws the same batches.
+class Schedule {
+ public:
+  Schedule(int windows, int batch, std::uint64_t seed) : windows_(windows), batch_(batch), seed_(seed) {}
+  int per_epoch() const { return (windows_ + batch_ - 1) / batch_; }
+  std::vector<int> batch(long g) {
+    const long epoch = g / per_epoch();
+    if (epoch != epoch_) {
+      order_.resize(static_cast<size_t>(windows_));
+      std::iota(order_.begin(), order_.end(), 0);
+      nn::Rng rng(learn::task_seed(seed_ ^ 0x5CA7, static_cast<std::uint64_t>(epoch)));
+      for (size_t i = order_.size(); i > 1; --i)
+        std::swap(order_[i - 1], order_[static_cast<size_t>(rng.engine()() % i)]);
+      epoch_ = epoch;
+    }
+    const size_t from = static_cast<size_t>(g % per_epoch()) * static_cast<size_t>(batch_);
+    return {order_.begin() + static_cast<long>(from),
+            order_.begin() + static_cast<long>(std::min(order_.size(), from + static_cast<size_t>(batch_)))};
+  }
+
+ private:
+  int windows_, batch_;
+  std::uint64_t seed_;
+  long epoch_ = -1;
+  std::vector<int> order_;
+};
+
+struct Counters {
+  long iteration = 0;
+  double wall_seconds = 0;
+  long best_iteration = 0;
+  double best_ade = INFINITY, best_fde = INFINITY;
+};
+
+std::vector<std::pair<std::string, std::string>> model_header(const SganDef& def, bool pooling) {
+  std::vector<std::pair<std::string, std::string>> h{{"model", "social_gan"}, {"algo", algo_name(pooling)}};
+  for (const auto& [k, v] : def.describe()) h.emplace_back("gen." + k, v);
+  return h;
+}
+
+void save_model(const std::string& path, const SganDef& def, bool pooling, const Vec<float>& params,
+                const Counters& c) {
+  nn::Checkpoint ckpt;
+  for (const auto& [k, v] : model_header(def, pooling)) ckpt.set(k, v);
+  ckpt.set("best_iteration", std::to_string(c.best_iteration));
+  ckpt.put<float>("generator.params", params);
+  nn::save_checkpoint(path, ckpt);
+}
+
+void save_state(const std::string& dir, const SganLearner& l, bool pooling, std::uint64_t seed, const Vec<float>& best,
+                const Counters& c) {
+  nn::Checkpoint ckpt;
+  for (const auto& [k, v] : model_header(l.def, pooling)) ckpt.set(k, v);
+  ckpt.set("state.seed", std::to_string(seed));
+  ckpt.set("state.iteration", std::to_string(c.iteration));
+  ckpt.set("state.best_iteration", std::to_string(c.best_iteration));
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g", c.wall_seconds);
+  ckpt.set("state.wall_seconds", buf);
+  ckpt.put("state.best_val", std::vector<double>{c.best_ade, c.best_fde});
+  ckpt.put<float>("generator.params", l.gen.params());
+  ckpt.put<float>("disc.params", l.disc.params());
+  ckpt.put<float>("best.params", best);
+  l.gen_adam.save(ckpt, "gen_adam");
+  l.disc_adam.save(ckpt, "disc_adam");
+  nn::save_checkpoint(dir + "/state.ckpt", ckpt);
+}
+
+long header_long(const nn::Checkpoint& c, const std::string& key, const std::string& path) {
+  const std::string* v = c.find(key);
+  try {
+    if (v) return std::stol(*v);
+  } catch (const std::exception&) {}
+  throw InputError({path, 0, 0}, "resume state has no valid '" + key + "'");
+}
+
+void restore_state(const std::string& path, bool pooling, SganLearner& l, Vec<float>& best, Counters& c,
+                   std::uint64_t& seed) {
+  const nn::Checkpoint ckpt = nn::load_checkpoint(path);
+  nn::require_header(ckpt, model_header(l.def, pooling), path);
+  seed = static_cast<std::uint64_t>(header_long(ckpt, "state.seed", path));
+  nn::read_array<float>(ckpt, "generator.params", l.gen.size(), l.gen.params(), path);
+  nn::read_array<float>(ckpt, "disc.params", l.disc.size(), l.disc.params(), path);
+  nn::read_array<float>(ckpt, "best.params", l.gen.size(), best, path);
+  l.gen_adam.load(ckpt, "gen_adam", path);
+  l.disc_adam.load(ckpt, "disc_adam", path);
+  c.iteration = header_long(ckpt, "state.iteration", path);
+  c.best_iteration = header_long(ckpt, "state.best_iteration", path);
+  if (const std::string* w = ckpt.find("state.wall_seconds")) c.wall_seconds = std::atof(w->c_str());
+  const std::vector<double>* bv = ckpt.array("state.best_val");
+  if (!bv || bv->size() != 2) throw InputError({path, 0, 0}, "resume state has no valid 'state.best_val'");
+  c.best_ade = (*bv)[0];
+  c.best_fde = (*bv)[1];
+}
+
+const char* kLogHeader = "iteration,epoch,wall_s,ped_traj_per_s,d_loss,d_real,d_fake,g_adv,g_l2,val_ade,val_fde,best\n";
+
+/// The log rows of a resumed run up to its checkpoint's iteration (the rest were never saved
+/// with a checkpoint).
+std::string resumed_log(const std::string& path, long iteration) {
+  std::string out = kLogHeader;
+  if (!std::filesystem::exists(path)) return out;
+  std::istringstream in(read_file(path));
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    char* end = nullptr;
+    const long it = std::strtol(line.c_str(), &end, 10);
+    if (end != line.c_str() && *end == ',' && it <= iteration) out += line + "\n";
+  }
+  return out;
+}
+
+std::string duration(double s) {
+  char buf[32];
+  if (!std::isfinite(s) || s < 0) return "?";
+  if (s >= 3600) std::snprintf(buf, sizeof buf, "%dh%02dm", static_cast<int>(s / 3600), static_cast<int>(s / 60) % 60);
+  else if (s >= 60) std::snprintf(buf, sizeof buf, "%dm%02ds", static_cast<int>(s / 60), static_cast<int>(s) % 60);
+  else std::snprintf(buf, sizeof buf, "%.0fs", s);
+  return buf;
+}
+
+std::vector<SganWindow> split_windows(const std::string& dataset, const std::string& split, const SganOptions& o) {
+  const std::string dir = (std::filesystem::path(dataset) / split).string();
+  if (!std::filesystem::is_directory(dir))
+    throw InputError({dataset, 0, 0}, "no " + split + "/ folder; --dataset takes one scene of a leave-one-out split "
+                                      "(e.g. assets/eth_ucy/zara1, with train/, val/ and test/)");
+  std::vector<SganWindow> w = folder_windows(dir, o);
+  if (w.empty()) throw InputError({dir, 0, 0}, "no Social-GAN window (20 frames with 2 or more pedestrians)");
+  return w;
+}
+
+}  // namespace
+
+SganTrainSummary train_sgan(const SganTrainRequest& req) {
+  const SganDef def = sgan_def(req.pooling);
+  SganOptions so;
+  so.obs_len = def.obs_len;
+  so.pred_len = def.pred_len;
+  const std::vector<SganWindow> train = split_windows(req.dataset, "train", so);
+  const std::vector<SganWindow> val = split_windows(req.dataset, "val", so);
+  const SganHyper& hy = req.hyper;
+  const long total = req.iterations >= 0 ? req.iterations
+                                         : static_cast<long>(hy.epochs * static_cast<double>(train.size()) / hy.batch);
+  std::uint64_t seed = req.seed;
+  SganLearner learner(def, hy, seed, req.threads);
+  Vec<float> best = learner.gen.params();
+  Counters c;
+  const std::string state = req.out_dir + "/state.ckpt", log_path = req.out_dir + "/train_log.csv";
+  if (req.resume) restore_state(state, req.pooling, learner, best, c, seed);
+  std::string log = req.resume ? resumed_log(log_path, c.iteration) : std::string(kLogHeader);
+
+  std::error_code ec;
+  std::filesystem::create_directories(req.out_dir, ec);
+  if (ec) throw std::runtime_error(req.out_dir + ": cannot create directory: " + ec.message());
+
+  Schedule schedule(static_cast<int>(train.size()), hy.batch, seed);
+  SampleOptions vo;
+  vo.samples = 1;
+  vo.seed = seed ^ 0x7A1;  // the same noise at every validation
+  vo.threads = req.threads;
+  const bool tty = ::isatty(STDERR_FILENO) != 0;
+  if (req.progress)
+    std::fprintf(stderr, "%s: %zu train windows (%ld trajectories), %zu val windows; %ld iterations (%.0f epochs of %d)\n",
+                 algo_name(req.pooling).c_str(), train.size(), count_trajectories(train), val.size(), total, hy.epochs,
+                 schedule.per_epoch());
+
+  const auto t0 = Clock::now();
+  const double wall_before = c.wall_seconds;
+  auto wall = [&] { return wall_before + std::chrono::duration<double>(Clock::now() - t0).count(); };
+  SganStepStats sum;
+  long peds = 0, steps = 0;
+  auto interval_start = Clock::now();
+  auto checkpoint = [&] {
+    c.wall_seconds = wall();
+    save_state(req.out_dir, learner, req.pooling, seed, best, c);
+    save_model(req.out_dir + "/model.ckpt", def, req.pooling, best, c);
+    write_file_atomic(log_path, log);
+  };
+  while (c.iteration < total && !learn::interrupt_flag().load()) {
+    SganStepStats st;
+    nn::Rng rng(learn::task_seed(seed ^ 0x56A9, static_cast<std::uint64_t>(c.iteration)));
+    const SganBatch bd = make_batch(train, schedule.batch(2 * c.iteration), def.obs_len, def.pred_len);
+    learner.discriminator_step(bd, rng, st);
+    const SganBatch bg = make_batch(train, schedule.batch(2 * c.iteration + 1), def.obs_len, def.pred_len);
+    learner.generator_step(bg, rng, st);
+    ++c.iteration;
+    if (!std::isfinite(st.d_loss + st.g_adv + st.g_l2) || !learner.gen.params().allFinite() ||
+        !learner.disc.params().allFinite())
+      throw learn::TrainingDiverged(static_cast<int>(c.iteration), "losses or parameters",
+                                    "training diverged at iteration " + std::to_string(c.iteration) +
+                                        ": a loss or a parameter is not finite; " + req.out_dir +
+                                        "/ keeps the last checkpoint");
+    sum.d_loss += st.d_loss, sum.d_real += st.d_real, sum.d_fake += st.d_fake, sum.g_adv += st.g_adv,
+        sum.g_l2 += st.g_l2;
+    peds += bd.peds() + bg.peds();
+    ++steps;
+    const bool validate = c.iteration % hy.checkpoint_every == 0 || c.iteration == total;
+    if (!validate) continue;
+    // Validation: one sample per pedestrian, the authors' check_accuracy ADE; keep the best.
+    const double secs = std::chrono::duration<double>(Clock::now() - interval_start).count();
+    const SganMetrics m = score_predictions(val, sample_windows(learner.gen, val, vo), def.obs_len, def.pred_len);
+    const bool improved = m.ade < c.best_ade;
+    if (improved) {
+      c.best_ade = m.ade, c.best_fde = m.fde, c.best_iteration = c.iteration;
+      best = learner.gen.params();
+    }
+    char row[512];
+    const double n = static_cast<double>(steps);
+    std::snprintf(row, sizeof row, "%ld,%.3f,%.3f,%.1f,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%d\n", c.iteration,
+                  static_cast<double>(2 * c.iteration) / schedule.per_epoch(), wall(), peds / std::max(secs, 1e-9),
+                  sum.d_loss / n, sum.d_real / n, sum.d_fake / n, sum.g_adv / n, sum.g_l2 / n, m.ade, m.fde,
+                  improved ? 1 : 0);
+    log += row;
+    if (req.progress) {
+      const double rate = peds / std::max(secs, 1e-9), it_rate = n / std::max(secs, 1e-9);
+      std::fprintf(stderr,
+                   "%siter %ld/%ld | %.0f ped-traj/s | D %.3f | G adv %.3f l2 %.3f | val ADE %.3f FDE %.3f (best %.3f @ "
+                   "%ld) | ETA %s%s",
+                   tty ? "\r\033[K" : "", c.iteration, total, rate, sum.d_loss / n, sum.g_adv / n, sum.g_l2 / n, m.ade,
+                   m.fde, c.best_ade, c.best_iteration, duration((total - c.iteration) / it_rate).c_str(),
+                   tty ? "" : "\n");
+      std::fflush(stderr);
+    }
+    checkpoint();
+    sum = {};
+    peds = steps = 0;
+    interval_start = Clock::now();
+  }
+  if (req.progress && tty) std::fprintf(stderr, "\n");
+  SganTrainSummary s;
+  s.interrupted = learn::interrupt_flag().load();
+  checkpoint();
+  s.iterations = c.iteration;
+  s.wall_seconds = c.wall_seconds;
+  s.best_iteration = c.best_iteration;
+  s.best_val_ade = c.best_ade;
+  s.best_val_fde = c.best_fde;
+  return s;
+}
+
+Generator<float> load_generator(const std::string& path) {
+  const nn::Checkpoint ckpt = nn::load_checkpoint(path);
+  const std::string* model = ckpt.find("model");
+  const std::string* algo = ckpt.find("algo");
+  if (!model || *model != "social_gan" || !algo || (*algo != "sgan" && *algo != "sgan-p"))
+    throw InputError({path, 0, 0}, "not a Social-GAN model (crowdgail train --algo sgan|sgan-p writes one)");
+  const bool pooling = *algo == "sgan-p";
+  const SganDef def = sgan_def(pooling);
+  nn::require_header(ckpt, model_header(def, pooling), path);
+  Generator<float> gen(def, 0);
+  nn::read_array<float>(ckpt, "generator.params", gen.size(), gen.params(), path);
+  return gen;
+}
+
+}  // namespace cg::sgan
