@@ -3,11 +3,18 @@
 // against its definition written out pair by pair; the batch builder; determinism.
 #include <doctest/doctest.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
 #include <functional>
 
+#include "learning/nn/checkpoint.h"
+#include "learning/sgan/evaluate.h"
 #include "learning/sgan/layers.h"
 #include "learning/sgan/model.h"
+#include "learning/sgan/train.h"
+#include "sim/util/errors.h"
 
 using namespace cg::sgan;
 using cg::nn::Rng;
@@ -63,6 +70,36 @@ SganDef small_def(bool pooling) {
 }
 
 const SceneRanges kScenes{{0, 3}, {3, 7}};  // two scenes of 3 and 4 pedestrians
+
+namespace fs = std::filesystem;
+
+/// A small split: train = hotel's val uni_examples file, val and test = its zara01 file.
+std::string mini_split() {
+  const fs::path dir = fs::temp_directory_path() / ("cg_sgan_" + std::to_string(::getpid())) / "mini";
+  const fs::path src = fs::path(CROWDGAIL_ASSETS_DIR) / "eth_ucy" / "hotel" / "val";
+  for (const char* split : {"train", "val", "test"}) fs::create_directories(dir / split);
+  fs::copy_file(src / "uni_examples_val.txt", dir / "train" / "a.txt", fs::copy_options::overwrite_existing);
+  fs::copy_file(src / "crowds_zara01_val.txt", dir / "val" / "b.txt", fs::copy_options::overwrite_existing);
+  fs::copy_file(src / "crowds_zara01_val.txt", dir / "test" / "b.txt", fs::copy_options::overwrite_existing);
+  return dir.string();
+}
+
+SganTrainRequest quick_run(const std::string& out, long iterations, int threads) {
+  SganTrainRequest r;
+  r.dataset = mini_split();
+  r.out_dir = out;
+  r.iterations = iterations;
+  r.threads = threads;
+  r.progress = false;
+  r.hyper.checkpoint_every = 2;
+  r.hyper.batch = 8;
+  r.hyper.k = 3;
+  return r;
+}
+
+std::vector<double> array_of(const std::string& path, const std::string& name) {
+  return *cg::nn::load_checkpoint(path).array(name);
+}
 
 }  // namespace
 
@@ -224,4 +261,60 @@ TEST_CASE("networks are seeded and copies are independent") {
   CHECK(copy.params()(0) != a.params()(0));
   // Released configuration's sizes: SGAN-20VP-20's generator holds the pooling MLP 48 -> 512 -> 8.
   CHECK(a.size() > Generator<float>(sgan_def(false), 1).size() + 48 * 512);
+}
+
+TEST_CASE("the authors' ADE/FDE rule (per window, min over samples of the sums) and the per-pedestrian best") {
+  // One window, two pedestrians standing at x = 0 and x = 10 for 1 + 2 steps; two samples.
+  cg::SganWindow w;
+  for (double x : {0.0, 10.0}) w.tracks.push_back({x, std::vector<cg::Vec2>(3, cg::Vec2{x, 0.0})});
+  Mat<float> s0(4, 2), s1(4, 2);  // (2 pred) x peds, absolute positions
+  s0 << 1, 10, 0, 0, 1, 10, 0, 0;  // ped 0 off by 1 at both steps, ped 1 exact
+  s1 << 0, 13, 0, 0, 0, 13, 0, 0;  // ped 0 exact, ped 1 off by 3
+  const SganMetrics m = score_predictions({w}, {{s0, s1}}, 1, 2);
+  // Window sums of per-step errors: sample 0: 2, sample 1: 6 -> min 2, over 2 peds x 2 steps.
+  CHECK(m.ade == doctest::Approx(0.5));
+  CHECK(m.fde == doctest::Approx(0.5));  // final errors summed: 1 vs 3
+  CHECK(m.ade_per_ped == doctest::Approx(0.0));  // each pedestrian has an exact sample
+  CHECK(m.fde_per_ped == doctest::Approx(0.0));
+  CHECK(m.trajectories == 2);
+}
+
+TEST_CASE("training: same bytes whatever the thread count; --resume continues exactly; bad inputs") {
+  const fs::path root = fs::temp_directory_path() / ("cg_sgan_" + std::to_string(::getpid()));
+  const std::string a = (root / "a").string(), b = (root / "b").string(), c = (root / "c").string();
+  SganTrainRequest r = quick_run(a, 4, 1);
+  const SganTrainSummary sa = train_sgan(r);
+  CHECK(sa.iterations == 4);
+  CHECK(sa.best_iteration > 0);
+  r = quick_run(b, 4, 3);
+  train_sgan(r);
+  CHECK(array_of(a + "/model.ckpt", "generator.params") == array_of(b + "/model.ckpt", "generator.params"));
+  CHECK(array_of(a + "/state.ckpt", "disc.params") == array_of(b + "/state.ckpt", "disc.params"));
+  // Two iterations, then resumed to four: the same networks as the straight run.
+  r = quick_run(c, 2, 1);
+  train_sgan(r);
+  r = quick_run(c, 4, 1);
+  r.resume = true;
+  CHECK(train_sgan(r).iterations == 4);
+  CHECK(array_of(a + "/state.ckpt", "generator.params") == array_of(c + "/state.ckpt", "generator.params"));
+  CHECK(array_of(a + "/state.ckpt", "disc.params") == array_of(c + "/state.ckpt", "disc.params"));
+  // The trained generator loads and samples; a policy checkpoint is refused.
+  const Generator<float> gen = load_generator(a + "/model.ckpt");
+  cg::SganOptions so;
+  const auto windows = folder_windows(r.dataset + "/test", so);
+  SampleOptions o;
+  o.samples = 3;
+  const auto p1 = sample_windows(gen, windows, o);
+  o.threads = 2;
+  const auto p2 = sample_windows(gen, windows, o);
+  CHECK(p1.size() == windows.size());
+  CHECK(p1[0][2] == p2[0][2]);
+  cg::nn::Checkpoint other;
+  other.set("model", "policy");
+  cg::nn::save_checkpoint(c + "/other.ckpt", other);
+  CHECK_THROWS_AS(load_generator(c + "/other.ckpt"), cg::InputError);
+  r = quick_run((root / "d").string(), 2, 1);
+  r.dataset = (root / "nowhere").string();
+  CHECK_THROWS_AS(train_sgan(r), cg::InputError);
+  fs::remove_all(root);
 }

@@ -288,6 +288,12 @@ void TrajectoryDiscriminator<S>::backward(const MatRef<S>& dscores, Mat<S>* dtra
   } else {
     dlogit_ = dscores;
   }
+  // A ReLU'd score of 0 passes no gradient; when no score does (the usual case for generated
+  // trajectories once D rejects them), nothing below the classifier receives any.
+  if (dlogit_.isZero(0)) {
+    if (dtraj_rel) dtraj_rel->setZero(traj_.rows(), traj_.cols());
+    return;
+  }
   classifier_.backward(dlogit_, &dfeat_);
   if (def_.disc_global) {
     dh_.setZero(def_.disc_h, dfeat_.cols());
