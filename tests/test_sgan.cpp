@@ -15,6 +15,7 @@
 #include "learning/sgan/model.h"
 #include "learning/sgan/train.h"
 #include "sim/util/errors.h"
+#include "tests/grad_check.h"
 
 using namespace cg::sgan;
 using cg::nn::Rng;
@@ -23,35 +24,7 @@ using Vd = Vec<double>;
 
 namespace {
 
-constexpr double kTol = 1e-6;  // relative error of analytic vs central-difference gradients
-
-Md random_mat(Index r, Index c, Rng& rng, double scale = 1.0) {
-  Md m(r, c);
-  for (Index j = 0; j < c; ++j)
-    for (Index i = 0; i < r; ++i) m(i, j) = scale * rng.normal();
-  return m;
-}
-
-Vd numeric_grad(double* x, Index n, const std::function<double()>& loss, double h = 1e-6) {
-  Vd g(n);
-  for (Index i = 0; i < n; ++i) {
-    const double saved = x[i];
-    x[i] = saved + h;
-    const double lp = loss();
-    x[i] = saved - h;
-    const double lm = loss();
-    x[i] = saved;
-    g(i) = (lp - lm) / (2 * h);
-  }
-  return g;
-}
-
-double rel_error(const Vd& a, const Vd& b) {
-  const double denom = a.norm() + b.norm();
-  return denom == 0 ? 0.0 : (a - b).norm() / denom;
-}
-
-Vd flat(const Md& m) { return Eigen::Map<const Vd>(m.data(), m.size()); }
+using namespace cg::nn::testing;
 
 /// Small dimensions so that central differences over every parameter stay fast.
 SganDef small_def(bool pooling) {

@@ -92,8 +92,8 @@ Generator<S>::Generator(const SganDef& d, NoInit)
       dec_embed_(2, d.embed, layout_),
       decoder_(d.embed, d.decoder_h, layout_),
       to_rel_(d.decoder_h, 2, layout_) {
-  params_.setZero(layout_.size);
-  grads_.setZero(layout_.size);
+  this->params_.setZero(layout_.size);
+  this->grads_.setZero(layout_.size);
   bind();
 }
 
@@ -101,7 +101,7 @@ template <class S>
 Generator<S>::Generator(const SganDef& d, std::uint64_t seed) : Generator(d, NoInit{}) {
   nn::Rng rng(seed);
   init_linear(enc_embed_, rng);
-  init_nn_lstm(encoder_, params_.data(), rng);
+  init_nn_lstm(encoder_, this->params_.data(), rng);
   if (def_.pooling) init_pooling(pool_, rng);
   init_mlp(context_, rng);
   init_linear(dec_embed_, rng);
@@ -110,25 +110,9 @@ Generator<S>::Generator(const SganDef& d, std::uint64_t seed) : Generator(d, NoI
 }
 
 template <class S>
-Generator<S>::Generator(const Generator& o) : Generator(o.def_, NoInit{}) {
-  params_ = o.params_;
-  grads_ = o.grads_;
-}
-
-template <class S>
-Generator<S>& Generator<S>::operator=(const Generator& o) {
-  if (this != &o) {
-    assert(o.size() == size());
-    params_ = o.params_;
-    grads_ = o.grads_;
-  }
-  return *this;
-}
-
-template <class S>
 void Generator<S>::bind() {
-  S* p = params_.data();
-  S* g = grads_.data();
+  S* p = this->params_.data();
+  S* g = this->grads_.data();
   enc_embed_.bind(p, g);
   encoder_.bind(p, g);
   if (def_.pooling) pool_.bind(p, g);
@@ -226,8 +210,8 @@ TrajectoryDiscriminator<S>::TrajectoryDiscriminator(const SganDef& d, NoInit)
       encoder_(d.embed, d.disc_h, layout_),
       pool_(d.embed, d.disc_h, d.pool_mlp, d.disc_h, d.disc_global ? layout_ : unused_layout()),
       classifier_({d.disc_h, d.mlp, 1}, nn::Activation::ReLU, layout_) {
-  params_.setZero(layout_.size);
-  grads_.setZero(layout_.size);
+  this->params_.setZero(layout_.size);
+  this->grads_.setZero(layout_.size);
   bind();
 }
 
@@ -236,32 +220,15 @@ TrajectoryDiscriminator<S>::TrajectoryDiscriminator(const SganDef& d, std::uint6
     : TrajectoryDiscriminator(d, NoInit{}) {
   nn::Rng rng(seed);
   init_linear(embed_, rng);
-  init_nn_lstm(encoder_, params_.data(), rng);
+  init_nn_lstm(encoder_, this->params_.data(), rng);
   if (def_.disc_global) init_pooling(pool_, rng);
   init_mlp(classifier_, rng);
 }
 
 template <class S>
-TrajectoryDiscriminator<S>::TrajectoryDiscriminator(const TrajectoryDiscriminator& o)
-    : TrajectoryDiscriminator(o.def_, NoInit{}) {
-  params_ = o.params_;
-  grads_ = o.grads_;
-}
-
-template <class S>
-TrajectoryDiscriminator<S>& TrajectoryDiscriminator<S>::operator=(const TrajectoryDiscriminator& o) {
-  if (this != &o) {
-    assert(o.size() == size());
-    params_ = o.params_;
-    grads_ = o.grads_;
-  }
-  return *this;
-}
-
-template <class S>
 void TrajectoryDiscriminator<S>::bind() {
-  S* p = params_.data();
-  S* g = grads_.data();
+  S* p = this->params_.data();
+  S* g = this->grads_.data();
   embed_.bind(p, g);
   encoder_.bind(p, g);
   if (def_.disc_global) pool_.bind(p, g);

@@ -50,19 +50,39 @@ void init_linear(nn::Linear<S>& layer, nn::Rng& rng);
 template <class S>
 void init_lstm(MatMap<S> W, nn::VecMap<S> b, nn::Rng& rng);
 
+/// A network's flat parameter and gradient vectors (learning/nn's convention): its layers hold
+/// views into them, so copying a network copies these values and keeps its own views.
 template <class S>
-class Generator {
+class FlatParams {
  public:
-  Generator(const SganDef& def, std::uint64_t seed);
-  Generator(const Generator& other);
-  Generator& operator=(const Generator& other);
-
-  const SganDef& def() const { return def_; }
   Vec<S>& params() { return params_; }
   const Vec<S>& params() const { return params_; }
   Vec<S>& grads() { return grads_; }
   Index size() const { return params_.size(); }
   void zero_grad() { grads_.setZero(); }
+
+ protected:
+  FlatParams() = default;
+  FlatParams(const FlatParams&) = delete;
+  /// Copies another network's values (same layout; the buffers, hence the views, stay).
+  void copy_values(const FlatParams& other) {
+    params_ = other.params_;
+    grads_ = other.grads_;
+  }
+  Vec<S> params_, grads_;
+};
+
+template <class S>
+class Generator : public FlatParams<S> {
+ public:
+  Generator(const SganDef& def, std::uint64_t seed);
+  Generator(const Generator& other) : Generator(other.def_, NoInit{}) { this->copy_values(other); }
+  Generator& operator=(const Generator& other) {
+    this->copy_values(other);
+    return *this;
+  }
+
+  const SganDef& def() const { return def_; }
   /// Rows of the context, decoder_h - noise: the decoder's h_0 is [context; z].
   Index context_size() const { return def_.decoder_h - def_.noise; }
 
@@ -94,7 +114,6 @@ class Generator {
   nn::Linear<S> dec_embed_;
   LstmSteps<S> decoder_;
   nn::Linear<S> to_rel_;
-  Vec<S> params_, grads_;
   // encode caches
   Mat<S> obs_, emb_, ctx_in_, ctx_, dctx_in_, dpre_, dwin_, dh_;
   // decode caches: step t's embedding input (2 x B block t of dec_in_), displacement, hidden
@@ -110,17 +129,16 @@ void initial_state(const MatRef<S>& ctx, const MatRef<S>& z, const SceneRanges& 
 /// optionally pooled at the first positions (the authors pass traj[0]), then a classifier
 /// disc_h -> mlp -> 1 with ReLU (and, with disc_output_relu, a ReLU on the score).
 template <class S>
-class TrajectoryDiscriminator {
+class TrajectoryDiscriminator : public FlatParams<S> {
  public:
   TrajectoryDiscriminator(const SganDef& def, std::uint64_t seed);
-  TrajectoryDiscriminator(const TrajectoryDiscriminator& other);
-  TrajectoryDiscriminator& operator=(const TrajectoryDiscriminator& other);
-
-  Vec<S>& params() { return params_; }
-  const Vec<S>& params() const { return params_; }
-  Vec<S>& grads() { return grads_; }
-  Index size() const { return params_.size(); }
-  void zero_grad() { grads_.setZero(); }
+  TrajectoryDiscriminator(const TrajectoryDiscriminator& other) : TrajectoryDiscriminator(other.def_, NoInit{}) {
+    this->copy_values(other);
+  }
+  TrajectoryDiscriminator& operator=(const TrajectoryDiscriminator& other) {
+    this->copy_values(other);
+    return *this;
+  }
 
   /// traj_rel: (2 (obs_len + pred_len)) x N displacements; first_pos: 2 x N (m). Returns the
   /// scores (the BCE's logits), 1 x N.
@@ -139,7 +157,6 @@ class TrajectoryDiscriminator {
   nn::Lstm<S> encoder_;
   SocialPooling<S> pool_;
   nn::Mlp<S> classifier_;
-  Vec<S> params_, grads_;
   Mat<S> traj_, emb_, scores_, dlogit_, dfeat_, dh_, dwin_, dsteps_;
 };
 

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -192,6 +193,9 @@ struct Counters {
   double best_ade = INFINITY, best_fde = INFINITY;
 };
 
+/// Checkpoints hold finite numbers only: "no best yet" (infinity) is stored as -1.
+double none_if_inf(double v) { return std::isfinite(v) ? v : -1.0; }
+
 std::vector<std::pair<std::string, std::string>> model_header(const SganDef& def, bool pooling) {
   std::vector<std::pair<std::string, std::string>> h{{"model", "social_gan"}, {"algo", algo_name(pooling)}};
   for (const auto& [k, v] : def.describe()) h.emplace_back("gen." + k, v);
@@ -212,12 +216,8 @@ void save_state(const std::string& dir, const SganLearner& l, bool pooling, std:
   nn::Checkpoint ckpt;
   for (const auto& [k, v] : model_header(l.def, pooling)) ckpt.set(k, v);
   ckpt.set("state.seed", std::to_string(seed));
-  ckpt.set("state.iteration", std::to_string(c.iteration));
-  ckpt.set("state.best_iteration", std::to_string(c.best_iteration));
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.17g", c.wall_seconds);
-  ckpt.set("state.wall_seconds", buf);
-  ckpt.put("state.best_val", std::vector<double>{c.best_ade, c.best_fde});
+  ckpt.put("state.counters", std::vector<double>{static_cast<double>(c.iteration), static_cast<double>(c.best_iteration),
+                                                 c.wall_seconds, none_if_inf(c.best_ade), none_if_inf(c.best_fde)});
   ckpt.put<float>("generator.params", l.gen.params());
   ckpt.put<float>("disc.params", l.disc.params());
   ckpt.put<float>("best.params", best);
@@ -226,31 +226,29 @@ void save_state(const std::string& dir, const SganLearner& l, bool pooling, std:
   nn::save_checkpoint(dir + "/state.ckpt", ckpt);
 }
 
-long header_long(const nn::Checkpoint& c, const std::string& key, const std::string& path) {
-  const std::string* v = c.find(key);
-  try {
-    if (v) return std::stol(*v);
-  } catch (const std::exception&) {}
-  throw InputError({path, 0, 0}, "resume state has no valid '" + key + "'");
-}
-
 void restore_state(const std::string& path, bool pooling, SganLearner& l, Vec<float>& best, Counters& c,
                    std::uint64_t& seed) {
   const nn::Checkpoint ckpt = nn::load_checkpoint(path);
   nn::require_header(ckpt, model_header(l.def, pooling), path);
-  seed = static_cast<std::uint64_t>(header_long(ckpt, "state.seed", path));
+  const std::string* sd = ckpt.find("state.seed");
+  const auto [end, err] = sd ? std::from_chars(sd->data(), sd->data() + sd->size(), seed)
+                             : std::from_chars_result{nullptr, std::errc::invalid_argument};
+  if (err != std::errc() || end != sd->data() + sd->size())
+    throw InputError({path, 0, 0}, "resume state has no valid 'state.seed'");
   nn::read_array<float>(ckpt, "generator.params", l.gen.size(), l.gen.params(), path);
   nn::read_array<float>(ckpt, "disc.params", l.disc.size(), l.disc.params(), path);
   nn::read_array<float>(ckpt, "best.params", l.gen.size(), best, path);
   l.gen_adam.load(ckpt, "gen_adam", path);
   l.disc_adam.load(ckpt, "disc_adam", path);
-  c.iteration = header_long(ckpt, "state.iteration", path);
-  c.best_iteration = header_long(ckpt, "state.best_iteration", path);
-  if (const std::string* w = ckpt.find("state.wall_seconds")) c.wall_seconds = std::atof(w->c_str());
-  const std::vector<double>* bv = ckpt.array("state.best_val");
-  if (!bv || bv->size() != 2) throw InputError({path, 0, 0}, "resume state has no valid 'state.best_val'");
-  c.best_ade = (*bv)[0];
-  c.best_fde = (*bv)[1];
+  Vec<double> counters;
+  nn::read_array<double>(ckpt, "state.counters", 5, counters, path);
+  c.iteration = static_cast<long>(counters(0));
+  c.best_iteration = static_cast<long>(counters(1));
+  c.wall_seconds = counters(2);
+  c.best_ade = counters(3) < 0 ? INFINITY : counters(3);  // -1: no validation yet
+  c.best_fde = counters(4) < 0 ? INFINITY : counters(4);
+  if (c.iteration < 0 || c.best_iteration < 0 || c.best_iteration > c.iteration)
+    throw InputError({path, 0, 0}, "resume state has invalid counters (iteration, best iteration)");
 }
 
 const char* kLogHeader = "iteration,epoch,wall_s,ped_traj_per_s,d_loss,d_real,d_fake,g_adv,g_l2,val_ade,val_fde,best\n";
@@ -269,15 +267,6 @@ std::string resumed_log(const std::string& path, long iteration) {
     if (end != line.c_str() && *end == ',' && it <= iteration) out += line + "\n";
   }
   return out;
-}
-
-std::string duration(double s) {
-  char buf[32];
-  if (!std::isfinite(s) || s < 0) return "?";
-  if (s >= 3600) std::snprintf(buf, sizeof buf, "%dh%02dm", static_cast<int>(s / 3600), static_cast<int>(s / 60) % 60);
-  else if (s >= 60) std::snprintf(buf, sizeof buf, "%dm%02ds", static_cast<int>(s / 60), static_cast<int>(s) % 60);
-  else std::snprintf(buf, sizeof buf, "%.0fs", s);
-  return buf;
 }
 
 std::vector<SganWindow> split_windows(const std::string& dataset, const std::string& split, const SganOptions& o) {
@@ -376,9 +365,9 @@ SganTrainSummary train_sgan(const SganTrainRequest& req) {
       const double rate = peds / std::max(secs, 1e-9), it_rate = n / std::max(secs, 1e-9);
       std::fprintf(stderr,
                    "%siter %ld/%ld | %.0f ped-traj/s | D %.3f | G adv %.3f l2 %.3f | val ADE %.3f FDE %.3f (best %.3f @ "
-                   "%ld) | ETA %s%s",
+                   "%ld) | ETA %.1f min%s",
                    tty ? "\r\033[K" : "", c.iteration, total, rate, sum.d_loss / n, sum.g_adv / n, sum.g_l2 / n, m.ade,
-                   m.fde, c.best_ade, c.best_iteration, duration((total - c.iteration) / it_rate).c_str(),
+                   m.fde, c.best_ade, c.best_iteration, (total - c.iteration) / it_rate / 60.0,
                    tty ? "" : "\n");
       std::fflush(stderr);
     }
