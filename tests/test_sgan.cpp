@@ -15,9 +15,12 @@
 #include "learning/sgan/model.h"
 #include "learning/sgan/train.h"
 #include "sim/util/errors.h"
+#include "tests/cli_util.h"
 #include "tests/grad_check.h"
 
 using namespace cg::sgan;
+using cg::test::run_cli;
+using cg::test::slurp;
 using cg::nn::Rng;
 using Md = Mat<double>;
 using Vd = Vec<double>;
@@ -289,5 +292,29 @@ TEST_CASE("training: same bytes whatever the thread count; --resume continues ex
   r = quick_run((root / "d").string(), 2, 1);
   r.dataset = (root / "nowhere").string();
   CHECK_THROWS_AS(train_sgan(r), cg::InputError);
+  fs::remove_all(root);
+}
+
+TEST_CASE("crowdgail train --algo sgan and eval --protocol sgan from the command line") {
+  const fs::path root = fs::temp_directory_path() / ("cg_sgan_cli_" + std::to_string(::getpid()));
+  fs::create_directories(root);
+  const std::string data = mini_split(), model = (root / "m").string(), log = (root / "log.txt").string();
+  REQUIRE(run_cli("train --algo sgan --dataset " + data + " --out " + model + " --iterations 3 --threads 1 --quiet",
+                  log) == 0);
+  CHECK(fs::exists(model + "/model.ckpt"));
+  CHECK(slurp(model + "/train_log.csv").rfind("iteration,epoch,wall_s,ped_traj_per_s", 0) == 0);
+  const std::string json = (root / "m.json").string(), pred = (root / "p.csv").string();
+  REQUIRE(run_cli("eval --protocol sgan --dataset " + data + " --model " + model + " --samples 2 --json " + json +
+                      " --out " + pred,
+                  log) == 0);
+  CHECK(slurp(json).find("\"ade_per_ped\"") != std::string::npos);
+  const std::string csv = slurp(pred);
+  CHECK(csv.rfind("window,sample,ped,step,x,y\n0,0,", 0) == 0);
+  // Bad inputs: exit 2 with a message, nothing written.
+  CHECK(run_cli("train --algo sgan --out " + (root / "x").string(), log) == 2);
+  CHECK(slurp(log).find("--dataset") != std::string::npos);
+  CHECK(run_cli("train --algo sgan --dataset " + (root / "none").string() + " --out " + (root / "y").string(), log) == 2);
+  CHECK(!fs::exists(root / "y" / "model.ckpt"));
+  CHECK(run_cli("eval --protocol track --dataset " + data + " --model " + model, log) == 2);
   fs::remove_all(root);
 }
