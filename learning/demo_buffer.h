@@ -58,9 +58,10 @@ class SequentialDemoBuffer {
   int goal_endings_ = 0;
 };
 
-/// The other agents of `episode` at `step`, excluding `self`: position (each holds its
-/// last recorded position once its recording has ended), velocity (m/s; 0 past its last
-/// point) and visibility from `info`.
+/// The other agents of `episode` present at `step` (recorded_lifetime, sim/trajectory.h: from
+/// its first row to its last, or to the end when its rows reach the episode's last step),
+/// excluding `self`: position (one that stays past its rows holds its last), velocity (m/s;
+/// 0 past its last point) and visibility from `info`.
 std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& episode, int self, int step,
                                   const DemoAgentLookup& info);
 

@@ -56,6 +56,7 @@ namespace {
 
 struct Learner {
   int agent = 0;
+  bool entered = false;  ///< in the world (it enters at its AgentDef::enter_step).
   bool running = true;
   std::vector<HistoryPoint> history;
 };
@@ -81,6 +82,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     is_learned[static_cast<size_t>(a)] = 1;
     defs[static_cast<size_t>(a)].controller = "policy";
     defs[static_cast<size_t>(a)].on_goal = OnGoal::Stop;
+    defs[static_cast<size_t>(a)].exit_step = -1;  // it enters at its first step, stays to its goal or the end
     if (!task.v_pref.empty()) defs[static_cast<size_t>(a)].v_pref = task.v_pref.at(k);
   }
   std::vector<AgentTrajectory> recordings;
@@ -103,7 +105,6 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     Learner l;
     l.agent = a;
     if (!task.history.empty()) l.history = task.history.at(k);
-    l.history.push_back({task.start_time + world.time(), world.states()[static_cast<size_t>(a)].position});
     learners.push_back(std::move(l));
     LearnedPath p;
     p.episode = task.episode;
@@ -113,9 +114,20 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     p.path.goal = defs[static_cast<size_t>(a)].goal;
     p.path.radius = defs[static_cast<size_t>(a)].radius;
     p.path.group = defs[static_cast<size_t>(a)].group;
-    p.path.points.push_back({0, world.time(), world.states()[static_cast<size_t>(a)].position, {}});
     result.paths.push_back(std::move(p));
   }
+  // A learner's path and history start at the step it enters (step 0 for most).
+  auto enter_learners = [&] {
+    for (size_t k = 0; k < learners.size(); ++k) {
+      Learner& l = learners[k];
+      const auto& st = world.states()[static_cast<size_t>(l.agent)];
+      if (l.entered || !st.active) continue;
+      l.entered = true;
+      l.history.push_back({task.start_time + world.time(), st.position});
+      result.paths[k].path.points.push_back({world.step_index(), world.time(), st.position, {}});
+    }
+  };
+  enter_learners();
 
   std::vector<double> radius(static_cast<size_t>(n)), comfort(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
@@ -131,13 +143,46 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
 
   auto observe = [&](const Learner& l, float* out) { observe_agent(world, l.agent, l.history, spec, out); };
 
+  // The audit of the step just taken, over the agents present at it.
+  auto audit_step = [&] {
+    for (int i = 0; i < n; ++i) {
+      positions[static_cast<size_t>(i)] = world.states()[static_cast<size_t>(i)].position;
+      active[static_cast<size_t>(i)] = world.states()[static_cast<size_t>(i)].present ? 1 : 0;
+    }
+    audit.check_step(task.episode, world.step_index(), world.time(), positions, radius, comfort, active, result.audit);
+  };
+
   const double limit = scene.time_limit;
   const double dt = scene.time_step;
+  // After a step: learners whose enter_step it was join; at the time limit, those still
+  // waiting never entered (their path is their start, at their enter step).
+  auto enter_or_expire = [&] {
+    enter_learners();
+    if (world.time() < limit - 1e-9 * dt) return;
+    for (size_t k = 0; k < learners.size(); ++k)
+      if (!learners[k].entered && learners[k].running) {
+        learners[k].running = false;
+        const AgentDef& d = defs[static_cast<size_t>(learners[k].agent)];
+        result.paths[k].path.points.push_back({d.enter_step, d.enter_step * dt, d.start, {}});
+      }
+  };
   while (true) {
     live.clear();
-    for (size_t k = 0; k < learners.size(); ++k)
-      if (learners[k].running) live.push_back(static_cast<int>(k));
-    if (live.empty()) break;
+    bool waiting = false;  // a learner that has not entered yet
+    for (size_t k = 0; k < learners.size(); ++k) {
+      if (!learners[k].running) continue;
+      if (learners[k].entered) live.push_back(static_cast<int>(k));
+      else waiting = true;
+    }
+    if (live.empty() && !waiting) break;
+    if (live.empty()) {  // nobody to ask yet: the world moves on until the next one enters
+      std::fill(actions.begin(), actions.end(), Vec2{});
+      replay.before_step(world, replay_ids);
+      world.step(actions);
+      audit_step();
+      enter_or_expire();
+      continue;
+    }
     // Observe and act (the first half of the step).
     const auto B = static_cast<Eigen::Index>(live.size());
     raw.resize(dim, B);
@@ -177,13 +222,9 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     replay.before_step(world, replay_ids);
     const size_t first_contact = world.contacts().size();
     world.step(actions);
-    for (int i = 0; i < n; ++i) {
-      positions[static_cast<size_t>(i)] = world.states()[static_cast<size_t>(i)].position;
-      active[static_cast<size_t>(i)] = world.states()[static_cast<size_t>(i)].active ? 1 : 0;
-    }
     const size_t first_collision = result.audit.collisions.size();
     const size_t first_violation = result.audit.comfort_violations.size();
-    audit.check_step(task.episode, world.step_index(), world.time(), positions, radius, comfort, active, result.audit);
+    audit_step();
     for (Eigen::Index b = 0; b < B; ++b) {
       const size_t k = static_cast<size_t>(live[static_cast<size_t>(b)]);
       Learner& l = learners[k];
@@ -236,6 +277,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
         observe(l, p.final_obs.data());
       }
     }
+    enter_or_expire();
   }
   return result;
 }

@@ -360,10 +360,11 @@ Bounds extent(const Scene* scene, const std::vector<Layer>& layers, double margi
 
 std::optional<Vec2> position_at(const AgentTrajectory& a, double t, double episode_end) {
   if (a.points.empty()) return std::nullopt;
+  const double dt = a.points.size() > 1 ? a.points[1].t - a.points[0].t : 0.0;  // s between rows
+  if (t < a.points.front().t - dt / 2 - 1e-9) return std::nullopt;  // it has not entered yet
   if (t <= a.points.front().t) return a.points.front().position;
   const TrajectoryPoint& last = a.points.back();
   if (t >= last.t) {
-    const double dt = a.points.size() > 1 ? last.t - a.points[a.points.size() - 2].t : 0.0;
     if (last.t < episode_end - dt / 2 - 1e-9 && t > last.t + dt / 2) return std::nullopt;  // it left the world
     return last.position;
   }

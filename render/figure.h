@@ -62,9 +62,10 @@ struct Layer {
 /// points, goals and radii, plus `margin` metres on every side.
 Bounds extent(const Scene* scene, const std::vector<Layer>& layers, double margin = 0.5);
 
-/// Agent position (m) at time t (s), linearly interpolated between control steps; the first
-/// point before the start; the last point after the end, or nothing once the agent left the
-/// world (its trajectory ends more than half a step before `episode_end`).
+/// Agent position (m) at time t (s), linearly interpolated between control steps; nothing
+/// before it entered (more than half a step before its first point); the last point after the
+/// end, or nothing once the agent left the world (its trajectory ends more than half a step
+/// before `episode_end`).
 std::optional<Vec2> position_at(const AgentTrajectory& agent, double t, double episode_end);
 
 /// Time (s) of the last point of any trajectory of the layers.

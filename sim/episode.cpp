@@ -47,20 +47,19 @@ struct StepBuffers {
   std::vector<char> present;    ///< agent has a row at this step
 };
 
-void record_step(const World& world, int episode, StepBuffers& buf, std::vector<char>& recording, EpisodeResult& result,
-                 ComfortAudit* audit, const EpisodeOptions& options) {
+void record_step(const World& world, int episode, StepBuffers& buf, EpisodeResult& result, ComfortAudit* audit,
+                 const EpisodeOptions& options) {
   const int n = world.num_agents();
   const auto& st = world.states();
   const int step = world.step_index();
   const double t = world.time();
   for (int i = 0; i < n; ++i) {
     buf.pos[i] = st[i].position;
-    // An agent has a row at every step it was active at the start of; the step it is
-    // removed at is its last row (it stood at its goal then).
-    buf.present[i] = recording[i];
-    if (recording[i] && options.record)
+    // A row at every step it is present (AgentState::present): from the step it enters to
+    // the step it leaves at, that one included (it stood at its goal, or its last recorded point).
+    buf.present[i] = st[i].present;
+    if (st[i].present && options.record)
       result.trajectories[i].points.push_back({step, t, st[i].position, st[i].velocity});
-    if (!st[i].active) recording[i] = 0;
   }
   if (audit != nullptr)
     audit->check_step(episode, step, t, buf.pos, buf.radius, buf.comfort, buf.present, result.audit);
@@ -120,12 +119,10 @@ EpisodeResult run_world(World& world, std::span<Controller* const> controllers, 
     buf.radius.push_back(a.radius);
     buf.comfort.push_back(a.comfort_distance);
   }
-  std::vector<char> recording(n, 0);
-  for (int i = 0; i < n; ++i) recording[i] = world.states()[i].active;
 
   std::vector<ControllerGroup> groups = group_agents(controllers);
   std::vector<Vec2> actions(n);
-  record_step(world, episode, buf, recording, result, audit.get(), options);  // step 0
+  record_step(world, episode, buf, result, audit.get(), options);  // step 0
   while (!world.done()) {
     // Observe: every controller reads the same World before anything moves.
     std::fill(actions.begin(), actions.end(), Vec2{});
@@ -136,7 +133,7 @@ EpisodeResult run_world(World& world, std::span<Controller* const> controllers, 
     for (ControllerGroup& g : groups) g.controller->before_step(world, g.ids);
     // Integrate.
     world.step(actions);
-    record_step(world, episode, buf, recording, result, audit.get(), options);
+    record_step(world, episode, buf, result, audit.get(), options);
     if (hook) hook(world, actions);
   }
   result.steps = world.step_index();

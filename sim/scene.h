@@ -65,6 +65,13 @@ struct AgentDef {
   int group = -1;                   ///< group id, -1 for none.
   OnGoal on_goal = OnGoal::Stop;
   std::string role = "human";  ///< "human", or "robot" for CrowdNav's robot.
+  /// Lifetime (docs/simulation.md, "Agents who come and go"): the control step it enters the
+  /// world at, at `start` (0: from the beginning). Before it, it has no body, no trajectory
+  /// row, no audit entry, and no other agent senses it.
+  int enter_step = 0;
+  /// The control step of its last row: it leaves the world at the end of that step, as an
+  /// agent removed at its goal does (-1: it stays to the end).
+  int exit_step = -1;
 };
 
 /// A rule that places agents for each episode (circle_crossing, square_crossing,

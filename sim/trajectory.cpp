@@ -14,6 +14,7 @@
 #include <cmath>
 #include <map>
 #include <optional>
+#include <stdexcept>
 #include <string_view>
 #include <tuple>
 
@@ -249,6 +250,18 @@ void append_int(std::string& out, int v) {
 }
 
 }  // namespace
+
+Lifetime recorded_lifetime(std::span<const AgentTrajectory* const> episode, std::size_t agent) {
+  const AgentTrajectory& a = *episode[agent];
+  if (a.points.empty()) throw std::invalid_argument("recorded_lifetime: a trajectory without points");
+  int episode_last = 0;  // the recording's last step
+  for (const AgentTrajectory* t : episode)
+    if (!t->points.empty()) episode_last = std::max(episode_last, t->points.back().step);
+  Lifetime life;
+  life.enter_step = std::max(0, a.points.front().step);
+  if (a.points.back().step < episode_last) life.exit_step = std::max(life.enter_step, a.points.back().step);
+  return life;
+}
 
 std::vector<int> TrajectorySet::episodes() const {
   std::vector<int> ids;

@@ -3,6 +3,8 @@
 //   episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius[,group]
 // Readers accept any column order, reject missing columns and non-numeric values with
 // "FILE:LINE:COLUMN:" messages. Writers are atomic (temporary file, then rename).
+#include <cstddef>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -40,6 +42,18 @@ struct TrajectorySet {
   /// Time between consecutive steps (s), from the first trajectory with two points; 0 if none.
   double time_step() const;
 };
+
+/// The steps an agent of a recorded episode is in the world (docs/simulation.md, "Agents who
+/// come and go"): it enters at its first row and leaves after its last, unless that row is at
+/// the episode's last step (the recording stopped, not the agent: it stays, holding its last
+/// position, as agents stopped at their goals do). AgentDef::enter_step / exit_step.
+struct Lifetime {
+  int enter_step = 0;
+  int exit_step = -1;  ///< -1: stays to the end.
+};
+/// `episode` holds one episode's trajectories; `agent` indexes it. Throws std::invalid_argument
+/// when that trajectory has no points.
+Lifetime recorded_lifetime(std::span<const AgentTrajectory* const> episode, std::size_t agent);
 
 /// Reads a trajectory CSV; throws InputError naming file, line and column.
 TrajectorySet read_trajectory_csv(const std::string& path);

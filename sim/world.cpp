@@ -58,6 +58,9 @@ void validate_agent(const AgentDef& a, int index) {
   check_finite(a.v_pref, "v_pref", index);
   if (!(a.radius > 0.0)) throw std::invalid_argument("World: agent " + std::to_string(index) + " radius must be > 0");
   if (a.v_pref < 0.0) throw std::invalid_argument("World: agent " + std::to_string(index) + " v_pref must be >= 0");
+  if (a.enter_step < 0) throw std::invalid_argument("World: agent " + std::to_string(index) + " enter_step must be >= 0");
+  if (a.exit_step != -1 && a.exit_step < a.enter_step)
+    throw std::invalid_argument("World: agent " + std::to_string(index) + " exit_step must be -1 or >= enter_step");
 }
 
 /// Twice the signed area of a polygon (m^2), positive when counter-clockwise.
@@ -177,6 +180,14 @@ struct World::Impl {
   CrowdNavEnd end = CrowdNavEnd::None;
 
   void build_box2d();
+  /// The dynamic (kinematic for a replay agent) circle body of agent i at its start.
+  void create_body(int i);
+  /// Agent i enters the world at its start (AgentDef::enter_step has come).
+  void enter(int i);
+  /// Agent i leaves the world after this step's row (its body goes; present stays true).
+  void leave(int i);
+  /// After the move: agents whose enter_step or exit_step is the step just taken.
+  void update_lifetimes();
   /// The second half of World::step under kinematic physics.
   void step_kinematic(double dt);
 
@@ -260,7 +271,7 @@ struct World::Impl {
 
   bool agent_done(int i) const {
     const AgentState& s = states[i];
-    if (!s.active) return true;
+    if (!s.active) return step_index >= agents[i].enter_step;  // left, or (false) not yet entered
     return s.reached && agents[i].on_goal != OnGoal::Continue;
   }
 };
@@ -299,7 +310,8 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
     AgentState& s = m.states[i];
     s.position = m.bodies[i] != nullptr ? from_b2(m.bodies[i]->GetPosition()) : a.start;
     s.velocity = Vec2{};
-    s.active = true;
+    s.active = s.present = a.enter_step == 0;
+    if (!s.active) continue;  // enters later (Impl::update_lifetimes)
     if (norm(s.position - a.goal) < a.radius) {
       s.reached = true;
       s.reach_time = 0.0;
@@ -310,6 +322,8 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
   // Agents that start stopped at their goal rest against whatever they already overlap.
   for (int i = 0; i < n; ++i)
     if (m.bodies[i] != nullptr && m.bodies[i]->GetType() == b2_kinematicBody && !m.is_replay[i]) m.add_resting(i);
+  for (int i = 0; i < n; ++i)
+    if (m.states[i].active && m.agents[i].exit_step == 0) m.leave(i);
 }
 
 void World::Impl::build_box2d() {
@@ -326,29 +340,32 @@ void World::Impl::build_box2d() {
     m.walls = m.world->CreateBody(&bd);
     for (int k = 0; k < static_cast<int>(scene.obstacles.size()); ++k) add_obstacle(m.walls, scene.obstacles[k], k);
   }
-  for (int i = 0; i < static_cast<int>(m.agents.size()); ++i) {
-    const AgentDef& a = m.agents[i];
-    const bool replay = m.is_replay[i];
-    b2BodyDef bd;
-    bd.type = replay ? b2_kinematicBody : b2_dynamicBody;
-    bd.position = to_b2(a.start);
-    bd.fixedRotation = true;
-    bd.allowSleep = false;
-    // Continuous collision between moving agents (Box2D only sweeps dynamic-vs-static
-    // otherwise): head-on approaches at 2 v_pref cannot tunnel or sink in within a substep.
-    bd.bullet = !replay;
-    bd.userData.pointer = static_cast<uintptr_t>(i);
-    b2Body* body = m.world->CreateBody(&bd);
-    b2CircleShape circle;
-    circle.m_radius = static_cast<float>(a.radius);
-    b2FixtureDef fd;
-    fd.shape = &circle;
-    fd.density = kAgentDensity;
-    fd.friction = 0.0f;  // people slide past each other and along walls
-    fd.restitution = 0.0f;
-    body->CreateFixture(&fd);
-    m.bodies[i] = body;
-  }
+  for (int i = 0; i < static_cast<int>(m.agents.size()); ++i)
+    if (m.agents[i].enter_step == 0) m.create_body(i);
+}
+
+void World::Impl::create_body(int i) {
+  const AgentDef& a = agents[i];
+  const bool replay = is_replay[i];
+  b2BodyDef bd;
+  bd.type = replay ? b2_kinematicBody : b2_dynamicBody;
+  bd.position = to_b2(a.start);
+  bd.fixedRotation = true;
+  bd.allowSleep = false;
+  // Continuous collision between moving agents (Box2D only sweeps dynamic-vs-static
+  // otherwise): head-on approaches at 2 v_pref cannot tunnel or sink in within a substep.
+  bd.bullet = !replay;
+  bd.userData.pointer = static_cast<uintptr_t>(i);
+  b2Body* body = world->CreateBody(&bd);
+  b2CircleShape circle;
+  circle.m_radius = static_cast<float>(a.radius);
+  b2FixtureDef fd;
+  fd.shape = &circle;
+  fd.density = kAgentDensity;
+  fd.friction = 0.0f;  // people slide past each other and along walls
+  fd.restitution = 0.0f;
+  body->CreateFixture(&fd);
+  bodies[i] = body;
 }
 
 World::~World() = default;
@@ -385,6 +402,9 @@ void World::step(std::span<const Vec2> actions) {
   const float sub_dt = static_cast<float>(dt / sc.substeps);
   const bool kinematic = sc.physics == Physics::Kinematic;
 
+  // Agents that left at the end of the previous step had their last row there.
+  for (AgentState& s : m.states)
+    if (!s.active) s.present = false;
   // First half: turn actions into commanded velocities (m/s) held for the whole step.
   for (int i = 0; i < n; ++i) {
     if (!m.states[i].active) continue;
@@ -460,6 +480,42 @@ void World::step(std::span<const Vec2> actions) {
       s.active = false;
     }
   }
+  m.update_lifetimes();
+}
+
+void World::Impl::enter(int i) {
+  AgentState& s = states[i];
+  const AgentDef& a = agents[i];
+  if (world) create_body(i);
+  s.position = a.start;
+  s.velocity = Vec2{};
+  s.active = s.present = true;
+  if (norm(s.position - a.goal) < a.radius) {
+    s.reached = true;
+    s.reach_time = time;
+    if (a.on_goal == OnGoal::Stop && bodies[i] != nullptr && !is_replay[i]) {
+      bodies[i]->SetType(b2_kinematicBody);
+      add_resting(i);
+    }
+  }
+}
+
+void World::Impl::leave(int i) {
+  if (bodies[i] != nullptr) {
+    // Resting contacts name bodies that will not move again; this one is gone.
+    std::erase_if(resting, [i](const Contact& c) { return c.a == i || c.b == i; });
+    world->DestroyBody(bodies[i]);
+    bodies[i] = nullptr;
+  }
+  states[i].active = false;
+}
+
+void World::Impl::update_lifetimes() {
+  for (int i = 0; i < static_cast<int>(agents.size()); ++i) {
+    const AgentDef& a = agents[i];
+    if (a.enter_step == step_index && a.enter_step > 0) enter(i);
+    if (states[i].active && a.exit_step >= 0 && step_index >= a.exit_step) leave(i);
+  }
 }
 
 void World::Impl::step_kinematic(double dt) {
@@ -488,6 +544,7 @@ void World::Impl::step_kinematic(double dt) {
     }
     if (s.reached && a.on_goal == OnGoal::Remove) s.active = false;  // (stop: commanded 0 from now on)
   }
+  update_lifetimes();
 }
 
 CrowdNavEnd World::crowdnav_end() const { return impl_->end; }

@@ -35,7 +35,12 @@ struct Contact {
 struct AgentState {
   Vec2 position;           ///< m
   Vec2 velocity;           ///< m/s, as integrated by Box2D during the last step.
-  bool active = true;      ///< false once removed (on_goal = remove).
+  /// In the world now: a body, sensed by the others' controllers. False before its
+  /// AgentDef::enter_step and once it has left (its goal under on_goal = remove, or its exit_step).
+  bool active = true;
+  /// Has a row at this step (trajectory files, the audit): active, or it left at the end of
+  /// this very step (its last row). False before it enters and from the step after it left.
+  bool present = true;
   bool reached = false;    ///< reached its goal (within its radius) at least once.
   double reach_time = -1;  ///< s: first time it reached the goal, -1 if never.
 };

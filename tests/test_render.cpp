@@ -167,13 +167,14 @@ TEST_CASE("WorldToPixel: equal aspect, centred, invertible") {
   CHECK(back.y == doctest::Approx(-0.5));
 }
 
-TEST_CASE("position_at interpolates between steps and drops agents that left") {
+TEST_CASE("position_at interpolates between steps and drops agents before they entered and after they left") {
   const TrajectorySet s = crossing(1, 4, 0.0);
   const AgentTrajectory& a = s.trajectories[0];
   const auto mid = position_at(a, 0.125, 1.0);
   REQUIRE(mid);
   CHECK(mid->x == doctest::Approx(3 - 6 * 0.125));
-  CHECK(position_at(a, -1, 1.0)->x == doctest::Approx(3));
+  CHECK(position_at(a, -0.1, 1.0)->x == doctest::Approx(3));  // within half a step of its first point
+  CHECK_FALSE(position_at(a, -1, 1.0));                        // before it entered
   CHECK(position_at(a, 5, 1.0)->x == doctest::Approx(-3));  // stays at its goal
   CHECK_FALSE(position_at(a, 5, 10.0));                     // removed long before the end
 }

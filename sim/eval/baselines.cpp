@@ -144,6 +144,7 @@ EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, c
         paths.push_back(evaluated(j) ? AgentTrajectory{} : *episode[j]);
         if (!evaluated(j)) continue;
         defs[j].controller = "policy";
+        defs[j].exit_step = -1;  // it appears at its first step and leaves at its goal or the end
         defs[j].v_pref = options.agent_defaults.v_pref;
         defs[j].on_goal = options.agent_defaults.on_goal;
         defs[j].comfort_distance = options.agent_defaults.comfort_distance;

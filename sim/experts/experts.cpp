@@ -157,6 +157,9 @@ std::vector<AgentDef> replay_agents(std::span<const AgentTrajectory* const> epis
     a.radius = t->radius;
     a.group = t->group;
     a.controller = "replay";
+    const Lifetime life = recorded_lifetime(episode, i);
+    a.enter_step = life.enter_step;
+    a.exit_step = life.exit_step;
     out.push_back(a);
   }
   return out;

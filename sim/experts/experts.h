@@ -76,7 +76,8 @@ class IdleController final : public Controller {
 std::unique_ptr<Controller> make_expert_controller(const std::string& name, const Scene& scene);
 
 /// Agent definitions for log replay of one recorded episode: one "replay" agent per
-/// trajectory, starting at its first point, goal and radius from the recording, other
+/// trajectory, starting at its first point, present from its first to its last row
+/// (recorded_lifetime, sim/trajectory.h), goal and radius from the recording, other
 /// fields from `defaults`. `episode` holds the trajectories of one episode by agent id
 /// 0..n-1 (as TrajectorySet::episode returns them); throws InputError otherwise.
 std::vector<AgentDef> replay_agents(std::span<const AgentTrajectory* const> episode, const AgentDef& defaults = {});
