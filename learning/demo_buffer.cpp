@@ -8,8 +8,10 @@ std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& epi
                                   const DemoAgentLookup& info) {
   std::vector<OtherAgent> out;
   out.reserve(episode.size());
-  for (size_t i = 0; i < episode.size(); ++i) {
-    const AgentTrajectory* tr = episode[i];
+  int episode_last = 0;  // the recording's last step (recorded_lifetime's rule)
+  for (const AgentTrajectory* tr : episode)
+    if (!tr->points.empty()) episode_last = std::max(episode_last, tr->points.back().step);
+  for (const AgentTrajectory* tr : episode) {
     if (tr->agent == self || tr->points.empty()) continue;
     // Points are sorted by step: the last point at or before `step`.
     auto it = std::upper_bound(tr->points.begin(), tr->points.end(), step,
@@ -18,10 +20,7 @@ std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& epi
     const TrajectoryPoint& p = *std::prev(it);
     // Past its last point an agent has left (recorded_lifetime), unless the recording
     // stopped with it still there: then it stands where it ended (as on_goal = "stop" leaves it).
-    if (it == tr->points.end() && p.step < step) {
-      const int exit = recorded_lifetime(episode, i).exit_step;
-      if (exit >= 0 && step > exit) continue;
-    }
+    if (it == tr->points.end() && p.step < step && p.step < episode_last) continue;
     out.push_back({p.position, p.step == step ? p.velocity : Vec2{}, info(tr->episode, tr->agent).visible});
   }
   return out;

@@ -123,4 +123,38 @@ SganSceneResult evaluate_policy_prediction(const std::vector<SganWindow>& window
   return pool_sample_errors(flat, o.best, static_cast<int>(windows.size()), scene_name);
 }
 
+AgentTrajectory run_goal_policy(const Scene& base, const GoalCase& c, NavPolicy& policy) {
+  Scene scene = base;
+  scene.time_limit = c.max_steps * scene.time_step;
+  RolloutTask task;
+  task.episode = 0;
+  task.learned = {0};
+  std::vector<HistoryPoint> history;
+  for (std::size_t k = 0; k + 1 < c.observed.size(); ++k) history.push_back({k * kDt, c.observed[k]});
+  task.history = {std::move(history)};
+  task.v_pref = {c.v_pref};
+  task.start_time = (c.observed.size() - 1) * kDt;
+  RolloutOptions ro;
+  ro.record_training = false;
+  ro.mode = RolloutOptions::Mode::Mean;
+  nn::Rng rng(0);  // unused by the mean action
+  const TaskResult r = run_task(scene, c.local, task, policy, ro, rng);
+  return r.paths.at(0).path;
+}
+
+std::vector<GoalMetrics> evaluate_goal_policy(const Scene& scene, std::span<const GoalCase> cases,
+                                              const NavPolicy& policy, int threads,
+                                              std::vector<AgentTrajectory>* rollouts) {
+  std::vector<GoalMetrics> items(cases.size());
+  std::vector<AgentTrajectory> paths(cases.size());
+  parallel_for(
+      cases.size(), threads, [&] { return NavPolicy(policy); },  // networks keep scratch buffers: a copy per thread
+      [&](NavPolicy& local, std::size_t i) {
+        paths[i] = run_goal_policy(scene, cases[i], local);
+        items[i] = score_goal_case(cases[i], paths[i]);
+      });
+  if (rollouts != nullptr) *rollouts = std::move(paths);
+  return items;
+}
+
 }  // namespace cg::learn

@@ -14,11 +14,13 @@
 // enter later are left out). The rollout is learning/rollout.h's run_task; the predicted
 // positions are scored with prediction_errors, as the CVM's.
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "learning/policy.h"
 #include "sim/eval/eth_ucy.h"
+#include "sim/eval/goal_protocol.h"
 
 namespace cg::learn {
 
@@ -47,5 +49,17 @@ std::vector<std::vector<std::vector<Vec2>>> predict_window(const SganWindow& win
 /// the CVM's (pool_sample_errors).
 SganSceneResult evaluate_policy_prediction(const std::vector<SganWindow>& windows, const NavPolicy& policy,
                                            const PredictionOptions& options, const std::string& scene_name);
+
+/// The goal protocol (sim/eval/goal_protocol.h) with a policy: the pedestrian of case `c` starts
+/// at x_{obs_len-1} with its observed points before it as the history window (the policy's clock
+/// reads k 0.4 s at x_k), v_pref = c.v_pref, heading for c.goal (privileged) among the replayed
+/// others; the mean action; the rollout ends at the goal or after c.max_steps steps. Returns its
+/// path in local steps, as run_goal_rule does.
+AgentTrajectory run_goal_policy(const Scene& scene, const GoalCase& c, NavPolicy& policy);
+/// run_goal_policy on every case and its scores, cases on up to `threads` threads, each with its
+/// own copy of the policy (results do not depend on it); rollouts (local steps) to `rollouts`.
+std::vector<GoalMetrics> evaluate_goal_policy(const Scene& scene, std::span<const GoalCase> cases,
+                                              const NavPolicy& policy, int threads,
+                                              std::vector<AgentTrajectory>* rollouts = nullptr);
 
 }  // namespace cg::learn

@@ -19,6 +19,10 @@ struct OrcaParams {
   /// Solve in float as RVO2 does (its Vector2 is float): positions, velocities and radii are
   /// rounded to float and every agent operation and linear program runs in float. false: double.
   bool float_arithmetic = false;
+  /// Length (m/s) the preferred velocity goal - position is clipped to: false = 1 m/s whatever
+  /// v_pref (CrowdNav's), true = the agent's v_pref (the goal protocol's real pedestrians, who
+  /// walk at their own observed speed). Not a scene key.
+  bool pref_speed_is_v_pref = false;
 };
 
 /// Social force (Helbing & Molnar 1995) in PySocialForce / libpedsim form.

@@ -40,7 +40,7 @@ void OrcaController::act(const World& world, std::span<const int> ids, std::span
     OrcaAgent o;
     o.position = s.position;
     o.velocity = s.velocity;
-    o.pref_velocity = orca_pref_velocity(s.position, a.goal);
+    o.pref_velocity = orca_pref_velocity(s.position, a.goal, solver_.params().pref_speed_is_v_pref ? a.v_pref : 1.0);
     o.radius = a.radius;
     o.max_speed = a.v_pref;
     o.visible = a.visible;
@@ -157,6 +157,9 @@ std::vector<AgentDef> replay_agents(std::span<const AgentTrajectory* const> epis
     a.radius = t->radius;
     a.group = t->group;
     a.controller = "replay";
+    // A replay leaves by its rows (exit_step), never at its goal: a person standing near
+    // where it will end would otherwise vanish at once.
+    if (a.on_goal == OnGoal::Remove) a.on_goal = OnGoal::Stop;
     const Lifetime life = recorded_lifetime(episode, i);
     a.enter_step = life.enter_step;
     a.exit_step = life.exit_step;

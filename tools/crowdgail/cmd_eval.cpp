@@ -6,6 +6,9 @@
 //     crowdgail eval --protocol sgan|track --dataset DIR --baseline constant_velocity [--samples 20] [--json FILE]
 //   and, with each pedestrian's TRUE ENDPOINT as the goal (privileged; labelled so everywhere):
 //     crowdgail eval --protocol sgan|track --dataset DIR (--baseline straight_line | --model DIR [--samples K])
+//   Goal-conditioned simulation of a held-out ETH/UCY scene among its real people (goal_eval.h):
+//     crowdgail eval --protocol goal --dataset DIR/<scene> (--model M | --baseline B [--params P.toml])
+//                    --out ROLLOUT.csv --json METRICS.json
 #include <algorithm>
 #include <filesystem>
 #include <iomanip>
@@ -28,6 +31,7 @@
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
 #include "tools/crowdgail/command.h"
+#include "tools/crowdgail/goal_eval.h"
 
 namespace {
 
@@ -49,6 +53,7 @@ struct EvalOptions {
   bool no_joint = false;  // model: one learned agent among replayed ones, even for crowdgail
   int threads = cg::cli::default_threads();
   double radius = 0.3;  // m: --model with --protocol, every pedestrian's body
+  std::string params;   // goal: calibrated rule parameters (crowdgail calibrate --out)
 };
 
 // ---------------------------------------------------------------- goal-conditioned
@@ -102,12 +107,6 @@ std::vector<fs::path> sgan_scenes(const std::string& dir) {
   if (scenes.empty())
     throw cg::InputError({dir}, "no test/ folder here or in its subfolders; Social-GAN's layout is <scene>/test/*.txt");
   return scenes;
-}
-
-/// --protocol values: how a test file is cut into prediction windows.
-const std::vector<std::string>& prediction_protocols() {
-  static const std::vector<std::string> names{"sgan", "track"};
-  return names;
 }
 
 /// --best-rule values (cg::BestOfK).
@@ -297,7 +296,10 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--protocol", a.protocol,
                   "ETH/UCY trajectory prediction (obs 8, pred 12): sgan = Social-GAN's frame windows, "
                   "track = Schöller et al.'s per-track windows")
-      ->check(CLI::IsMember(prediction_protocols()));
+      ->check(CLI::IsMember({"sgan", "track", "goal"}));
+  cmd->add_option("--params", a.params,
+                  "goal with --baseline orca|social_force: calibrated parameters (crowdgail calibrate --out)")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--dataset", a.dataset,
                   "sgan/track: a scene folder with test/ (eth_ucy/eth) or the folder of all scenes");
   cmd->add_option("--samples", a.samples,
@@ -323,6 +325,26 @@ void add_eval_command(CLI::App& app) {
     const EvalOptions& a = *o;
     if (a.baseline.empty() && a.model.empty())
       throw cg::InputError({"crowdgail eval"}, "give a method: --baseline NAME or --model MODEL_DIR");
+    if (a.protocol == "goal") {
+      if (a.rollouts > 0 || a.joint || a.no_joint || !a.scene.empty() || !a.demos.empty() || a.samples != 1 ||
+          !a.best_rule.empty())
+        throw cg::InputError({"--protocol goal"}, "takes --dataset, --model or --baseline [--params], --out, --json, "
+                                                  "--radius and --threads; each pedestrian is simulated alone "
+                                                  "among the replayed others with the mean action");
+      if (a.dataset.empty()) throw cg::InputError({"--dataset"}, "required with --protocol goal");
+      cg::cli::GoalEvalOptions g;
+      g.dataset = a.dataset;
+      g.model = a.model;
+      g.baseline = a.baseline;
+      g.params = a.params;
+      g.out = a.out;
+      g.json = a.json;
+      g.radius = a.radius;
+      g.threads = a.threads;
+      cg::cli::run_goal_eval(g);
+      return;
+    }
+    if (!a.params.empty()) throw cg::InputError({"--params"}, "only with --protocol goal");
     if (!a.protocol.empty()) {
       const std::string p = "--protocol " + a.protocol;
       if (a.rollouts > 0)
