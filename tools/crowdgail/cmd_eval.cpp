@@ -332,16 +332,8 @@ void add_eval_command(CLI::App& app) {
                                                   "--radius and --threads; each pedestrian is simulated alone "
                                                   "among the replayed others with the mean action");
       if (a.dataset.empty()) throw cg::InputError({"--dataset"}, "required with --protocol goal");
-      cg::cli::GoalEvalOptions g;
-      g.dataset = a.dataset;
-      g.model = a.model;
-      g.baseline = a.baseline;
-      g.params = a.params;
-      g.out = a.out;
-      g.json = a.json;
-      g.radius = a.radius;
-      g.threads = a.threads;
-      cg::cli::run_goal_eval(g);
+      cg::cli::run_goal_eval({.dataset = a.dataset, .model = a.model, .baseline = a.baseline, .params = a.params,
+                              .out = a.out, .json = a.json, .radius = a.radius, .threads = a.threads});
       return;
     }
     if (!a.params.empty()) throw cg::InputError({"--params"}, "only with --protocol goal");
