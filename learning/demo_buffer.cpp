@@ -8,6 +8,9 @@ std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& epi
                                   const DemoAgentLookup& info) {
   std::vector<OtherAgent> out;
   out.reserve(episode.size());
+  int episode_last = 0;  // the recording's last step (recorded_lifetime's rule)
+  for (const AgentTrajectory* tr : episode)
+    if (!tr->points.empty()) episode_last = std::max(episode_last, tr->points.back().step);
   for (const AgentTrajectory* tr : episode) {
     if (tr->agent == self || tr->points.empty()) continue;
     // Points are sorted by step: the last point at or before `step`.
@@ -15,7 +18,9 @@ std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& epi
                                [](int s, const TrajectoryPoint& p) { return s < p.step; });
     if (it == tr->points.begin()) continue;  // not yet present
     const TrajectoryPoint& p = *std::prev(it);
-    // Past its last point an agent stands where it ended (as on_goal = "stop" leaves it).
+    // Past its last point an agent has left (recorded_lifetime), unless the recording
+    // stopped with it still there: then it stands where it ended (as on_goal = "stop" leaves it).
+    if (it == tr->points.end() && p.step < step && p.step < episode_last) continue;
     out.push_back({p.position, p.step == step ? p.velocity : Vec2{}, info(tr->episode, tr->agent).visible});
   }
   return out;
