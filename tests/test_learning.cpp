@@ -197,14 +197,15 @@ TEST_CASE("mirror_observation is the observation of the mirrored world") {
   build_observation(spec, hm, {3, 0}, om, b, vm);
   mirror_observation(spec, a);
   for (size_t r = 0; r < a.size(); ++r) CHECK(a[r] == doctest::Approx(b[r]));
-  // Stage 2 (a flattened window) and stage 1 too.
+  // Stage 2 (a flattened window) and stage 1 too. The spec keeps neighbour_velocity on, so
+  // the velocities go in as well (build_observation's precondition: one per other agent).
   for (int stage : {1, 2}) {
     ObsSpec s = spec;
     s.stage = stage;
     s.recurrent = false;
     std::vector<float> x(static_cast<size_t>(s.dim())), y(x.size());
-    build_observation(s, h, {3, 0}, others, x);
-    build_observation(s, hm, {3, 0}, om, y);
+    build_observation(s, h, {3, 0}, others, x, vel);
+    build_observation(s, hm, {3, 0}, om, y, vm);
     mirror_observation(s, x);
     for (size_t r = 0; r < x.size(); ++r) CHECK(x[r] == doctest::Approx(y[r]));
   }
