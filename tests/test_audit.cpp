@@ -23,9 +23,11 @@
 #include "sim/audit.h"
 #include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 using cg::Vec2;
+using cg::test::fresh_dir;
 
 namespace {
 
@@ -81,13 +83,6 @@ std::vector<cg::AuditEvent> lone_agent(cg::ComfortAudit& audit, Vec2 p, double r
 int run(const std::string& cmd) {
   const int rc = std::system(cmd.c_str());
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
-
-fs::path fresh_dir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
 }
 
 }  // namespace
@@ -376,7 +371,7 @@ TEST_CASE("the JSON report has exactly the documented fields") {
 }
 
 TEST_CASE("crowdgail audit end to end: report, flags, bad input exits 2 and writes nothing") {
-  const fs::path dir = fresh_dir("crowdgail_test_audit_cli");
+  const fs::path dir = fresh_dir("audit_cli");
   const std::string bin = CROWDGAIL_BIN;
   const std::string json = (dir / "report.json").string();
   const std::string out = (dir / "out.txt").string();
@@ -418,7 +413,7 @@ TEST_CASE("crowdgail audit end to end: report, flags, bad input exits 2 and writ
 }
 
 TEST_CASE("auditing an expert's trajectory file agrees with the audit run during simulation") {
-  const fs::path dir = fresh_dir("crowdgail_test_audit_expert");
+  const fs::path dir = fresh_dir("audit_expert");
   const std::string bin = CROWDGAIL_BIN;
   const std::string scene = std::string(CROWDGAIL_SCENES_DIR) + "/corridor.toml";
   const std::string csv = (dir / "t.csv").string(), json = (dir / "s.json").string();
@@ -520,7 +515,7 @@ TEST_CASE("swept audit of a file: contacts between samples, the sampled check be
   CHECK(sampled.episodes[0].min_separation == doctest::Approx(1.4).epsilon(1e-12));
 
   // The CLI: swept by default, --sampled for the samples only.
-  const fs::path dir = fresh_dir("crowdgail_test_audit_swept");
+  const fs::path dir = fresh_dir("audit_swept");
   const std::string csv = (dir / "swept.csv").string(), scene = (dir / "wall.toml").string();
   const std::string json = (dir / "r.json").string();
   cg::write_trajectory_csv(csv, set);

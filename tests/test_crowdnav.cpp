@@ -18,6 +18,7 @@
 #include "sim/scene.h"
 #include "sim/util/atomic_file.h"
 #include "sim/world.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 using cg::AgentDef;
@@ -234,9 +235,7 @@ TEST_CASE(
 }
 
 TEST_CASE("crowdgail expert --json reports the robot's outcome apart from the humans'") {
-  const fs::path dir = fs::temp_directory_path() / "crowdgail_test_crowdnav";
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  const fs::path dir = cg::test::fresh_dir("crowdnav");
   const std::string j = (dir / "s.json").string();
   REQUIRE(run_cli("expert --scene " + kScene + " --episodes 20 --seed 1000 --json " + j) == 0);
   const auto s = nlohmann::json::parse(cg::read_file(j));

@@ -24,6 +24,7 @@
 #include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 
@@ -328,7 +329,7 @@ TEST_CASE("best-of-K picks the minimum-ADE sample, reproducibly") {
 }
 
 TEST_CASE("crowdgail eval --protocol track on a crafted dataset") {
-  const fs::path dir = fs::temp_directory_path() / ("cg_track_" + std::to_string(::getpid()));
+  const fs::path dir = cg::test::scratch_path("track");
   fs::remove_all(dir);
   fs::create_directories(dir / "ds" / "a" / "test");
   fs::copy_file(kData + "tracks.txt", dir / "ds" / "a" / "test" / "tracks.txt");

@@ -25,6 +25,7 @@
 #include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
 #include "sim/world.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 using cg::AgentDef;
@@ -231,9 +232,7 @@ TEST_CASE("social force on circle_crossing gets people home") {
 }
 
 TEST_CASE("crowdgail expert writes trajectories and the summary; thread count changes nothing") {
-  const fs::path dir = fs::temp_directory_path() / "crowdgail_test_expert";
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  const fs::path dir = cg::test::fresh_dir("expert");
   const std::string scene = kScenes + "/circle_crossing.toml";
   const std::string a = (dir / "a.csv").string(), b = (dir / "b.csv").string(), j = (dir / "s.json").string();
   REQUIRE(run_cli("expert --scene " + scene + " --episodes 4 --seed 10 --out " + a + " --json " + j) == 0);

@@ -25,21 +25,16 @@
 #include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
+using cg::test::fresh_dir;
 using namespace cg;
 using namespace cg::learn;
 
 namespace {
 
 std::string scene_path() { return std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml"; }
-
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("crowdgail_test_learning_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 
 /// Expert demonstrations of `episodes` circle-crossing episodes from seed `seed`.
 std::string make_demos(const fs::path& dir, int episodes, int seed) {

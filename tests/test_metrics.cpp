@@ -23,6 +23,7 @@
 #include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
 #include "sim/world.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 
@@ -265,9 +266,7 @@ TEST_CASE("constant velocity walks on at the first observed velocity") {
 }
 
 TEST_CASE("crowdgail eval and import end to end") {
-  const fs::path dir = fs::temp_directory_path() / "crowdgail_test_metrics";
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  const fs::path dir = cg::test::fresh_dir("metrics");
   const std::string log = (dir / "log.txt").string();
   const std::string data = std::string(CROWDGAIL_TESTS_DIR) + "/data/eth_ucy/";
 

@@ -20,6 +20,7 @@
 #include "learning/nn/optim.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
+#include "temp_dir.h"
 
 using namespace cg::nn;
 using Md = Mat<double>;
@@ -61,7 +62,7 @@ double rel_error(const Vd& a, const Vd& b) {
 Vd flat(const Md& m) { return Eigen::Map<const Vd>(m.data(), m.size()); }
 
 std::string temp_path(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / "crowdgail_test_nn";
+  const fs::path dir = cg::test::scratch_path("nn");
   fs::create_directories(dir);
   return (dir / name).string();
 }

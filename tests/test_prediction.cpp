@@ -27,6 +27,7 @@
 #include "sim/eval/eth_ucy.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace cg;
@@ -228,7 +229,7 @@ TEST_CASE("policy prediction: deterministic, seeded samples, identical whatever 
 }
 
 TEST_CASE("crowdgail eval --protocol sgan|track --model and --baseline straight_line end to end") {
-  const fs::path dir = fs::temp_directory_path() / ("cg_prediction_" + std::to_string(::getpid()));
+  const fs::path dir = cg::test::scratch_path("prediction");
   fs::remove_all(dir);
   fs::create_directories(dir / "ds" / "a" / "test");
   fs::create_directories(dir / "model");

@@ -15,6 +15,7 @@
 
 #include "learning/config.h"
 #include "learning/policy.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 using cg::test::run_cli;
@@ -41,9 +42,7 @@ std::string differences(const nlohmann::json& shipped, const nlohmann::json& now
 }  // namespace
 
 TEST_CASE("pretrained models: each loads and gives exactly the metrics shipped beside it") {
-  const fs::path tmp = fs::temp_directory_path() / "crowdgail_test_pretrained";
-  fs::remove_all(tmp);
-  fs::create_directories(tmp);
+  const fs::path tmp = cg::test::fresh_dir("pretrained");
   const std::string log = (tmp / "log.txt").string();
   // tools/pretrain's test cases: scene seeds 100..109.
   const std::string test_csv = (tmp / "test.csv").string();

@@ -22,21 +22,16 @@
 #include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
+using cg::test::fresh_dir;
 using namespace cg;
 using namespace cg::render;
 
 using cg::test::slurp;
 
 namespace {
-
-fs::path temp_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("crowdgail_test_render_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 
 /// n agents on a circle of radius 3 m walking straight to the opposite side in `steps`
 /// steps of 0.25 s, each displaced sideways by up to `bend` metres.
@@ -237,7 +232,7 @@ TEST_CASE("PNG: libpng reads back the same pixels; written atomically") {
     REQUIRE(back.height == img.height);
     CHECK(back.rgba == img.rgba);  // opaque image: RGB round-trips, alpha reads as 255
   }
-  const fs::path dir = temp_dir("png");
+  const fs::path dir = fresh_dir("png");
   write_png((dir / "a.png").string(), img);
   CHECK(decode(slurp(dir / "a.png")).rgba == img.rgba);
   int files = 0;
@@ -280,7 +275,7 @@ TEST_CASE("strip: frames x rows cells, red agents in every frame") {
 }
 
 TEST_CASE("chart: CSV errors name FILE:LINE:COLUMN; bars in method colours") {
-  const fs::path dir = temp_dir("chart");
+  const fs::path dir = fresh_dir("chart");
   const std::string bad = (dir / "bad.csv").string();
   write_file_atomic(bad, "method,metric,mean,std\nGAIL,success,0.8,0.1\nCrowdGAIL,success,high,0.1\n");
   try {
@@ -318,7 +313,7 @@ TEST_CASE("chart: CSV errors name FILE:LINE:COLUMN; bars in method colours") {
 }
 
 TEST_CASE("video: an H.264 MP4 that decodes with the frame count and size written") {
-  const fs::path dir = temp_dir("video");
+  const fs::path dir = fresh_dir("video");
   const std::string path = (dir / "v.mp4").string();
   Canvas c(160, 128);
   Image img;
@@ -350,7 +345,7 @@ TEST_CASE("video: an H.264 MP4 that decodes with the frame count and size writte
 }
 
 TEST_CASE("crowdgail render: scene, panel, strip, chart, video end to end; bad input exits 2") {
-  const fs::path dir = temp_dir("cli");
+  const fs::path dir = fresh_dir("cli");
   const std::string bin = CROWDGAIL_BIN;
   const std::string scene = std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml";
   const std::string err = (dir / "err.txt").string();

@@ -27,6 +27,7 @@
 #include "learning/policy.h"
 #include "render/figure.h"
 #include "sim/trajectory.h"
+#include "temp_dir.h"
 #include "tools/reproduce/reproduce.h"
 #include "tools/reproduce/stages.h"
 #include "tools/reproduce/tables.h"
@@ -72,7 +73,7 @@ std::map<std::string, fs::file_time_type> mtimes(const fs::path& dir) {
   return m;
 }
 
-const fs::path kOut = fs::temp_directory_path() / "crowdgail_test_reproduce";
+const fs::path kOut = cg::test::scratch_path("reproduce");
 const std::string kArgs =
     "reproduce --out " + kOut.string() + " --quick --seeds 2 --budget-scale 0.01 --eth-windows 1 --threads 2 --quiet";
 const char* const kAlgos[] = {"gail-trpo", "gail-ppo", "gail-ppo-padding", "memorygail", "crowdgail", "bc"};
@@ -84,7 +85,7 @@ double population_std(double a, double b) { return std::abs(a - b) / 2.0; }
 
 TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; rerun reuses; damage is redone") {
   fs::remove_all(kOut);
-  const std::string log = (fs::temp_directory_path() / "crowdgail_test_reproduce.log").string();
+  const std::string log = cg::test::scratch_path("reproduce.log").string();
   REQUIRE_MESSAGE(run_cli(kArgs, log) == 0, slurp(log));
 
   // Demonstrations with the recorded seeds.
@@ -250,9 +251,9 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
 }
 
 TEST_CASE("reproduce: bit-identical models and evaluations with 1 and 2 threads") {
-  const fs::path a = fs::temp_directory_path() / "crowdgail_test_reproduce_t1";
-  const fs::path b = fs::temp_directory_path() / "crowdgail_test_reproduce_t2";
-  const std::string log = (fs::temp_directory_path() / "crowdgail_test_reproduce_det.log").string();
+  const fs::path a = cg::test::scratch_path("reproduce_t1");
+  const fs::path b = cg::test::scratch_path("reproduce_t2");
+  const std::string log = cg::test::scratch_path("reproduce_det.log").string();
   fs::remove_all(a);
   fs::remove_all(b);
   const std::string flags = " --quick --budget-scale 0.01 --no-eth-ucy --quiet";
@@ -278,11 +279,12 @@ TEST_CASE("reproduce: bit-identical models and evaluations with 1 and 2 threads"
 }
 
 TEST_CASE("reproduce: bad flags exit 2 with a message") {
-  const std::string log = (fs::temp_directory_path() / "crowdgail_test_reproduce_flags.log").string();
+  const std::string log = cg::test::scratch_path("reproduce_flags.log").string();
   CHECK(run_cli("reproduce --quick", log) == 2);  // --out is required
-  CHECK(run_cli("reproduce --out /tmp/x --threads 0", log) == 2);
-  CHECK(run_cli("reproduce --out /tmp/x --budget-scale -1", log) == 2);
-  CHECK(run_cli("reproduce --out /tmp/x --scene /nonexistent.toml", log) == 2);
+  const std::string out = cg::test::scratch_path("reproduce_bad_flags").string();
+  CHECK(run_cli("reproduce --out " + out + " --threads 0", log) == 2);
+  CHECK(run_cli("reproduce --out " + out + " --budget-scale -1", log) == 2);
+  CHECK(run_cli("reproduce --out " + out + " --scene /nonexistent.toml", log) == 2);
   CHECK_FALSE(slurp(log).empty());
 }
 
@@ -331,7 +333,7 @@ TEST_CASE("reproduce library: each stage's equivalent command comes from the req
 
   // Training: the same request learn::train() receives; the scaled BC epochs are named.
   Options o;
-  o.out = (fs::temp_directory_path() / "crowdgail_test_reproduce_requests").string();
+  o.out = cg::test::scratch_path("reproduce_requests").string();
   o.threads = 2;
   o.budget_scale = 0.01;
   Run run(o);

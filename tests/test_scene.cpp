@@ -24,6 +24,7 @@
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
 #include "sim/util/numpy_random.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 
@@ -583,7 +584,7 @@ TEST_CASE("no input bytes crash the parser") {
 }
 
 TEST_CASE("crowdgail scene check and show, end to end") {
-  const fs::path dir = fs::temp_directory_path() / "crowdgail_test_scene_cli";
+  const fs::path dir = cg::test::scratch_path("scene_cli");
   fs::create_directories(dir);
   const std::string out = (dir / "out.txt").string();
   const std::string bin = CROWDGAIL_BIN;

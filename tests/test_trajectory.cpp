@@ -13,6 +13,7 @@
 #include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 
@@ -104,9 +105,7 @@ TEST_CASE("CSV round trip is bit-exact, with and without groups, through a file"
     check_identical(set, back);
     CHECK(cg::format_trajectory_csv(back) == text);
   }
-  const fs::path dir = fs::temp_directory_path() / "crowdgail_test_trajectory";
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  const fs::path dir = cg::test::fresh_dir("trajectory");
   const std::string path = (dir / "traj.csv").string();
   const cg::TrajectorySet set = random_set(5, true);
   cg::write_trajectory_csv(path, set);
