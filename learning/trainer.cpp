@@ -346,6 +346,7 @@ TrainSummary train(const TrainRequest& req) {
   std::error_code ec;
   std::filesystem::create_directories(req.out_dir, ec);
   if (ec) throw std::runtime_error(req.out_dir + ": cannot create directory: " + ec.message());
+  remove_stale_temporaries(req.out_dir, /*recursive=*/false);  // left by a run killed mid-write
   write_file_atomic(req.out_dir + "/config.toml", to_toml(cfg));
 
   const auto t0 = Clock::now();

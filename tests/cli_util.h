@@ -10,6 +10,20 @@
 
 namespace cg::test {
 
+/// Built with AddressSanitizer (build-asan/, tools/fuzz): the program runs several times
+/// slower, so the kill harnesses kill fewer times.
+#if defined(__SANITIZE_ADDRESS__)
+inline constexpr bool kSanitized = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+inline constexpr bool kSanitized = true;
+#else
+inline constexpr bool kSanitized = false;
+#endif
+#else
+inline constexpr bool kSanitized = false;
+#endif
+
 /// Runs `crowdgail ARGS` with stdout and stderr to `log`; returns its exit status (-1 if
 /// it did not exit normally).
 inline int run_cli(const std::string& args, const std::string& log = "/dev/null") {

@@ -1,6 +1,9 @@
 // Shared sim utilities: error positions, atomic output files and the CSV reader.
 #include <doctest/doctest.h>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -10,6 +13,7 @@
 #include "sim/util/csv.h"
 #include "sim/util/errors.h"
 #include "sim/vec2.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
 
@@ -20,8 +24,30 @@ TEST_CASE("InputError prefixes FILE:LINE:COLUMN") {
   CHECK(std::string(f.what()) == "a.csv:4: bad");
 }
 
+TEST_CASE("remove_stale_temporaries removes a killed writer's temporaries, never a live one's") {
+  const fs::path dir = cg::test::fresh_dir("stale");
+  const pid_t dead = ::fork();  // a pid that ran and ended
+  if (dead == 0) ::_exit(0);
+  REQUIRE(dead > 0);
+  ::waitpid(dead, nullptr, 0);
+  const std::string self = std::to_string(::getpid()), gone = std::to_string(dead);
+  fs::create_directories(dir / "sub");
+  const std::vector<std::string> names{"a.csv.tmp." + gone, "b.csv.tmp." + self, "c.tmp.x", "d.csv",
+                                       "sub/e.ckpt.tmp." + gone};
+  for (const std::string& name : names) std::ofstream(dir / name) << "x";
+  CHECK(cg::remove_stale_temporaries(dir.string(), false) == 1);
+  CHECK_FALSE(fs::exists(dir / ("a.csv.tmp." + gone)));
+  CHECK(fs::exists(dir / ("b.csv.tmp." + self)));  // this process is alive
+  CHECK(fs::exists(dir / "c.tmp.x"));
+  CHECK(fs::exists(dir / "d.csv"));
+  CHECK(fs::exists(dir / "sub" / ("e.ckpt.tmp." + gone)));  // not recursive
+  CHECK(cg::remove_stale_temporaries(dir.string(), true) == 1);
+  CHECK_FALSE(fs::exists(dir / "sub" / ("e.ckpt.tmp." + gone)));
+  CHECK(cg::remove_stale_temporaries((dir / "missing").string(), true) == 0);
+}
+
 TEST_CASE("AtomicFile leaves nothing behind unless committed") {
-  const fs::path dir = fs::temp_directory_path() / "crowdgail_test_atomic";
+  const fs::path dir = cg::test::scratch_path("atomic");
   fs::create_directories(dir);
   const std::string target = (dir / "out.txt").string();
   fs::remove(target);

@@ -1,40 +1,45 @@
-// Crash safety of `crowdgail train` (docs/reliability.md): a run killed with SIGKILL at random
-// moments and resumed each time with the same command plus --resume ends with the model an
-// uninterrupted run writes, byte for byte; between kills every output file is absent or
-// complete; --resume before the first checkpoint starts from the beginning and says so.
+// Crash safety of `crowdgail train` and `crowdgail reproduce` (docs/reliability.md): a run
+// killed with SIGKILL at random moments and resumed each time with the same command (plus
+// --resume for train) ends with the model and tables an uninterrupted run writes, byte for
+// byte (wall-clock fields aside); between kills every output file is absent or
+// complete; --resume before the first checkpoint starts from the beginning and says so;
+// Ctrl-C ends train and reproduce with exit status 130.
 #include <doctest/doctest.h>
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/mount.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <map>
 #include <random>
+#include <regex>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "cli_util.h"
 #include "learning/config.h"
 #include "learning/nn/checkpoint.h"
 #include "sim/trajectory.h"
 #include "sim/util/errors.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
+using cg::test::fresh_dir;
 using cg::test::run_cli;
 using cg::test::slurp;
 
 namespace {
-
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("crowdgail_test_crash_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 
 /// A small memorygail run: 12 iterations of 128 steps, a checkpoint after each.
 std::string train_args(const fs::path& dir, const fs::path& out) {
@@ -46,8 +51,10 @@ std::string train_args(const fs::path& dir, const fs::path& out) {
          " --steps 1536 --threads 2 --quiet --out " + out.string();
 }
 
-/// Starts `crowdgail ARGS` (split on spaces), output to /dev/null; returns its pid.
-pid_t spawn(const std::string& args) {
+/// Starts `crowdgail ARGS` (split on spaces), stdout and stderr to `log`; returns its pid.
+/// With `max_file_bytes`, no file it writes may grow past that (RLIMIT_FSIZE, SIGXFSZ
+/// ignored, so the write fails with EFBIG as on a full disk).
+pid_t spawn(const std::string& args, const std::string& log = "/dev/null", rlim_t max_file_bytes = RLIM_INFINITY) {
   std::vector<std::string> words{CROWDGAIL_BIN};
   for (std::size_t from = 0; from < args.size();) {
     std::size_t to = args.find(' ', from);
@@ -57,9 +64,14 @@ pid_t spawn(const std::string& args) {
   }
   const pid_t pid = ::fork();
   if (pid == 0) {
-    const int null = ::open("/dev/null", O_WRONLY);
-    ::dup2(null, 1);
-    ::dup2(null, 2);
+    const int out = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(out, 1);
+    ::dup2(out, 2);
+    if (max_file_bytes != RLIM_INFINITY) {
+      const rlimit limit{max_file_bytes, max_file_bytes};
+      ::setrlimit(RLIMIT_FSIZE, &limit);
+      ::signal(SIGXFSZ, SIG_IGN);
+    }
     std::vector<char*> argv;
     for (auto& w : words) argv.push_back(w.data());
     argv.push_back(nullptr);
@@ -67,6 +79,41 @@ pid_t spawn(const std::string& args) {
     ::_exit(127);
   }
   return pid;
+}
+
+/// Waits for `pid`; its exit status, -1 when a signal ended it.
+int wait_exit(pid_t pid) {
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+/// Runs `crowdgail args()` until it exits 0, killing it with SIGKILL at a moment drawn from
+/// `moment` (seconds after its start) at most `max_kills` times, and calling `after_kill`
+/// after each kill. Returns the number of kills.
+int run_with_kills(const std::function<std::string()>& args, std::uniform_real_distribution<double>& moment,
+                   std::mt19937& rng, int max_kills, const std::function<void()>& after_kill) {
+  for (int kills = 0;;) {
+    const pid_t pid = spawn(args());
+    REQUIRE(pid > 0);
+    int status = 0;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(moment(rng));
+    while (::waitpid(pid, &status, WNOHANG) == 0) {
+      if (kills < max_kills && std::chrono::steady_clock::now() >= deadline) {
+        ::kill(pid, SIGKILL);
+        ::waitpid(pid, &status, 0);
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    if (WIFSIGNALED(status)) {
+      ++kills;
+      after_kill();
+      continue;
+    }
+    REQUIRE((WIFEXITED(status) ? WEXITSTATUS(status) : -1) == 0);
+    return kills;
+  }
 }
 
 /// Every output of a model folder is absent or whole: checkpoints pass their checksum, the
@@ -82,6 +129,76 @@ void check_outputs_whole(const fs::path& out) {
     const std::string log = slurp(out / "train_log.csv");
     CHECK((log.empty() || log.back() == '\n'));
   }
+}
+
+/// Every file of a reproduce folder is absent or whole: checkpoints pass their checksum,
+/// JSON parses, trajectory CSVs read, PNGs end with their IEND chunk, text ends with a
+/// newline. A killed write's temporary (NAME.tmp.PID) and the lock file are not outputs.
+void check_folder_whole(const fs::path& dir) {
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (!e.is_regular_file()) continue;
+    const fs::path& p = e.path();
+    const std::string name = p.filename().string(), ext = p.extension().string();
+    if (name.find(".tmp.") != std::string::npos || name == ".lock") continue;
+    const std::string text = slurp(p);
+    CAPTURE(p);
+    if (ext == ".ckpt") {
+      CHECK_NOTHROW(cg::nn::load_checkpoint(p.string()));
+    } else if (ext == ".json") {
+      CHECK_FALSE(nlohmann::json::parse(text, nullptr, false).is_discarded());
+    } else if (ext == ".png") {
+      static const std::string iend("\0\0\0\0IEND\xae\x42\x60\x82", 12);
+      CHECK((text.size() > 12 && text.compare(text.size() - 12, 12, iend) == 0));
+    } else {
+      CHECK((!text.empty() && text.back() == '\n'));
+      if (name == "train.csv" || name == "test.csv" || name.ends_with("_rollout.csv"))
+        CHECK_NOTHROW(cg::read_trajectory_csv(p.string()));
+    }
+  }
+}
+
+/// A reproduce folder's files by relative path, wall-clock fields aside: JSON without its
+/// time keys and done.json's "resumed", CSVs without their wall_s and steps_per_s columns.
+/// timings.json, report.md (stage times, ran or reused), state.ckpt (its wall-time counter)
+/// and the lock file are left out.
+std::map<std::string, std::string> outputs_without_times(const fs::path& dir) {
+  std::map<std::string, std::string> out;
+  const std::regex time_key("wall|seconds|timing|per_s|elapsed|resumed");
+  const std::function<void(nlohmann::json&)> drop = [&](nlohmann::json& j) {
+    if (j.is_object()) {
+      for (auto it = j.begin(); it != j.end();) it = std::regex_search(it.key(), time_key) ? j.erase(it) : ++it;
+      for (auto& [k, v] : j.items()) drop(v);
+    } else if (j.is_array()) {
+      for (auto& v : j) drop(v);
+    }
+  };
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (!e.is_regular_file()) continue;
+    const std::string rel = fs::relative(e.path(), dir).string(), name = e.path().filename().string();
+    if (name == "timings.json" || name == "report.md" || name == "state.ckpt" || name == ".lock") continue;
+    std::string text = slurp(e.path());
+    if (e.path().extension() == ".json") {
+      nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+      drop(j);
+      text = j.dump(1);
+    } else if (e.path().extension() == ".csv" && text.substr(0, text.find('\n')).find("wall_s") != std::string::npos) {
+      std::istringstream in(text);
+      std::string line, kept;
+      std::vector<bool> keep;
+      while (std::getline(in, line)) {
+        std::istringstream cells(line);
+        std::string cell;
+        for (std::size_t c = 0; std::getline(cells, cell, ','); ++c) {
+          if (keep.size() <= c) keep.push_back(cell != "wall_s" && cell != "steps_per_s");
+          if (keep[c]) kept += cell + ",";
+        }
+        kept += "\n";
+      }
+      text = kept;
+    }
+    out[rel] = text;
+  }
+  return out;
 }
 
 }  // namespace
@@ -114,33 +231,113 @@ TEST_CASE("train killed with SIGKILL at random moments resumes to the uninterrup
   int total_kills = 0;
   for (int round = 0; round < 3; ++round) {
     const fs::path out = dir / ("killed" + std::to_string(round));
-    int kills = 0, rc = -1;
-    while (rc != 0) {
-      const bool resume = fs::exists(out / "config.toml");
-      const pid_t pid = spawn(train_args(dir, out) + (resume ? " --resume" : ""));
-      REQUIRE(pid > 0);
-      int status = 0;
-      const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(moment(rng));
-      while (::waitpid(pid, &status, WNOHANG) == 0) {
-        if (kills < 6 && std::chrono::steady_clock::now() >= deadline) {
-          ::kill(pid, SIGKILL);
-          ::waitpid(pid, &status, 0);
-          break;
-        }
-        std::this_thread::sleep_for(std::chrono::milliseconds(2));
-      }
-      if (WIFSIGNALED(status)) {
-        ++kills;
-        check_outputs_whole(out);
-        continue;
-      }
-      rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-      REQUIRE(rc == 0);
-    }
+    const auto args = [&] { return train_args(dir, out) + (fs::exists(out / "config.toml") ? " --resume" : ""); };
+    total_kills += run_with_kills(args, moment, rng, 6, [&] { check_outputs_whole(out); });
     CHECK(slurp(out / "model.ckpt") == expected);
-    total_kills += kills;
   }
   MESSAGE("kills survived: " << total_kills << " in 3 runs (uninterrupted run " << whole_s << " s)");
   CHECK(total_kills >= 6);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("Ctrl-C (SIGINT) stops train and reproduce with exit status 130, their files whole") {
+  const fs::path dir = fresh_dir("sigint");
+  // Sends SIGINT once `marker` exists (written inside the command's SIGINT scope), then
+  // waits for the command's end; returns its exit status (-1 if a signal ended it).
+  auto interrupt = [](pid_t pid, const fs::path& marker) {
+    int status = 0;
+    while (::waitpid(pid, &status, WNOHANG) == 0) {
+      if (fs::exists(marker)) {
+        ::kill(pid, SIGINT);
+        ::waitpid(pid, &status, 0);
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  // Ten times the harness's budget, so the interrupt comes long before the end.
+  std::string args = train_args(dir, dir / "train");
+  args.replace(args.find("--steps 1536"), 12, "--steps 15360");
+  CHECK(interrupt(spawn(args), dir / "train" / "config.toml") == 130);
+  check_outputs_whole(dir / "train");
+  const fs::path out = dir / "reproduce";
+  CHECK(interrupt(
+            spawn("reproduce --out " + out.string() + " --quick --budget-scale 0.01 --no-eth-ucy --threads 2 --quiet"),
+            out / "plan.json") == 130);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("reproduce --quick killed with SIGKILL at random moments resumes to the uninterrupted tables") {
+  const fs::path dir = fresh_dir("reproduce_sigkill");
+  const std::string flags = " --quick --budget-scale 0.01 --no-eth-ucy --threads 2 --quiet";
+  const auto t0 = std::chrono::steady_clock::now();
+  REQUIRE(run_cli("reproduce --out " + (dir / "whole").string() + flags) == 0);
+  const double whole_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const auto expected = outputs_without_times(dir / "whole");
+  REQUIRE(expected.count("table1.csv") == 1);
+
+  // Each rerun reuses the stages done before the kill, so the run always gets further.
+  std::mt19937 rng(1515);
+  std::uniform_real_distribution<double> moment(0.03 * whole_s, 0.4 * whole_s);
+  const fs::path out = dir / "killed";
+  const int kills = run_with_kills([&] { return "reproduce --out " + out.string() + flags; }, moment, rng,
+                                   cg::test::kSanitized ? 4 : 12, [&] { check_folder_whole(out); });
+  const auto got = outputs_without_times(out);
+  for (const auto& [file, bytes] : expected) {
+    const std::string& f = file;  // clang 14 cannot capture a structured binding
+    CAPTURE(f);
+    REQUIRE(got.count(f) == 1);
+    CHECK(got.at(f) == bytes);
+  }
+  CHECK(got.size() == expected.size());
+  for (const auto& e : fs::recursive_directory_iterator(out))  // the last run removed the killed runs' temporaries
+    CHECK(e.path().filename().string().find(".tmp.") == std::string::npos);
+  MESSAGE("reproduce kills survived: " << kills << " (uninterrupted run " << whole_s << " s)");
+  CHECK(kills >= (cg::test::kSanitized ? 2 : 6));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a full disk: train stops with an error naming the file and the reason, the previous files intact") {
+  // A 1 MiB tmpfs when this process may mount one (root), else a per-file size limit
+  // (ulimit -f): the write fails with ENOSPC or EFBIG alike.
+  const fs::path dir = fresh_dir("full_disk");
+  const fs::path disk = dir / "disk";
+  fs::create_directories(disk);
+  const bool tmpfs = ::mount("tmpfs", disk.c_str(), "tmpfs", 0, "size=1m") == 0;
+  const std::string reason = tmpfs ? "No space left on device" : "File too large";
+  const fs::path out = disk / "model";
+  REQUIRE(run_cli(train_args(dir, out)) == 0);
+  std::map<std::string, std::string> before;
+  for (const auto& e : fs::directory_iterator(out)) before[e.path().filename().string()] = slurp(e.path());
+  REQUIRE(before.count("model.ckpt") == 1);
+  if (tmpfs) {  // fill the disk to its last byte
+    std::ofstream filler(disk / "filler", std::ios::binary);
+    const std::string block(4096, 'x');
+    while (filler.write(block.data(), static_cast<std::streamsize>(block.size()))) {}
+  }
+  // A new run over the folder (another seed) cannot write even its config.toml.
+  const std::string log = (dir / "log.txt").string();
+  const std::string again = train_args(dir, out) + " --seed 2";
+  CHECK(wait_exit(spawn(again, log, tmpfs ? RLIM_INFINITY : 0)) == 1);
+  const std::string message = slurp(log);
+  CAPTURE(message);
+  CHECK(message.find((out / "config.toml").string() + ": write failed: " + reason) != std::string::npos);
+  std::map<std::string, std::string> after;
+  for (const auto& e : fs::directory_iterator(out)) after[e.path().filename().string()] = slurp(e.path());
+  CHECK(after == before);  // nothing changed, no temporary left
+  // Room for the small files but not the checkpoints: the run stops at its first
+  // checkpoint, and every file is the complete old one or a complete new one.
+  if (tmpfs) fs::resize_file(disk / "filler", fs::file_size(disk / "filler") - 16384);
+  CHECK(wait_exit(spawn(again, log, tmpfs ? RLIM_INFINITY : 16384)) == 1);
+  CHECK(slurp(log).find(".ckpt: write failed: " + reason) != std::string::npos);
+  check_outputs_whole(out);
+  for (const auto& e : fs::directory_iterator(out)) {
+    const std::string name = e.path().filename().string();
+    CAPTURE(name);
+    CHECK(name.find(".tmp.") == std::string::npos);
+    if (name.ends_with(".ckpt")) CHECK(slurp(e.path()) == before.at(name));
+  }
+  if (tmpfs) CHECK(::umount(disk.c_str()) == 0);
   fs::remove_all(dir);
 }

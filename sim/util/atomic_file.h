@@ -32,6 +32,10 @@ class AtomicFile {
 
 /// Writes `content` to `path` atomically.
 void write_file_atomic(const std::string& path, std::string_view content);
+/// Removes the temporary files ("NAME.tmp.PID") that writers killed before their commit left
+/// in `dir` (and its subfolders with `recursive`): only those whose PID runs no process, so a
+/// live writer's file is never touched. Returns how many were removed; a missing `dir` is 0.
+int remove_stale_temporaries(const std::string& dir, bool recursive);
 /// Largest input file read_file accepts by default: 1 GiB, far above any real scene, CSV or
 /// dataset (the largest shipped input is under 1 MiB) and below 2^31 lines, which the text
 /// readers count in an int (docs/reliability.md, "Limits").

@@ -17,6 +17,10 @@ int main(int argc, char** argv) {
     return app.exit(e);
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
+  } catch (const CLI::RuntimeError& e) {
+    // A command's own exit status (130 after Ctrl-C, 2 from `scene check`), its message
+    // already printed. CLI::RuntimeError is a CLI::ParseError, so it is caught first.
+    return e.get_exit_code();
   } catch (const CLI::ParseError& e) {
     app.exit(e);  // prints CLI11's message naming the flag
     return 2;

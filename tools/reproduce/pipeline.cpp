@@ -78,6 +78,8 @@ bool run(const Options& options) {
   fs::create_directories(options.out, ec);
   if (ec) throw InputError({options.out}, "cannot create the output folder: " + ec.message());
   const FolderLock lock(options.out);  // one run per folder at a time
+  // Temporary files of writes a killed run never committed (NAME.tmp.PID of dead PIDs).
+  remove_stale_temporaries(options.out, /*recursive=*/true);
 
   Run run(options);
   run.scene_path = copy_scene(run, scene_src);
