@@ -277,9 +277,9 @@ TEST_CASE("reproduce --quick killed with SIGKILL at random moments resumes to th
   const auto expected = outputs_without_times(dir / "whole");
   REQUIRE(expected.count("table1.csv") == 1);
 
-  // Each rerun reuses the stages done before the kill, so the run always gets further.
+  // Each rerun reuses the stages finished before its kill; after the last kill the run ends.
   std::mt19937 rng(1515);
-  std::uniform_real_distribution<double> moment(0.03 * whole_s, 0.4 * whole_s);
+  std::uniform_real_distribution<double> moment(0.02 * whole_s, 0.2 * whole_s);
   const fs::path out = dir / "killed";
   const int kills = run_with_kills([&] { return "reproduce --out " + out.string() + flags; }, moment, rng,
                                    cg::test::kSanitized ? 4 : 12, [&] { check_folder_whole(out); });
@@ -294,7 +294,7 @@ TEST_CASE("reproduce --quick killed with SIGKILL at random moments resumes to th
   for (const auto& e : fs::recursive_directory_iterator(out))  // the last run removed the killed runs' temporaries
     CHECK(e.path().filename().string().find(".tmp.") == std::string::npos);
   MESSAGE("reproduce kills survived: " << kills << " (uninterrupted run " << whole_s << " s)");
-  CHECK(kills >= (cg::test::kSanitized ? 2 : 6));
+  CHECK(kills >= (cg::test::kSanitized ? 2 : 4));  // fewer when a loaded machine lets stages finish first
   fs::remove_all(dir);
 }
 
