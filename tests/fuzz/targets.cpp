@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "../temp_dir.h"
 #include "learning/config.h"
 #include "learning/nn/checkpoint.h"
 #include "learning/policy.h"
@@ -23,13 +24,9 @@
 namespace cg::fuzz {
 namespace {
 
-/// The bytes as a file with extension `ext`, in a folder of this process.
+/// The bytes as a file with extension `ext`, in this process's scratch folder (removed at exit).
 std::string as_file(std::string_view bytes, const char* ext) {
-  static const std::filesystem::path dir = [] {
-    auto d = std::filesystem::temp_directory_path() / ("crowdgail_fuzz_" + std::to_string(::getpid()));
-    std::filesystem::create_directories(d);
-    return d;
-  }();
+  static const std::filesystem::path dir = cg::test::fresh_dir("fuzz");
   const std::string path = (dir / (std::string("input") + ext)).string();
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
