@@ -350,7 +350,10 @@ TrainSummary train(const TrainRequest& req) {
   std::error_code ec;
   if (writes) std::filesystem::create_directories(req.out_dir, ec);
   if (ec) throw std::runtime_error(req.out_dir + ": cannot create directory: " + ec.message());
-  if (writes) write_file_atomic(req.out_dir + "/config.toml", to_toml(cfg));
+  if (writes) {
+    remove_stale_temporaries(req.out_dir, /*recursive=*/false);  // left by a run killed mid-write
+    write_file_atomic(req.out_dir + "/config.toml", to_toml(cfg));
+  }
 
   const auto t0 = Clock::now();
   const double wall_before = s.wall_seconds;

@@ -10,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "temp_dir.h"
 #include "sim/eval/goal_protocol.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
@@ -18,14 +19,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// A folder under TMPDIR, emptied.
-fs::path fresh_dir(const std::string& name) {
-  const char* tmp = std::getenv("TMPDIR");
-  const fs::path d = fs::path(tmp != nullptr ? tmp : "/tmp") / name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+using cg::test::fresh_dir;
 
 /// Rows `frame ped x y` of a pedestrian walking from `from` at `v` m/s from frame `f0`, `n`
 /// annotations 0.4 s apart, then (if n2 > 0) n2 more at `v2` m/s.
@@ -62,7 +56,7 @@ void write(const fs::path& p, const std::string& text) {
 }  // namespace
 
 TEST_CASE("goal protocol on a hand-made recording: the known answers") {
-  const fs::path dir = fresh_dir("crowdgail_test_goal_tiny");
+  const fs::path dir = fresh_dir("goal_tiny");
   write(dir / "test" / "tiny.txt", tiny_recording());
   const cg::GoalProtocolOptions protocol;
   const auto cases = cg::load_goal_cases((dir / "test").string(), protocol);
@@ -111,7 +105,7 @@ TEST_CASE("goal protocol on a hand-made recording: the known answers") {
 }
 
 TEST_CASE("goal protocol: a pedestrian standing at its goal arrives at once, 4.8 s early") {
-  const fs::path dir = fresh_dir("crowdgail_test_goal_stand");
+  const fs::path dir = fresh_dir("goal_stand");
   write(dir / "test" / "stand.txt", walk(1, 0, 20, 3.0, 3.0, 0.0, 0.0));
   const auto cases = cg::load_goal_cases((dir / "test").string(), {});
   REQUIRE(cases.size() == 1);
@@ -134,7 +128,7 @@ TEST_CASE("wasserstein1: the area between two empirical CDFs") {
 
 TEST_CASE("calibration lowers its train objective and picks on val; the parameter file round-trips") {
   // People who walk 1 m/s while observed and 0.8 m/s after: a speed scale of 0.8 fits them.
-  const fs::path dir = fresh_dir("crowdgail_test_goal_calibrate");
+  const fs::path dir = fresh_dir("goal_calibrate");
   std::string slow;
   for (int p = 0; p < 4; ++p) slow += walk(p + 1, 0, 8, 0.0, 3.0 * p, 1.0, 0.0, 12, 0.8, 0.0);
   write(dir / "train" / "a.txt", slow);
@@ -171,7 +165,7 @@ TEST_CASE("calibration lowers its train objective and picks on val; the paramete
 }
 
 TEST_CASE("crowdgail eval --protocol goal and crowdgail calibrate end to end") {
-  const fs::path dir = fresh_dir("crowdgail_test_goal_cli");
+  const fs::path dir = fresh_dir("goal_cli");
   write(dir / "tiny" / "test" / "tiny.txt", tiny_recording());
   std::string slow;
   for (int p = 0; p < 3; ++p) slow += walk(p + 1, 0, 8, 0.0, 3.0 * p, 1.0, 0.0, 12, 0.8, 0.0);

@@ -25,21 +25,16 @@
 #include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
+#include "temp_dir.h"
 
 namespace fs = std::filesystem;
+using cg::test::fresh_dir;
 using namespace cg;
 using namespace cg::learn;
 
 namespace {
 
 std::string scene_path() { return std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml"; }
-
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("crowdgail_test_learning_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 
 /// Expert demonstrations of `episodes` circle-crossing episodes from seed `seed`.
 std::string make_demos(const fs::path& dir, int episodes, int seed) {
@@ -197,14 +192,15 @@ TEST_CASE("mirror_observation is the observation of the mirrored world") {
   build_observation(spec, hm, {3, 0}, om, b, vm);
   mirror_observation(spec, a);
   for (size_t r = 0; r < a.size(); ++r) CHECK(a[r] == doctest::Approx(b[r]));
-  // Stage 2 (a flattened window) and stage 1 too.
+  // Stage 2 (a flattened window) and stage 1 too. The spec keeps neighbour_velocity on, so
+  // the velocities go in as well (build_observation's precondition: one per other agent).
   for (int stage : {1, 2}) {
     ObsSpec s = spec;
     s.stage = stage;
     s.recurrent = false;
     std::vector<float> x(static_cast<size_t>(s.dim())), y(x.size());
-    build_observation(s, h, {3, 0}, others, x);
-    build_observation(s, hm, {3, 0}, om, y);
+    build_observation(s, h, {3, 0}, others, x, vel);
+    build_observation(s, hm, {3, 0}, om, y, vm);
     mirror_observation(s, x);
     for (size_t r = 0; r < x.size(); ++r) CHECK(x[r] == doctest::Approx(y[r]));
   }

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <string>
 
+#include "temp_dir.h"
 #include "cli_util.h"
 #include "sim/distributed.h"
 #include "sim/episode.h"
@@ -20,12 +21,7 @@ namespace {
 
 const std::string kScenes = CROWDGAIL_SCENES_DIR;
 
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("crowdgail_test_mpi_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+fs::path fresh_dir(const std::string& name) { return cg::test::fresh_dir("mpi_" + name); }
 
 /// `crowdgail ARGS` on `ranks` MPI ranks (0: a plain process, no launcher); its exit status.
 int run_ranks(int ranks, const std::string& args, const fs::path& log) {

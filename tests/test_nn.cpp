@@ -20,6 +20,7 @@
 #include "learning/nn/optim.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
+#include "temp_dir.h"
 #include "tests/grad_check.h"
 
 using namespace cg::nn;
@@ -33,7 +34,7 @@ namespace {
 using namespace cg::nn::testing;
 
 std::string temp_path(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / "crowdgail_test_nn";
+  const fs::path dir = cg::test::scratch_path("nn");
   fs::create_directories(dir);
   return (dir / name).string();
 }

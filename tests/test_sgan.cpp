@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <functional>
 
+#include "temp_dir.h"
 #include "learning/nn/checkpoint.h"
 #include "learning/sgan/evaluate.h"
 #include "learning/sgan/layers.h"
@@ -51,7 +52,7 @@ namespace fs = std::filesystem;
 
 /// A small split: train = hotel's val uni_examples file, val and test = its zara01 file.
 std::string mini_split() {
-  const fs::path dir = fs::temp_directory_path() / ("cg_sgan_" + std::to_string(::getpid())) / "mini";
+  const fs::path dir = cg::test::scratch_path("sgan") / "mini";
   const fs::path src = fs::path(CROWDGAIL_ASSETS_DIR) / "eth_ucy" / "hotel" / "val";
   for (const char* split : {"train", "val", "test"}) fs::create_directories(dir / split);
   fs::copy_file(src / "uni_examples_val.txt", dir / "train" / "a.txt", fs::copy_options::overwrite_existing);
@@ -256,7 +257,7 @@ TEST_CASE("the authors' ADE/FDE rule (per window, min over samples of the sums) 
 }
 
 TEST_CASE("training: same bytes whatever the thread count; --resume continues exactly; bad inputs") {
-  const fs::path root = fs::temp_directory_path() / ("cg_sgan_" + std::to_string(::getpid()));
+  const fs::path root = cg::test::scratch_path("sgan");
   const std::string a = (root / "a").string(), b = (root / "b").string(), c = (root / "c").string();
   SganTrainRequest r = quick_run(a, 4, 1);
   const SganTrainSummary sa = train_sgan(r);
@@ -296,7 +297,7 @@ TEST_CASE("training: same bytes whatever the thread count; --resume continues ex
 }
 
 TEST_CASE("crowdgail train --algo sgan and eval --protocol sgan from the command line") {
-  const fs::path root = fs::temp_directory_path() / ("cg_sgan_cli_" + std::to_string(::getpid()));
+  const fs::path root = cg::test::scratch_path("sgan_cli");
   fs::create_directories(root);
   const std::string data = mini_split(), model = (root / "m").string(), log = (root / "log.txt").string();
   REQUIRE(run_cli("train --algo sgan --dataset " + data + " --out " + model + " --iterations 3 --threads 1 --quiet",

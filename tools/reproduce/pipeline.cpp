@@ -110,6 +110,8 @@ bool run(const Options& options) {
     fs::create_directories(options.out, ec);
     if (ec) throw InputError({options.out}, "cannot create the output folder: " + ec.message());
     lock.emplace(options.out);
+    // Temporary files of writes a killed run never committed (NAME.tmp.PID of dead PIDs).
+    remove_stale_temporaries(options.out, /*recursive=*/true);
   }
 
   Run run(options);
