@@ -83,7 +83,8 @@ TEST_CASE("the encoding between ranks gives back every field of an episode's res
   }
   const std::string csv = cg::format_trajectory_csv(cg::merge_trajectories(std::span(&found, 1)));
   CHECK(cg::format_trajectory_csv(cg::merge_trajectories(std::span(&back, 1))) == csv);
-  cg::ByteReader short_read(bytes.substr(0, bytes.size() - 1));
+  const std::string truncated = bytes.substr(0, bytes.size() - 1);
+  cg::ByteReader short_read(truncated);
   CHECK_THROWS(short_read(back));
 }
 

@@ -57,6 +57,7 @@ class ByteWriter {
 class ByteReader {
  public:
   explicit ByteReader(const std::string& bytes) : bytes_(bytes) {}
+  ByteReader(std::string&&) = delete;  // it keeps a reference: the bytes must outlive the reader
   template <class... T>
   void operator()(T&... v) {
     (item(v), ...);
