@@ -609,6 +609,10 @@ TEST_CASE("crowdgail scene check and show, end to end") {
   CHECK(j.at("scene") == "crowdnav_circle_crossing");
   CHECK(j.at("seed") == 1003);
   CHECK(j.at("time_step") == 0.25);
+  CHECK(j.at("physics") == "kinematic");  // the scene's own physics keys, as written in the file
+  CHECK(j.at("episode_end") == "crowdnav_robot");
+  CHECK(j.at("orca").at("arithmetic") == "float");
+  CHECK(j.at("orca").at("stopped_as_obstacle") == false);
   REQUIRE(j.at("agents").size() == agents.size());
   for (std::size_t i = 0; i < agents.size(); ++i) {
     const auto& ja = j.at("agents")[i];

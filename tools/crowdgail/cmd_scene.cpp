@@ -57,6 +57,10 @@ void run_show(const SceneOptions& args) {
     out["scene"] = scene.name;
     out["seed"] = args.seed;
     out["time_step"] = scene.time_step;
+    out["physics"] = cg::to_string(scene.physics);
+    out["episode_end"] = cg::to_string(scene.episode_end);
+    out["orca"] = {{"stopped_as_obstacle", scene.orca.stopped_as_obstacle},
+                   {"arithmetic", scene.orca.float_arithmetic ? "float" : "double"}};
     out["agents"] = nlohmann::ordered_json::array();
     for (const auto& a : agents) {
       nlohmann::ordered_json j;
@@ -76,6 +80,9 @@ void run_show(const SceneOptions& args) {
   std::printf("scene %s (%s), seed %llu: %zu agents, time_step %g s, time_limit %g s, %zu obstacles\n",
               scene.name.c_str(), scene.path.c_str(), static_cast<unsigned long long>(args.seed), agents.size(),
               scene.time_step, scene.time_limit, scene.obstacles.size());
+  std::printf("physics %s, episode_end %s, orca: stopped_as_obstacle %s, arithmetic %s\n", cg::to_string(scene.physics),
+              cg::to_string(scene.episode_end), scene.orca.stopped_as_obstacle ? "true" : "false",
+              scene.orca.float_arithmetic ? "float" : "double");
   std::printf("%4s %-6s %9s %9s %9s %9s %6s %6s %-12s %-7s %5s %-8s\n", "id", "role", "start_x", "start_y", "goal_x",
               "goal_y", "r[m]", "v[m/s]", "controller", "visible", "group", "on_goal");
   for (const auto& a : agents)
