@@ -263,14 +263,14 @@ TEST_CASE("Ctrl-C (SIGINT) stops train and reproduce with exit status 130, their
   check_outputs_whole(dir / "train");
   const fs::path out = dir / "reproduce";
   CHECK(interrupt(
-            spawn("reproduce --out " + out.string() + " --quick --budget-scale 0.01 --no-eth-ucy --threads 2 --quiet"),
+            spawn("reproduce --out " + out.string() + " --quick --budget-scale 0.001 --no-eth-ucy --threads 2 --quiet"),
             out / "plan.json") == 130);
   fs::remove_all(dir);
 }
 
 TEST_CASE("reproduce --quick killed with SIGKILL at random moments resumes to the uninterrupted tables") {
   const fs::path dir = fresh_dir("reproduce_sigkill");
-  const std::string flags = " --quick --budget-scale 0.01 --no-eth-ucy --threads 2 --quiet";
+  const std::string flags = " --quick --budget-scale 0.001 --no-eth-ucy --threads 2 --quiet";
   const auto t0 = std::chrono::steady_clock::now();
   REQUIRE(run_cli("reproduce --out " + (dir / "whole").string() + flags) == 0);
   const double whole_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -144,7 +144,7 @@ TEST_CASE("mpirun -np 2: reproduce shares its stages out and writes the one-proc
   const fs::path d = fresh_dir("reproduce");
   for (int ranks : {0, 2})
     REQUIRE(run_ranks(ranks,
-                      "reproduce --out " + (d / std::to_string(ranks)).string() + " --quick --budget-scale 0.01 " +
+                      "reproduce --out " + (d / std::to_string(ranks)).string() + " --quick --budget-scale 0.001 " +
                           "--threads 1 --quiet --no-eth-ucy --scene " + kScenes + "/circle_crossing.toml",
                       d / (std::to_string(ranks) + ".log")) == 0);
   // Everything but the wall clock: timings.json, done.json's and the report's times.

@@ -1,5 +1,5 @@
-// `crowdgail reproduce` end to end on a tiny budget (--budget-scale 0.01: one training
-// iteration per model): every file is written and parses, the tables agree with the
+// `crowdgail reproduce` end to end on a tiny budget (--budget-scale 0.001: one or two training
+// iterations per model): every file is written and parses, the tables agree with the
 // per-model eval JSONs (mean and std across test cases and across 2 training seeds), a
 // rerun reuses every stage, a damaged output is redone alone, 1 and 2 threads give the
 // same bytes, and bad flags exit 2. The library (tools/reproduce/) directly: the report's
@@ -75,7 +75,7 @@ std::map<std::string, fs::file_time_type> mtimes(const fs::path& dir) {
 
 const fs::path kOut = cg::test::scratch_path("reproduce");
 const std::string kArgs =
-    "reproduce --out " + kOut.string() + " --quick --seeds 2 --budget-scale 0.01 --eth-windows 1 --threads 2 --quiet";
+    "reproduce --out " + kOut.string() + " --quick --seeds 2 --budget-scale 0.001 --eth-windows 1 --threads 2 --quiet";
 const char* const kAlgos[] = {"gail-trpo", "gail-ppo", "gail-ppo-padding", "memorygail", "crowdgail", "bc"};
 const char* const kBaselines[] = {"straight_line", "constant_velocity", "orca", "social_force"};
 
@@ -260,7 +260,7 @@ TEST_CASE("reproduce: bit-identical models and evaluations with 1 and 2 threads"
   const std::string log = cg::test::scratch_path("reproduce_det.log").string();
   fs::remove_all(a);
   fs::remove_all(b);
-  const std::string flags = " --quick --budget-scale 0.01 --no-eth-ucy --quiet";
+  const std::string flags = " --quick --budget-scale 0.001 --no-eth-ucy --quiet";
   REQUIRE_MESSAGE(run_cli("reproduce --out " + a.string() + flags + " --threads 1", log) == 0, slurp(log));
   REQUIRE_MESSAGE(run_cli("reproduce --out " + b.string() + flags + " --threads 2", log) == 0, slurp(log));
   int compared = 0;
@@ -351,10 +351,15 @@ TEST_CASE("reproduce library: each stage's equivalent command comes from the req
   CHECK(command(t) == "crowdgail train --algo memorygail --scene s.toml --demos t.csv --out " + t.out_dir +
                           " --steps 3000 --seed 1 --threads 2 --config " + t.out_dir +
                           "/config.toml   # bc_epochs = 2");
+  // CrowdGAIL's iterations collect whole scene episodes: their number scales too (at least 1).
+  const cg::learn::TrainRequest joint = train_request(run, *find_variant("crowdgail"), 1);
+  CHECK(joint.config.scene_episodes == 1);  // 10 x 0.01, rounded, at least 1
+  CHECK(command(joint).find("# bc_epochs = 2, scene_episodes = 1") != std::string::npos);
   o.budget_scale = 1.0;
   const cg::learn::TrainRequest full = train_request(Run(o), *find_variant("crowdgail"), 3);
   CHECK(full.steps_override == 1200000);
   CHECK(command(full).find("--config") == std::string::npos);  // the defaults need no file
+  CHECK(full.config.scene_episodes == cg::learn::default_config(cg::learn::Algo::CrowdGail).scene_episodes);
 
   ImportRequest i;
   i.source = "eth ucy/zara1/test";

@@ -29,9 +29,11 @@ learn::TrainRequest train_request(const Run& run, const Variant& v, int seed) {
   learn::TrainRequest r;
   r.config = learn::default_config(learn::parse_algo(v.algo));
   r.config.seed = static_cast<std::uint64_t>(seed);
-  // --budget-scale scales the env-step budget and the BC epochs (at least 1 when any).
-  if (r.config.bc_epochs > 0)
-    r.config.bc_epochs = std::max(1, static_cast<int>(std::lround(r.config.bc_epochs * run.opt.budget_scale)));
+  // --budget-scale scales the env-step budget, the BC epochs and the scene episodes a joint
+  // (CrowdGAIL) iteration collects (each at least 1 when any).
+  const auto scaled = [&](int n) { return std::max(1, static_cast<int>(std::lround(n * run.opt.budget_scale))); };
+  if (r.config.bc_epochs > 0) r.config.bc_epochs = scaled(r.config.bc_epochs);
+  if (r.config.scene_episodes > 0) r.config.scene_episodes = scaled(r.config.scene_episodes);
   r.steps_override = static_cast<long>(std::llround(static_cast<double>(r.config.total_steps) * run.opt.budget_scale));
   r.scene_path = run.scene_path;
   r.demos_path = run.train_csv;
@@ -50,8 +52,12 @@ std::string command(const learn::TrainRequest& r) {
       .opt_int("--steps", r.steps_override)
       .opt_int("--seed", static_cast<long long>(r.config.seed))
       .opt_int("--threads", r.threads);
-  if (r.config.bc_epochs != learn::default_config(r.config.algo).bc_epochs)
-    c.opt("--config", r.out_dir + "/config.toml").comment("bc_epochs = " + std::to_string(r.config.bc_epochs));
+  const learn::TrainConfig defaults = learn::default_config(r.config.algo);
+  std::string changed;
+  if (r.config.bc_epochs != defaults.bc_epochs) changed += "bc_epochs = " + std::to_string(r.config.bc_epochs);
+  if (r.config.scene_episodes != defaults.scene_episodes)
+    changed += (changed.empty() ? "" : ", ") + std::string("scene_episodes = ") + std::to_string(r.config.scene_episodes);
+  if (!changed.empty()) c.opt("--config", r.out_dir + "/config.toml").comment(changed);
   return c.str();
 }
 
@@ -65,7 +71,8 @@ void train_model(Run& run, const Variant& v, int seed) {
       run, name,
       [&] {
         const auto j = read_done(done);
-        if (!j || j->value("steps_budget", -2L) != r.steps_override || j->value("bc_epochs", -2) != r.config.bc_epochs)
+        if (!j || j->value("steps_budget", -2L) != r.steps_override || j->value("bc_epochs", -2) != r.config.bc_epochs ||
+            j->value("scene_episodes", learn::default_config(r.config.algo).scene_episodes) != r.config.scene_episodes)
           return false;
         try {
           return learn::NavPolicy::load(out + "/model.ckpt").algo() == r.config.algo;
@@ -91,6 +98,7 @@ void train_model(Run& run, const Variant& v, int seed) {
                {"seed", seed},
                {"steps_budget", r.steps_override},
                {"bc_epochs", r.config.bc_epochs},
+               {"scene_episodes", r.config.scene_episodes},
                {"iterations", s.iterations},
                {"env_steps", s.env_steps},
                {"wall_seconds", s.wall_seconds},
