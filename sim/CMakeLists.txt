@@ -2,10 +2,13 @@
 # sim/experts/, the evaluation harness (metrics, baselines, ETH/UCY) in sim/eval/, and the utilities
 # learning/ and render/ also use in sim/util/. Depends on no other crowdgail module.
 file(GLOB_RECURSE SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-list(FILTER SIM_SOURCES EXCLUDE REGEX "/box2d_timer\\.cpp$")
+list(FILTER SIM_SOURCES EXCLUDE REGEX "/box2d_(timer|solve)\\.cpp$")
 add_library(crowdgail_sim STATIC ${SIM_SOURCES})
-# Box2D's profiling clock reads, made no-ops in every program that links sim (box2d_timer.cpp).
-target_sources(crowdgail_sim INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/box2d_timer.cpp)
+# Box2D's profiling clock reads, made no-ops in every program that links sim (box2d_timer.cpp),
+# and its island solver skipped when no contact touches (box2d_solve.cpp): both replace
+# libbox2d's own definitions by ELF interposition, so they must be in each executable.
+target_sources(crowdgail_sim INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/box2d_timer.cpp
+                                       ${CMAKE_CURRENT_SOURCE_DIR}/box2d_solve.cpp)
 target_include_directories(crowdgail_sim PUBLIC ${CMAKE_SOURCE_DIR})
 # Box2D, FCL and toml++ stay behind sim's headers (pimpl); JSON is part of its API (reports).
 target_link_libraries(crowdgail_sim PRIVATE box2d::box2d fcl tomlplusplus::tomlplusplus PUBLIC nlohmann_json::nlohmann_json)
