@@ -763,17 +763,29 @@ void OrcaSolver::compute(std::span<const OrcaAgent> agents, std::span<const int>
   assert(out.size() == ids.size());
   assert(time_step > 0.0);
   const Impl& m = *impl_;
-  AgentTree tree;
+  // The tree and the buffers are rebuilt from scratch at every call, in storage kept by
+  // this thread (compute is const and a solver may be shared): no allocation per step once
+  // the buffers have grown to the crowd's size.
+  struct Workspace {
+    AgentTree tree;
+    Scratch s;
+    std::vector<int> rank;
+    std::vector<std::pair<int, int>> visit;  // (rank, k)
+  };
+  thread_local Workspace ws;
+  AgentTree& tree = ws.tree;
+  Scratch& s = ws.s;
   tree.build(agents);
-  Scratch s;
   s.seen.assign(m.vertices.size(), 0u);
   const double neighbor_dist_sq = sqr(m.params.neighbor_dist);
 
   // Visit the agents in the tree's spatial order (neighbouring queries touch the same
   // memory); every agent's result is independent of the visiting order.
-  std::vector<int> rank(agents.size(), static_cast<int>(agents.size()));
+  std::vector<int>& rank = ws.rank;
+  rank.assign(agents.size(), static_cast<int>(agents.size()));
   for (std::size_t r = 0; r < tree.order().size(); ++r) rank[tree.order()[r]] = static_cast<int>(r);
-  std::vector<std::pair<int, int>> visit(ids.size());  // (rank, k)
+  std::vector<std::pair<int, int>>& visit = ws.visit;
+  visit.resize(ids.size());
   for (std::size_t k = 0; k < ids.size(); ++k) {
     assert(ids[k] >= 0 && static_cast<std::size_t>(ids[k]) < agents.size());
     visit[k] = {rank[ids[k]], static_cast<int>(k)};
