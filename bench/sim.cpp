@@ -14,6 +14,8 @@
 // --scene scenes/crowdnav_circle_crossing.toml --episodes 500 --seed 1000 --threads 2 --out
 // F.csv` on the CLI's path (scene load, episodes with the audit, summary, CSV written), in
 // wall-clock seconds beside CrowdNav's 2.24 s for those 500 cases (process start excluded).
+// threads_2 = 1000 episodes of CrowdNav's scene (on Box2D, and as shipped) on 1 and on 2
+// threads, wall clock, best of 5 each.
 // Usage: sim [--quick] [--case NAME] (--quick: fewer repetitions, for smoke tests; --case:
 // only that case, e.g. orca_6, for profiling).
 #include <unistd.h>
@@ -155,6 +157,15 @@ JobTime cli_expert_seconds(int reps) {
   return best;
 }
 
+/// Wall time (s) of run_episodes over `count` episodes on `threads` threads, the best of
+/// `reps` (wall clock: this measures how the batch spreads over cores).
+double batch_wall_seconds(const cg::Scene& scene, int count, int threads) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto results = cg::run_episodes(scene, 0, count, {}, threads);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return results.size() == static_cast<std::size_t>(count) ? s : 0.0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -168,7 +179,7 @@ int main(int argc, char** argv) {
     } else {
       std::fprintf(stderr,
                    "usage: sim [--quick] [--case orca_6|crowdnav_6|orca_50|orca_500|orca_5000|stadium_50000|"
-                   "cli_expert_500]\n");
+                   "cli_expert_500|threads_2]\n");
       return 2;
     }
   }
@@ -206,6 +217,35 @@ int main(int argc, char** argv) {
     scene.time_limit = quick ? 2.5 : 10.0;
     const std::vector<std::vector<cg::AgentDef>> eps{cg::resolve_agents(scene, 0)};
     report("stadium_50000", static_cast<int>(eps[0].size()), true, run(scene, eps, true), true);
+  }
+  // Thread scaling of an episode batch (run_episodes, audit on): 1 and 2 threads
+  // alternately, the best wall time of each; CrowdNav's scene on Box2D (orca_6's setting)
+  // and as shipped (kinematic).
+  if (wanted("threads_2")) {
+    for (const char* name : {"orca_6", "crowdnav_6"}) {
+      cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml");
+      if (std::strcmp(name, "orca_6") == 0) {
+        scene.physics = cg::Physics::Box2D;
+        scene.episode_end = cg::EpisodeEnd::AllAgents;
+        scene.orca.float_arithmetic = false;
+      }
+      const int count = quick ? 40 : 1000;
+      double best1 = 1e300, best2 = 1e300;
+      for (int r = 0; r < (quick ? 1 : 5); ++r) {
+        best1 = std::min(best1, batch_wall_seconds(scene, count, 1));
+        best2 = std::min(best2, batch_wall_seconds(scene, count, 2));
+      }
+      const std::string c = std::string("threads_2_") + name;
+      std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"wall_s_1_thread\",\"value\":%.6g,\"unit\":\"s\","
+                  "\"episodes\":%d,\"clock\":\"wall\"}\n",
+                  c.c_str(), best1, count);
+      std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"wall_s_2_threads\",\"value\":%.6g,\"unit\":\"s\","
+                  "\"episodes\":%d,\"clock\":\"wall\"}\n",
+                  c.c_str(), best2, count);
+      std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"speedup_2_vs_1\",\"value\":%.4g,\"unit\":\"x\"}\n",
+                  c.c_str(), best1 / best2);
+      std::fflush(stdout);
+    }
   }
   if (wanted("cli_expert_500")) {
     // Wall time counts other processes' time slices on a shared machine; the CPU time over

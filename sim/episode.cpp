@@ -2,16 +2,17 @@
 #include "sim/episode.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
 #include <stdexcept>
-#include <thread>
 
 #include <nlohmann/json.hpp>
 
 #include "sim/experts/experts.h"
 #include "sim/util/errors.h"
+#include "sim/util/parallel.h"
 
 namespace cg {
 namespace {
@@ -215,21 +216,25 @@ std::vector<EpisodeResult> run_episodes(const Scene& scene, std::uint64_t first_
     return results;
   }
   // Episode i always runs seed first_seed + i into slot i: the interleaving of threads
-  // cannot change any result. The first error (lowest episode) is rethrown.
+  // cannot change any result. Episodes are handed out one at a time, so a batch whose
+  // episodes differ in length (early ends) keeps every thread busy to the end. After an
+  // error no later episode starts (every earlier one still runs), and the first error (lowest
+  // episode) is rethrown.
   std::vector<std::exception_ptr> errors(count);
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t)
-    pool.emplace_back([&, t] {
-      for (int i = t; i < count; i += threads) {
+  std::atomic<std::size_t> first_error{static_cast<std::size_t>(count)};
+  parallel_for(
+      static_cast<std::size_t>(count), threads, [] { return 0; },
+      [&](int&, std::size_t i) {
+        if (i > first_error.load()) return;
         try {
           results[i] = run_episode(scene, first_seed + i, options, policy);
         } catch (...) {
           errors[i] = std::current_exception();
-          return;
+          std::size_t seen = first_error.load();
+          while (i < seen && !first_error.compare_exchange_weak(seen, i)) {
+          }
         }
-      }
-    });
-  for (auto& th : pool) th.join();
+      });
   for (auto& e : errors)
     if (e) std::rethrow_exception(e);
   return results;
