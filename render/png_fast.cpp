@@ -124,17 +124,19 @@ int match_length(const std::uint8_t* data, std::size_t i, int dist, int limit) {
 /// s1 gains sum x_k and s2 gains B s1 + sum (B - k) x_k.
 std::uint32_t adler32_blocked(const std::uint8_t* data, std::size_t n) {
   constexpr std::uint32_t kMod = 65521;
-  constexpr std::size_t kBlock = 4096;  // 255 B (B + 1) / 2 < 2^32: the weighted sum fits 32 bits
+  constexpr std::size_t kBlock = 4096;
   std::uint32_t s1 = 1, s2 = 0;
   for (std::size_t start = 0; start < n; start += kBlock) {
     const std::size_t b = std::min(kBlock, n - start);
     const std::uint8_t* x = data + start;
-    std::uint32_t sum = 0, weighted = 0;
+    // 16-bit factors with a 32-bit sum: SSE2's multiply-add of pairs (pmaddwd) applies.
+    std::uint32_t sum = 0;
+    std::int32_t weighted = 0;  // <= 255 B (B + 1) / 2 < 2^31
     for (std::size_t k = 0; k < b; ++k) {
       sum += x[k];
-      weighted += static_cast<std::uint32_t>(b - k) * x[k];
+      weighted += static_cast<std::int16_t>(b - k) * static_cast<std::int16_t>(x[k]);
     }
-    s2 = static_cast<std::uint32_t>((s2 + static_cast<std::uint64_t>(b) * s1 + weighted) % kMod);
+    s2 = static_cast<std::uint32_t>((s2 + static_cast<std::uint64_t>(b) * s1 + static_cast<std::uint64_t>(weighted)) % kMod);
     s1 = (s1 + sum) % kMod;
   }
   return (s2 << 16) | s1;
@@ -156,9 +158,9 @@ void put_chunk(std::string& out, const char type[4], const std::string& data) {
   put_u32_be(out, static_cast<std::uint32_t>(crc32_z(0, p, out.size() - start)));
 }
 
-/// The zlib stream (RFC 1950: header, one fixed-Huffman deflate block, Adler-32) of `raw`,
-/// PNG's filtered scanlines with `stride` bytes per row.
-std::string zlib_stream(const std::vector<std::uint8_t>& raw, int stride) {
+/// The zlib stream (RFC 1950: header, one fixed-Huffman deflate block, Adler-32) of the `n`
+/// bytes at `raw`, PNG's filtered scanlines with `stride` bytes per row.
+std::string zlib_stream(const std::uint8_t* raw, std::size_t n, int stride) {
   static const std::array<Bits, 259> kLength = [] {
     std::array<Bits, 259> t{};
     for (int len = kMinMatch; len <= kMaxMatch; ++len) t[len] = length_field(len);
@@ -174,21 +176,20 @@ std::string zlib_stream(const std::vector<std::uint8_t>& raw, int stride) {
   const Bits above = use_row ? distance_field(stride) : Bits{};
 
   std::string z;
-  z.reserve(raw.size() / 32 + 64);
+  z.reserve(n / 32 + 64);
   z.push_back(0x78);  // CMF: deflate, 32 KiB window
   z.push_back(0x01);  // FLG: no dictionary, "fastest" level; (CMF * 256 + FLG) % 31 == 0
   BitWriter w(z);
   w.put({1, 1});  // BFINAL
   w.put({1, 2});  // BTYPE = 01, fixed Huffman codes
-  const std::size_t n = raw.size();
   std::size_t i = 0;
   while (i < n) {
     const int limit = static_cast<int>(std::min<std::size_t>(kMaxMatch, n - i));
     // The pixel to the left first: at equal length its distance code is 13 bits shorter.
-    int len = i >= kBytesPerPixel ? match_length(raw.data(), i, kBytesPerPixel, limit) : 0;
+    int len = i >= kBytesPerPixel ? match_length(raw, i, kBytesPerPixel, limit) : 0;
     Bits dist = left;
     if (len < limit && use_row && i >= static_cast<std::size_t>(stride)) {
-      const int l = match_length(raw.data(), i, stride, limit);
+      const int l = match_length(raw, i, stride, limit);
       if (l > len) {
         len = l;
         dist = above;
@@ -205,7 +206,7 @@ std::string zlib_stream(const std::vector<std::uint8_t>& raw, int stride) {
   }
   w.put(fixed_literal(256));  // end of block
   w.flush();
-  put_u32_be(z, adler32_blocked(raw.data(), raw.size()));
+  put_u32_be(z, adler32_blocked(raw, n));
   return z;
 }
 
@@ -218,17 +219,16 @@ std::string encode_png_fast(const Image& image) {
   // PNG's scanlines: a filter byte (0, None) then the row's RGB bytes.
   const int stride = 1 + kBytesPerPixel * width;
   // Kept by this thread between frames: a frame sequence reuses it without zeroing 2 MB.
+  // One spare byte at the end: each pixel is copied as 4 bytes (RGBX) and the next one
+  // overwrites the X; the last X of a row lands on the next row's filter byte, written after.
   thread_local std::vector<std::uint8_t> raw;
-  raw.resize(static_cast<std::size_t>(stride) * height);
+  const std::size_t n = static_cast<std::size_t>(stride) * height;
+  raw.resize(n + 1);
   for (int y = 0; y < height; ++y) {
     std::uint8_t* dst = &raw[static_cast<std::size_t>(y) * stride];
     const std::uint8_t* src = &image.rgba[static_cast<std::size_t>(y) * width * 4];
     *dst++ = 0;
-    for (int x = 0; x < width; ++x, src += 4, dst += 3) {
-      dst[0] = src[0];
-      dst[1] = src[1];
-      dst[2] = src[2];
-    }
+    for (int x = 0; x < width; ++x, src += 4, dst += kBytesPerPixel) std::memcpy(dst, src, 4);
   }
   std::string ihdr;
   put_u32_be(ihdr, static_cast<std::uint32_t>(width));
@@ -236,7 +236,7 @@ std::string encode_png_fast(const Image& image) {
   ihdr += std::string("\x08\x02\x00\x00\x00", 5);  // 8 bits, RGB, deflate, adaptive filtering method, no interlace
   std::string out("\x89PNG\r\n\x1a\n", 8);
   put_chunk(out, "IHDR", ihdr);
-  put_chunk(out, "IDAT", zlib_stream(raw, stride));
+  put_chunk(out, "IDAT", zlib_stream(raw.data(), n, stride));
   put_chunk(out, "IEND", {});
   return out;
 }
