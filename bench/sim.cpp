@@ -15,7 +15,7 @@
 // F.csv` on the CLI's path (scene load, episodes with the audit, summary, CSV written), in
 // wall-clock seconds beside CrowdNav's 2.24 s for those 500 cases (process start excluded).
 // threads_2 = 1000 episodes of CrowdNav's scene (on Box2D, and as shipped) on 1 and on 2
-// threads, wall clock, best of 5 each.
+// threads, wall clock and process CPU time, best of 5 each.
 // Usage: sim [--quick] [--case NAME] (--quick: fewer repetitions, for smoke tests; --case:
 // only that case, e.g. orca_6, for profiling).
 #include <unistd.h>
@@ -157,13 +157,16 @@ JobTime cli_expert_seconds(int reps) {
   return best;
 }
 
-/// Wall time (s) of run_episodes over `count` episodes on `threads` threads, the best of
-/// `reps` (wall clock: this measures how the batch spreads over cores).
-double batch_wall_seconds(const cg::Scene& scene, int count, int threads) {
+/// Wall time and process CPU time (s, every thread) of run_episodes over `count` episodes on
+/// `threads` threads. Wall clock measures how the batch spreads over cores; CPU time whether
+/// the threads add work (contention, serial parts) beside it.
+JobTime batch_seconds(const cg::Scene& scene, int count, int threads) {
+  const double c0 = process_cpu_seconds();
   const auto t0 = std::chrono::steady_clock::now();
   const auto results = cg::run_episodes(scene, 0, count, {}, threads);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return results.size() == static_cast<std::size_t>(count) ? s : 0.0;
+  if (results.size() != static_cast<std::size_t>(count)) return {};
+  return {s, process_cpu_seconds() - c0};
 }
 
 }  // namespace
@@ -230,10 +233,13 @@ int main(int argc, char** argv) {
         scene.orca.float_arithmetic = false;
       }
       const int count = quick ? 40 : 1000;
-      double best1 = 1e300, best2 = 1e300;
+      double best1 = 1e300, best2 = 1e300, cpu1 = 1e300, cpu2 = 1e300;
       for (int r = 0; r < (quick ? 1 : 5); ++r) {
-        best1 = std::min(best1, batch_wall_seconds(scene, count, 1));
-        best2 = std::min(best2, batch_wall_seconds(scene, count, 2));
+        const JobTime one = batch_seconds(scene, count, 1), two = batch_seconds(scene, count, 2);
+        best1 = std::min(best1, one.wall_s);
+        best2 = std::min(best2, two.wall_s);
+        cpu1 = std::min(cpu1, one.cpu_s);
+        cpu2 = std::min(cpu2, two.cpu_s);
       }
       const std::string c = std::string("threads_2_") + name;
       std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"wall_s_1_thread\",\"value\":%.6g,\"unit\":\"s\","
@@ -244,6 +250,12 @@ int main(int argc, char** argv) {
                   c.c_str(), best2, count);
       std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"speedup_2_vs_1\",\"value\":%.4g,\"unit\":\"x\"}\n",
                   c.c_str(), best1 / best2);
+      std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"cpu_s_1_thread\",\"value\":%.6g,\"unit\":\"s\","
+                  "\"clock\":\"process_cpu\"}\n",
+                  c.c_str(), cpu1);
+      std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"cpu_s_2_threads\",\"value\":%.6g,\"unit\":\"s\","
+                  "\"clock\":\"process_cpu\"}\n",
+                  c.c_str(), cpu2);
       std::fflush(stdout);
     }
   }
