@@ -105,6 +105,34 @@ std::vector<cg::EpisodeResult> grid(int n, bool crush) {
   return {cg::run_world(world, ctl, 0, opt)};
 }
 
+/// Circle crossing's 5 agents replayed (kinematic bodies moved to recorded points) among its
+/// own 5 ORCA walkers of another seed: kinematic and dynamic bodies in one world.
+std::vector<cg::EpisodeResult> replay_among_walkers() {
+  const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml");
+  cg::EpisodeOptions opt;
+  opt.audit = false;
+  opt.expert_override = "social_force";
+  const cg::EpisodeResult recorded = cg::run_episode(scene, 0, opt);
+  std::vector<const cg::AgentTrajectory*> episode;
+  for (const auto& t : recorded.trajectories) episode.push_back(&t);
+  std::vector<cg::AgentDef> agents = cg::replay_agents(episode);
+  std::vector<cg::AgentTrajectory> paths = recorded.trajectories;
+  const int replayed = static_cast<int>(agents.size());
+  for (cg::AgentDef a : cg::resolve_agents(scene, 1)) {
+    a.id = static_cast<int>(agents.size());
+    agents.push_back(a);
+    paths.emplace_back();
+  }
+  cg::World world(scene, agents);
+  cg::ReplayController replay(paths);
+  cg::OrcaController orca(scene);
+  std::vector<cg::Controller*> ctl;
+  for (int i = 0; i < static_cast<int>(agents.size()); ++i) ctl.push_back(i < replayed ? static_cast<cg::Controller*>(&replay) : &orca);
+  cg::EpisodeOptions run;
+  run.audit = false;
+  return {cg::run_world(world, ctl, 0, run)};
+}
+
 }  // namespace
 
 TEST_CASE("b2World::Solve's free-body path gives Box2D's own results, bit for bit") {
@@ -127,6 +155,7 @@ TEST_CASE("b2World::Solve's free-body path gives Box2D's own results, bit for bi
   compare("stadium_exit, first 0.5 s", [&] { return episodes(stadium, 1); }, paths);
   compare("grid crowd of 200", [] { return grid(200, false); }, paths);
   compare("crush of 49", [] { return grid(49, true); }, paths);
+  compare("replayed agents among ORCA walkers", [] { return replay_among_walkers(); }, paths);
 
   MESSAGE("Solve calls, path on: " << paths.on.free_body << " free-body, " << paths.on.box2d << " Box2D's");
   // Both branches ran, and off means off.
