@@ -1,6 +1,6 @@
 #pragma once
-// An 8-bit RGBA raster, rows top-down, and its PNG encoding (libpng's classic API for small
-// files, render/png_fast.h for speed).
+// An 8-bit RGBA raster, rows top-down, and its PNG encoding (libpng's classic API, so the
+// compression level and filters can be chosen for speed).
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -28,9 +28,8 @@ struct Image {
   Color at(int x, int y) const;
 };
 
-/// How the pixels are compressed: `fast` (render/png_fast.h: a deflate that looks only at the
-/// pixel to the left and the one above) for frame sequences and benchmarks; `small` (libpng,
-/// zlib level 6, adaptive filters) for figures kept in a paper's repository.
+/// How hard zlib works: `fast` (level 1, no filter) is what the frame benchmarks use;
+/// `small` (level 6, adaptive filters) for figures kept in a paper's repository.
 enum class PngSpeed { Fast, Small };
 
 /// The PNG file bytes of `image` as 8-bit RGB (alpha dropped: figures are opaque).

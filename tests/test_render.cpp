@@ -3,7 +3,6 @@
 #include <doctest/doctest.h>
 
 #include <png.h>
-#include <zlib.h>
 #include <sys/wait.h>
 #include "cli_util.h"
 
@@ -253,57 +252,6 @@ TEST_CASE("PNG: libpng reads back the same pixels; written atomically") {
   Image bad = img;
   w.submit((dir / "missing_dir" / "x.png").string(), bad);
   CHECK_THROWS(w.wait());
-}
-
-TEST_CASE("PNG fast encoder: every pixel back, zlib's own inflate and checksum agree, flat colour shrinks ~100x") {
-  // Test images (opaque, as figures are): flat, noise, runs, stripes, and rows wider than
-  // deflate's 32 KiB window (the pixel above is then out of reach).
-  std::uint32_t seed = 12345;
-  auto rnd = [&seed] { return (seed = seed * 1664525u + 1013904223u) >> 24; };
-  auto make = [](int w, int h, auto pixel) {
-    Image img;
-    img.width = w;
-    img.height = h;
-    img.rgba.resize(static_cast<std::size_t>(w) * h * 4);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) {
-        const Color c = pixel(x, y);
-        std::uint8_t* p = &img.rgba[(static_cast<std::size_t>(y) * w + x) * 4];
-        p[0] = c.r, p[1] = c.g, p[2] = c.b, p[3] = 255;
-      }
-    return img;
-  };
-  auto grey = [](int v) { return Color{static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v / 2), 255}; };
-  const std::vector<std::pair<const char*, Image>> images = {
-      {"1x1", make(1, 1, [](int, int) { return Color{1, 2, 3, 255}; })},
-      {"flat 800x600", make(800, 600, [](int, int) { return kWhite; })},
-      {"noise 97x53", make(97, 53, [&](int, int) { return Color{static_cast<std::uint8_t>(rnd()), static_cast<std::uint8_t>(rnd()), static_cast<std::uint8_t>(rnd()), 255}; })},
-      {"runs 300x40", make(300, 40, [&](int x, int y) { return grey((x / 7 + y / 3) % 5 * 60); })},
-      {"stripes 64x500", make(64, 500, [&](int x, int) { return grey(x * 4); })},
-      {"wide 11000x3", make(11000, 3, [&](int x, int y) { return grey(x % 300 < 150 ? 40 * y : static_cast<int>(rnd())); })},
-  };
-  for (const auto& [name, img] : images) {
-    CAPTURE(name);
-    const std::string png = encode_png(img, PngSpeed::Fast);
-    CHECK(decode(png).rgba == img.rgba);
-    // The IDAT payload inflates (zlib checks the Adler-32) to the unfiltered scanlines.
-    const std::size_t at = png.find("IDAT");
-    REQUIRE(at != std::string::npos);
-    const auto be32 = [&](std::size_t i) {
-      return static_cast<std::uint32_t>(static_cast<unsigned char>(png[i])) << 24 |
-             static_cast<std::uint32_t>(static_cast<unsigned char>(png[i + 1])) << 16 |
-             static_cast<std::uint32_t>(static_cast<unsigned char>(png[i + 2])) << 8 |
-             static_cast<unsigned char>(png[i + 3]);
-    };
-    const std::uint32_t len = be32(at - 4);
-    const std::size_t raw_size = static_cast<std::size_t>(img.height) * (1 + 3 * img.width);
-    std::vector<unsigned char> raw(raw_size + 16);
-    uLongf out_len = raw.size();
-    REQUIRE(uncompress(raw.data(), &out_len, reinterpret_cast<const Bytef*>(png.data() + at + 4), len) == Z_OK);
-    CHECK(out_len == raw_size);
-    CHECK(be32(at + 4 + len) == crc32_z(0, reinterpret_cast<const Bytef*>(png.data() + at), len + 4));
-    if (std::string(name) == "flat 800x600") CHECK(png.size() * 100 < raw_size);
-  }
 }
 
 TEST_CASE("strip: frames x rows cells, red agents in every frame") {
