@@ -308,6 +308,16 @@ TrainConfig default_config(Algo algo) {
   return c;
 }
 
+TrainConfig default_config(Algo algo, const Scene& scene) {
+  TrainConfig c = default_config(algo);
+  if (!scene.generators.empty()) return c;
+  // No generators: the scene's people come from a recording (scenes/eth_ucy_open.toml), and
+  // each is learned alone among the real others (the trainer's RolloutPlan); docs/learning.md,
+  // "Learning from real people", measures each value.
+  c.scene_episodes = 0;  // nothing to draw fresh episodes from
+  return c;
+}
+
 void apply_config_text(const std::string& text, const std::string& path, TrainConfig& cfg) {
   toml::table root;
   try {

@@ -9,6 +9,7 @@
 
 #include "learning/nn/models.h"
 #include "learning/observation.h"
+#include "sim/scene.h"
 #include "sim/util/errors.h"
 
 namespace cg::learn {
@@ -116,6 +117,10 @@ struct TrainConfig {
 
 /// Defaults for `algo` (the variant's default configuration).
 TrainConfig default_config(Algo algo);
+/// The defaults for `algo` adapted to `scene`: the same as default_config(algo) for a scene
+/// with generators; a scene without them (its people come from a recording, e.g.
+/// scenes/eth_ucy_open.toml at 0.4 s) gets the values measured on real people.
+TrainConfig default_config(Algo algo, const Scene& scene);
 /// The checks across fields, in one place for apply_config_text and learn::train():
 /// [obs] goal_frame needs goal_relative; [demos] mirror needs goal_frame; [episode]
 /// scene_episodes > 0 needs a joint algorithm (crowdgail). Throws InputError at `where`

@@ -1,6 +1,11 @@
 #include "learning/demo_buffer.h"
 
 #include <algorithm>
+#include <map>
+#include <memory>
+
+#include "sim/eval/baselines.h"
+#include "sim/eval/goal_protocol.h"
 
 namespace cg::learn {
 
@@ -24,6 +29,30 @@ std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& epi
     out.push_back({p.position, p.step == step ? p.velocity : Vec2{}, info(tr->episode, tr->agent).visible});
   }
   return out;
+}
+
+bool recorded_people(const Scene& scene, const TrajectorySet& demos) {
+  for (int ep : demos.episodes()) {
+    bool from_scene = false;
+    demo_agent_defs(scene, demos.episode(ep), &from_scene);
+    if (from_scene) return false;
+  }
+  return true;
+}
+
+DemoAgentLookup demo_agent_lookup(const Scene& scene, const TrajectorySet& demos) {
+  const bool people = recorded_people(scene, demos);
+  auto info = std::make_shared<std::map<std::pair<int, int>, DemoAgentInfo>>();
+  for (int ep : demos.episodes()) {
+    const auto trajs = demos.episode(ep);
+    const auto defs = demo_agent_defs(scene, trajs);
+    for (size_t i = 0; i < defs.size(); ++i)
+      (*info)[{ep, defs[i].id}] = {people ? recorded_v_pref(*trajs[i]) : defs[i].v_pref, defs[i].visible};
+  }
+  return [info](int ep, int agent) {
+    auto it = info->find({ep, agent});
+    return it == info->end() ? DemoAgentInfo{} : it->second;
+  };
 }
 
 SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const ObsSpec& spec, const DemoAgentLookup& info)
@@ -52,7 +81,10 @@ SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const Obs
       const double vp = info(tr->episode, tr->agent).v_pref;
       history.clear();
       for (size_t k = 0; k + 1 < pts.size(); ++k) {
-        history.push_back({pts[k].t, pts[k].position});
+        // The policy's clock starts when the agent enters (its first row), as in the rollouts
+        // (run_task) and the goal protocol: a recording's file time would tell a pedestrian who
+        // enters at 300 s that it has walked for 300 s.
+        history.push_back({pts[k].t - pts.front().t, pts[k].position});
         observe(spec, history, tr->goal, others_at(episode, tr->agent, pts[k].step, info), o);
         obs_.col(col) = Eigen::Map<const Eigen::VectorXf>(o.data(), spec.dim());
         const double dt = pts[k + 1].t - pts[k].t;

@@ -12,6 +12,7 @@
 #include <Eigen/Dense>
 
 #include "learning/observation.h"
+#include "sim/scene.h"
 #include "sim/trajectory.h"
 
 namespace cg::learn {
@@ -22,6 +23,19 @@ struct DemoAgentInfo {
   bool visible = true;  ///< false: in no other agent's observation (as in the rollouts).
 };
 using DemoAgentLookup = std::function<DemoAgentInfo(int episode, int agent)>;
+
+/// true when `demos` is a recording of people `scene` does not define (an imported ETH/UCY
+/// file in scenes/eth_ucy_open.toml): no episode lines up with the scene's agents
+/// (demo_agent_defs, sim/eval/baselines.h).
+bool recorded_people(const Scene& scene, const TrajectorySet& demos);
+
+/// Each demonstrated agent's v_pref and visibility: the scene's for its own agents
+/// (demo_agent_defs). Recorded people get the goal protocol's v_pref instead
+/// (recorded_v_pref, sim/eval/goal_protocol.h: their speed over their first 3.2 s), the
+/// unit the policy's actions have when it walks them; with the scene's one 1.3 m/s a slow
+/// walker's actions were small, and the policy, scaled by its own observed speed, walked at
+/// 0.64 x the real speed (docs/evaluation.md, section 6).
+DemoAgentLookup demo_agent_lookup(const Scene& scene, const TrajectorySet& demos);
 
 class SequentialDemoBuffer {
  public:

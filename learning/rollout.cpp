@@ -73,6 +73,7 @@ struct Learner {
   int agent = 0;
   bool entered = false;  ///< in the world (it enters at its AgentDef::enter_step).
   bool running = true;
+  double entered_at = 0.0;  ///< s, world time of its entry: its clock reads start_time + (time - entered_at).
   std::vector<HistoryPoint> history;
 };
 
@@ -138,7 +139,8 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
       const auto& st = world.states()[static_cast<size_t>(l.agent)];
       if (l.entered || !st.active) continue;
       l.entered = true;
-      l.history.push_back({task.start_time + world.time(), st.position});
+      l.entered_at = world.time();
+      l.history.push_back({task.start_time, st.position});
       result.paths[k].path.points.push_back({world.step_index(), world.time(), st.position, {}});
     }
   };
@@ -273,7 +275,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
         p.penalty.push_back(penalty);
       }
       ++p.steps;
-      l.history.push_back({task.start_time + world.time(), st.position});
+      l.history.push_back({task.start_time + (world.time() - l.entered_at), st.position});
       p.path.points.push_back({world.step_index(), world.time(), st.position, st.velocity});
       if (st.reached) {
         p.reached = true;

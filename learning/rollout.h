@@ -31,8 +31,9 @@ struct RolloutTask {
   /// m/s, per learned agent (in `learned` order), when not empty: replaces the v_pref
   /// demo_agent_defs (sim/eval/baselines.h) gives.
   std::vector<double> v_pref;
-  /// s: the policy's clock at the world's start; every new history point (and so the
-  /// observation's t) reads start_time + world.time().
+  /// s: the policy's clock when the learned agent enters; every new history point (and so
+  /// the observation's t) reads start_time + the time since its entry (the DemoBuffer's clock
+  /// also starts at each trajectory's first row).
   double start_time = 0.0;
   /// When set, the episode is not a recording: its agents are the scene's for this seed
   /// (resolve_agents), `episode` is only a label, and every agent must be learned.

@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <map>
 #include <optional>
+#include <random>
 #include <span>
 #include <sstream>
 #include <type_traits>
@@ -29,6 +30,7 @@
 #include "learning/nn/optim.h"
 #include "learning/policy.h"
 #include "learning/rollout.h"
+#include "sim/eval/goal_protocol.h"
 #include "sim/scene.h"
 #include "sim/trajectory.h"
 #include "sim/util/atomic_file.h"
@@ -140,23 +142,65 @@ TrainingSetup load_setup(const TrainRequest& req) {
   return in;
 }
 
-/// The Sequential DemoBuffer of the demonstrations, with v_pref and visibility per
-/// (episode, agent) from the scene (the CSV holds neither), as the rollouts' World has
-/// them, and, with cfg.mirror_demos, their mirror images.
+/// The Sequential DemoBuffer of the demonstrations (v_pref and visibility per agent:
+/// demo_agent_lookup) and, with cfg.mirror_demos, their mirror images.
 SequentialDemoBuffer demo_buffer(const TrainingSetup& in, const std::string& demos_path) {
-  std::map<std::pair<int, int>, DemoAgentInfo> info;
-  for (int ep : in.demos.episodes()) {
-    const auto trajs = in.demos.episode(ep);
-    const auto defs = demo_agent_defs(in.scene, trajs);
-    for (const auto& d : defs) info[{ep, d.id}] = {d.v_pref, d.visible};
-  }
-  SequentialDemoBuffer buffer(in.demos, in.config.obs_spec(), [&](int ep, int agent) {
-    auto it = info.find({ep, agent});
-    return it == info.end() ? DemoAgentInfo{} : it->second;
-  });
+  SequentialDemoBuffer buffer(in.demos, in.config.obs_spec(), demo_agent_lookup(in.scene, in.demos));
   if (in.config.mirror_demos) buffer.add_mirrored();
   if (buffer.size() == 0) throw InputError({demos_path, 0, 0}, "the demonstrations hold no transitions");
   return buffer;
+}
+
+/// Where the rollouts of training start. Scene agents (circle crossing): one task per
+/// demonstrated (episode, agent), or per episode for the joint variant, every iteration all
+/// of them. Recorded people: one single-agent task per pedestrian, in its own episode
+/// (pedestrian_episodes: its track from its first row, the real people around it replayed
+/// while annotated, v_pref = recorded_v_pref), a long recording's thousands of pedestrians
+/// taken in blocks of about steps_per_iter steps, in a fixed shuffled order.
+struct RolloutPlan {
+  const TrajectorySet* demos = nullptr;  ///< the episodes the tasks index
+  PedestrianEpisodes people;             ///< recorded people only
+  std::vector<RolloutTask> tasks;
+  int block = 0;  ///< tasks per iteration; 0 = all
+
+  std::vector<RolloutTask> for_iteration(int iteration) const {
+    if (block == 0) return tasks;
+    std::vector<RolloutTask> out;
+    const std::size_t n = tasks.size();
+    for (int j = 0; j < block; ++j)
+      out.push_back(tasks[(static_cast<std::size_t>(iteration) * static_cast<std::size_t>(block) + j) % n]);
+    return out;
+  }
+};
+
+RolloutPlan rollout_plan(const TrainingSetup& in, bool people) {
+  RolloutPlan plan;
+  const TrainConfig& cfg = in.config;
+  if (!people) {
+    plan.demos = &in.demos;
+    plan.tasks = make_tasks(in.demos, cfg.joint());
+    return plan;
+  }
+  const int max_steps = static_cast<int>(std::ceil(in.scene.time_limit / in.scene.time_step - 1e-9));
+  plan.people = pedestrian_episodes(in.demos, max_steps);
+  plan.demos = &plan.people.set;
+  double steps = 0;  // learner steps per pass, at most
+  for (std::size_t k = 0; k < plan.people.origin.size(); ++k) {
+    const AgentTrajectory& tr = in.demos.trajectories[plan.people.origin[k]];
+    RolloutTask t;
+    t.episode = static_cast<int>(k);
+    t.learned = {0};
+    t.v_pref = {recorded_v_pref(tr)};
+    plan.tasks.push_back(std::move(t));
+    steps += std::min<double>(max_steps, std::max<double>(1.0, static_cast<double>(tr.points.size()) - 1.0));
+  }
+  // A fixed shuffle (rng() % n: the same on every standard library), then blocks.
+  std::mt19937_64 rng(task_seed(cfg.seed, 0x5EED));
+  for (std::size_t i = plan.tasks.size(); i > 1; --i) std::swap(plan.tasks[i - 1], plan.tasks[rng() % i]);
+  const double per_task = steps / std::max<std::size_t>(1, plan.tasks.size());
+  plan.block = std::clamp(static_cast<int>(std::ceil(cfg.steps_per_iter / std::max(per_task, 1.0))), 1,
+                          static_cast<int>(plan.tasks.size()));
+  return plan;
 }
 
 // ------------------------------------------------------------------ the training state
@@ -341,6 +385,7 @@ TrainSummary train(const TrainRequest& req) {
   const TrainConfig& cfg = in.config;
   State s(cfg);
   if (in.saved_state) restore_state(*in.saved_state, state_path(req.out_dir), s);
+  const bool people = recorded_people(in.scene, in.demos);
   const SequentialDemoBuffer buffer = demo_buffer(in, req.demos_path);
   std::vector<LogRow> log = in.log;
 
@@ -361,7 +406,7 @@ TrainSummary train(const TrainRequest& req) {
   const bool tty = ::isatty(STDERR_FILENO) != 0;
   if (!req.resume) warm_start(s, buffer, req.progress);
 
-  const std::vector<RolloutTask> tasks = make_tasks(in.demos, cfg.joint());
+  const RolloutPlan plan = rollout_plan(in, people);
   TrainSummary summary;
   const bool gail = cfg.algo != Algo::Bc;
   while (gail && s.env_steps < cfg.total_steps && !interrupt_flag().load()) {
@@ -369,7 +414,8 @@ TrainSummary train(const TrainRequest& req) {
     if (cfg.lr_anneal) anneal_learning_rate(s);
 
     // 1. Rollouts from every demonstration's start (passes until steps_per_iter).
-    Batch b = collect_rollouts(in.scene, in.demos, tasks, cfg, s.policy, s.iteration, req.threads);
+    Batch b = collect_rollouts(in.scene, *plan.demos, plan.for_iteration(s.iteration), cfg, s.policy, s.iteration,
+                               req.threads);
     const Eigen::Index N = b.size();
     const auto P = static_cast<Eigen::Index>(b.paths.size());
     Mat demo_obs;

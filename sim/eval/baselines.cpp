@@ -165,7 +165,8 @@ void check_demo_time_step(const Scene& scene, const TrajectorySet& demos, const 
                                        " s; evaluation compares step by step, so the two must be equal");
 }
 
-std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentTrajectory* const> episode) {
+std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentTrajectory* const> episode,
+                                      bool* from_scene) {
   AgentDef defaults;
   if (!scene.generators.empty()) defaults = scene.generators.front().agent;
   else if (!scene.agents.empty()) defaults = scene.agents.front();
@@ -178,6 +179,7 @@ std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentT
   } catch (const InputError&) {
     scene_agents.clear();
   }
+  if (from_scene != nullptr) *from_scene = scene_agents.size() == defs.size();
   if (scene_agents.size() == defs.size()) {
     for (size_t i = 0; i < defs.size(); ++i) {
       defs[i].v_pref = scene_agents[i].v_pref;

@@ -2,6 +2,7 @@
 #include "sim/eval/goal_protocol.h"
 
 #include <algorithm>
+#include <map>
 #include <memory>
 #include <sstream>
 #include <stdexcept>
@@ -31,6 +32,13 @@ AgentTrajectory cut(const AgentTrajectory& t, int agent, int from, int to) {
   for (const TrajectoryPoint& p : t.points)
     if (p.step >= from && p.step <= to) out.points.push_back({p.step - from, (p.step - from) * kDt, p.position, p.velocity});
   if (!out.points.empty()) out.goal = out.points.back().position;
+  return out;
+}
+
+/// The rows of `t` with steps in [from, to], rebased so that step `from` is 0, as `agent` of episode `episode`.
+AgentTrajectory cut(const AgentTrajectory& t, int agent, int from, int to, int episode) {
+  AgentTrajectory out = cut(t, agent, from, to);
+  out.episode = episode;
   return out;
 }
 
@@ -116,6 +124,43 @@ std::vector<GoalCase> load_goal_cases(const std::string& split_dir, const GoalPr
   ImportOptions io;
   io.radius = radius;
   return goal_cases(import_eth_ucy(files, io).set, options);
+}
+
+double recorded_v_pref(const AgentTrajectory& track, const GoalProtocolOptions& o) {
+  const int n = std::min(o.obs_len, static_cast<int>(track.points.size()));
+  if (n < 2) return o.speed.min;
+  SganTrack observed{0.0, {}};
+  for (int k = 0; k < n; ++k) observed.positions.push_back(track.points[static_cast<std::size_t>(k)].position);
+  return std::clamp(o.speed_scale * observed_speed(observed, n), o.speed.min, o.speed.max);
+}
+
+PedestrianEpisodes pedestrian_episodes(const TrajectorySet& recording, int max_steps) {
+  PedestrianEpisodes out;
+  out.set.has_group = recording.has_group;
+  std::map<int, std::vector<std::size_t>> by_episode;  // file episode -> its trajectories
+  for (std::size_t i = 0; i < recording.trajectories.size(); ++i)
+    by_episode[recording.trajectories[i].episode].push_back(i);
+  for (std::size_t i = 0; i < recording.trajectories.size(); ++i) {
+    const AgentTrajectory& self = recording.trajectories[i];
+    if (self.points.empty()) continue;
+    const int k = static_cast<int>(out.origin.size());
+    const int first = self.points.front().step, last = first + max_steps;
+    AgentTrajectory own = cut(self, 0, first, self.points.back().step, k);
+    own.goal = self.goal;
+    own.group = self.group;
+    out.set.trajectories.push_back(std::move(own));
+    int agent = 1;
+    for (std::size_t j : by_episode[self.episode]) {
+      if (j == i) continue;
+      AgentTrajectory piece = cut(recording.trajectories[j], agent, first, last, k);
+      if (piece.points.empty()) continue;
+      piece.group = recording.trajectories[j].group;
+      out.set.trajectories.push_back(std::move(piece));
+      ++agent;
+    }
+    out.origin.push_back(i);
+  }
+  return out;
 }
 
 double goal_v_pref(const GoalCase& c, double scale, const PredictionSpeed& speed) {

@@ -60,6 +60,23 @@ struct GoalCase {
 /// Throws std::invalid_argument when a track is not contiguous in steps.
 std::vector<GoalCase> goal_cases(const TrajectorySet& file_set, const GoalProtocolOptions& options);
 
+/// The preferred speed (m/s) a recorded pedestrian walks at in this protocol, from the start of
+/// its track only: the mean speed over its first min(obs_len, rows) points, times speed_scale,
+/// clamped to [speed.min, speed.max] (a case's v_pref); speed.min for a track of one row. The
+/// learner gives recorded demonstrations this v_pref (their actions' unit), as a case has.
+double recorded_v_pref(const AgentTrajectory& track, const GoalProtocolOptions& options = {});
+
+/// One episode per pedestrian of `recording`, for rollouts among the real people (training):
+/// episode k (k-th trajectory in file order) holds agent 0 = that pedestrian, its rows rebased
+/// so that its first row is step 0 (goal its last position), and agents 1.. every other
+/// pedestrian of its episode with a row in [first, first + max_steps], cut to that span, each
+/// present exactly while annotated. `origin[k]` is the index of its trajectory in `recording`.
+struct PedestrianEpisodes {
+  TrajectorySet set;
+  std::vector<std::size_t> origin;
+};
+PedestrianEpisodes pedestrian_episodes(const TrajectorySet& recording, int max_steps);
+
 /// The scene each case is simulated in: open ground at the annotation rate (0.4 s), 8 Box2D
 /// substeps, comfort distance 0.2 m, the given expert parameters (ORCA's preferred velocity
 /// at each agent's v_pref, OrcaParams::pref_speed_is_v_pref, not CrowdNav's 1 m/s).

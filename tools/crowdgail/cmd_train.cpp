@@ -10,6 +10,7 @@
 
 #include "learning/config.h"
 #include "learning/trainer.h"
+#include "sim/scene.h"
 #include "sim/util/errors.h"
 #include "sim/util/ranks.h"
 #include "tools/crowdgail/command.h"
@@ -67,7 +68,9 @@ void add_train_command(CLI::App& app) {
     r.scene_path = a->scene;
     r.demos_path = a->demos;
     r.out_dir = a->out;
-    r.config = cg::learn::default_config(cg::learn::parse_algo(a->algo));
+    // The defaults adapt to the scene (a recording's people at 0.4 s, or generated agents);
+    // --config overrides them.
+    r.config = cg::learn::default_config(cg::learn::parse_algo(a->algo), cg::load_scene(a->scene));
     if (!a->config.empty()) cg::learn::apply_config_file(a->config, r.config);
     r.config.algo = cg::learn::parse_algo(a->algo);
     if (seed->count() > 0 || a->config.empty()) r.config.seed = a->seed;

@@ -1,0 +1,145 @@
+// Learning from recorded people (docs/learning.md, "Learning from real people"): the
+// policy's clock starts when a pedestrian enters, its actions are in units of its own
+// observed speed, and its training rollouts run in its own episode among the people around it.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "learning/config.h"
+#include "learning/demo_buffer.h"
+#include "learning/policy.h"
+#include "learning/rollout.h"
+#include "sim/eval/goal_protocol.h"
+#include "sim/scene.h"
+
+namespace {
+
+using cg::AgentTrajectory;
+using cg::TrajectorySet;
+using cg::Vec2;
+
+constexpr double kDt = 0.4;  // s, ETH/UCY's annotation step
+
+/// A recorded pedestrian: rows at steps first..last, from `from` at `v` (m/s), goal its last row.
+AgentTrajectory walker(int agent, int first, int last, Vec2 from, Vec2 v) {
+  AgentTrajectory a;
+  a.episode = 0;
+  a.agent = agent;
+  a.radius = 0.3;
+  for (int k = first; k <= last; ++k) a.points.push_back({k, k * kDt, from + v * ((k - first) * kDt), v});
+  a.goal = a.points.back().position;
+  return a;
+}
+
+/// Two people of one imported file: agent 0 from file step 0, agent 1 enters at step 250
+/// (file time 100 s), 4 m away from agent 0's path.
+TrajectorySet recording() {
+  TrajectorySet set;
+  set.trajectories.push_back(walker(0, 0, 300, {0, 0}, {0.5, 0}));
+  set.trajectories.push_back(walker(1, 250, 270, {0, 4}, {2.0, 0}));
+  return set;
+}
+
+cg::Scene eth_ucy_scene() { return cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/eth_ucy_open.toml"); }
+
+}  // namespace
+
+TEST_CASE("the DemoBuffer's clock starts at each trajectory's first row, not at the file's") {
+  const TrajectorySet demos = recording();
+  cg::learn::ObsSpec spec;  // stage 1: <t, x, y, x_g, y_g>
+  spec.goal_relative = true;
+  const cg::learn::SequentialDemoBuffer buffer(demos, spec, [](int, int) { return cg::learn::DemoAgentInfo{}; });
+  // Agent 0's track is cut at its first row within 0.3 m of its goal (row 299), agent 1's at its last.
+  REQUIRE(buffer.size() == 299 + 20);
+  // Agent 0's samples come first (file order): its clock reads k 0.4 s at its k-th row.
+  CHECK(buffer.observations()(0, 0) == doctest::Approx(0.0));
+  CHECK(buffer.observations()(0, 10) == doctest::Approx(4.0));
+  // Agent 1 entered at file time 100 s: its first sample reads t = 0 (was 100 s), as the goal
+  // protocol's and the rollouts' clocks do.
+  CHECK(buffer.observations()(0, 299) == doctest::Approx(0.0));
+  CHECK(buffer.observations()(0, 300) == doctest::Approx(kDt));
+}
+
+TEST_CASE("recorded people: v_pref is the speed of their first 3.2 s, and their demo actions have unit length") {
+  const TrajectorySet demos = recording();
+  const cg::Scene scene = eth_ucy_scene();  // its template agent has v_pref 1.3 m/s
+  CHECK(cg::learn::recorded_people(scene, demos));
+  CHECK(cg::recorded_v_pref(demos.trajectories[0]) == doctest::Approx(0.5));
+  CHECK(cg::recorded_v_pref(demos.trajectories[1]) == doctest::Approx(2.0));
+  const cg::learn::DemoAgentLookup info = cg::learn::demo_agent_lookup(scene, demos);
+  CHECK(info(0, 0).v_pref == doctest::Approx(0.5));
+  CHECK(info(0, 1).v_pref == doctest::Approx(2.0));
+  cg::learn::ObsSpec spec;
+  spec.goal_relative = spec.goal_frame = true;
+  const cg::learn::SequentialDemoBuffer buffer(demos, spec, info);
+  // Walking straight at their own speed, both walk at action (1, 0) in the goal frame (with
+  // the scene's 1.3 m/s: 0.38 for the slow one, clipped from 1.54 for the fast one).
+  CHECK(buffer.actions()(0, 0) == doctest::Approx(1.0));
+  CHECK(buffer.actions()(0, 299) == doctest::Approx(1.0));
+  CHECK(buffer.actions()(1, 0) == doctest::Approx(0.0));
+
+  // A recording of the scene's own agents keeps the scene's v_pref.
+  const cg::Scene circle = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml");
+  const auto agents = cg::resolve_agents(circle, 0);
+  TrajectorySet own;
+  for (const cg::AgentDef& a : agents) {
+    AgentTrajectory t = walker(a.id, 0, 3, a.start, {0.1, 0});
+    t.goal = a.goal;
+    own.trajectories.push_back(t);
+  }
+  CHECK_FALSE(cg::learn::recorded_people(circle, own));
+  CHECK(cg::learn::demo_agent_lookup(circle, own)(0, 0).v_pref == doctest::Approx(agents.front().v_pref));
+}
+
+TEST_CASE("pedestrian episodes: each person from its first row, the others cut to its span") {
+  TrajectorySet set = recording();
+  set.trajectories.push_back(walker(2, 0, 5, {9, 9}, {0, 0}));  // gone before agent 1 enters
+  const cg::PedestrianEpisodes pe = cg::pedestrian_episodes(set, 30);
+  REQUIRE(pe.origin == std::vector<std::size_t>{0, 1, 2});
+  const auto first = pe.set.episode(1);  // agent 1's episode
+  REQUIRE(first.size() == 2);            // itself and agent 0 (agent 2 left at step 5)
+  CHECK(first[0]->agent == 0);
+  CHECK(first[0]->points.front().step == 0);
+  CHECK(first[0]->points.size() == 21);
+  CHECK(first[0]->goal.x == doctest::Approx(16.0));
+  CHECK(first[1]->points.front().step == 0);  // agent 0 at file step 250
+  CHECK(first[1]->points.front().position.x == doctest::Approx(50.0));
+  CHECK(first[1]->points.back().step == 30);  // cut at max_steps
+  const auto zero = pe.set.episode(0);
+  CHECK(zero.size() == 2);  // agent 0 with agent 2 (agent 1 enters after step 30)
+}
+
+TEST_CASE("a learner who enters late reads its clock from its entry") {
+  cg::Scene scene;
+  scene.name = "late_learner";
+  scene.time_step = kDt;
+  scene.time_limit = 20.0;
+  TrajectorySet demos;
+  demos.trajectories.push_back(walker(0, 0, 40, {0, 5}, {0.5, 0}));
+  demos.trajectories.push_back(walker(1, 6, 20, {0, 0}, {1.0, 0}));  // enters at step 6 (2.4 s)
+  cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::GailPpo);
+  cg::learn::NavPolicy policy(cfg);
+  cg::learn::RolloutTask task;
+  task.learned = {1};
+  cg::learn::RolloutOptions ro;
+  ro.mode = cg::learn::RolloutOptions::Mode::Mean;
+  cg::nn::Rng rng(1);
+  const cg::learn::TaskResult r = cg::learn::run_task(scene, demos, task, policy, ro, rng);
+  const cg::learn::LearnedPath& p = r.paths.at(0);
+  REQUIRE(p.steps >= 2);
+  const int dim = policy.spec().dim();
+  CHECK(p.obs[0] == doctest::Approx(0.0));  // the state tuple's t at its first decision (was 2.4 s)
+  CHECK(p.obs[static_cast<size_t>(dim)] == doctest::Approx(kDt));
+  CHECK(p.path.points.front().step == 6);
+}
+
+TEST_CASE("scene-adaptive defaults: a scene of recorded people draws no generated episodes") {
+  const cg::Scene scene = eth_ucy_scene();
+  const auto adapted = cg::learn::default_config(cg::learn::Algo::CrowdGail, scene);
+  CHECK(adapted.scene_episodes == 0);
+  const cg::Scene circle = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml");
+  CHECK(cg::learn::to_toml(cg::learn::default_config(cg::learn::Algo::CrowdGail, circle)) ==
+        cg::learn::to_toml(cg::learn::default_config(cg::learn::Algo::CrowdGail)));
+}
