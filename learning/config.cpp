@@ -315,6 +315,11 @@ TrainConfig default_config(Algo algo, const Scene& scene) {
   // each is learned alone among the real others (the trainer's RolloutPlan); docs/learning.md,
   // "Learning from real people", measures each value.
   c.scene_episodes = 0;  // nothing to draw fresh episodes from
+  // A split's train files hold ~100k demo samples (zara1: 1669 people), 100x circle
+  // crossing's: 50 BC epochs and 20k GAIL steps fit one split's training in 5 minutes on 2
+  // cores, and GAIL's 20k steps are ~700 pedestrians walked among the real others.
+  c.bc_epochs = 50;
+  if (c.algo != Algo::Bc) c.total_steps = 20000;
   return c;
 }
 

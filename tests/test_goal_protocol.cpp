@@ -187,6 +187,16 @@ TEST_CASE("crowdgail eval --protocol goal and crowdgail calibrate end to end") {
   // ...who are not the test's: at 0.8 x 1 m/s it falls 0.2 m behind per second.
   CHECK(j["scenes"][0]["ade"]["mean"].get<double>() > 0.3);
   CHECK(fs::exists(out));
+  // --split val scores the val split (model selection): its 3 slow walkers.
+  REQUIRE(std::system((bin + " eval --protocol goal --dataset " + ds + " --split val --baseline straight_line --json " +
+                       json + " > /dev/null")
+                          .c_str()) == 0);
+  const auto v = nlohmann::json::parse(cg::read_file(json));
+  CHECK(v["split"] == "val");
+  CHECK(v["scenes"][0]["pedestrians"] == 3);
+  CHECK(std::system((bin + " eval --protocol sgan --dataset " + ds + " --split val --baseline constant_velocity" +
+                     " > /dev/null 2>&1")
+                        .c_str()) == 2 * 256);
   // Bad input: exit 2 and no output.
   fs::remove(json);
   CHECK(std::system((bin + " eval --protocol goal --dataset " + ds + " --baseline straight_line --params " + p +

@@ -135,10 +135,13 @@ TEST_CASE("a learner who enters late reads its clock from its entry") {
   CHECK(p.path.points.front().step == 6);
 }
 
-TEST_CASE("scene-adaptive defaults: a scene of recorded people draws no generated episodes") {
+TEST_CASE("scene-adaptive defaults: recorded people get their budget; a scene with generators the plain defaults") {
   const cg::Scene scene = eth_ucy_scene();
   const auto adapted = cg::learn::default_config(cg::learn::Algo::CrowdGail, scene);
   CHECK(adapted.scene_episodes == 0);
+  CHECK(adapted.bc_epochs == 50);
+  CHECK(adapted.total_steps == 20000);
+  CHECK(cg::learn::default_config(cg::learn::Algo::Bc, scene).total_steps == 0);  // BC runs no GAIL steps
   const cg::Scene circle = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml");
   CHECK(cg::learn::to_toml(cg::learn::default_config(cg::learn::Algo::CrowdGail, circle)) ==
         cg::learn::to_toml(cg::learn::default_config(cg::learn::Algo::CrowdGail)));

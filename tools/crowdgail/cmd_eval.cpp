@@ -57,6 +57,7 @@ struct EvalOptions {
   int threads = cg::cli::default_threads();
   double radius = 0.3;  // m: --model with --protocol, every pedestrian's body
   std::string params;   // goal: calibrated rule parameters (crowdgail calibrate --out)
+  std::string split = "test";  // goal: the split scored (val: model selection)
 };
 
 // ---------------------------------------------------------------- goal-conditioned
@@ -310,6 +311,9 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--params", a.params,
                   "goal with --baseline orca|social_force: calibrated parameters (crowdgail calibrate --out)")
       ->check(CLI::ExistingFile);
+  auto* split = cmd->add_option("--split", a.split,
+                                "goal: the split whose pedestrians are scored: test (default) or val (model selection)")
+                    ->check(CLI::IsMember({"test", "val"}));
   cmd->add_option("--dataset", a.dataset,
                   "sgan/track: a scene folder with test/ (eth_ucy/eth) or the folder of all scenes");
   cmd->add_option("--samples", a.samples,
@@ -331,8 +335,9 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--seed", a.seed,
                   "seed of the sampled CVM (sgan/track) or of the policy's samples (--model with --rollouts, or "
                   "--samples with --protocol)");
-  cmd->callback([o] {
+  cmd->callback([o, split] {
     const EvalOptions& a = *o;
+    if (split->count() > 0 && a.protocol != "goal") throw cg::InputError({"--split"}, "only with --protocol goal");
     if (a.baseline.empty() && a.model.empty())
       throw cg::InputError({"crowdgail eval"}, "give a method: --baseline NAME or --model MODEL_DIR");
     if (a.protocol == "goal") {
@@ -343,7 +348,8 @@ void add_eval_command(CLI::App& app) {
                                                   "among the replayed others with the mean action");
       if (a.dataset.empty()) throw cg::InputError({"--dataset"}, "required with --protocol goal");
       cg::cli::run_goal_eval({.dataset = a.dataset, .model = a.model, .baseline = a.baseline, .params = a.params,
-                              .out = a.out, .json = a.json, .radius = a.radius, .threads = a.threads});
+                              .out = a.out, .json = a.json, .split = a.split, .radius = a.radius,
+                              .threads = a.threads});
       return;
     }
     if (!a.params.empty()) throw cg::InputError({"--params"}, "only with --protocol goal");

@@ -100,7 +100,7 @@ void run_goal_eval(const GoalEvalOptions& a) {
   std::vector<GoalSceneSummary> summaries;
   TrajectorySet rollout_rows;
   for (const std::string& dir : dirs) {
-    const std::vector<GoalCase> cases = load_goal_cases((fs::path(dir) / "test").string(), protocol, a.radius);
+    const std::vector<GoalCase> cases = load_goal_cases((fs::path(dir) / a.split).string(), protocol, a.radius);
     std::vector<AgentTrajectory> rollouts;
     const std::vector<GoalMetrics> items = model ? learn::evaluate_goal_policy(scene, cases, *policy, a.threads, &rollouts)
                                                  : evaluate_goal_rule(scene, cases, a.baseline, a.threads, &rollouts);
@@ -115,6 +115,7 @@ void run_goal_eval(const GoalEvalOptions& a) {
   nlohmann::ordered_json j{
       {"protocol", "goal"},
       {"dataset", a.dataset},
+      {"split", a.split},
       {"method", method},
       {"goal", "privileged: each pedestrian's true last annotated position"},
       {"obs_len", protocol.obs_len},

@@ -12,6 +12,7 @@ struct GoalEvalOptions {
   std::string baseline;  ///< straight_line | constant_velocity | orca | social_force
   std::string params;    ///< rule parameters (crowdgail calibrate --out), baselines orca / social_force only.
   std::string out, json;
+  std::string split = "test";  ///< the split scored: test, or val for model selection.
   double radius = 0.3;  ///< m, every pedestrian's body
   int threads = 1;
 };
