@@ -12,6 +12,7 @@
 #include "sim/eval/baselines.h"
 #include "sim/experts/experts.h"
 #include "sim/world.h"
+#include "recorded_track.h"
 
 namespace {
 
@@ -27,17 +28,7 @@ cg::Scene open_scene() {
   return s;
 }
 
-/// A recorded track: rows at steps first..last, from `from` moving `v` (m/s) per second.
-AgentTrajectory track(int agent, int first, int last, Vec2 from, Vec2 v, double dt = 0.25) {
-  AgentTrajectory a;
-  a.episode = 0;
-  a.agent = agent;
-  a.radius = 0.3;
-  for (int k = first; k <= last; ++k)
-    a.points.push_back({k, k * dt, from + v * ((k - first) * dt), v});
-  a.goal = a.points.back().position;
-  return a;
-}
+using cg::test::track;
 
 /// Agent 0 walks from (0,0) to (4,0) at 1 m/s over steps 0..16. Agent 1, the late
 /// neighbour, stands at (1,0) -- on agent 0's path, which passes there at step 4 -- but only

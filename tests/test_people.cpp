@@ -13,6 +13,7 @@
 #include "learning/rollout.h"
 #include "sim/eval/goal_protocol.h"
 #include "sim/scene.h"
+#include "recorded_track.h"
 
 namespace {
 
@@ -22,15 +23,9 @@ using cg::Vec2;
 
 constexpr double kDt = 0.4;  // s, ETH/UCY's annotation step
 
-/// A recorded pedestrian: rows at steps first..last, from `from` at `v` (m/s), goal its last row.
+/// A recorded pedestrian at ETH/UCY's step.
 AgentTrajectory walker(int agent, int first, int last, Vec2 from, Vec2 v) {
-  AgentTrajectory a;
-  a.episode = 0;
-  a.agent = agent;
-  a.radius = 0.3;
-  for (int k = first; k <= last; ++k) a.points.push_back({k, k * kDt, from + v * ((k - first) * kDt), v});
-  a.goal = a.points.back().position;
-  return a;
+  return cg::test::track(agent, first, last, from, v, kDt);
 }
 
 /// Two people of one imported file: agent 0 from file step 0, agent 1 enters at step 250
