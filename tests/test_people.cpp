@@ -4,6 +4,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -11,9 +12,11 @@
 #include "learning/demo_buffer.h"
 #include "learning/policy.h"
 #include "learning/rollout.h"
+#include "learning/trainer.h"
 #include "sim/eval/goal_protocol.h"
 #include "sim/scene.h"
 #include "recorded_track.h"
+#include "temp_dir.h"
 
 namespace {
 
@@ -140,4 +143,36 @@ TEST_CASE("scene-adaptive defaults: recorded people get their budget; a scene wi
   const cg::Scene circle = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml");
   CHECK(cg::learn::to_toml(cg::learn::default_config(cg::learn::Algo::CrowdGail, circle)) ==
         cg::learn::to_toml(cg::learn::default_config(cg::learn::Algo::CrowdGail)));
+}
+
+TEST_CASE("training among recorded people: per-pedestrian rollouts, the same model on 1 and 2 threads") {
+  const std::filesystem::path dir = cg::test::fresh_dir("people_train");
+  TrajectorySet set;  // six people of one file, entering over 60 s, two of them side by side
+  for (int k = 0; k < 6; ++k)
+    set.trajectories.push_back(walker(k, 25 * k, 25 * k + 20 + k, {0.0, 1.5 * (k % 2)}, {1.0 + 0.1 * k, 0.2}));
+  const std::string demos = (dir / "people.csv").string();
+  cg::write_trajectory_csv(demos, set);
+  auto run = [&](int threads) {
+    cg::learn::TrainRequest r;
+    r.scene_path = std::string(CROWDGAIL_SCENES_DIR) + "/eth_ucy_open.toml";
+    r.demos_path = demos;
+    r.out_dir = (dir / (threads == 1 ? "t1" : "t2")).string();
+    r.config = cg::learn::default_config(cg::learn::Algo::MemoryGail, cg::load_scene(r.scene_path));
+    r.config.total_steps = 600;
+    r.config.steps_per_iter = 64;  // a block of 3 pedestrians (at most 100 steps each) per iteration
+    r.config.bc_epochs = 2;
+    r.config.policy_hidden = {16, 16};
+    r.config.lstm_hidden = 8;
+    r.config.disc_hidden = {16, 16};
+    r.threads = threads;
+    r.progress = false;
+    const cg::learn::TrainSummary sum = cg::learn::train(r);
+    CHECK(sum.env_steps >= 600);
+    CHECK(sum.iterations >= 2);  // blocks, not every pedestrian each iteration
+    return cg::learn::NavPolicy::load(r.out_dir + "/model.ckpt");
+  };
+  const cg::learn::NavPolicy a = run(1);
+  const cg::learn::NavPolicy b = run(2);
+  CHECK((a.net().params().array() == b.net().params().array()).all());
+  std::filesystem::remove_all(dir);
 }
