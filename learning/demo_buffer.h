@@ -9,7 +9,7 @@
 #include <random>
 #include <vector>
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
 #include "learning/observation.h"
 #include "sim/scene.h"

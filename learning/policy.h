@@ -7,7 +7,7 @@
 // refuses version-1 files: their value head was trained through the shared LSTM.
 #include <string>
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
 #include "learning/config.h"
 #include "learning/nn/models.h"

@@ -26,6 +26,10 @@ endforeach()
 if(CROWDGAIL_MPI)
   target_compile_definitions(test_mpi PRIVATE CROWDGAIL_MPIEXEC="${MPIEXEC_EXECUTABLE}")
 endif()
+# A clean clone has no timing history, so CTest would start tests in file order: the longest
+# (end-to-end reproduce and the kill harnesses) are given a high cost so that `ctest -j` starts
+# them first and the short suites fill the other cores.
+set_tests_properties(test_reproduce test_crash_safety PROPERTIES COST 1000)
 # The reproduce pipeline is a library (tools/reproduce/); its suite also calls it directly.
 target_link_libraries(test_reproduce PRIVATE crowdgail_reproduce)
 

@@ -11,7 +11,7 @@
 //  - Backward passes ACCUMULATE into the gradient vector (call zero_grad() first).
 //  - The scalar is a template parameter: float for training and inference (speed),
 //    double for gradient checks (precision). Both are instantiated in the .cpp files.
-#include <Eigen/Dense>
+#include <Eigen/Core>
 #include <cstdint>
 #include <random>
 

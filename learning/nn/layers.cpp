@@ -5,6 +5,8 @@
 #include <cassert>
 #include <cmath>
 
+#include <Eigen/QR>  // orthogonal_init
+
 namespace cg::nn {
 
 double Rng::normal() {
