@@ -25,6 +25,7 @@
 #include <nlohmann/json.hpp>
 
 #include "learning/policy.h"
+#include "learning/sgan/train.h"
 #include "render/figure.h"
 #include "sim/trajectory.h"
 #include "temp_dir.h"
@@ -131,7 +132,7 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
 
   // Table 1: the paper's value beside ours, ours = the mean over seeds of each eval's rate.
   const auto t1 = read_csv(kOut / "table1.csv");
-  REQUIRE(t1.size() == 12);  // header, 6 learned, 4 baselines, Social-GAN
+  REQUIRE(t1.size() == 13);  // header, 6 learned, 4 baselines, Social-GAN open loop and receding horizon
   CHECK(t1[0][0] == "method");
   CHECK(t1[0][1] == "paper_success_rate");
   CHECK(t1[0][2] == "success_rate");
@@ -142,8 +143,23 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   CHECK(t1rows.at("GAIL-PPO")[1] == "0.48");
   CHECK(t1rows.at("GAIL-PPO-Padding")[1] == "0.55");
   CHECK(t1rows.at("MemoryGAIL")[1] == "0.82");
-  CHECK(t1rows.at("Social-GAN")[1] == "0");
-  CHECK(t1rows.at("Social-GAN")[2].empty());  // not run: no number is made up
+  // Social-GAN: the paper's 0 beside its open-loop protocol only; both rows measured.
+  const std::string sgan_open = "Social-GAN (paper's protocol: 8 observed + 12 predicted)";
+  CHECK(t1rows.count("Social-GAN") == 0);
+  CHECK(t1rows.at(sgan_open)[1] == "0");
+  CHECK(t1rows.at("Social-GAN (receding horizon)")[1].empty());
+  for (int seed : {1, 2}) {
+    evals["social_gan_open_loop"].push_back(
+        check_eval(kOut / "eval/social_gan_open_loop", "seed_" + std::to_string(seed), test.trajectories.size()));
+    evals["social_gan_receding"].push_back(
+        check_eval(kOut / "eval/social_gan_receding", "seed_" + std::to_string(seed), test.trajectories.size()));
+    const fs::path m = kOut / "models/social_gan" / ("seed_" + std::to_string(seed));
+    CHECK_NOTHROW(cg::sgan::load_generator((m / "model.ckpt").string()));
+    CHECK(read_json(m / "done.json")["seed"] == seed);
+  }
+  const double so0 = evals["social_gan_open_loop"][0]["goal_reach_rate"],
+               so1 = evals["social_gan_open_loop"][1]["goal_reach_rate"];
+  CHECK(std::stod(t1rows.at(sgan_open)[6]) == doctest::Approx((so0 + so1) / 2).epsilon(1e-12));
   const double mg0 = evals["memorygail"][0]["success_rate"], mg1 = evals["memorygail"][1]["success_rate"];
   CHECK(std::stod(t1rows.at("MemoryGAIL")[2]) == doctest::Approx((mg0 + mg1) / 2).epsilon(1e-12));
   CHECK(std::stod(t1rows.at("MemoryGAIL")[3]) == doctest::Approx(population_std(mg0, mg1)).epsilon(1e-9));
@@ -155,7 +171,7 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
 
   // Figure CSVs in the renderer's chart format.
   const auto f3 = cg::render::read_chart_csv((kOut / "figure3.csv").string());
-  CHECK(f3.size() == 12);  // GAIL-TRPO, GAIL-PPO, 4 baselines x ADE, FDE
+  CHECK(f3.size() == 16);  // GAIL-TRPO, GAIL-PPO, 4 baselines, Social-GAN open loop and receding x ADE, FDE
   for (const auto& bar : f3) {
     if (bar.method == "Straight line" && bar.metric == "ade") {
       // One run: the mean and the std across test cases are the eval JSON's.
@@ -276,7 +292,9 @@ TEST_CASE("reproduce: bit-identical models and evaluations with 1 and 2 threads"
     const fs::path m = fs::path("models") / algo / "seed_1/model.ckpt";
     CHECK(slurp(a / m) == slurp(b / m));
   }
-  CHECK(compared == 12 * 3);  // 4 baselines + 6 variants + memorygail and straight line --joint, 3 files each
+  CHECK(slurp(a / "models/social_gan/seed_1/model.ckpt") == slurp(b / "models/social_gan/seed_1/model.ckpt"));
+  // 4 baselines + 6 variants + memorygail and straight line --joint + 2 Social-GAN, 3 files each
+  CHECK(compared == 14 * 3);
   CHECK(slurp(a / "table1.csv") == slurp(b / "table1.csv"));
   fs::remove_all(a);
   fs::remove_all(b);

@@ -14,7 +14,9 @@
 #include "learning/sgan/evaluate.h"
 #include "learning/sgan/layers.h"
 #include "learning/sgan/model.h"
+#include "learning/sgan/navigate.h"
 #include "learning/sgan/train.h"
+#include "sim/episode.h"
 #include "sim/util/errors.h"
 #include "tests/cli_util.h"
 #include "tests/grad_check.h"
@@ -318,4 +320,86 @@ TEST_CASE("crowdgail train --algo sgan and eval --protocol sgan from the command
   CHECK(!fs::exists(root / "y" / "model.ckpt"));
   CHECK(run_cli("eval --protocol track --dataset " + data + " --model " + model, log) == 2);
   fs::remove_all(root);
+}
+
+TEST_CASE("Generator::sample (fused, no caches) equals decode; trajectory_windows follows the loader rule") {
+  for (bool pooling : {false, true}) {
+    CAPTURE(pooling);
+    Generator<double> gen(small_def(pooling), 11);
+    Rng rng(12);
+    const Index N = 7;
+    Md obs = random_mat(2 * gen.def().obs_len, N, rng), last = random_mat(2, N, rng);
+    const Md ctx = gen.encode(obs, last, kScenes);
+    Md z = random_mat(gen.def().noise, 2, rng), h0;
+    initial_state<double>(ctx, z, kScenes, h0);
+    const Md decoded = gen.decode(h0, obs.bottomRows(2));
+    Md sampled, first;
+    gen.sample(h0, obs.bottomRows(2), gen.def().pred_len, sampled);
+    CHECK((sampled - decoded).cwiseAbs().maxCoeff() < 1e-12);
+    gen.sample(h0, obs.bottomRows(2), 1, first);  // the receding horizon's one step
+    CHECK((first - decoded.topRows(2)).cwiseAbs().maxCoeff() < 1e-12);
+  }
+  // Episode 3: agents 0 and 1 at steps 0..20, agent 2 at steps 5..20 only; episode 4: one agent.
+  cg::TrajectorySet set;
+  auto track = [&](int episode, int agent, int from, int to) {
+    cg::AgentTrajectory t;
+    t.episode = episode;
+    t.agent = agent;
+    for (int s = from; s <= to; ++s) t.points.push_back({s, 0.25 * s, {0.1 * s + agent, -0.2 * s}, {}});
+    set.trajectories.push_back(t);
+  };
+  track(3, 0, 0, 20);
+  track(3, 1, 0, 20);
+  track(3, 2, 5, 20);
+  track(4, 0, 0, 30);
+  const auto w = trajectory_windows(set, cg::SganOptions{});
+  REQUIRE(w.size() == 2);  // starts 0 and 1 of episode 3; episode 4 has a lone agent
+  CHECK(w[1].start == 1);
+  REQUIRE(w[1].tracks.size() == 2);
+  CHECK(w[1].tracks[1].ped == 1);
+  CHECK(w[1].tracks[1].positions[0].x == doctest::Approx(0.1 + 1));
+  CHECK(w[1].tracks[1].positions[19].y == doctest::Approx(-0.2 * 20));
+}
+
+TEST_CASE("Social-GAN on navigation test cases: the paper's open loop, the receding horizon, deterministic") {
+  const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml");
+  cg::EpisodeOptions eo;
+  eo.audit = false;
+  const cg::TrajectorySet test = cg::merge_trajectories(cg::run_episodes(scene, 100, 2, eo, 1));
+  const Generator<float> gen(sgan_def(true), 5);
+  NavOptions o;
+  const cg::EvalReport a = evaluate_open_loop(scene, test, "test.csv", gen, o);
+  REQUIRE(a.items.size() == test.trajectories.size());
+  REQUIRE(a.rollouts.trajectories.size() == test.trajectories.size());
+  const int obs = gen.def().obs_len, pred = gen.def().pred_len;
+  for (size_t k = 0; k < test.trajectories.size(); ++k) {
+    const cg::AgentTrajectory &demo = test.trajectories[k], &roll = a.rollouts.trajectories[k];
+    REQUIRE(roll.points.size() == static_cast<size_t>(obs + pred));
+    CHECK(roll.points[obs - 1].position.x == demo.points[obs - 1].position.x);  // observed: the demonstration
+    double ade = 0;  // over the predicted horizon, against the demonstration's same steps
+    for (int s = obs; s < obs + pred; ++s) ade += norm(roll.points[s].position - demo.points[s].position) / pred;
+    CHECK(a.items[k].ade == doctest::Approx(ade).epsilon(1e-12));
+    CHECK(a.items[k].fde == doctest::Approx(norm(roll.points.back().position - demo.points[obs + pred - 1].position)));
+    CHECK(a.items[k].goal_reached == (norm(roll.points.back().position - demo.goal) < demo.radius));
+  }
+  const cg::EvalReport a2 = evaluate_open_loop(scene, test, "test.csv", gen, o);
+  CHECK(cg::format_trajectory_csv(a.rollouts) == cg::format_trajectory_csv(a2.rollouts));
+
+  cg::EvalOptions eval;
+  eval.agent_defaults = cg::eval_agent_defaults(scene);
+  const auto run = [&] {
+    return cg::evaluate_controller(scene, test, "test.csv", "social_gan_receding", receding_horizon_factory(gen, o),
+                                   eval);
+  };
+  const cg::EvalReport r = run();
+  REQUIRE(r.items.size() == test.trajectories.size());
+  // The first obs_len - 1 steps fill the observation along the demonstration.
+  const cg::AgentTrajectory &demo = test.trajectories[0], &roll = r.rollouts.trajectories[0];
+  REQUIRE(roll.points.size() > static_cast<size_t>(obs));
+  CHECK(norm(roll.points[3].position - demo.points[3].position) < 1e-3);
+  CHECK(cg::format_trajectory_csv(r.rollouts) == cg::format_trajectory_csv(run().rollouts));
+
+  cg::TrajectorySet short_set = test;
+  short_set.trajectories[0].points.resize(static_cast<size_t>(obs));  // nothing left to score
+  CHECK_THROWS_AS(evaluate_open_loop(scene, short_set, "test.csv", gen, o), cg::InputError);
 }

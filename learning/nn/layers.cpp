@@ -298,18 +298,11 @@ void Lstm<S>::init(Rng& rng) {
   b.segment(H, H).setOnes();  // forget gate starts open (Jozefowicz et al. 2015)
 }
 
-namespace {
-
-// The element-wise loops of the LSTM below work on one sample (column) at a time, so a
-// column's gates, cell and hidden state (4H + 3H values) stay in L1 between the arithmetic and
-// the transcendentals, and each line is one vectorised Eigen expression over H contiguous values.
-// Column layouts: gates [i f g o] (H rows each), c, tanh(c), h.
-
 // Step t of Eq. (LSTM) for one column: u (4H, pre-activations without the bias) becomes the
 // activated gates in place; c_t = f ⊙ c_{t-1} + i ⊙ g (cprev null: c_{t-1} = 0),
 // tc = tanh(c_t), h_t = o ⊙ tc.
 template <class S>
-void cell_forward(Index H, const S* bias, S* u, const S* cprev, S* c, S* tc, S* h) {
+void lstm_cell_forward(Index H, const S* bias, S* u, const S* cprev, S* c, S* tc, S* h) {
   using A = Eigen::Array<S, Eigen::Dynamic, 1>;
   Eigen::Map<A> ifgo(u, 4 * H);
   Eigen::Map<const A> b(bias, 4 * H);
@@ -326,7 +319,14 @@ void cell_forward(Index H, const S* bias, S* u, const S* cprev, S* c, S* tc, S* 
   hm = ifgo.tail(H) * tcm;
 }
 
-// Backward of cell_forward for one column. In: dh = dL/dh_t, dc = dL/dc_t from step t+1 (H
+namespace {
+
+// The element-wise loops of the LSTM below work on one sample (column) at a time, so a
+// column's gates, cell and hidden state (4H + 3H values) stay in L1 between the arithmetic and
+// the transcendentals, and each line is one vectorised Eigen expression over H contiguous values.
+// Column layouts: gates [i f g o] (H rows each), c, tanh(c), h.
+
+// Backward of lstm_cell_forward for one column. In: dh = dL/dh_t, dc = dL/dc_t from step t+1 (H
 // each). Out: dG = dL/du_t (4H) and dc ← dL/dc_{t-1} in place.
 //   h = o tc:                do = dh tc o(1-o),  dc += dh o (1 - tc²)
 //   c = f c_{t-1} + i g:     di = dc g i(1-i),   df = dc c_{t-1} f(1-f),  dg = dc i (1-g²)
@@ -384,7 +384,7 @@ const Mat<S>& Lstm<S>::forward(const MatRef<S>& X) {
     for (Index j = 0; j < B; ++j) {
       const Index col = t * B + j;
       S* h = t + 1 < T ? &xh_(I, col + B) : &hT_(0, j);
-      cell_forward<S>(H, bias, &gates_(0, col), t > 0 ? &c_(0, col - B) : nullptr, &c_(0, col), &tc_(0, col), h);
+      lstm_cell_forward<S>(H, bias, &gates_(0, col), t > 0 ? &c_(0, col - B) : nullptr, &c_(0, col), &tc_(0, col), h);
     }
   }
   return hT_;
@@ -472,6 +472,8 @@ template class Linear<float>;
 template class Linear<double>;
 template class Mlp<float>;
 template class Mlp<double>;
+template void lstm_cell_forward<float>(Index, const float*, float*, const float*, float*, float*, float*);
+template void lstm_cell_forward<double>(Index, const double*, double*, const double*, double*, double*, double*);
 template class Lstm<float>;
 template class Lstm<double>;
 

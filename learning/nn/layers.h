@@ -116,6 +116,13 @@ class Mlp {
 /// Input window X: (T*I) x B, rows (t-1)*I .. t*I-1 hold x_t (oldest first), so a window
 /// flattened for an MLP and the LSTM's input are the same matrix. Output h_T: H x B.
 /// Parameter slice layout: W column-major (4H*(I+H) values) then b (4H values).
+/// One LSTM step (the Lstm equations below) for ONE column of H units: u (4H, the gate
+/// pre-activations without the bias) becomes the activated gates [i f g o] in place;
+/// c_t = f ⊙ c_{t-1} + i ⊙ g (cprev null: c_{t-1} = 0; cprev may be c), tc = tanh(c_t),
+/// h_t = o ⊙ tc. bias: 4H. Shared with learning/sgan's step-wise LSTM.
+template <class S>
+void lstm_cell_forward(Index H, const S* bias, S* u, const S* cprev, S* c, S* tc, S* h);
+
 template <class S>
 class Lstm {
  public:

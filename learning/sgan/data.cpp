@@ -47,6 +47,19 @@ std::vector<SganWindow> folder_windows(const std::string& dir, const SganOptions
   return all;
 }
 
+std::vector<SganWindow> trajectory_windows(const TrajectorySet& set, const SganOptions& options) {
+  std::vector<SganWindow> all;
+  for (int e : set.episodes()) {
+    EthUcyFile file;  // the episode as a recording: frame = step, pedestrian = agent
+    file.path = "episode " + std::to_string(e);
+    for (const AgentTrajectory* a : set.episode(e))
+      for (const TrajectoryPoint& p : a->points) file.rows.push_back({double(p.step), double(a->agent), p.position, 0});
+    auto w = sgan_windows(file, options);
+    all.insert(all.end(), std::make_move_iterator(w.begin()), std::make_move_iterator(w.end()));
+  }
+  return all;
+}
+
 long count_trajectories(const std::vector<SganWindow>& windows) {
   long n = 0;
   for (const SganWindow& w : windows) n += static_cast<long>(w.tracks.size());

@@ -28,6 +28,12 @@ SganBatch make_batch(const std::vector<SganWindow>& windows, const std::vector<i
 /// that order: the authors' TrajectoryDataset over one folder.
 std::vector<SganWindow> folder_windows(const std::string& dir, const SganOptions& options);
 
+/// Social-GAN's windows of a trajectory file (crowdgail expert --out): each episode is one
+/// recording, its steps the frames and its agents the pedestrians (`ped` = agent id), so an
+/// agent is in a window when it has a row at each of the window's obs_len + pred_len steps.
+/// Episodes in file order; SganWindow::file is "episode E".
+std::vector<SganWindow> trajectory_windows(const TrajectorySet& set, const SganOptions& options);
+
 /// Pedestrians in all windows.
 long count_trajectories(const std::vector<SganWindow>& windows);
 

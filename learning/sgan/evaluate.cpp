@@ -24,14 +24,14 @@ std::vector<WindowPrediction> sample_windows(const Generator<float>& generator, 
           which.push_back(static_cast<int>(w));
         const SganBatch b = make_batch(windows, which, d.obs_len, d.pred_len);
         const Mat<float> ctx = gen.encode(b.obs_rel, b.last_pos, b.scenes);
-        Mat<float> z(d.noise, static_cast<Index>(b.scenes.size())), h0;
+        Mat<float> z(d.noise, static_cast<Index>(b.scenes.size())), h0, rel;
         for (int k = 0; k < o.samples; ++k) {
           for (size_t s = 0; s < b.scenes.size(); ++s) {
             nn::Rng rng(learn::task_seed(o.seed, static_cast<std::uint64_t>(b.windows[s]) * o.samples + k));
             for (Index r = 0; r < d.noise; ++r) z(r, static_cast<Index>(s)) = static_cast<float>(rng.normal());
           }
           initial_state<float>(ctx, z, b.scenes, h0);
-          const Mat<float>& rel = gen.decode(h0, b.obs_rel.bottomRows(2));
+          gen.sample(h0, b.obs_rel.bottomRows(2), d.pred_len, rel);
           for (size_t s = 0; s < b.scenes.size(); ++s) {
             const auto [first, last] = b.scenes[s];
             Mat<float> abs(2 * d.pred_len, last - first);

@@ -2,6 +2,7 @@
 // backward passes written beside the forward equations.
 #include "learning/sgan/layers.h"
 
+#include <algorithm>
 #include <cassert>
 #include <limits>
 
@@ -41,18 +42,10 @@ Eigen::Block<Mat<S>, Eigen::Dynamic, Eigen::Dynamic, true> LstmSteps<S>::step(co
   auto G = gates_.middleCols(t * B, B);
   G.noalias() = W() * xh_.middleCols(t * B, B);
   // Bias, gates, c, tanh(c) and h of one column at a time, so a column's 7H values stay in L1.
-  using A = Eigen::Array<S, Eigen::Dynamic, 1>;
-  const Eigen::Map<const A> bias(b().data(), 4 * H);
   for (Index j = 0; j < B; ++j) {
     const Index col = t * B + j;
-    Eigen::Map<A> ifgo(&gates_(0, col), 4 * H), c(&c_(0, col), H), tc(&tc_(0, col), H), h(&h_(0, col), H);
-    ifgo.head(2 * H) = (ifgo.head(2 * H) + bias.head(2 * H)).logistic();                // i, f
-    ifgo.segment(2 * H, H) = (ifgo.segment(2 * H, H) + bias.segment(2 * H, H)).tanh();  // g
-    ifgo.tail(H) = (ifgo.tail(H) + bias.tail(H)).logistic();                            // o
-    c = ifgo.head(H) * ifgo.segment(2 * H, H);
-    if (t > 0) c += ifgo.segment(H, H) * Eigen::Map<const A>(&c_(0, col - B), H);
-    tc = c.tanh();
-    h = ifgo.tail(H) * tc;
+    nn::lstm_cell_forward<S>(H, b().data(), &gates_(0, col), t > 0 ? &c_(0, col - B) : nullptr, &c_(0, col),
+                             &tc_(0, col), &h_(0, col));
   }
   auto h = h_.middleCols(t * B, B);
   if ((t + 2) * B <= xh_.cols()) xh_.block(I, (t + 1) * B, H, B) = h;
@@ -136,17 +129,20 @@ const Mat<S>& SocialPooling<S>::forward(const MatRef<S>& h, const MatRef<S>& pos
   c_ += layer1_.b();
   out_.resize(Bn, N);
   arg_.resize(Bn, N);
+  Index most = 0;  // the scratch is sized once for the largest scene (no allocation per scene)
+  for (const auto& [s, e] : scenes) most = std::max(most, e - s);
+  z_.resize(a_.rows(), most * most);
+  v_.resize(Bn, most * most);
   for (const auto& [s, e] : scenes) {
     const Index n = e - s;
     // Every pair of the scene at once: column il * n + jl of z holds relu(a_j - u_i + c).
-    z_.resize(a_.rows(), n * n);
     for (Index il = 0; il < n; ++il) {
       auto zi = z_.middleCols(il * n, n);
       zi = a_.middleCols(s, n);
       zi.colwise() += c_ - u_.col(s + il);
       zi = zi.cwiseMax(S(0));
     }
-    v_.noalias() = layer2_.W() * z_;  // Bn x n²; the bias is the same for every j
+    v_.leftCols(n * n).noalias() = layer2_.W() * z_.leftCols(n * n);  // Bn x n²; the bias is the same for every j
     for (Index il = 0; il < n; ++il)
       for (Index d = 0; d < Bn; ++d) {
         Index best = 0;

@@ -192,6 +192,33 @@ void Generator<S>::decode_backward(const MatRef<S>& dpred, Mat<S>& dh0) {
 }
 
 template <class S>
+void Generator<S>::sample(const MatRef<S>& h0, const MatRef<S>& last_rel, Index steps, Mat<S>& pred) const {
+  const Index B = h0.cols(), H = def_.decoder_h, E = def_.embed;
+  assert(steps >= 1 && steps <= def_.pred_len && h0.rows() == H && last_rel.cols() == B);
+  const auto W = decoder_.W();                             // 4H x (E + H) = [W_x | W_h]
+  const Mat<S> WxE = W.leftCols(E) * dec_embed_.W();       // 4H x 2: W_x W_de
+  const Mat<S> A = W.rightCols(H) + WxE * to_rel_.W();     // 4H x H: W_h + W_x W_de W_r
+  const Vec<S> b0 = decoder_.b() + W.leftCols(E) * dec_embed_.b();  // step 0: input W_de last_rel + b_de
+  const Vec<S> b1 = b0 + WxE * to_rel_.b();                         // later: input from h_{t-1}
+  Mat<S> G(4 * H, B), c(H, B), tc(H, B), h = h0;
+  pred.resize(2 * steps, B);
+  for (Index t = 0; t < steps; ++t) {
+    if (t == 0) {
+      G.noalias() = WxE * last_rel;
+      G.noalias() += W.rightCols(H) * h;
+    } else {
+      G.noalias() = A * h;
+    }
+    const S* bias = (t == 0 ? b0 : b1).data();
+    for (Index j = 0; j < B; ++j)  // h is overwritten in place: G already holds what it was needed for
+      nn::lstm_cell_forward<S>(H, bias, &G(0, j), t > 0 ? &c(0, j) : nullptr, &c(0, j), &tc(0, j), &h(0, j));
+    auto rel = pred.middleRows(2 * t, 2);
+    rel.noalias() = to_rel_.W() * h;
+    rel.colwise() += to_rel_.b();
+  }
+}
+
+template <class S>
 void initial_state(const MatRef<S>& ctx, const MatRef<S>& z, const SceneRanges& scenes, Mat<S>& h0) {
   const Index C = ctx.rows();
   h0.resize(C + z.rows(), ctx.cols());

@@ -99,6 +99,12 @@ class Generator : public FlatParams<S> {
   const Mat<S>& decode(const MatRef<S>& h0, const MatRef<S>& last_rel);
   /// Backward of decode() from dpred ((2 pred_len) x B); writes dh0 (decoder_h x B).
   void decode_backward(const MatRef<S>& dpred, Mat<S>& dh0);
+  /// decode() without caches for backward, for sampling: the same displacements up to
+  /// rounding, `steps` (<= pred_len) of them, (2 steps) x B. Since the next input is an affine
+  /// map of h (x_t = W_de (W_r h_{t-1} + b_r) + b_de), each step after the first is one product
+  /// of the 4H x H matrix W_h + W_x W_de W_r with h_{t-1}: no embedding, a third fewer FLOPs.
+  /// Const: threads may share one generator.
+  void sample(const MatRef<S>& h0, const MatRef<S>& last_rel, Index steps, Mat<S>& pred) const;
 
  private:
   struct NoInit {};

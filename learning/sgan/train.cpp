@@ -37,18 +37,24 @@ MatF draw_noise(Index noise, size_t scenes, nn::Rng& rng) {
   return z;
 }
 
-/// The scenes twice: [0, N) and [N, 2N) (two copies of a batch side by side).
-SceneRanges doubled(const SceneRanges& s, Index n) {
-  SceneRanges d = s;
-  for (const auto& [b, e] : s) d.emplace_back(b + n, e + n);
-  return d;
-}
-
 /// Mean BCE on scores with one label for all; dscores = dL/dscores.
 double bce(const MatF& scores, float label, nn::Row<float>& dscores) {
   const nn::Row<float> s = scores.row(0);
   const nn::Row<float> y = nn::Row<float>::Constant(s.size(), label);
   return nn::bce_logits_loss<float>(s, y, dscores);
+}
+
+/// Runs a() and b() on two threads when `two`, else one after the other; a() on a new thread.
+template <class A, class B>
+void both(bool two, A&& a, B&& b) {
+  if (!two) {
+    a();
+    b();
+    return;
+  }
+  std::thread t(std::forward<A>(a));
+  b();
+  t.join();
 }
 
 }  // namespace
@@ -60,34 +66,47 @@ SganLearner::SganLearner(const SganDef& d, const SganHyper& h, std::uint64_t see
       disc(d, seed + 7919),
       gen_adam(gen.size(), nn::AdamConfig{h.g_lr}),
       disc_adam(disc.size(), nn::AdamConfig{h.d_lr}),
-      threads_(std::clamp(threads, 1, h.k)) {}
+      threads_(std::clamp(threads, 1, h.k)),
+      helper_gen_(gen),
+      helper_disc_(disc) {}
 
 void SganLearner::discriminator_step(const SganBatch& b, nn::Rng& rng, SganStepStats& st) {
   const Index N = b.peds(), L2 = 2 * (def.obs_len + def.pred_len);
-  MatF h0;
-  initial_state<float>(gen.encode(b.obs_rel, b.last_pos, b.scenes), draw_noise(def.noise, b.scenes.size(), rng),
-                       b.scenes, h0);
-  const MatF& pred = gen.decode(h0, b.obs_rel.bottomRows(2));
-  // Real in columns [0, N), fake in [N, 2N): one pass scores both.
-  MatF traj(L2, 2 * N), first(2, 2 * N);
-  traj.leftCols(N) = b.traj_rel;
-  traj.block(0, N, 2 * def.obs_len, N) = b.obs_rel;
-  traj.block(2 * def.obs_len, N, 2 * def.pred_len, N) = pred;
-  first << b.first_pos, b.first_pos;
-  const MatF& scores = disc.forward(traj, first, doubled(b.scenes, N));
+  const MatF z = draw_noise(def.noise, b.scenes.size(), rng);
   // The authors' labels: real ~ U(0.7, 1.2) (one draw per step); fake = zeros_like * U = 0.
   const auto real_label = static_cast<float>(hyper.real_label_min +
                                              (hyper.real_label_max - hyper.real_label_min) * rng.uniform());
-  nn::Row<float> dr, df;
-  const double lr = bce(scores.leftCols(N), real_label, dr), lf = bce(scores.rightCols(N), 0.0f, df);
-  MatF dscores(1, 2 * N);
-  dscores << dr, df;
-  disc.zero_grad();
-  disc.backward(dscores, nullptr);
+  // Real and fake are two halves with their own copy of D (the same whatever the thread
+  // count): the gradients are summed in that order. Fake: one sample per pedestrian.
+  helper_disc_.params() = disc.params();
+  double lr = 0, lf = 0;
+  both(
+      threads_ > 1,
+      [&] {
+        MatF h0, pred;
+        initial_state<float>(gen.encode(b.obs_rel, b.last_pos, b.scenes), z, b.scenes, h0);
+        gen.sample(h0, b.obs_rel.bottomRows(2), def.pred_len, pred);
+        MatF fake(L2, N);
+        fake.topRows(2 * def.obs_len) = b.obs_rel;
+        fake.bottomRows(2 * def.pred_len) = pred;
+        const MatF& scores = helper_disc_.forward(fake, b.first_pos, b.scenes);
+        nn::Row<float> df;
+        lf = bce(scores, 0.0f, df);
+        st.d_fake = scores.mean();
+        helper_disc_.zero_grad();
+        helper_disc_.backward(df, nullptr);
+      },
+      [&] {
+        const MatF& scores = disc.forward(b.traj_rel, b.first_pos, b.scenes);
+        nn::Row<float> dr;
+        lr = bce(scores, real_label, dr);
+        st.d_real = scores.mean();
+        disc.zero_grad();
+        disc.backward(dr, nullptr);
+      });
+  disc.grads() += helper_disc_.grads();
   disc_adam.step(disc.params(), disc.grads());
   st.d_loss = lr + lf;
-  st.d_real = scores.leftCols(N).mean();
-  st.d_fake = scores.rightCols(N).mean();
 }
 
 void SganLearner::generator_step(const SganBatch& b, nn::Rng& rng, SganStepStats& st) {
@@ -96,57 +115,57 @@ void SganLearner::generator_step(const SganBatch& b, nn::Rng& rng, SganStepStats
   // k samples, forward only: the variety loss needs them all, its gradient only the best.
   std::vector<MatF> z(static_cast<size_t>(hyper.k)), samples(static_cast<size_t>(hyper.k));
   for (auto& zk : z) zk = draw_noise(def.noise, b.scenes.size(), rng);
-  // Thread w decodes samples w, w + threads, ... with its own copy of the generator.
-  workers_.resize(static_cast<size_t>(threads_ - 1), gen);
-  auto decode_share = [&](Generator<float>& g, int w) {
+  const auto label = static_cast<float>(hyper.real_label_min +
+                                        (hyper.real_label_max - hyper.real_label_min) * rng.uniform());
+  // Thread w decodes samples w, w + threads, ... (sample() is const: one generator for all).
+  auto decode_share = [&](int w) {
     MatF h0w;
     for (int k = w; k < hyper.k; k += threads_) {
       initial_state<float>(ctx, z[static_cast<size_t>(k)], b.scenes, h0w);
-      samples[static_cast<size_t>(k)] = g.decode(h0w, b.obs_rel.bottomRows(2));
+      gen.sample(h0w, b.obs_rel.bottomRows(2), def.pred_len, samples[static_cast<size_t>(k)]);
     }
   };
   std::vector<std::thread> pool;
-  for (int w = 1; w < threads_; ++w) {
-    Generator<float>* copy = &workers_[static_cast<size_t>(w - 1)];
-    copy->params() = gen.params();
-    pool.emplace_back([&decode_share, copy, w] { decode_share(*copy, w); });
-  }
-  decode_share(gen, 0);
+  for (int w = 1; w < threads_; ++w) pool.emplace_back(decode_share, w);
+  decode_share(0);
   for (auto& t : pool) t.join();
-  MatF h0;
   std::vector<int> best;
   MatF dbest;
   st.g_l2 = hyper.l2_weight * variety_loss<float>(samples, b.pred_rel, b.scenes, best, dbest);
-  // The differentiated pass: each scene's best sample in [0, N), the last sample (whose
-  // trajectories the authors give the discriminator) in [N, 2N).
-  const SceneRanges scenes2 = doubled(b.scenes, N);
-  MatF z2(def.noise, static_cast<Index>(scenes2.size())), ctx2(ctx.rows(), 2 * N), last2(2, 2 * N);
+  // The differentiated passes, two halves (the same whatever the thread count): each scene's
+  // best sample through the variety loss, on a copy of the generator; the last sample (whose
+  // trajectories the authors give the discriminator) through D's score, on the generator.
   const auto S = static_cast<Index>(b.scenes.size());
-  for (Index s = 0; s < S; ++s) {
-    z2.col(s) = z[static_cast<size_t>(best[static_cast<size_t>(s)])].col(s);
-    z2.col(S + s) = z.back().col(s);
-  }
-  ctx2 << ctx, ctx;
-  last2 << b.obs_rel.bottomRows(2), b.obs_rel.bottomRows(2);
-  initial_state<float>(ctx2, z2, scenes2, h0);
-  const MatF pred2 = gen.decode(h0, last2);
-  MatF fake(O2 + T2, N);
-  fake.topRows(O2) = b.obs_rel;
-  fake.bottomRows(T2) = pred2.rightCols(N);
-  const MatF& scores = disc.forward(fake, b.first_pos, b.scenes);
-  const auto label = static_cast<float>(hyper.real_label_min +
-                                        (hyper.real_label_max - hyper.real_label_min) * rng.uniform());
-  nn::Row<float> dscores;
-  st.g_adv = bce(scores, label, dscores);
-  MatF dfake;
-  disc.backward(dscores, &dfake);  // D's own gradients are discarded: its step zeroes them first
-  MatF dpred(T2, 2 * N), dh0;
-  dpred.leftCols(N) = dbest * static_cast<float>(hyper.l2_weight);
-  dpred.rightCols(N) = dfake.bottomRows(T2);
-  gen.zero_grad();
-  gen.decode_backward(dpred, dh0);
+  MatF z_best(def.noise, S);
+  for (Index s = 0; s < S; ++s) z_best.col(s) = z[static_cast<size_t>(best[static_cast<size_t>(s)])].col(s);
+  helper_gen_.params() = gen.params();
+  MatF dh0_best, dh0_last;
+  both(
+      threads_ > 1,
+      [&] {
+        MatF h0;
+        initial_state<float>(ctx, z_best, b.scenes, h0);
+        helper_gen_.decode(h0, b.obs_rel.bottomRows(2));
+        helper_gen_.zero_grad();
+        helper_gen_.decode_backward(dbest * static_cast<float>(hyper.l2_weight), dh0_best);
+      },
+      [&] {
+        MatF h0;
+        initial_state<float>(ctx, z.back(), b.scenes, h0);
+        MatF fake(O2 + T2, N);
+        fake.topRows(O2) = b.obs_rel;
+        fake.bottomRows(T2) = gen.decode(h0, b.obs_rel.bottomRows(2));
+        const MatF& scores = disc.forward(fake, b.first_pos, b.scenes);
+        nn::Row<float> dscores;
+        st.g_adv = bce(scores, label, dscores);
+        MatF dfake;
+        disc.backward(dscores, &dfake);  // D's own gradients are discarded: its step zeroes them first
+        gen.zero_grad();
+        gen.decode_backward(dfake.bottomRows(T2), dh0_last);
+      });
+  gen.grads() += helper_gen_.grads();
   const Index C = gen.context_size();
-  gen.encode_backward(dh0.topLeftCorner(C, N) + dh0.topRightCorner(C, N));
+  gen.encode_backward(dh0_best.topRows(C) + dh0_last.topRows(C));
   if (hyper.g_clip > 0) nn::clip_grad_norm<float>(gen.grads(), hyper.g_clip);
   gen_adam.step(gen.params(), gen.grads());
 }
@@ -286,8 +305,13 @@ SganTrainSummary train_sgan(const SganTrainRequest& req) {
   SganOptions so;
   so.obs_len = def.obs_len;
   so.pred_len = def.pred_len;
-  const std::vector<SganWindow> train = split_windows(req.dataset, "train", so);
-  const std::vector<SganWindow> val = split_windows(req.dataset, "val", so);
+  return train_sgan(split_windows(req.dataset, "train", so), split_windows(req.dataset, "val", so), req);
+}
+
+SganTrainSummary train_sgan(const std::vector<SganWindow>& train, const std::vector<SganWindow>& val,
+                            const SganTrainRequest& req) {
+  if (train.empty()) throw std::invalid_argument("train_sgan: no training windows");
+  const SganDef def = sgan_def(req.pooling);
   const SganHyper& hy = req.hyper;
   const long total = req.iterations >= 0 ? req.iterations
                                          : static_cast<long>(hy.epochs * static_cast<double>(train.size()) / hy.batch);
@@ -348,8 +372,10 @@ SganTrainSummary train_sgan(const SganTrainRequest& req) {
     if (!validate) continue;
     // Validation: one sample per pedestrian, the authors' check_accuracy ADE; keep the best.
     const double secs = std::chrono::duration<double>(Clock::now() - interval_start).count();
-    const SganMetrics m = score_predictions(val, sample_windows(learner.gen, val, vo), def.obs_len, def.pred_len);
-    const bool improved = m.ade < c.best_ade;
+    SganMetrics m;
+    m.ade = m.fde = NAN;
+    if (!val.empty()) m = score_predictions(val, sample_windows(learner.gen, val, vo), def.obs_len, def.pred_len);
+    const bool improved = val.empty() || m.ade < c.best_ade;
     if (improved) {
       c.best_ade = m.ade, c.best_fde = m.fde, c.best_iteration = c.iteration;
       best = learner.gen.params();

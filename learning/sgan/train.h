@@ -42,8 +42,8 @@ struct SganStepStats {
 
 /// The networks and optimisers of a run, and the two steps of an iteration.
 struct SganLearner {
-  /// `threads` share the generator step's k samples (copies of the generator; the results do
-  /// not depend on the count).
+  /// `threads` share the generator step's k samples and run the halves of both steps side by
+  /// side (the results do not depend on the count).
   SganLearner(const SganDef& def, const SganHyper& hyper, std::uint64_t seed, int threads = 1);
   SganDef def;
   SganHyper hyper;
@@ -52,7 +52,7 @@ struct SganLearner {
   nn::Adam<float> gen_adam, disc_adam;
 
   /// One discriminator step on `b`: one generated sample per pedestrian (the generator is not
-  /// differentiated), real and fake scored in one pass. Fills d_loss, d_real, d_fake.
+  /// differentiated), real and fake scored as two halves. Fills d_loss, d_real, d_fake.
   void discriminator_step(const SganBatch& b, nn::Rng& rng, SganStepStats& st);
   /// One generator step on `b`: k samples, the variety loss over them, the adversarial loss
   /// of the last one, clipping, Adam. Fills g_adv, g_l2.
@@ -60,7 +60,10 @@ struct SganLearner {
 
  private:
   int threads_ = 1;
-  std::vector<Generator<float>> workers_;  // threads_ - 1 copies for the k samples
+  // The second halves of the two steps (fake scores in D's step, the variety loss's pass in
+  // G's), on their own thread when threads > 1; their gradients are added to the networks'.
+  Generator<float> helper_gen_;
+  TrajectoryDiscriminator<float> helper_disc_;
 };
 
 struct SganTrainRequest {
@@ -83,8 +86,14 @@ struct SganTrainSummary {
   bool interrupted = false;
 };
 
-/// The whole run; InputError for bad inputs, learn::TrainingDiverged on a NaN.
+/// The whole run on request.dataset's train/ and val/; InputError for bad inputs,
+/// learn::TrainingDiverged on a NaN.
 SganTrainSummary train_sgan(const SganTrainRequest& request);
+/// The same on given windows (request.dataset unused). With no val windows there is no
+/// selection: model.ckpt is the generator of the last iteration (what the authors'
+/// evaluate_model.py scores), and the log's val columns are nan.
+SganTrainSummary train_sgan(const std::vector<SganWindow>& train, const std::vector<SganWindow>& val,
+                            const SganTrainRequest& request);
 
 /// A trained generator (MODEL_DIR/model.ckpt); InputError when the file is not one.
 Generator<float> load_generator(const std::string& path);

@@ -154,6 +154,8 @@ bool run(const Options& options) {
   if (run.stop()) return false;
   evaluate_all(run);
   if (run.stop()) return false;
+  social_gan(run);
+  if (run.stop()) return false;
   eth_ucy(run);
   if (run.stop()) return false;
   const Tables tables = write_tables(run);

@@ -50,9 +50,9 @@ std::string label_of_baseline(const std::string& name) {
 
 const std::vector<std::string> kTable1Keys = {"gail-trpo", "gail-ppo",    "gail-ppo-padding", "memorygail",
                                               "crowdgail", "bc",          "straight_line",    "constant_velocity",
-                                              "orca",      "social_force"};
-const std::vector<std::string> kFigure3Keys = {"gail-trpo",         "gail-ppo", "straight_line",
-                                               "constant_velocity", "orca",     "social_force"};
+                                              "orca",      "social_force", kSganOpenLoopKey,  kSganRecedingKey};
+const std::vector<std::string> kFigure3Keys = {"gail-trpo",     "gail-ppo",       "straight_line",   "constant_velocity",
+                                               "orca",          "social_force",   kSganOpenLoopKey, kSganRecedingKey};
 const std::vector<std::string> kFigure4Keys = {"memorygail", "gail-ppo-padding", "gail-ppo"};
 const std::vector<std::string> kSocialKeys = {"crowdgail", "memorygail_joint", "straight_line_joint"};
 const std::vector<std::string> kSocialLabels = {"CrowdGAIL (with neighbours)", "MemoryGAIL --joint (without)",

@@ -32,6 +32,17 @@ const std::vector<Variant>& variants();
 /// The variant named `algo`; nullptr when there is none.
 const Variant* find_variant(const std::string& algo);
 
+/// Social-GAN on circle crossing (stage_sgan.cpp, docs/reproduce.md): SGAN-20VP-20 (the
+/// paper's model, with pooling) trained on the demonstrations' 8 + 12 step windows for the
+/// authors' 200 epochs, evaluated open loop (the paper's protocol) and as a receding-horizon
+/// policy; table keys and labels of the two.
+inline constexpr const char* kSganAlgo = "sgan-p";
+inline constexpr double kSganEpochs = 200;
+inline constexpr const char* kSganOpenLoopKey = "social_gan_open_loop";
+inline constexpr const char* kSganOpenLoopLabel = "Social-GAN (paper's protocol: 8 observed + 12 predicted)";
+inline constexpr const char* kSganRecedingKey = "social_gan_receding";
+inline constexpr const char* kSganRecedingLabel = "Social-GAN (receding horizon)";
+
 /// The tables' name of a baseline ("Straight line" for straight_line, ...).
 std::string label_of_baseline(const std::string& name);
 

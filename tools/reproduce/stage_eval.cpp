@@ -73,7 +73,7 @@ std::string command(const EvalRequest& r) {
 
 void evaluate(Run& run, std::map<std::string, MethodRuns>& into, const EvalRequest& r) {
   const EvalFiles f = r.files();
-  run.commands.push_back(command(r));
+  run.commands.push_back(r.custom ? "# " + r.no_cli : command(r));
   MethodRuns& m = into[r.key];
   m.key = r.key;
   m.label = r.label;
@@ -85,7 +85,9 @@ void evaluate(Run& run, std::map<std::string, MethodRuns>& into, const EvalReque
       run, name, [&] { return load_eval(f, r.demos->trajectories.size(), sr); },
       [&] {
         EvalReport report;
-        if (r.learned) {
+        if (r.custom) {
+          report = r.custom();
+        } else if (r.learned) {
           const learn::NavPolicy policy = learn::NavPolicy::load(r.model + "/model.ckpt");
           learn::PolicyEvalOptions o;
           o.joint = r.joint;

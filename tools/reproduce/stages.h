@@ -3,12 +3,14 @@
 // calls them. Each stage that matches a `crowdgail` command takes a request struct; the same
 // struct drives the work and prints the command the report lists (command()), so the two
 // cannot drift apart. Internal to tools/reproduce/.
+#include <functional>
 #include <map>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "learning/trainer.h"
+#include "sim/eval/baselines.h"
 #include "tools/reproduce/protocol.h"
 #include "tools/reproduce/state.h"
 
@@ -72,6 +74,10 @@ struct EvalRequest {
   fs::path folder;                       ///< outputs in folder/key/.
   int threads = 1;
   std::string stage_prefix;  ///< "eth_ucy " for the ETH/UCY stage.
+  /// Neither a NavPolicy model nor a baseline (Social-GAN, stage_sgan.cpp): computes the
+  /// report; `no_cli` then replaces the command in the report's list (a comment).
+  std::function<EvalReport()> custom;
+  std::string no_cli;
 
   EvalFiles files() const { return eval_files(folder / key, learned ? "seed_" + std::to_string(seed) : "baseline"); }
 };
@@ -80,6 +86,12 @@ std::string command(const EvalRequest& r);
 void evaluate(Run& run, std::map<std::string, MethodRuns>& into, const EvalRequest& r);
 /// Every baseline and every model seed on the circle-crossing test cases.
 void evaluate_all(Run& run);
+
+// ------------------------------------------------------------------ 3b: Social-GAN (stage_sgan.cpp)
+
+/// Social-GAN at every training seed: trained on demos/train.csv's windows, evaluated on the
+/// test cases open loop and as a receding-horizon policy (keys kSganOpenLoopKey, kSganRecedingKey).
+void social_gan(Run& run);
 
 // ------------------------------------------------------------------ 4: ETH/UCY
 

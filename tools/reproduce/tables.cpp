@@ -12,6 +12,7 @@
 
 #include "sim/util/csv.h"
 #include "sim/util/errors.h"
+#include "tools/reproduce/protocol.h"
 
 namespace cg::reproduce {
 namespace {
@@ -102,6 +103,13 @@ const char* kItemsHeader =
     "episode,agent,outcome,ade,fde,mse,path_length_ratio,time_to_goal,expert_time_to_goal,steps,violation_steps,"
     "collision_steps,min_separation,goal_reached";
 
+/// Some method is a Social-GAN row (stage_sgan.cpp); else Table 1 lists it as not run.
+bool has_social_gan(const std::vector<const MethodRuns*>& methods) {
+  for (const MethodRuns* m : methods)
+    if (m->key == kSganOpenLoopKey || m->key == kSganRecedingKey) return true;
+  return false;
+}
+
 }  // namespace
 
 Stat metric_stat(const MethodRuns& m, std::string_view metric) {
@@ -182,7 +190,7 @@ std::optional<double> paper_success(std::string_view label) {
   if (label == "GAIL-PPO") return 0.48;
   if (label == "GAIL-PPO-Padding") return 0.55;
   if (label == "MemoryGAIL") return 0.82;
-  if (label == "Social-GAN") return 0.0;
+  if (label == "Social-GAN" || label == kSganOpenLoopLabel) return 0.0;  // the paper's protocol only
   return std::nullopt;
 }
 
@@ -199,7 +207,8 @@ std::string table1_csv(const std::vector<const MethodRuns*>& methods) {
       << num(metric_stat(*m, "collision_rate").mean) << ',' << num(metric_stat(*m, "timeout_rate").mean) << ','
       << num(metric_stat(*m, "goal_reach_rate").mean) << ',' << s.seeds << ',' << s.cases << ',' << (m->learned ? "learned" : "baseline") << "\n";
   }
-  o << "Social-GAN," << num(*paper_success("Social-GAN")) << ",,,,,,0,0,not run (no Social-GAN implementation here)\n";
+  if (!has_social_gan(methods))
+    o << "Social-GAN," << num(*paper_success("Social-GAN")) << ",,,,,,0,0,not run\n";
   return o.str();
 }
 
@@ -219,7 +228,7 @@ std::string table1_md(const std::vector<const MethodRuns*>& methods) {
       << fixed(metric_stat(*m, "timeout_rate").mean) << " | " << s.seeds << " × " << s.cases / std::max(1, s.seeds)
       << " |\n";
   }
-  o << "| Social-GAN | 0.00 | not run | — | — | — | — | — |\n";
+  if (!has_social_gan(methods)) o << "| Social-GAN | 0.00 | not run | — | — | — | — | — |\n";
   return o.str();
 }
 

@@ -61,10 +61,11 @@ std::optional<std::vector<TrajectoryMetrics>> parse_items_csv(std::string_view t
 std::string chart_csv(const std::vector<const MethodRuns*>& methods, const std::vector<std::string>& metrics);
 
 /// Paper's Table 1 success rates by method label (GAIL-TRPO 0.11, GAIL-PPO 0.48,
-/// GAIL-PPO-Padding 0.55, MemoryGAIL 0.82, Social-GAN 0); nullopt when the paper has none.
+/// GAIL-PPO-Padding 0.55, MemoryGAIL 0.82, Social-GAN 0 for its open-loop row, the paper's
+/// protocol); nullopt when the paper has none.
 std::optional<double> paper_success(std::string_view label);
 
-/// Table 1: every method (and Social-GAN, not run) with the paper's reported success rate,
+/// Table 1: every method (and Social-GAN as "not run" when no Social-GAN row is among them) with the paper's reported success rate,
 /// the paper's success definition measured on our runs (goal_reach_rate) and ours.
 std::string table1_csv(const std::vector<const MethodRuns*>& methods);
 std::string table1_md(const std::vector<const MethodRuns*>& methods);
