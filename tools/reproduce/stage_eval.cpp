@@ -31,7 +31,8 @@ void write_eval(const EvalFiles& f, const EvalReport& r) {
   write_file_atomic(f.json, eval_json(r).dump(2) + "\n");  // last: it marks the stage done
 }
 
-/// The circle-crossing test cases, outputs under DIR/eval/.
+}  // namespace
+
 EvalRequest on_test_cases(const Run& run) {
   EvalRequest r;
   r.scene_path = run.scene_path;
@@ -42,8 +43,6 @@ EvalRequest on_test_cases(const Run& run) {
   r.threads = run.opt.threads;
   return r;
 }
-
-}  // namespace
 
 EvalFiles eval_files(const fs::path& folder, const std::string& stem) {
   return {(folder / (stem + ".json")).string(), (folder / (stem + "_items.csv")).string(),

@@ -85,18 +85,12 @@ void social_gan(Run& run) {
     nav.samples = kEvalRollouts;
     nav.seed = kEvalSeed;
     for (const bool open_loop : {true, false}) {
-      EvalRequest r;
+      EvalRequest r = on_test_cases(run);
       r.key = open_loop ? kSganOpenLoopKey : kSganRecedingKey;
       r.label = open_loop ? kSganOpenLoopLabel : kSganRecedingLabel;
       r.learned = true;
       r.seed = seed;
       r.model = dir;
-      r.scene_path = run.scene_path;
-      r.scene = &run.scene;
-      r.demos_path = run.test_csv;
-      r.demos = &run.test;
-      r.folder = run.dir / "eval";
-      r.threads = run.opt.threads;
       r.no_cli = std::string("Social-GAN ") + (open_loop ? "open loop" : "receding horizon") + " on " +
                  run.rel(run.test_csv) + ", " + std::to_string(kEvalRollouts) + " averaged samples, seed " +
                  std::to_string(kEvalSeed) + " (no CLI form; learning/sgan/navigate.h)";

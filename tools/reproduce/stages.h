@@ -82,6 +82,8 @@ struct EvalRequest {
   EvalFiles files() const { return eval_files(folder / key, learned ? "seed_" + std::to_string(seed) : "baseline"); }
 };
 std::string command(const EvalRequest& r);
+/// A request on the circle-crossing test cases (demos/test.csv), outputs under DIR/eval/.
+EvalRequest on_test_cases(const Run& run);
 /// Evaluates (or reloads) and appends the seed's run to into[r.key].
 void evaluate(Run& run, std::map<std::string, MethodRuns>& into, const EvalRequest& r);
 /// Every baseline and every model seed on the circle-crossing test cases.
