@@ -158,7 +158,7 @@ void check_folder_whole(const fs::path& dir) {
 }
 
 /// A reproduce folder's files by relative path, wall-clock fields aside: JSON without its
-/// time keys and done.json's "resumed", CSVs without their wall_s and steps_per_s columns.
+/// time keys and done.json's "resumed", CSVs without their wall_s, steps_per_s and ped_traj_per_s columns.
 /// timings.json, report.md (stage times, ran or reused), state.ckpt (its wall-time counter)
 /// and the lock file are left out.
 std::map<std::string, std::string> outputs_without_times(const fs::path& dir) {
@@ -189,7 +189,7 @@ std::map<std::string, std::string> outputs_without_times(const fs::path& dir) {
         std::istringstream cells(line);
         std::string cell;
         for (std::size_t c = 0; std::getline(cells, cell, ','); ++c) {
-          if (keep.size() <= c) keep.push_back(cell != "wall_s" && cell != "steps_per_s");
+          if (keep.size() <= c) keep.push_back(cell != "wall_s" && cell != "steps_per_s" && cell != "ped_traj_per_s");
           if (keep[c]) kept += cell + ",";
         }
         kept += "\n";

@@ -32,7 +32,7 @@ int run_ranks(int ranks, const std::string& args, const fs::path& log) {
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
 
-/// The train log without its wall-clock columns (wall_s, steps_per_s).
+/// The train log without its wall-clock columns (wall_s, steps_per_s, ped_traj_per_s).
 std::string log_without_clock(const fs::path& p) {
   std::ifstream in(p);
   std::string line, out;
@@ -46,7 +46,7 @@ std::string log_without_clock(const fs::path& p) {
       from = to + 1;
     }
     if (keep.empty())
-      for (const auto& c : cells) keep.push_back(c != "wall_s" && c != "steps_per_s");
+      for (const auto& c : cells) keep.push_back(c != "wall_s" && c != "steps_per_s" && c != "ped_traj_per_s");
     for (std::size_t k = 0; k < cells.size() && k < keep.size(); ++k)
       if (keep[k]) out += cells[k] + ",";
     out += "\n";
