@@ -31,7 +31,8 @@ void write_eval(const EvalFiles& f, const EvalReport& r) {
   write_file_atomic(f.json, eval_json(r).dump(2) + "\n");  // last: it marks the stage done
 }
 
-/// The circle-crossing test cases, outputs under DIR/eval/.
+}  // namespace
+
 EvalRequest on_test_cases(const Run& run) {
   EvalRequest r;
   r.scene_path = run.scene_path;
@@ -42,8 +43,6 @@ EvalRequest on_test_cases(const Run& run) {
   r.threads = run.opt.threads;
   return r;
 }
-
-}  // namespace
 
 EvalFiles eval_files(const fs::path& folder, const std::string& stem) {
   return {(folder / (stem + ".json")).string(), (folder / (stem + "_items.csv")).string(),
@@ -73,7 +72,7 @@ std::string command(const EvalRequest& r) {
 
 void evaluate(Run& run, std::map<std::string, MethodRuns>& into, const EvalRequest& r) {
   const EvalFiles f = r.files();
-  run.commands.push_back(command(r));
+  run.commands.push_back(r.custom ? "# " + r.no_cli : command(r));
   MethodRuns& m = into[r.key];
   m.key = r.key;
   m.label = r.label;
@@ -85,7 +84,9 @@ void evaluate(Run& run, std::map<std::string, MethodRuns>& into, const EvalReque
       run, name, [&] { return load_eval(f, r.demos->trajectories.size(), sr); },
       [&] {
         EvalReport report;
-        if (r.learned) {
+        if (r.custom) {
+          report = r.custom();
+        } else if (r.learned) {
           const learn::NavPolicy policy = learn::NavPolicy::load(r.model + "/model.ckpt");
           learn::PolicyEvalOptions o;
           o.joint = r.joint;
