@@ -6,9 +6,14 @@ list(FILTER SIM_SOURCES EXCLUDE REGEX "/box2d_(timer|solve)\\.cpp$")
 add_library(crowdgail_sim STATIC ${SIM_SOURCES})
 # Box2D's profiling clock reads, made no-ops in every program that links sim (box2d_timer.cpp),
 # and its island solver skipped when no contact touches (box2d_solve.cpp): both replace
-# libbox2d's own definitions by ELF interposition, so they must be in each executable.
-target_sources(crowdgail_sim INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/box2d_timer.cpp
-                                       ${CMAKE_CURRENT_SOURCE_DIR}/box2d_solve.cpp)
+# libbox2d's own definitions by ELF interposition, so they must be in each executable. They are
+# compiled once (an object library, position-independent for the Python module) and their
+# objects added to every target that links sim.
+add_library(crowdgail_box2d_overrides OBJECT box2d_timer.cpp box2d_solve.cpp)
+set_target_properties(crowdgail_box2d_overrides PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_include_directories(crowdgail_box2d_overrides PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(crowdgail_box2d_overrides PRIVATE box2d::box2d)
+target_sources(crowdgail_sim INTERFACE $<TARGET_OBJECTS:crowdgail_box2d_overrides>)
 target_include_directories(crowdgail_sim PUBLIC ${CMAKE_SOURCE_DIR})
 # Box2D, FCL and toml++ stay behind sim's headers (pimpl); JSON is part of its API (reports).
 target_link_libraries(crowdgail_sim PRIVATE box2d::box2d fcl tomlplusplus::tomlplusplus PUBLIC nlohmann_json::nlohmann_json)
