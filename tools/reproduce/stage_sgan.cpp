@@ -17,9 +17,19 @@
 namespace cg::reproduce {
 namespace {
 
+/// A Social-GAN done.json whose fields the stage reads have their types (a hand-edited one of
+/// another type counts as absent: nlohmann's value() would throw on it).
+std::optional<json> read_sgan_done(const std::string& dir) {
+  auto j = read_json(fs::path(dir) / "done.json");
+  if (!j || !j->is_object() || !j->contains("iterations") || !(*j)["iterations"].is_number_integer() ||
+      !j->contains("wall_seconds") || !(*j)["wall_seconds"].is_number())
+    return std::nullopt;
+  return j;
+}
+
 /// done.json of a Social-GAN model when it records `iterations` and model.ckpt loads.
 bool sgan_done(const std::string& dir, long iterations) {
-  const auto j = read_json(fs::path(dir) / "done.json");
+  const auto j = read_sgan_done(dir);
   if (!j || j->value("iterations", -1L) != iterations) return false;
   try {
     sgan::load_generator(dir + "/model.ckpt");
@@ -64,7 +74,7 @@ void train_sgan_model(Run& run, const std::vector<SganWindow>& windows, int seed
                      {"wall_seconds", s.wall_seconds}, {"resumed", r.resume}};
         write_file_atomic(dir + "/done.json", j.dump(2) + "\n");
       });
-  if (const auto j = read_json(fs::path(dir) / "done.json"))
+  if (const auto j = read_sgan_done(dir))
     run.notes.push_back("Social-GAN (" + std::string(kSganAlgo) + ") seed " + std::to_string(seed) + ": " +
                         std::to_string(windows.size()) + " training windows, " +
                         std::to_string(j->value("iterations", 0L)) + " iterations in " +
