@@ -21,6 +21,23 @@ if(CROWDGAIL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
 endif()
+# Glue code -- the test suites, the CLI's command files, the reproduce pipeline -- does little of
+# the work (that is in sim/, learning/, render/), and most of a build's compile time: it compiles
+# at -O1 in Release and -O0 in the sanitizer build (clang at -O1 with the sanitizers takes three
+# times as long as at -O0 on a test file). Floating point is the same at every -O level here (no
+# fast-math, -ffp-contract=off), so outputs are too; ASan finds more at -O0, not less.
+set(CROWDGAIL_GLUE_OPT "")
+if(CROWDGAIL_SANITIZE)
+  set(CROWDGAIL_GLUE_OPT -O0)
+elseif(CMAKE_BUILD_TYPE STREQUAL "Release")
+  set(CROWDGAIL_GLUE_OPT -O1)
+endif()
+# lld (Debian's lld) links the ~40 executables, each holding the static libraries, in a fraction
+# of GNU ld's time; GNU ld when it is not installed.
+find_program(CROWDGAIL_LLD NAMES ld.lld)
+if(CROWDGAIL_LLD)
+  add_link_options(-fuse-ld=lld)
+endif()
 # Benchmarks are skipped in the sanitizer build (they are programs, not tests).
 option(CROWDGAIL_BENCH "build the bench/ programs" ON)
 # CROWDGAIL_FUZZ=ON (clang only): the libFuzzer targets of tests/fuzz/ (tools/fuzz builds them).

@@ -10,6 +10,7 @@ endif()
 foreach(src ${TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
+  target_compile_options(${name} PRIVATE ${CROWDGAIL_GLUE_OPT})  # root CMakeLists.txt
   target_link_libraries(${name} PRIVATE crowdgail_doctest_main crowdgail_learning crowdgail_render crowdgail_sim)
   target_compile_definitions(${name} PRIVATE
     CROWDGAIL_SCENES_DIR="${CROWDGAIL_SCENES_DIR}"

@@ -2,7 +2,8 @@
 // killed with SIGKILL at random moments and resumed each time with the same command (plus
 // --resume for train) ends with the model and tables an uninterrupted run writes, byte for
 // byte (wall-clock fields aside); between kills every output file is absent or
-// complete; --resume before the first checkpoint starts from the beginning and says so;
+// complete (the killed reproduce runs use 2 threads, the uninterrupted one 1: the same bytes
+// for either thread count); --resume before the first checkpoint starts from the beginning and says so;
 // Ctrl-C ends train and reproduce with exit status 130.
 #include <doctest/doctest.h>
 
@@ -13,6 +14,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -158,7 +160,7 @@ void check_folder_whole(const fs::path& dir) {
 }
 
 /// A reproduce folder's files by relative path, wall-clock fields aside: JSON without its
-/// time keys and done.json's "resumed", CSVs without their wall_s, steps_per_s and ped_traj_per_s columns.
+/// time keys and done.json's "resumed" (and plan.json without the thread count it records), CSVs without their wall_s, steps_per_s and ped_traj_per_s columns.
 /// timings.json, report.md (stage times, ran or reused), state.ckpt (its wall-time counter)
 /// and the lock file are left out.
 std::map<std::string, std::string> outputs_without_times(const fs::path& dir) {
@@ -180,6 +182,7 @@ std::map<std::string, std::string> outputs_without_times(const fs::path& dir) {
     if (e.path().extension() == ".json") {
       nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
       drop(j);
+      if (name == "plan.json" && j.is_object()) j.erase("threads");  // the setting, compared across 1 and 2
       text = j.dump(1);
     } else if (e.path().extension() == ".csv" && text.substr(0, text.find('\n')).find("wall_s") != std::string::npos) {
       std::istringstream in(text);
@@ -270,9 +273,12 @@ TEST_CASE("Ctrl-C (SIGINT) stops train and reproduce with exit status 130, their
 
 TEST_CASE("reproduce --quick killed with SIGKILL at random moments resumes to the uninterrupted tables") {
   const fs::path dir = fresh_dir("reproduce_sigkill");
-  const std::string flags = " --quick --budget-scale 0.001 --no-eth-ucy --threads 2 --quiet";
+  // The uninterrupted run uses 1 thread and the killed runs 2, so the comparison below also
+  // holds every model, evaluation and table to the same bytes for 1 and 2 threads (one tiny
+  // reproduce run fewer than checking the two properties apart).
+  const std::string flags = " --quick --budget-scale 0.001 --eth-windows 1 --quiet";  // the ETH/UCY stages too
   const auto t0 = std::chrono::steady_clock::now();
-  REQUIRE(run_cli("reproduce --out " + (dir / "whole").string() + flags) == 0);
+  REQUIRE(run_cli("reproduce --out " + (dir / "whole").string() + flags + " --threads 1") == 0);
   const double whole_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const auto expected = outputs_without_times(dir / "whole");
   REQUIRE(expected.count("table1.csv") == 1);
@@ -281,7 +287,7 @@ TEST_CASE("reproduce --quick killed with SIGKILL at random moments resumes to th
   std::mt19937 rng(1515);
   std::uniform_real_distribution<double> moment(0.02 * whole_s, 0.2 * whole_s);
   const fs::path out = dir / "killed";
-  const int kills = run_with_kills([&] { return "reproduce --out " + out.string() + flags; }, moment, rng,
+  const int kills = run_with_kills([&] { return "reproduce --out " + out.string() + flags + " --threads 2"; }, moment, rng,
                                    cg::test::kSanitized ? 4 : 12, [&] { check_folder_whole(out); });
   const auto got = outputs_without_times(out);
   for (const auto& [file, bytes] : expected) {
@@ -291,6 +297,11 @@ TEST_CASE("reproduce --quick killed with SIGKILL at random moments resumes to th
     CHECK(got.at(f) == bytes);
   }
   CHECK(got.size() == expected.size());
+  // 4 baselines + 6 variants + MemoryGAIL and straight line --joint + 2 Social-GAN rows: 3 eval files each
+  CHECK(std::count_if(expected.begin(), expected.end(), [](const auto& kv) { return kv.first.starts_with("eval/"); }) ==
+        14 * 3);
+  for (const char* algo : {"gail-trpo", "gail-ppo", "gail-ppo-padding", "memorygail", "crowdgail", "bc", "social_gan"})
+    CHECK(expected.count(std::string("models/") + algo + "/seed_1/model.ckpt") == 1);
   for (const auto& e : fs::recursive_directory_iterator(out))  // the last run removed the killed runs' temporaries
     CHECK(e.path().filename().string().find(".tmp.") == std::string::npos);
   MESSAGE("reproduce kills survived: " << kills << " (uninterrupted run " << whole_s << " s)");

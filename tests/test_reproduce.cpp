@@ -1,8 +1,9 @@
 // `crowdgail reproduce` end to end on a tiny budget (--budget-scale 0.001: one or two training
 // iterations per model): every file is written and parses, the tables agree with the
 // per-model eval JSONs (mean and std across test cases and across 2 training seeds), a
-// rerun reuses every stage, a damaged output is redone alone, 1 and 2 threads give the
-// same bytes, and bad flags exit 2. The library (tools/reproduce/) directly: the report's
+// rerun reuses every stage, a damaged output is redone alone, and bad flags exit 2 (that 1
+// and 2 threads give the same bytes is checked by test_crash_safety's kill test, whose killed
+// runs use 2 threads and its uninterrupted run 1). The library (tools/reproduce/) directly: the report's
 // command lines come from the stages' request structs, and the tables' statistics and
 // per-case files are checked on hand-made numbers.
 #include <doctest/doctest.h>
@@ -29,6 +30,7 @@
 #include "render/figure.h"
 #include "sim/trajectory.h"
 #include "temp_dir.h"
+#include "tools/reproduce/folder_state.h"
 #include "tools/reproduce/reproduce.h"
 #include "tools/reproduce/stages.h"
 #include "tools/reproduce/tables.h"
@@ -234,11 +236,14 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   CHECK(slurp(kOut / "report.md").find("| ran |") == std::string::npos);
 
   // A damaged output is redone, and only its stage.
+  // (import.json edited to a field of another type counts as damaged too, not as an error.)
   const fs::path damaged = kOut / "eval/gail-ppo/seed_2_items.csv";
   { std::ofstream(damaged, std::ios::trunc) << "episode,agent\n1,2\n"; }
+  { std::ofstream(kOut / "eth_ucy/import.json", std::ios::trunc) << "{\"windows_requested\": \"1\", \"episodes\": 1}\n"; }
   before = mtimes(kOut);
   REQUIRE_MESSAGE(run_cli(kArgs, log) == 0, slurp(log));
   after = mtimes(kOut);
+  CHECK(read_json(kOut / "eth_ucy/import.json")["windows_requested"] == 1);
   CHECK(read_csv(damaged).size() == test.trajectories.size() + 1);
   CHECK(after.at("eval/gail-ppo/seed_2.json") != before.at("eval/gail-ppo/seed_2.json"));
   CHECK(after.at("eval/gail-ppo/seed_1.json") == before.at("eval/gail-ppo/seed_1.json"));
@@ -270,36 +275,6 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   fs::remove_all(kOut);
 }
 
-TEST_CASE("reproduce: bit-identical models and evaluations with 1 and 2 threads") {
-  const fs::path a = cg::test::scratch_path("reproduce_t1");
-  const fs::path b = cg::test::scratch_path("reproduce_t2");
-  const std::string log = cg::test::scratch_path("reproduce_det.log").string();
-  fs::remove_all(a);
-  fs::remove_all(b);
-  const std::string flags = " --quick --budget-scale 0.001 --no-eth-ucy --quiet";
-  REQUIRE_MESSAGE(run_cli("reproduce --out " + a.string() + flags + " --threads 1", log) == 0, slurp(log));
-  REQUIRE_MESSAGE(run_cli("reproduce --out " + b.string() + flags + " --threads 2", log) == 0, slurp(log));
-  int compared = 0;
-  for (const auto& e : fs::recursive_directory_iterator(a / "eval")) {
-    if (!e.is_regular_file()) continue;
-    const fs::path rel = fs::relative(e.path(), a);
-    CAPTURE(rel);
-    CHECK(slurp(e.path()) == slurp(b / rel));
-    ++compared;
-  }
-  for (const char* algo : kAlgos) {
-    CAPTURE(algo);
-    const fs::path m = fs::path("models") / algo / "seed_1/model.ckpt";
-    CHECK(slurp(a / m) == slurp(b / m));
-  }
-  CHECK(slurp(a / "models/social_gan/seed_1/model.ckpt") == slurp(b / "models/social_gan/seed_1/model.ckpt"));
-  // 4 baselines + 6 variants + memorygail and straight line --joint + 2 Social-GAN, 3 files each
-  CHECK(compared == 14 * 3);
-  CHECK(slurp(a / "table1.csv") == slurp(b / "table1.csv"));
-  fs::remove_all(a);
-  fs::remove_all(b);
-}
-
 TEST_CASE("reproduce: bad flags exit 2 with a message") {
   const std::string log = cg::test::scratch_path("reproduce_flags.log").string();
   CHECK(run_cli("reproduce --quick", log) == 2);  // --out is required
@@ -308,6 +283,20 @@ TEST_CASE("reproduce: bad flags exit 2 with a message") {
   CHECK(run_cli("reproduce --out " + out + " --budget-scale -1", log) == 2);
   CHECK(run_cli("reproduce --out " + out + " --scene /nonexistent.toml", log) == 2);
   CHECK_FALSE(slurp(log).empty());
+}
+
+TEST_CASE("reproduce library: a Social-GAN done.json is read only with its fields' types") {
+  using cg::reproduce::parse_sgan_done;
+  const auto ok = parse_sgan_done(R"({"algo": "sgan", "iterations": 3, "wall_seconds": 0.41, "seed": 1})");
+  REQUIRE(ok.has_value());
+  CHECK(ok->value("iterations", 0L) == 3);
+  // A hand-edited field of another type, a missing one, or not an object: absent (trained again).
+  CHECK_FALSE(parse_sgan_done(R"({"iterations": "3", "wall_seconds": 0.41})").has_value());
+  CHECK_FALSE(parse_sgan_done(R"({"iterations": 3, "wall_seconds": "x"})").has_value());
+  CHECK_FALSE(parse_sgan_done(R"({"iterations": 3.5, "wall_seconds": 1})").has_value());
+  CHECK_FALSE(parse_sgan_done(R"({"wall_seconds": 1})").has_value());
+  CHECK_FALSE(parse_sgan_done("[3]").has_value());
+  CHECK_FALSE(parse_sgan_done("{").has_value());
 }
 
 TEST_CASE("reproduce library: the recorded command line keeps every flag that changes the run") {

@@ -10,13 +10,10 @@ add_executable(crowdgail ${CLI_SOURCES})
 target_include_directories(crowdgail PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(crowdgail PRIVATE crowdgail_reproduce crowdgail_learning crowdgail_render crowdgail_sim CLI11::CLI11)
 set_target_properties(crowdgail PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
-# The command files are flag parsing and I/O around the libraries, where the work is; -O1 in
-# Release roughly halves the time spent generating CLI11's inline code in each of them (a third
-# of a Release build's compile time was tools/). Floating point is the same at every -O level
-# (no fast-math, -ffp-contract=off), so outputs are too.
-if(CMAKE_BUILD_TYPE STREQUAL "Release")
-  target_compile_options(crowdgail PRIVATE -O1)
-endif()
+# The command files and the pipeline are flag parsing and I/O around the libraries, where the
+# work is: they compile at CROWDGAIL_GLUE_OPT (root CMakeLists.txt).
+target_compile_options(crowdgail_reproduce PRIVATE ${CROWDGAIL_GLUE_OPT})
+target_compile_options(crowdgail PRIVATE ${CROWDGAIL_GLUE_OPT})
 
 # The Python module crowdgail (tools/python/, docs/python.md), into build/python/.
 if(CROWDGAIL_PYTHON)

@@ -156,6 +156,12 @@ void fuzz_done(std::string_view bytes) {
     (void)j->value("last_success_rate", 0.0);
     (void)j->value("resumed", false);
   });
+  expect("done.json", [&] {  // the same bytes as a Social-GAN model's done.json
+    const auto j = reproduce::parse_sgan_done(bytes);
+    if (!j) return;
+    (void)j->value("iterations", 0L);  // what the social-gan stage reads from it
+    (void)j->value("wall_seconds", 0.0);
+  });
 }
 
 }  // namespace

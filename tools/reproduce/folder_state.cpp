@@ -56,6 +56,14 @@ std::optional<json> parse_done(std::string_view text) {
   return j;
 }
 
+std::optional<json> parse_sgan_done(std::string_view text) {
+  json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object()) return std::nullopt;
+  const auto it = j.find("iterations"), wall = j.find("wall_seconds");
+  if (it == j.end() || !it->is_number_integer() || wall == j.end() || !wall->is_number()) return std::nullopt;
+  return j;
+}
+
 FolderLock::FolderLock(const std::string& dir) {
   const std::string path = dir + "/.lock";
   fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);

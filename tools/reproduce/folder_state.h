@@ -27,6 +27,11 @@ Plan parse_plan(std::string_view text, const std::string& path);
 /// trained again, its done.json rewritten).
 std::optional<nlohmann::json> parse_done(std::string_view text);
 
+/// A Social-GAN model's done.json (the social-gan stage): a JSON object whose "iterations" is an
+/// integer and "wall_seconds" a number; std::nullopt for anything else (the model is trained
+/// again).
+std::optional<nlohmann::json> parse_sgan_done(std::string_view text);
+
 /// Holds DIR/.lock (flock, exclusive) while a run writes into DIR; the kernel releases it when
 /// the process ends, however (SIGKILL included), so a stale lock never blocks a rerun. A second
 /// run on the same folder throws InputError naming the lock file and the holder's pid.

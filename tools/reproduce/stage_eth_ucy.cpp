@@ -35,9 +35,15 @@ void import_test_windows(Run& run, const ImportRequest& r, const std::string& cs
       [&] {
         const auto info = read_json(folder / "import.json");
         const auto set = read_trajectories(csv);
-        return info && info->value("windows_requested", -1) == windows &&
-               info->value("episodes", -1) == (set ? static_cast<int>(set->episodes().size()) : -2) &&
-               read_trajectories(r.out) && !set->trajectories.empty();
+        // import.json may have been edited: a field of another type means the stage is redone
+        // (nlohmann's value() would throw out of reproduce).
+        const auto count = [&](const char* key) {
+          const auto it = info->find(key);
+          return it != info->end() && it->is_number_integer() ? it->get<long long>() : -1LL;
+        };
+        return info && set && count("windows_requested") == windows &&
+               count("episodes") == static_cast<long long>(set->episodes().size()) && read_trajectories(r.out) &&
+               !set->trajectories.empty();
       },
       [&] {
         std::vector<EthUcyFile> files;

@@ -12,19 +12,16 @@
 #include "learning/sgan/train.h"
 #include "sim/util/atomic_file.h"
 #include "sim/util/errors.h"
+#include "tools/reproduce/folder_state.h"
 #include "tools/reproduce/stages.h"
 
 namespace cg::reproduce {
 namespace {
 
-/// A Social-GAN done.json whose fields the stage reads have their types (a hand-edited one of
-/// another type counts as absent: nlohmann's value() would throw on it).
+/// The model's done.json when present and its fields have their types (parse_sgan_done).
 std::optional<json> read_sgan_done(const std::string& dir) {
-  auto j = read_json(fs::path(dir) / "done.json");
-  if (!j || !j->is_object() || !j->contains("iterations") || !(*j)["iterations"].is_number_integer() ||
-      !j->contains("wall_seconds") || !(*j)["wall_seconds"].is_number())
-    return std::nullopt;
-  return j;
+  const auto text = read_text(fs::path(dir) / "done.json");
+  return text ? parse_sgan_done(*text) : std::nullopt;
 }
 
 /// done.json of a Social-GAN model when it records `iterations` and model.ckpt loads.
