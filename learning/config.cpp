@@ -52,6 +52,7 @@ struct Field {
   std::string section, key;
   std::function<void(const toml::node&, const SourcePos&)> read;
   std::function<std::string()> print;
+  std::function<bool()> written = [] { return true; };  ///< to_toml leaves the key out when false
 };
 
 SourcePos pos_of(const std::string& file, const toml::source_region& r) {
@@ -141,6 +142,13 @@ Field choice(const char* sec, const char* key, E* p, const std::vector<std::pair
           }};
 }
 
+/// `f`, left out of to_toml's text while *p is 0 (a key added after models were shipped: their
+/// config.toml files, which lack it, read back the same).
+Field unless_zero(Field f, const int* p) {
+  f.written = [p] { return *p != 0; };
+  return f;
+}
+
 std::vector<Field> fields(TrainConfig& c) {
   constexpr double kBig = 1e12;
   return {
@@ -149,6 +157,7 @@ std::vector<Field> fields(TrainConfig& c) {
       integer("train", "total_steps", &c.total_steps, 0, 1000000000000LL),
       integer("train", "steps_per_iter", &c.steps_per_iter, 1, 100000000),
       integer("train", "checkpoint_every", &c.checkpoint_every, 1, 1000000),
+      unless_zero(integer("train", "grad_chunk", &c.grad_chunk, 0, 1000000), &c.grad_chunk),
       integer("obs", "window", &c.window, 1, 64),
       integer("obs", "neighbours", &c.neighbours, 0, 64),
       boolean("obs", "goal_relative", &c.goal_relative),
@@ -379,6 +388,7 @@ std::string to_toml(const TrainConfig& cfg) {
   out << "# crowdgail training configuration (resolved)\n";
   std::string section;
   for (const Field& f : fields(copy)) {
+    if (!f.written()) continue;
     if (f.section != section) {
       section = f.section;
       out << "\n[" << section << "]\n";

@@ -35,6 +35,12 @@ struct TrainConfig {
   int steps_per_iter = 2048;  ///< agent-steps collected per iteration (at least).
   int threads = 1;            ///< rollout threads; results do not depend on it.
   int checkpoint_every = 10;  ///< iterations between checkpoints.
+  /// Samples per gradient chunk of every minibatch update (BC, discriminator, PPO, value
+  /// fit): the chunks' gradients are added in chunk order and shared over threads and MPI
+  /// ranks, so results depend on this, never on the thread or rank count
+  /// (learning/gail/data_parallel.h). 0: each minibatch's gradient in one piece, on one
+  /// thread of every rank (the shipped models). TRPO's step is never chunked.
+  int grad_chunk = 0;
 
   // Observation (learning/observation.h); stage and recurrence follow from `algo`.
   int window = 5;                   ///< n of the paper's xi[t-5:t].

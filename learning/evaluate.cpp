@@ -3,6 +3,7 @@
 #include <vector>
 
 #include "sim/eval/metrics.h"
+#include "sim/util/ranks.h"
 
 namespace cg::learn {
 
@@ -15,7 +16,8 @@ PolicyEval evaluate_policy(const Scene& scene, const TrajectorySet& demos, const
   ro.mode = options.rollouts > 0 ? RolloutOptions::Mode::AverageSamples : RolloutOptions::Mode::Mean;
   ro.samples = options.rollouts;
   PolicyEval out;
-  out.results = run_tasks(scene, demos, tasks, policy, ro, options.seed, options.threads);
+  out.results = run_tasks(scene, demos, tasks, policy, ro, options.seed, options.threads, ranks::Deliver::Root);
+  if (!ranks::is_root()) return out;
   EvalReport& report = out.report;
   report.algo = to_string(policy.algo());
   report.rollouts = paths_to_trajectories(out.results, demos.has_group);

@@ -24,6 +24,8 @@ struct PolicyEval {
 };
 
 /// Throws InputError (naming demos_path) when the demos' time step is not the scene's.
+/// Under MPI the ranks share the rollouts out and rank 0 alone scores them: the other
+/// ranks get an empty PolicyEval (collective).
 PolicyEval evaluate_policy(const Scene& scene, const TrajectorySet& demos, const std::string& demos_path,
                            const NavPolicy& policy, const PolicyEvalOptions& options);
 

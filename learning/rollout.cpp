@@ -301,9 +301,9 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
 
 std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> tasks,
                                   const NavPolicy& policy, const RolloutOptions& options, std::uint64_t seed,
-                                  int threads) {
+                                  int threads, ranks::Deliver to) {
   // Under MPI each rank runs a block of the tasks (task k keeps its own random stream),
-  // and every rank gets all results back in task order (sim/util/wire.h).
+  // and every rank (or rank 0) gets all results back in task order (sim/util/wire.h).
   auto run_block = [&](std::size_t begin, std::size_t end) {
     std::vector<TaskResult> results(end - begin);
     parallel_for(
@@ -314,7 +314,7 @@ std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos
         });
     return results;
   };
-  return gather_in_order<TaskResult>(tasks.size(), run_block);
+  return gather_in_order<TaskResult>(tasks.size(), run_block, to);
 }
 
 TrajectorySet paths_to_trajectories(std::span<const TaskResult> results, bool with_group) {

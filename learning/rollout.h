@@ -15,6 +15,7 @@
 #include "sim/eval/baselines.h"  // demo_agent_defs
 #include "sim/scene.h"
 #include "sim/trajectory.h"
+#include "sim/util/ranks.h"
 #include "sim/world.h"
 
 namespace cg::learn {
@@ -88,10 +89,11 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
 
 /// Runs every task on up to `threads` threads, each thread with its own copy of the
 /// policy; task k draws from nn::Rng(task_seed(seed, k)). Results are in task order and
-/// bit-identical whatever the thread count.
+/// bit-identical whatever the thread count. Under MPI the ranks share the tasks out and
+/// every rank, or (Deliver::Root) rank 0 alone, gets all results (collective).
 std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> tasks,
                                   const NavPolicy& policy, const RolloutOptions& options, std::uint64_t seed,
-                                  int threads);
+                                  int threads, ranks::Deliver to = ranks::Deliver::Everyone);
 
 /// The observation (spec.dim() floats into `out`) of `agent` in `world` given its own
 /// position history (observe: the others are the world's active agents, the invisible

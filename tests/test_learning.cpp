@@ -403,6 +403,34 @@ TEST_CASE("mirror loss, BC term and neighbour velocities: effective and thread-i
   fs::remove_all(dir);
 }
 
+TEST_CASE("grad_chunk: BC, discriminator, PPO and value fit in chunks give the same model on 1 and 2 threads") {
+  const fs::path dir = fresh_dir("grad_chunk");
+  const std::string demos = make_demos(dir, 2, 0);
+  auto run = [&](Algo algo, int threads, int chunk, const std::string& name) {
+    TrainRequest r = tiny_request(demos, dir / name, algo, threads);
+    r.config.grad_chunk = chunk;  // minibatch 64, disc batch 128: 4 and 8 chunks
+    r.config.mirror_coef = 1.0;
+    r.config.bc_coef = 1.0;
+    r.config.value_warmup_epochs = 2;
+    return train_and_load(r);
+  };
+  for (Algo algo : {Algo::CrowdGail, Algo::MemoryGail}) {
+    CAPTURE(to_string(algo));
+    const NavPolicy a = run(algo, 1, 16, "a");
+    const NavPolicy b = run(algo, 2, 16, "b");
+    CHECK((a.net().params().array() == b.net().params().array()).all());
+    CHECK(read_file((dir / "a" / "train_log.csv").string()).size() > 100);
+    CHECK(read_file((dir / "a" / "config.toml").string()).find("grad_chunk = 16\n") != std::string::npos);
+    // One chunk per minibatch is the unchunked update; 16 rounds differently.
+    const NavPolicy whole = run(algo, 1, 0, "whole");
+    const NavPolicy big = run(algo, 2, 1000, "big");
+    CHECK((whole.net().params().array() == big.net().params().array()).all());
+    CHECK((whole.net().params().array() != a.net().params().array()).any());
+    CHECK(read_file((dir / "whole" / "config.toml").string()).find("grad_chunk") == std::string::npos);
+  }
+  fs::remove_all(dir);
+}
+
 TEST_CASE("--resume continues a run exactly where it stopped") {
   const fs::path dir = fresh_dir("resume");
   const std::string demos = make_demos(dir, 1, 3);

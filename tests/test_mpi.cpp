@@ -1,6 +1,7 @@
 // MPI (sim/util/ranks.h, docs/scaling.md): `mpirun -np N crowdgail ...` writes the bytes one
-// process writes, for expert, eval (baseline and model), train and reproduce; and the byte
-// encoding the ranks exchange gives back every field of an episode's result.
+// process writes, for expert, eval (baseline and model), train (with and without gradient
+// chunks) and reproduce; and the byte encoding the ranks exchange gives back every field of
+// an episode's result.
 #include <doctest/doctest.h>
 
 #include <filesystem>
@@ -138,6 +139,34 @@ TEST_CASE("mpirun -np 2: train (data-parallel rollouts) gives the one-process mo
   CHECK(slurp(d / "m2" / "config.toml") == slurp(d / "m0" / "config.toml"));
   CHECK(log_without_clock(d / "m2" / "train_log.csv") == log_without_clock(d / "m0" / "train_log.csv"));
   CHECK(slurp(d / "m2" / "eval.json") == slurp(d / "m0" / "eval.json"));
+}
+
+TEST_CASE("mpirun -np 2 and 3: train with gradient chunks (data-parallel updates) gives the one-process model") {
+  const fs::path d = fresh_dir("train_chunks");
+  // 128 samples per minibatch and discriminator batch: 4 chunks of 32, shared over the ranks.
+  std::ofstream(d / "chunks.toml") << "[train]\nsteps_per_iter = 128\ncheckpoint_every = 1\ngrad_chunk = 32\n"
+                                      "[network]\npolicy_hidden = [8]\nlstm_hidden = 8\ndisc_hidden = [8]\n"
+                                      "[ppo]\nminibatch = 128\nepochs = 2\nmirror_coef = 1.0\n"
+                                      "[bc]\nepochs = 2\ngail_coef = 1.0\n";
+  const std::string demos = std::string(CROWDGAIL_TESTS_DIR) + "/data/learn/tiny_demos.csv";
+  struct Run {
+    int ranks, threads;
+  };
+  for (const Run run : {Run{0, 1}, Run{0, 2}, Run{2, 1}, Run{3, 1}}) {
+    const std::string name = "m" + std::to_string(run.ranks) + "_" + std::to_string(run.threads);
+    REQUIRE(run_ranks(run.ranks,
+                      "train --algo crowdgail --scene " + kScenes + "/circle_crossing.toml --demos " + demos +
+                          " --config " + (d / "chunks.toml").string() + " --steps 384 --seed 3 --threads " +
+                          std::to_string(run.threads) + " --quiet --out " + (d / name).string(),
+                      d / (name + ".log")) == 0);
+  }
+  const std::string model = slurp(d / "m0_1" / "model.ckpt");
+  REQUIRE(model.size() > 100);
+  for (const char* name : {"m0_2", "m2_1", "m3_1"}) {
+    CAPTURE(name);
+    CHECK(slurp(d / name / "model.ckpt") == model);
+    CHECK(log_without_clock(d / name / "train_log.csv") == log_without_clock(d / "m0_1" / "train_log.csv"));
+  }
 }
 
 TEST_CASE("mpirun -np 2: reproduce shares its stages out and writes the one-process outputs") {

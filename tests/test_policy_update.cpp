@@ -1,11 +1,13 @@
 // The policy-update steps of a GAIL iteration (learning/gail/policy_update.h): the advantage
-// normaliser on hand-computed numbers, and one TRPO step on a fixed batch.
+// normaliser on hand-computed numbers, one TRPO step on a fixed batch, and the chunked
+// (data-parallel) gradient of learning/gail/data_parallel.h.
 #include <doctest/doctest.h>
 
 #include <cmath>
 
 #include "learning/config.h"
 #include "learning/gail/batch.h"
+#include "learning/gail/data_parallel.h"
 #include "learning/gail/policy_update.h"
 #include "learning/policy.h"
 
@@ -69,4 +71,38 @@ TEST_CASE("one TRPO step: KL within the limit, surrogate improved, value head un
   CHECK((net.params().tail(net.size() - net.policy_size()).array() == value_before.array()).all());
   // The mean moved toward +x, where the advantage is.
   CHECK(net.mean(b.obs).row(0).mean() > mean_old.row(0).mean());
+}
+
+TEST_CASE("chunked gradients: the minibatch's gradient up to rounding, the same bytes on any thread count") {
+  TrainConfig cfg = default_config(Algo::MemoryGail);
+  cfg.policy_hidden = {16, 16};
+  cfg.lstm_hidden = 8;
+  NavPolicy policy(cfg);
+  auto& net = policy.net();
+  const Eigen::Index dim = policy.spec().dim(), B = 100;  // chunks of 32: 32, 32, 32, 4
+  nn::Rng rng(5);
+  const Eigen::MatrixXf obs = Eigen::MatrixXf::Random(dim, B);
+  Eigen::MatrixXf act;
+  net.sample(net.mean(obs), rng, act);
+  auto loss = [&](nn::ActorCritic<float>& n, SampleRange r, double* stats) {
+    stats[0] = n.bc_loss(obs.middleCols(r.from, r.count), act.middleCols(r.from, r.count));
+  };
+  // Whole: the gradient as one product, what chunk 0 and a chunk of at least B compute.
+  net.zero_grad();
+  const double whole_loss = net.bc_loss(obs, act);
+  const Eigen::VectorXf whole = net.grads();
+  for (int chunk : {0, 100, 1000}) {
+    CHECK(chunked_gradient(net, B, chunk, 1, 1, loss)[0] == whole_loss);
+    CHECK((net.grads().array() == whole.array()).all());
+  }
+  // Four chunks weighted 32/100, ..., 4/100: the same gradient to float rounding.
+  const double chunked_loss = chunked_gradient(net, B, 32, 1, 1, loss)[0];
+  const Eigen::VectorXf one_thread = net.grads();
+  CHECK(chunked_loss == doctest::Approx(whole_loss).epsilon(1e-6));
+  CHECK((one_thread - whole).norm() <= 1e-5f * whole.norm());
+  CHECK((one_thread.array() != whole.array()).any());  // the chunk path ran: other rounding
+  for (int threads : {2, 3}) {
+    CHECK(chunked_gradient(net, B, 32, threads, 1, loss)[0] == chunked_loss);
+    CHECK((net.grads().array() == one_thread.array()).all());
+  }
 }

@@ -1,5 +1,7 @@
 #include "learning/gail/discriminator.h"
 
+#include "learning/gail/data_parallel.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -59,7 +61,22 @@ nn::DiscStats update_discriminator(nn::Discriminator<float>& disc, nn::Adam<floa
   const Eigen::Index N = b.size();
   const Eigen::Index expert_pool = demos.size() + (cfg.absorbing ? demos.goal_endings() : 0);
   const Eigen::Index policy_pool = N + (cfg.absorbing ? b.goal_paths : 0);
-  Mat ein(disc.input_rows(), cfg.disc_batch), pin(disc.input_rows(), cfg.disc_batch);
+  Mat ein(disc.input_rows(), cfg.disc_batch), pin(disc.input_rows(), cfg.disc_batch), interp;
+  const bool chunked = cfg.grad_chunk > 0 && cfg.grad_chunk < cfg.disc_batch;
+  const bool penalty = cfg.gp_lambda > 0;
+  auto loss = [&](nn::Discriminator<float>& d, SampleRange r, double* stats) {
+    nn::DiscStats st;
+    if (!chunked) {
+      st = d.loss(ein, pin, cfg.gp_lambda, rng);
+    } else {
+      nn::Rng unused;  // the interpolates are drawn before the chunks
+      st = d.loss(ein.middleCols(r.from, r.count), pin.middleCols(r.from, r.count), 0.0, unused);
+      if (penalty) st.penalty = d.gradient_penalty(interp.middleCols(r.from, r.count), cfg.gp_lambda);
+      st.loss = st.bce + st.penalty;
+    }
+    stats[0] = st.loss, stats[1] = st.bce, stats[2] = st.penalty, stats[3] = st.expert_accuracy,
+    stats[4] = st.policy_accuracy;
+  };
   nn::DiscStats ds;
   const long steps = static_cast<long>(cfg.disc_updates) * ((N + cfg.disc_batch - 1) / cfg.disc_batch);
   for (long u = 0; u < steps; ++u) {
@@ -72,8 +89,15 @@ nn::DiscStats update_discriminator(nn::Discriminator<float>& disc, nn::Adam<floa
       if (p < N) put_disc_column(spec, cfg.absorbing, b.obs.col(p).data(), b.env_act.col(p).data(), pin, j);
       else put_absorbing_column(pin, j, sd);
     }
-    disc.zero_grad();
-    ds = disc.loss(ein, pin, cfg.gp_lambda, rng);
+    if (chunked && penalty) {  // the draws Discriminator::loss makes, in its order
+      interp.resize(ein.rows(), ein.cols());
+      for (Eigen::Index j = 0; j < ein.cols(); ++j) {
+        const auto alpha = static_cast<float>(rng.uniform());
+        interp.col(j) = alpha * ein.col(j) + (1.0f - alpha) * pin.col(j);
+      }
+    }
+    const std::vector<double> st = chunked_gradient(disc, ein.cols(), cfg.grad_chunk, cfg.threads, 5, loss);
+    ds.loss = st[0], ds.bce = st[1], ds.penalty = st[2], ds.expert_accuracy = st[3], ds.policy_accuracy = st[4];
     if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(disc.grads(), 10.0 * cfg.max_grad_norm);
     adam.step(disc.params(), disc.grads());
   }

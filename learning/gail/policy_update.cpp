@@ -1,5 +1,7 @@
 #include "learning/gail/policy_update.h"
 
+#include "learning/gail/data_parallel.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -11,6 +13,11 @@ namespace {
 
 using Mat = Eigen::MatrixXf;
 using Row = Eigen::RowVectorXf;
+using Net = nn::ActorCritic<float>;
+
+/// Samples r of a minibatch's columns.
+auto cols(const Mat& m, SampleRange r) { return m.middleCols(r.from, r.count); }
+auto cols(const Row& v, SampleRange r) { return v.segment(r.from, r.count); }
 
 /// Random permutation of 0..n-1 (Fisher-Yates on the rng's engine: portable).
 std::vector<Eigen::Index> permutation(Eigen::Index n, nn::Rng& rng) {
@@ -59,15 +66,15 @@ double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg
   auto& net = policy.net();
   Mat o, a, m;
   double total = 0;
+  auto loss = [&](Net& n, SampleRange r, double* stats) {
+    stats[0] = n.bc_loss(cols(o, r), cols(a, r));
+    if (cfg.mirror_coef > 0) n.mirror_loss(cols(o, r), cols(m, r), static_cast<float>(cfg.mirror_coef));
+  };
   auto minibatch_step = [&](const std::vector<Eigen::Index>& idx, size_t from, size_t count) {
     gather(demo_obs, idx, from, count, o);
     gather(demos.actions(), idx, from, count, a);
-    net.zero_grad();
-    total += net.bc_loss(o, a);
-    if (cfg.mirror_coef > 0) {
-      gather(demo_mirror, idx, from, count, m);
-      net.mirror_loss(o, m, static_cast<float>(cfg.mirror_coef));
-    }
+    if (cfg.mirror_coef > 0) gather(demo_mirror, idx, from, count, m);
+    total += chunked_gradient(net, o.cols(), cfg.grad_chunk, cfg.threads, 1, loss)[0];
     if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(net.grads(), cfg.max_grad_norm);
     adam.step(net.params(), net.grads());
   };
@@ -133,11 +140,11 @@ double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConf
   Mat o;
   Row ret;
   double total = 0;
+  auto loss = [&](Net& n, SampleRange r, double* stats) { stats[0] = n.value_loss(cols(o, r), cols(ret, r)); };
   auto minibatch_step = [&](const std::vector<Eigen::Index>& idx, size_t from, size_t count) {
     gather(b.obs, idx, from, count, o);
     gather(b.ret, idx, from, count, ret);
-    net.zero_grad();
-    total += net.value_loss(o, ret);
+    total += chunked_gradient(net, o.cols(), cfg.grad_chunk, cfg.threads, 1, loss)[0];
     Eigen::Ref<Eigen::VectorXf> gv = net.grads().tail(V);
     if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(gv, cfg.max_grad_norm);
     value_adam.step(net.params().tail(V), gv);
@@ -153,11 +160,23 @@ UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConf
   pc.clip = cfg.clip;
   pc.value_coef = cfg.value_coef;
   pc.entropy_coef = cfg.entropy_coef;
-  Mat o, a, m;
+  Mat o, a, m, demo_o, demo_a;
   Row lp, adv, ret, vold;
-  Eigen::VectorXf bc_grad;
   std::vector<Eigen::Index> bc_idx(static_cast<size_t>(std::max(1, cfg.minibatch)));
   UpdateStats sum;
+  auto loss = [&](Net& n, SampleRange r, double* stats) {
+    const nn::PpoStats st = n.ppo_loss(cols(o, r), cols(a, r), cols(lp, r), cols(adv, r), cols(ret, r), cols(vold, r), pc);
+    stats[0] = st.policy_loss, stats[1] = st.value_loss, stats[2] = st.approx_kl;
+    if (cfg.mirror_coef > 0) n.mirror_loss(cols(o, r), cols(m, r), static_cast<float>(cfg.mirror_coef));
+    if (cfg.bc_coef > 0) {
+      // BC on as many demo samples: grads += coef * dNLL/dθ, log-std part excluded.
+      const Eigen::VectorXf ppo_grad = n.grads();
+      n.zero_grad();
+      n.bc_loss(cols(demo_o, r), cols(demo_a, r));
+      n.grad_log_std().setZero();
+      n.grads() = ppo_grad + static_cast<float>(cfg.bc_coef) * n.grads();
+    }
+  };
   auto minibatch_step = [&](const std::vector<Eigen::Index>& idx, size_t from, size_t count) {
     gather(b.obs, idx, from, count, o);
     gather(b.act, idx, from, count, a);
@@ -166,29 +185,19 @@ UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConf
     gather(b.ret, idx, from, count, ret);
     gather(b.values, idx, from, count, vold);
     normalise_advantages(adv);
-    net.zero_grad();
-    const nn::PpoStats st = net.ppo_loss(o, a, lp, adv, ret, vold, pc);
-    if (cfg.mirror_coef > 0) {
-      gather(b.mirrored, idx, from, count, m);
-      net.mirror_loss(o, m, static_cast<float>(cfg.mirror_coef));
-    }
+    if (cfg.mirror_coef > 0) gather(b.mirrored, idx, from, count, m);
     if (cfg.bc_coef > 0) {
-      // BC on as many demo samples: grads += coef * dNLL/dθ, log-std part excluded.
-      bc_grad = net.grads();
-      net.zero_grad();
       for (size_t j = 0; j < count; ++j)
         bc_idx[j] = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(demo_obs.cols()));
-      gather(demo_obs, bc_idx, 0, count, o);
-      gather(demos.actions(), bc_idx, 0, count, a);
-      net.bc_loss(o, a);
-      net.grad_log_std().setZero();
-      net.grads() = bc_grad + static_cast<float>(cfg.bc_coef) * net.grads();
+      gather(demo_obs, bc_idx, 0, count, demo_o);
+      gather(demos.actions(), bc_idx, 0, count, demo_a);
     }
+    const std::vector<double> st = chunked_gradient(net, o.cols(), cfg.grad_chunk, cfg.threads, 3, loss);
     if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(net.grads(), cfg.max_grad_norm);
     adam.step(net.params(), net.grads());
-    sum.policy_loss += st.policy_loss;
-    sum.value_loss += st.value_loss;
-    sum.kl += st.approx_kl;
+    sum.policy_loss += st[0];
+    sum.value_loss += st[1];
+    sum.kl += st[2];
   };
   const int batches = for_each_minibatch(cfg.epochs, b.size(), cfg.minibatch, rng, minibatch_step);
   if (batches) sum.policy_loss /= batches, sum.value_loss /= batches, sum.kl /= batches;

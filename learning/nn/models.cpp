@@ -59,7 +59,7 @@ ActorCritic<S>::ActorCritic(const ActorCriticDef& def, std::uint64_t seed) : def
 
 template <class S>
 ActorCritic<S>::ActorCritic(const ActorCritic& o) : def_(o.def_), seed_(o.seed_) {
-  build(seed_);
+  build(seed_, false);
   params_ = o.params_;
   grads_ = o.grads_;
 }
@@ -69,7 +69,7 @@ ActorCritic<S>& ActorCritic<S>::operator=(const ActorCritic& o) {
   if (this != &o) {
     def_ = o.def_;
     seed_ = o.seed_;
-    build(seed_);
+    build(seed_, false);
     params_ = o.params_;
     grads_ = o.grads_;
   }
@@ -77,7 +77,7 @@ ActorCritic<S>& ActorCritic<S>::operator=(const ActorCritic& o) {
 }
 
 template <class S>
-void ActorCritic<S>::build(std::uint64_t seed) {
+void ActorCritic<S>::build(std::uint64_t seed, bool initialise) {
   check_obs(def_.obs, def_.lstm_hidden, def_.action_dim);
   const Index H = def_.lstm_hidden, A = def_.action_dim;
   ParamLayout layout;
@@ -91,6 +91,7 @@ void ActorCritic<S>::build(std::uint64_t seed) {
   params_.setZero(layout.size);
   grads_.setZero(layout.size);
   bind(grads_.data());
+  if (!initialise) return;
   // Initialisation as in the PPO reference implementations (orthogonal, gain √2 on hidden
   // layers, 0.01 on the policy output so the first actions are near the mean, 1 on the value).
   Rng rng(seed);
@@ -313,7 +314,7 @@ Discriminator<S>::Discriminator(const DiscriminatorDef& def, std::uint64_t seed)
 
 template <class S>
 Discriminator<S>::Discriminator(const Discriminator& o) : def_(o.def_), seed_(o.seed_) {
-  build(seed_);
+  build(seed_, false);
   params_ = o.params_;
   grads_ = o.grads_;
 }
@@ -323,7 +324,7 @@ Discriminator<S>& Discriminator<S>::operator=(const Discriminator& o) {
   if (this != &o) {
     def_ = o.def_;
     seed_ = o.seed_;
-    build(seed_);
+    build(seed_, false);
     params_ = o.params_;
     grads_ = o.grads_;
   }
@@ -331,7 +332,7 @@ Discriminator<S>& Discriminator<S>::operator=(const Discriminator& o) {
 }
 
 template <class S>
-void Discriminator<S>::build(std::uint64_t seed) {
+void Discriminator<S>::build(std::uint64_t seed, bool initialise) {
   check_obs(def_.obs, def_.lstm_hidden, def_.action_dim);
   const Index H = def_.lstm_hidden;
   ParamLayout layout;
@@ -342,6 +343,7 @@ void Discriminator<S>::build(std::uint64_t seed) {
   grads_.setZero(layout.size);
   if (H > 0) lstm_.bind(params_.data(), grads_.data());
   mlp_.bind(params_.data(), grads_.data());
+  if (!initialise) return;
   Rng rng(seed);
   if (H > 0) lstm_.init(rng);
   mlp_.init(rng, kSqrt2, 1.0);

@@ -118,7 +118,9 @@ class ActorCritic {
   void fisher_vector_product(const MatRef<S>& obs, const VecRef<S>& v, S damping, Vec<S>& out);
 
  private:
-  void build(std::uint64_t seed);
+  /// The layout; then, if `initialise`, the initial parameters from `seed` (copies skip it:
+  /// they take the parameters of the network they copy).
+  void build(std::uint64_t seed, bool initialise = true);
   void bind(S* grads);
   const Mat<S>& features(const MatRef<S>& obs);
   const Mat<S>& value_features(const MatRef<S>& obs);
@@ -178,7 +180,9 @@ class Discriminator {
   double gradient_penalty(const MatRef<S>& interp, double gp_lambda);
 
  private:
-  void build(std::uint64_t seed);
+  /// The layout; then, if `initialise`, the initial parameters from `seed` (copies skip it:
+  /// they take the parameters of the network they copy).
+  void build(std::uint64_t seed, bool initialise = true);
   const Mat<S>& features(const MatRef<S>& input);
   void backward_features(const Mat<S>& dz);
 

@@ -197,14 +197,18 @@ EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, c
   EvalReport report;
   report.algo = algo;
   report.rollouts.has_group = demos.has_group;
-  // Episodes are independent: under MPI each rank scores a block of them (sim/distributed.h).
+  // Episodes are independent: under MPI each rank scores a block of them (sim/distributed.h)
+  // and rank 0 alone gets them back.
   const std::vector<int> ids = demos.episodes();
-  const std::vector<EpisodeEval> episodes =
-      gather_in_order<EpisodeEval>(ids.size(), [&](std::size_t begin, std::size_t end) {
+  const std::vector<EpisodeEval> episodes = gather_in_order<EpisodeEval>(
+      ids.size(),
+      [&](std::size_t begin, std::size_t end) {
         std::vector<EpisodeEval> part;
         for (std::size_t k = begin; k < end; ++k) part.push_back(evaluate_episode(scene, demos, ids[k], factory, options));
         return part;
-      });
+      },
+      ranks::Deliver::Root);
+  if (!ranks::is_root()) return report;
   for (const EpisodeEval& e : episodes) {
     report.items.insert(report.items.end(), e.items.begin(), e.items.end());
     report.rollouts.trajectories.insert(report.rollouts.trajectories.end(), e.rollouts.begin(), e.rollouts.end());

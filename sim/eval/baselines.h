@@ -99,7 +99,8 @@ void check_demo_time_step(const Scene& scene, const TrajectorySet& demos, const 
 /// factory(...) and the others replayed (ReplayController), until the agent reaches its
 /// goal or scene.time_limit; then scores the rollout against the demonstration. With
 /// options.joint, one run per episode with every agent driven by the method. Throws
-/// check_demo_time_step's InputError first. Deterministic.
+/// check_demo_time_step's InputError first. Deterministic. Under MPI the ranks share the
+/// episodes out and rank 0 alone gets the report; the other ranks get an empty one (collective).
 EvalReport evaluate_controller(const Scene& scene, const TrajectorySet& demos, const std::string& demos_path,
                                const std::string& algo, const ControllerFactory& factory,
                                const EvalOptions& options = {});
