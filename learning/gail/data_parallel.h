@@ -10,11 +10,11 @@
 //
 // C = 0, or C >= B: one chunk, computed on the network itself with no weighting, i.e. the
 // minibatch's gradient as one product (what every model before [train] grad_chunk computed).
-#include <Eigen/Core>
-
 #include <algorithm>
 #include <cstddef>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "sim/util/parallel.h"
 #include "sim/util/wire.h"

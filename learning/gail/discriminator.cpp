@@ -1,10 +1,10 @@
 #include "learning/gail/discriminator.h"
 
-#include "learning/gail/data_parallel.h"
-
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+
+#include "learning/gail/data_parallel.h"
 
 namespace cg::learn {
 namespace {

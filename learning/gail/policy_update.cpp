@@ -1,12 +1,12 @@
 #include "learning/gail/policy_update.h"
 
-#include "learning/gail/data_parallel.h"
-
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <numeric>
 #include <vector>
+
+#include "learning/gail/data_parallel.h"
 
 namespace cg::learn {
 namespace {
