@@ -190,6 +190,8 @@ std::vector<Field> fields(TrainConfig& c) {
       real("episode", "collision_penalty", &c.collision_penalty, 0, kBig),
       real("episode", "comfort_coef", &c.comfort_coef, 0, kBig),
       real("episode", "comfort_distance", &c.comfort_distance, -1, 100),
+      real("episode", "ttc_coef", &c.ttc_coef, 0, kBig),
+      real("episode", "ttc_horizon", &c.ttc_horizon, 0.01, 100),
       integer("episode", "scene_episodes", &c.scene_episodes, 0, 100000),
       boolean("demos", "mirror", &c.mirror_demos),
       integer("bc", "epochs", &c.bc_epochs, 0, 100000),

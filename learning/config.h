@@ -91,6 +91,11 @@ struct TrainConfig {
   double collision_penalty = 0.0;   ///< subtracted from the reward at a collision step.
   double comfort_coef = 0.0;        ///< CrowdGAIL: reward -= coef * (c - d) / c per violation.
   double comfort_distance = -1.0;   ///< m: c of that term; negative = each agent's own (the scene's).
+  /// reward -= ttc_coef * (1 - t / ttc_horizon) per agent whose time to contact t (at the
+  /// current velocities, learn::time_to_contact) is below ttc_horizon (s): a cost on
+  /// closing in, before any comfort violation or contact. 0 = off.
+  double ttc_coef = 0.0;
+  double ttc_horizon = 1.0;
   /// Joint variants: episodes drawn fresh from the scene's generators for every rollout pass,
   /// besides the demonstrations' starts (the discriminator still sees only the demos). Their
   /// seeds have bit 63 set, so they never coincide with an `expert --seed` set. 0 = off.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include "sim/distributed.h"
@@ -16,6 +17,16 @@ std::uint64_t task_seed(std::uint64_t seed, std::uint64_t k) {
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
   return z ^ (z >> 31);
+}
+
+double time_to_contact(Vec2 rel_position, Vec2 rel_velocity, double contact_distance) {
+  // |p + t v|^2 = R^2:  (v.v) t^2 + 2 (p.v) t + (p.p - R^2) = 0, the smaller root.
+  const double c = norm_sq(rel_position) - contact_distance * contact_distance;
+  if (c <= 0) return 0.0;  // overlapping now
+  const double b = dot(rel_position, rel_velocity), a = norm_sq(rel_velocity);
+  const double disc = b * b - a * c;
+  if (b >= 0 || a <= 0 || disc < 0) return std::numeric_limits<double>::infinity();  // apart, or passing wide
+  return (-b - std::sqrt(disc)) / a;
 }
 
 std::vector<RolloutTask> make_tasks(const TrajectorySet& demos, bool joint) {
@@ -169,6 +180,21 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     audit.check_step(task.episode, world.step_index(), world.time(), positions, radius, comfort, active, result.audit);
   };
 
+  // Sum over the other present agents of (1 - t / horizon) for a time to contact t below
+  // the horizon, at the velocities of the step just taken (0 with nobody closing in).
+  auto contact_urgency = [&](int agent) {
+    const AgentState& me = world.states()[static_cast<size_t>(agent)];
+    double sum = 0.0;
+    for (int j = 0; j < n; ++j) {
+      const AgentState& other = world.states()[static_cast<size_t>(j)];
+      if (j == agent || !other.present) continue;
+      const double t = time_to_contact(other.position - me.position, other.velocity - me.velocity,
+                                       radius[static_cast<size_t>(agent)] + radius[static_cast<size_t>(j)]);
+      if (t < opt.ttc_horizon) sum += 1.0 - t / opt.ttc_horizon;
+    }
+    return sum;
+  };
+
   const double limit = scene.time_limit;
   const double dt = scene.time_step;
   // After a step: learners whose enter_step it was join; at the time limit, those still
@@ -262,6 +288,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
         // which made a violation a bonus when the other's was larger).
         penalty += static_cast<float>(opt.comfort_coef * comfort_violation_depth(ev, comfort));
       }
+      if (opt.ttc_coef > 0) penalty += static_cast<float>(opt.ttc_coef * contact_urgency(l.agent));
       if (collided_now) {
         p.collided = true;
         penalty += static_cast<float>(opt.collision_penalty);

@@ -79,6 +79,10 @@ struct RolloutOptions {
   bool collision_terminal = false;         ///< a learned agent's episode ends at its first collision.
   double comfort_coef = 0.0;               ///< penalty += coef * comfort_violation_depth per violation (sim/audit.h).
   double collision_penalty = 0.0;          ///< penalty += this at a step with a collision.
+  /// penalty += ttc_coef * (1 - t / ttc_horizon) per present agent whose time to contact t
+  /// (time_to_contact, at both agents' current velocities) is below ttc_horizon (s).
+  double ttc_coef = 0.0;
+  double ttc_horizon = 1.0;                ///< s, > 0.
   std::optional<double> comfort_override;  ///< m: audit comfort distance for every agent.
 };
 
@@ -98,6 +102,12 @@ std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos
 /// ones left out).
 void observe_agent(const World& world, int agent, std::span<const HistoryPoint> history, const ObsSpec& spec,
                    float* out);
+
+/// s: the first time t >= 0 at which two discs whose centres are `rel_position` apart (m,
+/// the other's minus this one's) and move apart at `rel_velocity` (m/s, the other's minus
+/// this one's) touch, |rel_position + t rel_velocity| = `contact_distance` (m, the sum of
+/// the radii). 0 when they overlap already; +infinity when, at these velocities, they never do.
+double time_to_contact(Vec2 rel_position, Vec2 rel_velocity, double contact_distance);
 
 /// SplitMix64 of (seed, k): independent streams per task and iteration.
 std::uint64_t task_seed(std::uint64_t seed, std::uint64_t k);

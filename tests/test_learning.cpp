@@ -711,3 +711,61 @@ TEST_CASE("normalised returns and the critic's warm-up: finite, saved, independe
   CHECK(std::isfinite(a.return_norm().mean()(0)));
   fs::remove_all(dir);
 }
+
+TEST_CASE("time to contact by hand; the penalty charges a neighbour closing in before the contact") {
+  const double inf = std::numeric_limits<double>::infinity();
+  CHECK(time_to_contact({2.0, 0.0}, {-1.0, 0.0}, 0.6) == doctest::Approx(1.4));   // head-on: (2 - 0.6) / 1
+  CHECK(time_to_contact({0.0, 0.7}, {0.0, -0.1}, 0.6) == doctest::Approx(1.0));   // side by side, merging
+  CHECK(time_to_contact({2.0, 0.3}, {-1.0, 0.0}, 0.6) == doctest::Approx(2.0 - std::sqrt(0.27)));  // oblique
+  CHECK(time_to_contact({0.5, 0.0}, {1.0, 0.0}, 0.6) == 0.0);                     // overlapping now
+  CHECK(time_to_contact({2.0, 0.0}, {1.0, 0.0}, 0.6) == inf);                     // moving apart
+  CHECK(time_to_contact({2.0, 1.0}, {-1.0, 0.0}, 0.6) == inf);                    // passing wide
+  CHECK(time_to_contact({2.0, 0.0}, {0.0, 0.0}, 0.6) == inf);                     // the same velocity
+
+  // Agent 0 (learned, zero policy) stands at its start; agent 1 is replayed across it, its
+  // centre line `offset` m to the side. Only the ttc term is on.
+  const fs::path dir = fresh_dir("ttc");
+  auto run = [&](double offset) {
+    const std::string scene_file = (dir / "pass.toml").string();
+    std::ofstream(scene_file) << "name = \"pass\"\ntime_step = 0.25\ntime_limit = 6.0\nsubsteps = 4\n"
+                                 "[[agents]]\nstart = [0.0, 0.0]\ngoal = [0.0, -8.0]\nradius = 0.3\nv_pref = 1.5\n"
+                                 "controller = \"orca\"\n"
+                                 "[[agents]]\nstart = [-3.0, "
+                              << offset << "]\ngoal = [3.0, " << offset
+                              << "]\nradius = 0.3\nv_pref = 1.0\ncontroller = \"orca\"\n";
+    const Scene scene = load_scene(scene_file);
+    EpisodeOptions eo;
+    eo.audit = false;
+    TrajectorySet demos = merge_trajectories(run_episodes(scene, 0, 1, eo, 1));
+    NavPolicy policy(tiny_config(Algo::CrowdGail));
+    policy.net().params().setZero();
+    RolloutTask task;
+    task.episode = demos.trajectories.front().episode;
+    task.learned = {0};
+    RolloutOptions ro;
+    ro.mode = RolloutOptions::Mode::Mean;
+    ro.ttc_coef = 1.0;
+    ro.ttc_horizon = 1.0;
+    nn::Rng rng(1);
+    return run_task(scene, demos, task, policy, ro, rng);
+  };
+  const TaskResult wide = run(0.9);  // the 0.6 m of the two radii never close
+  for (float p : wide.paths.front().penalty) CHECK(p == 0.0f);
+  const TaskResult near = run(0.4);
+  const std::vector<float>& pen = near.paths.front().penalty;
+  REQUIRE_FALSE(near.audit.collisions.empty());
+  const auto first = std::find_if(pen.begin(), pen.end(), [](float p) { return p > 0.0f; });
+  REQUIRE(first != pen.end());
+  // Decision k is step k + 1: charged at least one step before the first contact, never more
+  // than ttc_coef per neighbour.
+  CHECK(first - pen.begin() + 1 < near.audit.collisions.front().step);
+  for (float p : pen) CHECK((p >= 0.0f && p <= 1.0f));
+  fs::remove_all(dir);
+
+  TrainConfig c = default_config(Algo::CrowdGail);
+  apply_config_text("[episode]\nttc_coef = 2\nttc_horizon = 1.5\n", "cfg.toml", c);
+  CHECK(c.ttc_coef == 2.0);
+  CHECK(c.ttc_horizon == 1.5);
+  CHECK_THROWS_WITH_AS(apply_config_text("[episode]\nttc_horizon = 0\n", "cfg.toml", c),
+                       doctest::Contains("cfg.toml:2:15: ttc_horizon = 0.0 is out of range"), InputError);
+}

@@ -20,6 +20,8 @@ RolloutOptions training_rollouts(const TrainConfig& cfg) {
   ro.comfort_coef = cfg.comfort_coef;
   if (cfg.comfort_distance >= 0) ro.comfort_override = cfg.comfort_distance;
   ro.collision_penalty = cfg.collision_penalty;
+  ro.ttc_coef = cfg.ttc_coef;
+  ro.ttc_horizon = cfg.ttc_horizon;
   return ro;
 }
 
