@@ -78,6 +78,23 @@ NavPolicy train_and_load(const TrainRequest& r) {
   return NavPolicy::load(r.out_dir + "/model.ckpt");
 }
 
+/// Agent 0 of `scene_file` learned with an all-zero policy (mean action 0: it stands at its
+/// start), the others replayed from the scene's ORCA episode, under `ro` with the mean action.
+TaskResult standing_agent_rollout(const std::string& scene_file, Algo algo, RolloutOptions ro) {
+  const Scene scene = load_scene(scene_file);
+  EpisodeOptions eo;
+  eo.audit = false;
+  TrajectorySet demos = merge_trajectories(run_episodes(scene, 0, 1, eo, 1));
+  NavPolicy policy(tiny_config(algo));
+  policy.net().params().setZero();
+  RolloutTask task;
+  task.episode = demos.trajectories.front().episode;
+  task.learned = {0};
+  ro.mode = RolloutOptions::Mode::Mean;
+  nn::Rng rng(1);
+  return run_task(scene, demos, task, policy, ro, rng);
+}
+
 /// Stage 3 through an LSTM, window 3, 2 neighbours, with every option of ours on.
 ObsSpec every_option_spec() {
   ObsSpec spec;
@@ -662,21 +679,9 @@ TEST_CASE("the comfort penalty uses the pair's comfort distance: never a bonus w
                                "comfort_distance = 0.1\ncontroller = \"orca\"\n"
                                "[[agents]]\nstart = [-3.0, 0.9]\ngoal = [3.0, 0.9]\nradius = 0.3\nv_pref = 1.0\n"
                                "comfort_distance = 0.5\ncontroller = \"orca\"\n";
-  const Scene scene = load_scene(scene_file);
-  EpisodeOptions eo;
-  eo.audit = false;
-  TrajectorySet demos = merge_trajectories(run_episodes(scene, 0, 1, eo, 1));
-  TrainConfig cfg = tiny_config(Algo::MemoryGail);
-  NavPolicy policy(cfg);
-  policy.net().params().setZero();  // mean action 0: agent 0 stands at its start
-  RolloutTask task;
-  task.episode = demos.trajectories.front().episode;
-  task.learned = {0};
   RolloutOptions ro;
-  ro.mode = RolloutOptions::Mode::Mean;
   ro.comfort_coef = 1.0;
-  nn::Rng rng(1);
-  const TaskResult r = run_task(scene, demos, task, policy, ro, rng);
+  const TaskResult r = standing_agent_rollout(scene_file, Algo::MemoryGail, ro);
   REQUIRE_FALSE(r.audit.comfort_violations.empty());
   const std::vector<double> comfort{0.1, 0.5};
   double penalised = 0;
@@ -733,21 +738,10 @@ TEST_CASE("time to contact by hand; the penalty charges a neighbour closing in b
                                  "[[agents]]\nstart = [-3.0, "
                               << offset << "]\ngoal = [3.0, " << offset
                               << "]\nradius = 0.3\nv_pref = 1.0\ncontroller = \"orca\"\n";
-    const Scene scene = load_scene(scene_file);
-    EpisodeOptions eo;
-    eo.audit = false;
-    TrajectorySet demos = merge_trajectories(run_episodes(scene, 0, 1, eo, 1));
-    NavPolicy policy(tiny_config(Algo::CrowdGail));
-    policy.net().params().setZero();
-    RolloutTask task;
-    task.episode = demos.trajectories.front().episode;
-    task.learned = {0};
     RolloutOptions ro;
-    ro.mode = RolloutOptions::Mode::Mean;
     ro.ttc_coef = 1.0;
     ro.ttc_horizon = 1.0;
-    nn::Rng rng(1);
-    return run_task(scene, demos, task, policy, ro, rng);
+    return standing_agent_rollout(scene_file, Algo::CrowdGail, ro);
   };
   const TaskResult wide = run(0.9);  // the 0.6 m of the two radii never close
   for (float p : wide.paths.front().penalty) CHECK(p == 0.0f);
