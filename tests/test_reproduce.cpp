@@ -205,15 +205,57 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   check_eval(kOut / "eth_ucy/eval/orca", "baseline", eth.trajectories.size());
   check_eval(kOut / "eth_ucy/eval/memorygail", "seed_2", eth.trajectories.size());
 
+  // Human-likeness (--quick: zara1): every method x scene x metric, the chosen variant is the
+  // one with the lowest val ADE, the table's numbers are the eval JSONs'.
+  {
+    const fs::path h = kOut / "human/zara1";
+    const auto rows = read_csv(kOut / "human_likeness.csv");
+    CHECK(rows.size() == 1 + 2 * 11 * 14);  // header; zara1 and average x 11 methods x 14 metrics
+    CHECK(rows[0] == std::vector<std::string>{"scene", "key", "method", "variant", "metric", "mean", "std", "n"});
+    double best = 1e9;
+    std::string chosen;
+    for (const char* algo : {"bc", "gail-ppo", "memorygail", "crowdgail"}) {
+      CAPTURE(algo);
+      const fs::path m = h / "models" / algo / "seed_1";
+      CHECK(std::string(cg::learn::to_string(cg::learn::NavPolicy::load((m / "model.ckpt").string()).algo())) == algo);
+      const nlohmann::json val = read_json(h / "eval" / algo / "val.json");
+      CHECK(val["split"] == "val");
+      if (val["scenes"][0]["ade"]["mean"].get<double>() < best)
+        best = val["scenes"][0]["ade"]["mean"].get<double>(), chosen = algo;
+    }
+    std::map<std::string, double> ade;
+    for (const auto& r : rows)
+      if (r.size() >= 6 && r[0] == "zara1" && r[4] == "ade") ade[r[1]] = std::stod(r[5]);
+    CHECK(ade.size() == 11);
+    for (const char* key : {"straight_line", "constant_velocity", "orca", "orca_calibrated", "social_force",
+                            "social_force_calibrated", "bc", "gail-ppo", "memorygail", "crowdgail"}) {
+      CAPTURE(key);
+      const nlohmann::json j = read_json(h / "eval" / key / "test.json");
+      CHECK(j["protocol"] == "goal");
+      CHECK(ade[key] == j["scenes"][0]["ade"]["mean"].get<double>());
+      const cg::TrajectorySet rollout = cg::read_trajectory_csv((h / "eval" / key / "test_rollout.csv").string());
+      CHECK(rollout.trajectories.size() == j["scenes"][0]["pedestrians"].get<std::size_t>());
+    }
+    CHECK(ade["chosen_on_val"] == ade[chosen]);
+    for (const auto& r : rows)
+      if (r.size() >= 5 && r[0] == "zara1" && r[1] == "chosen_on_val") CHECK(r[3] == chosen);
+    CHECK(read_json(h / "eval/orca_calibrated/test.json")["params"] == (h / "calibrated/orca.toml").string());
+    CHECK(cg::render::read_chart_csv((kOut / "human_ade.csv").string()).size() == 4);
+    CHECK(cg::read_trajectory_csv((h / "tracks/truth.csv").string()).trajectories.size() == 4);
+    CHECK(slurp(kOut / "human_likeness.md").find("| Chosen on val |") != std::string::npos);
+  }
+
   // Figures and the report.
-  for (const char* png : {"figure3.png", "figure4.png", "social.png", "figure5.png", "figure6.png"}) {
+  for (const char* png : {"figure3.png", "figure4.png", "social.png", "figure5.png", "figure6.png", "human_ade.png",
+                          "human_tracks_zara1.png"}) {
     CAPTURE(png);
     CHECK(is_png(kOut / png));
   }
   const std::string report = slurp(kOut / "report.md");
   for (const char* s : {"## Table 1", "## Figure 3", "## Figure 4", "## Social awareness", "## Training budgets",
                         "## Wall time per stage", "## The equivalent commands", "crowdgail train --algo memorygail",
-                        "crowdgail expert --scene", "seeds 100..109", "![Figure 5"}) {
+                        "crowdgail expert --scene", "seeds 100..109", "![Figure 5", "## Human-likeness",
+                        "crowdgail calibrate --baseline orca", "crowdgail eval --protocol goal"}) {
     CAPTURE(s);
     CHECK(report.find(s) != std::string::npos);
   }
@@ -224,7 +266,7 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   auto after = mtimes(kOut);
   for (const auto& [path, t] : before) {
     if (path.find("models/") == 0 || path.find("eval/") == 0 || path.find("demos/") == 0 ||
-        path.find("eth_ucy/") == 0 || path.find(".png") != std::string::npos) {
+        path.find("eth_ucy/") == 0 || path.find("human/") == 0 || path.find(".png") != std::string::npos) {
       const std::string& file = path;  // clang 14 cannot capture a structured binding
       CAPTURE(file);
       CHECK(after.at(path) == t);
@@ -298,6 +340,46 @@ TEST_CASE("reproduce: bit-identical models and evaluations with 1 and 2 threads"
   CHECK(slurp(a / "table1.csv") == slurp(b / "table1.csv"));
   fs::remove_all(a);
   fs::remove_all(b);
+}
+
+TEST_CASE("reproduce library: the human-likeness stage gives the same bytes with 1 and 2 threads") {
+  std::map<int, fs::path> dirs;
+  for (int threads : {1, 2}) {
+    cg::reproduce::Options o;
+    o.out = cg::test::scratch_path("human_t" + std::to_string(threads)).string();
+    fs::remove_all(o.out);
+    fs::create_directories(o.out);
+    o.quick = true;
+    o.budget_scale = 0.001;
+    o.threads = threads;
+    o.progress = false;
+    o.eth_ucy = std::string(CROWDGAIL_ASSETS_DIR) + "/eth_ucy";
+    cg::reproduce::Run run(o);
+    run.training_seeds = {1};
+    cg::reproduce::human_likeness(run);
+    REQUIRE(run.human.size() == 1);
+    CHECK(run.human[0].scene == "zara1");
+    CHECK(run.human[0].test.size() == 11);  // 6 rules, 4 learned, the chosen one
+    dirs[threads] = o.out;
+  }
+  int compared = 0;
+  for (const auto& e : fs::recursive_directory_iterator(dirs[1] / "human")) {
+    const std::string name = e.path().filename().string();
+    // wall times, and the resume state (the models themselves are compared)
+    if (!e.is_regular_file() || name == "train_log.csv" || name == "done.json" || name == "state.ckpt") continue;
+    const fs::path rel = fs::relative(e.path(), dirs[1]);
+    CAPTURE(rel);
+    if (e.path().extension() == ".json") {  // eval reports name the model and parameter paths
+      nlohmann::json x = read_json(e.path()), y = read_json(dirs[2] / rel);
+      for (const char* k : {"model", "params"}) x.erase(k), y.erase(k);
+      CHECK(x == y);
+    } else {
+      CHECK(slurp(e.path()) == slurp(dirs[2] / rel));
+    }
+    ++compared;
+  }
+  CHECK(compared > 30);
+  for (const auto& [t, d] : dirs) fs::remove_all(d);
 }
 
 TEST_CASE("reproduce: bad flags exit 2 with a message") {

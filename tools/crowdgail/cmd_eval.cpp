@@ -347,9 +347,15 @@ void add_eval_command(CLI::App& app) {
                                                   "--radius and --threads; each pedestrian is simulated alone "
                                                   "among the replayed others with the mean action");
       if (a.dataset.empty()) throw cg::InputError({"--dataset"}, "required with --protocol goal");
-      cg::cli::run_goal_eval({.dataset = a.dataset, .model = a.model, .baseline = a.baseline, .params = a.params,
-                              .out = a.out, .json = a.json, .split = a.split, .radius = a.radius,
-                              .threads = a.threads});
+      cg::learn::GoalEvalRequest r;
+      r.dataset = a.dataset;
+      r.model = a.model;
+      r.baseline = a.baseline;
+      r.params = a.params;
+      r.split = a.split;
+      r.radius = a.radius;
+      r.threads = a.threads;
+      cg::cli::run_goal_eval(r, a.out, a.json);
       return;
     }
     if (!a.params.empty()) throw cg::InputError({"--params"}, "only with --protocol goal");

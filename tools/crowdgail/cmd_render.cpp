@@ -44,6 +44,7 @@ const CLI::Validator kSizeValidator(
 
 struct RenderOptions {
   std::string scene, demos, csv, out, frames_dir, title, size;
+  std::string expert_label = "expert";  // panel: legend of the --demos layer
   std::vector<std::string> rollouts, trajs, labels;
   std::uint64_t seed = 0;
   std::optional<int> episode;
@@ -142,7 +143,7 @@ void run_panel(const RenderOptions& a) {
   o.title = a.title;
   Canvas canvas(o.width, o.height);
   Image img;
-  draw_panels(canvas, sp, layer_of(*expert, "expert", false), layers, o, img);
+  draw_panels(canvas, sp, layer_of(*expert, a.expert_label, false), layers, o, img);
   write_png(a.out, img, PngSpeed::Small);
   std::cout << "wrote " << a.out << " (" << layers.size() << " panels, episode " << *episode << ")\n";
 }
@@ -267,6 +268,7 @@ void add_render_commands(CLI::App& app) {
   panel->add_option("--out", args->out, "Output PNG")->required();
   panel->add_option("--size", args->size, "Figure size (default 560*N x 620)")->check(kSizeValidator);
   panel->add_option("--title", args->title, "Figure title");
+  panel->add_option("--expert-label", args->expert_label, "Legend of the --demos layer (default: expert)");
   panel->callback([args] { run_panel(*args); });
 
   auto* strip = render->add_subcommand("strip", "Figure 6: frames of an episode along time, one row per file");

@@ -4,19 +4,14 @@
 #include <string>
 #include <vector>
 
+#include "learning/goal_report.h"
+
 namespace cg::cli {
 
-struct GoalEvalOptions {
-  std::string dataset;   ///< DIR/<scene> (with test/), or the folder of the scenes.
-  std::string model;     ///< a trained policy's directory, or
-  std::string baseline;  ///< straight_line | constant_velocity | orca | social_force
-  std::string params;    ///< rule parameters (crowdgail calibrate --out), baselines orca / social_force only.
-  std::string out, json;
-  std::string split = "test";  ///< the split scored: test, or val for model selection.
-  double radius = 0.3;  ///< m, every pedestrian's body
-  int threads = 1;
-};
-void run_goal_eval(const GoalEvalOptions& o);
+/// Evaluates `r` on the scene folders r.dataset names (goal_scene_dirs; r.scene_dirs and
+/// r.rollout are set here), writes the rollout to `out` and the report to `json` (each when not
+/// empty) once everything is computed, and prints the per-scene table.
+void run_goal_eval(learn::GoalEvalRequest r, const std::string& out, const std::string& json);
 
 /// The scene folders `dataset` names: itself when it holds test/, else its subfolders that do.
 std::vector<std::string> goal_scene_dirs(const std::string& dataset);

@@ -158,6 +158,8 @@ bool run(const Options& options) {
   if (run.stop()) return false;
   eth_ucy(run);
   if (run.stop()) return false;
+  human_likeness(run);
+  if (run.stop()) return false;
   const Tables tables = write_tables(run);
   FigureList figs;
   try {

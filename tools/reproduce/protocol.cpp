@@ -34,6 +34,15 @@ const std::vector<Variant>& variants() {
   return v;
 }
 
+std::vector<std::string> human_scenes(bool quick) {
+  if (quick) return {"zara1"};
+  return {"eth", "hotel", "univ", "zara1", "zara2"};
+}
+const std::vector<std::string> kHumanAlgos = {"bc", "gail-ppo", "memorygail", "crowdgail"};
+const std::vector<std::string> kHumanRules = {"straight_line", "constant_velocity", "orca", "social_force"};
+const std::vector<std::string> kHumanFigureKeys = {"straight_line", "orca_calibrated", "social_force_calibrated",
+                                                   kHumanChosenKey};
+
 const Variant* find_variant(const std::string& algo) {
   for (const Variant& v : variants())
     if (algo == v.algo) return &v;

@@ -19,6 +19,30 @@ inline constexpr double kEthRadius = 0.25;  ///< m: pedestrians walk closer than
 inline constexpr int kEthWindowsQuick = 4, kEthWindowsFull = 12;
 inline constexpr const char* kEthTestScene = "zara1";  ///< leave-one-out test recording evaluated.
 
+/// The human-likeness stage (stage_human.cpp, docs/reproduce.md "Human-likeness"): the goal
+/// protocol (docs/evaluation.md §6) on the held-out scenes of ETH/UCY's leave-one-scene-out
+/// splits; --quick runs zara1 alone.
+std::vector<std::string> human_scenes(bool quick);
+inline constexpr double kHumanRadius = 0.3;          ///< m, every pedestrian's body (crowdgail's default).
+/// Pedestrians per split a calibration fits and picks on (evenly spaced), x --budget-scale:
+/// crowdgail calibrate's default in the full run, a third of it in --quick (its budget).
+inline constexpr int kHumanCalibrationCases = 300, kHumanCalibrationCasesQuick = 100;
+inline constexpr int kHumanTrackPedestrians = 4;     ///< pedestrians drawn per scene in the tracks figure.
+/// Learned variants trained on each split's people (scene-adapted defaults, one training
+/// seed: the run's first), and the rules with their default parameters.
+extern const std::vector<std::string> kHumanAlgos;
+extern const std::vector<std::string> kHumanRules;
+/// Methods of the ADE chart and the tracks figure (table keys; kHumanChosenKey = the learned
+/// variant with the lowest val ADE).
+extern const std::vector<std::string> kHumanFigureKeys;
+inline constexpr const char* kHumanChosenKey = "chosen_on_val";
+/// s per scene, measured on zara1 with --quick --threads 2 on the 2 shared cores at load average
+/// ~15 (docs/reproduce.md): both calibrations per 300 pedestrians per split (214 s for 100),
+/// the four trainings at budget scale 1 (bc 322, gail-ppo 37, memorygail 409, crowdgail 317),
+/// every evaluation. The stage prints their sum (calibration x cases / 300, training x
+/// --budget-scale) as its expected wall time.
+inline constexpr double kHumanCalibrateSeconds = 640, kHumanTrainSeconds = 1085, kHumanEvalSeconds = 20;
+
 /// A learned variant. Its training budget is its default configuration's total_steps
 /// (learning/config.cpp default_config: 300,000 for the single-agent GAIL variants,
 /// 1,200,000 for crowdgail; docs/reproduce.md gives what they reach and how long they take),

@@ -4,7 +4,8 @@
 // Stages, each resumable (its outputs are checked, i.e. they exist and parse, and are not
 // redone): demonstrations -> training of every variant per training seed -> evaluation of
 // the models and the baselines -> ETH/UCY goal-conditioned navigation (when the data is
-// present) -> tables -> figures -> report. Everything lives under one output folder.
+// present) -> human-likeness (the goal protocol on the held-out scenes, same condition) ->
+// tables -> figures -> report. Everything lives under one output folder.
 // The protocol is in protocol.h, the stages in stages.h, the statistics in tables.h.
 #include <string>
 

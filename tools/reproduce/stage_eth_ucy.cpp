@@ -10,20 +10,6 @@
 namespace cg::reproduce {
 namespace {
 
-/// The dataset folder to use: --eth-ucy (checked), else the default location; empty to skip.
-std::string find_eth_ucy(const Run& run) {
-  if (run.opt.no_eth_ucy) return {};
-  if (!run.opt.eth_ucy.empty()) {
-    std::error_code ec;
-    if (!fs::is_directory(fs::path(run.opt.eth_ucy) / kEthTestScene / "test", ec))
-      throw InputError({run.opt.eth_ucy}, std::string("no ") + kEthTestScene +
-                                              "/test/ folder here; --eth-ucy takes the dataset folder holding eth, "
-                                              "hotel, univ, zara1, zara2 (Social-GAN's layout)");
-    return run.opt.eth_ucy;
-  }
-  return default_eth_ucy_dataset();
-}
-
 /// Imports the test recording and keeps its first `windows` episodes with >= 2 pedestrians.
 void import_test_windows(Run& run, const ImportRequest& r, const std::string& csv, int windows) {
   const fs::path folder = fs::path(csv).parent_path();
@@ -70,6 +56,19 @@ void import_test_windows(Run& run, const ImportRequest& r, const std::string& cs
 
 }  // namespace
 
+std::string eth_ucy_dataset(const Run& run) {
+  if (run.opt.no_eth_ucy) return {};
+  if (!run.opt.eth_ucy.empty()) {
+    std::error_code ec;
+    if (!fs::is_directory(fs::path(run.opt.eth_ucy) / kEthTestScene / "test", ec))
+      throw InputError({run.opt.eth_ucy}, std::string("no ") + kEthTestScene +
+                                              "/test/ folder here; --eth-ucy takes the dataset folder holding eth, "
+                                              "hotel, univ, zara1, zara2 (Social-GAN's layout)");
+    return run.opt.eth_ucy;
+  }
+  return default_eth_ucy_dataset();
+}
+
 std::string command(const ImportRequest& r) {
   return CommandLine("crowdgail import eth-ucy")
       .arg(r.source)
@@ -80,7 +79,7 @@ std::string command(const ImportRequest& r) {
 }
 
 void eth_ucy(Run& run) {
-  const std::string dataset = find_eth_ucy(run);
+  const std::string dataset = eth_ucy_dataset(run);
   if (dataset.empty()) {
     run.notes.push_back(run.opt.no_eth_ucy
                             ? "ETH/UCY: skipped (--no-eth-ucy)."

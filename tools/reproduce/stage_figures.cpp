@@ -94,14 +94,15 @@ void panel(Run& run, CanvasCache& canvas, const PanelRequest& r, const std::stri
   stage(
       run, "figure " + png, [&] { return png_ok(r.out, inputs); },
       [&] {
-        const auto expert = load_layer(r.demos_path, r.episode, run.scene);
-        const Layers methods = load_layers(r.rollouts, r.labels, r.episode, run.scene, true);
+        const Scene scene = load_scene(r.scene_path);
+        const auto expert = load_layer(r.demos_path, r.episode, scene);
+        const Layers methods = load_layers(r.rollouts, r.labels, r.episode, scene, true);
         render::FigureOptions o;
         o.width = 560 * static_cast<int>(methods.layers.size());
         o.height = 620;
         o.title = r.title;
         render::Image img;
-        render::draw_panels(canvas.get(o.width, o.height), &run.scene, as_layer(*expert, "expert", false),
+        render::draw_panels(canvas.get(o.width, o.height), &scene, as_layer(*expert, r.expert_label, false),
                             methods.layers, o, img);
         render::write_png(r.out, img, render::PngSpeed::Small);
       });
@@ -126,6 +127,36 @@ void strip(Run& run, CanvasCache& canvas, const StripRequest& r, const std::stri
   made.emplace_back(png, caption);
 }
 
+/// The human-likeness stage's ADE chart and, per scene, a few pedestrians' real (solid) and
+/// simulated (dashed) tracks, one panel per figure method.
+void human_figures(Run& run, CanvasCache& canvas, FigureList& made) {
+  if (run.human.empty()) return;
+  chart(run, canvas,
+        {run.path("human_ade.csv"), run.path("human_ade.png"),
+         "Human-likeness: ADE (m) per held-out scene, goal protocol (goal privileged)"},
+        made);
+  for (const HumanScene& h : run.human) {
+    const fs::path tracks = run.dir / "human" / h.scene / "tracks";
+    const auto truth = read_trajectories(tracks / "truth.csv");
+    if (!truth || truth->trajectories.empty()) continue;
+    PanelRequest p;
+    p.scene_path = run.path("scenes/eth_ucy_open.toml");
+    p.demos_path = (tracks / "truth.csv").string();
+    p.expert_label = "real";
+    p.episode = truth->trajectories.front().episode;
+    for (const std::string& key : kHumanFigureKeys) {
+      std::error_code ec;
+      if (!fs::is_regular_file(tracks / (key + ".csv"), ec)) continue;
+      p.rollouts.push_back((tracks / (key + ".csv")).string());
+      p.labels.push_back(human_label(key) + (key == kHumanChosenKey ? " (" + human_label(h.chosen) + ")" : ""));
+    }
+    p.title = h.scene + ": real (solid) vs simulated (dashed), " + std::to_string(truth->trajectories.size()) +
+              " test pedestrians, goal protocol";
+    p.out = run.path("human_tracks_" + h.scene + ".png");
+    panel(run, canvas, p, "Human-likeness, " + h.scene + ": real (solid) vs simulated (dashed) tracks", made);
+  }
+}
+
 }  // namespace
 
 std::string command(const ChartRequest& r) {
@@ -136,6 +167,7 @@ std::string command(const PanelRequest& r) {
   CommandLine c("crowdgail render panel");
   c.opt("--scene", r.scene_path).opt("--demos", r.demos_path).opt_int("--episode", r.episode);
   for (std::size_t i = 0; i < r.rollouts.size(); ++i) c.opt("--rollout", r.rollouts[i]).opt("--label", r.labels[i]);
+  if (r.expert_label != "expert") c.opt("--expert-label", r.expert_label);
   return c.opt("--title", r.title).opt("--out", r.out).str();
 }
 
@@ -180,6 +212,7 @@ void figures(Run& run, FigureList& made) {
              ", training seed " + std::to_string(run.training_seeds.front());
   f5.out = run.path("figure5.png");
   panel(run, canvas, f5, "Figure 5: expert vs each method, test episode " + std::to_string(episode), made);
+  human_figures(run, canvas, made);
 
   // Figure 6: without (MemoryGAIL --joint) and with (CrowdGAIL) social awareness.
   StripRequest f6;

@@ -58,6 +58,7 @@ std::string timings_md(const Run& run) {
     const std::string kind = s.rfind("train", 0) == 0     ? "training"
                              : s.rfind("eval", 0) == 0    ? "evaluation"
                              : s.rfind("eth_ucy", 0) == 0 ? "ETH/UCY"
+                             : s.rfind("human", 0) == 0   ? "human-likeness"
                              : s.rfind("figure", 0) == 0  ? "figures"
                                                           : "demonstrations";
     if (std::isfinite(t)) by_kind[kind] += t;
@@ -111,6 +112,15 @@ void write_report(Run& run, const Tables& t, const FigureList& figs) {
       << t.eth_md << "\n"
       << t.eth_metrics_md;
   }
+  if (!t.human_md.empty()) {
+    o << "\n## Human-likeness: the goal protocol on held-out ETH/UCY scenes (`human_likeness.csv`, "
+         "`human_likeness.md`)\n\n"
+      << "Per scene (`human/SCENE/`): ORCA and social force calibrated on its train people (picked on val), every "
+         "learned variant trained on its train people with the scene-adapted defaults, all scored on its test "
+         "people; the variant with the lowest val ADE is the chosen one. The real people's own contact rate "
+         "(`real_contact_rate`) is the floor every method's is judged against.\n\n"
+      << t.human_md;
+  }
   if (!figs.empty()) {
     o << "\n## Figures\n\n";
     for (const auto& [png, title] : figs) {
@@ -129,7 +139,11 @@ void write_report(Run& run, const Tables& t, const FigureList& figs) {
   o << "\n## Files\n\n- `demos/`: demonstrations and test cases (+ expert summaries)\n- `models/ALGO/seed_S/`: "
        "config.toml, model.ckpt, state.ckpt, train_log.csv, done.json\n- `eval/METHOD/`: STEM.json (crowdgail eval "
        "JSON), STEM_items.csv (per test case), STEM_rollout.csv (trajectories)\n- `eth_ucy/`: imported.csv, test.csv "
-       "and eval/ (when the dataset is present)\n- `plan.json`, `timings.json`: the protocol and stage times\n";
+       "and eval/ (when the dataset is present)\n";
+  if (!run.human.empty())
+    o << "- `human/SCENE/`: train.csv, test.csv, calibrated/, models/, eval/KEY/ (test.json, test_rollout.csv, "
+         "val.json), tracks/ (the tracks figure's rows)\n";
+  o << "- `plan.json`, `timings.json`: the protocol and stage times\n";
   write_file_atomic(run.path("report.md"), o.str());
 }
 

@@ -58,6 +58,7 @@ Tables write_tables(Run& run) {
     t.eth_md = chart_md(e, kEthMetrics);
     t.eth_metrics_md = metrics_md(e);
   }
+  if (!run.human.empty()) t.human_md = human_tables(run);
   return t;
 }
 

@@ -25,15 +25,19 @@ std::string model_dir(const Run& run, const std::string& algo, int seed) {
   return run.path("models/" + algo + "/seed_" + std::to_string(seed));
 }
 
-learn::TrainRequest train_request(const Run& run, const Variant& v, int seed) {
-  learn::TrainRequest r;
-  r.config = learn::default_config(learn::parse_algo(v.algo));
-  r.config.seed = static_cast<std::uint64_t>(seed);
+learn::TrainConfig scaled_config(const Run& run, learn::TrainConfig c, int seed) {
+  c.seed = static_cast<std::uint64_t>(seed);
   // --budget-scale scales the env-step budget, the BC epochs and the scene episodes a joint
   // (CrowdGAIL) iteration collects (each at least 1 when any).
   const auto scaled = [&](int n) { return std::max(1, static_cast<int>(std::lround(n * run.opt.budget_scale))); };
-  if (r.config.bc_epochs > 0) r.config.bc_epochs = scaled(r.config.bc_epochs);
-  if (r.config.scene_episodes > 0) r.config.scene_episodes = scaled(r.config.scene_episodes);
+  if (c.bc_epochs > 0) c.bc_epochs = scaled(c.bc_epochs);
+  if (c.scene_episodes > 0) c.scene_episodes = scaled(c.scene_episodes);
+  return c;
+}
+
+learn::TrainRequest train_request(const Run& run, const Variant& v, int seed) {
+  learn::TrainRequest r;
+  r.config = scaled_config(run, learn::default_config(learn::parse_algo(v.algo)), seed);
   r.steps_override = static_cast<long>(std::llround(static_cast<double>(r.config.total_steps) * run.opt.budget_scale));
   r.scene_path = run.scene_path;
   r.demos_path = run.train_csv;
@@ -43,7 +47,9 @@ learn::TrainRequest train_request(const Run& run, const Variant& v, int seed) {
   return r;
 }
 
-std::string command(const learn::TrainRequest& r) {
+std::string command(const learn::TrainRequest& r) { return command(r, learn::default_config(r.config.algo)); }
+
+std::string command(const learn::TrainRequest& r, const learn::TrainConfig& defaults) {
   CommandLine c("crowdgail train");
   c.opt("--algo", learn::to_string(r.config.algo))
       .opt("--scene", r.scene_path)
@@ -52,7 +58,6 @@ std::string command(const learn::TrainRequest& r) {
       .opt_int("--steps", r.steps_override)
       .opt_int("--seed", static_cast<long long>(r.config.seed))
       .opt_int("--threads", r.threads);
-  const learn::TrainConfig defaults = learn::default_config(r.config.algo);
   std::string changed;
   if (r.config.bc_epochs != defaults.bc_epochs) changed += "bc_epochs = " + std::to_string(r.config.bc_epochs);
   if (r.config.scene_episodes != defaults.scene_episodes)
@@ -62,11 +67,19 @@ std::string command(const learn::TrainRequest& r) {
 }
 
 void train_model(Run& run, const Variant& v, int seed) {
-  learn::TrainRequest r = train_request(run, v, seed);
-  run.commands.push_back(command(r));
+  const learn::TrainRequest r = train_request(run, v, seed);
+  if (auto j = train_model(run, r, std::string("train ") + v.algo + " seed " + std::to_string(seed),
+                           learn::default_config(r.config.algo)))
+    run.training.push_back(*j);
+}
+
+std::optional<json> train_model(Run& run, learn::TrainRequest r, const std::string& name,
+                                const learn::TrainConfig& defaults) {
+  run.commands.push_back(command(r, defaults));
   const std::string out = r.out_dir;
   const fs::path done = fs::path(out) / "done.json";
-  const std::string name = std::string("train ") + v.algo + " seed " + std::to_string(seed);
+  const std::string algo = learn::to_string(r.config.algo);
+  const int seed = static_cast<int>(r.config.seed);
   stage(
       run, name,
       [&] {
@@ -94,7 +107,7 @@ void train_model(Run& run, const Variant& v, int seed) {
           s = learn::train(r);
         }
         if (s.interrupted) return;  // checkpoint saved; the next run resumes it
-        json j{{"algo", v.algo},
+        json j{{"algo", algo},
                {"seed", seed},
                {"steps_budget", r.steps_override},
                {"bc_epochs", r.config.bc_epochs},
@@ -106,7 +119,7 @@ void train_model(Run& run, const Variant& v, int seed) {
                {"resumed", r.resume}};
         write_file_atomic(done.string(), j.dump(2) + "\n");
       });
-  if (auto j = read_done(done)) run.training.push_back(*j);
+  return read_done(done);
 }
 
 }  // namespace cg::reproduce

@@ -41,12 +41,23 @@ void demonstrations(Run& run, const std::string& name, const DemoRequest& r);
 
 /// DIR/models/ALGO/seed_S.
 std::string model_dir(const Run& run, const std::string& algo, int seed);
+/// `c` at `seed`, its BC epochs and scene episodes times --budget-scale (each at least 1).
+learn::TrainConfig scaled_config(const Run& run, learn::TrainConfig c, int seed);
 /// The variant's default configuration at `seed`, its budget times --budget-scale.
 learn::TrainRequest train_request(const Run& run, const Variant& v, int seed);
-/// `crowdgail train`; a changed BC epoch count is named in a comment after `--config`.
+/// `crowdgail train`; a BC epoch count or scene-episode count other than `defaults`' (the
+/// command's own defaults for the scene: default_config(algo) for circle crossing) is named in a
+/// comment after `--config`.
+std::string command(const learn::TrainRequest& r, const learn::TrainConfig& defaults);
+/// The same against default_config(algo).
 std::string command(const learn::TrainRequest& r);
-/// Trains (or resumes) one model unless its done.json matches the budget.
+/// Trains (or resumes) one model unless its done.json matches the budget; the summary goes to
+/// run.training.
 void train_model(Run& run, const Variant& v, int seed);
+/// The same for any request, as the stage `name` (`defaults`: as command()); returns its
+/// done.json (nullopt: interrupted).
+std::optional<json> train_model(Run& run, learn::TrainRequest r, const std::string& name,
+                                const learn::TrainConfig& defaults);
 
 // ------------------------------------------------------------------ 3: evaluation
 
@@ -107,12 +118,30 @@ struct ImportRequest {
 std::string command(const ImportRequest& r);
 /// Goal-conditioned navigation among real pedestrians (skipped without the dataset).
 void eth_ucy(Run& run);
+/// The ETH/UCY dataset folder this run uses (--eth-ucy, checked, else the repository's);
+/// empty when there is none or --no-eth-ucy.
+std::string eth_ucy_dataset(const Run& run);
+
+// ------------------------------------------------------------------ 4b: human-likeness (stage_human.cpp)
+
+/// The goal protocol on the held-out scenes (kHumanScenesQuick / kHumanScenesFull): per scene
+/// the train split imported, ORCA and social force calibrated, every learned variant of
+/// kHumanAlgos trained on the train split and scored on val (the one with the lowest val ADE
+/// is "chosen on val"), every method scored on test. Fills run.human.
+void human_likeness(Run& run);
+/// human_likeness.csv (scene,key,method,variant,metric,mean,std,n; every method x scene x
+/// metric, and the average over scenes), human_likeness.md (one table per metric) and
+/// human_ade.csv (the ADE chart); returns the Markdown.
+std::string human_tables(Run& run);
+/// The tables' and figures' name of a human-likeness key ("ORCA calibrated", "Chosen on val", ...).
+std::string human_label(const std::string& key);
 
 // ------------------------------------------------------------------ 5: tables
 
 /// The Markdown the report embeds.
 struct Tables {
   std::string table1_md, figure3_md, figure4_md, social_md, metrics_md, eth_md, eth_metrics_md;
+  std::string human_md;  ///< human_likeness.md (empty: the stage did not run)
 };
 /// table1.csv/.md, figure3.csv, figure4.csv, social.csv, eth_ucy.csv from the evaluations.
 Tables write_tables(Run& run);
@@ -129,6 +158,7 @@ struct PanelRequest {
   int episode = 0;
   std::vector<std::string> rollouts, labels;  ///< one label per rollout file.
   std::string title, out;
+  std::string expert_label = "expert";  ///< the solid layer's legend.
 };
 /// `crowdgail render strip`: frames of an episode along time, one row per file.
 struct StripRequest {

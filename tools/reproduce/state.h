@@ -65,6 +65,15 @@ class Timings {
   std::vector<std::string> order_;
 };
 
+/// One held-out scene of the human-likeness stage: each method's goal-protocol report
+/// (learn::GoalEvalResult::report, the eval --json file) by table key.
+struct HumanScene {
+  std::string scene;                 ///< "zara1", ...
+  std::map<std::string, json> test;  ///< key -> report on test (rules, calibrated rules, learned, chosen)
+  std::map<std::string, json> val;   ///< learned key -> report on val (model selection)
+  std::string chosen;                ///< the learned key with the lowest val ADE ("" when none)
+};
+
 /// Everything the stages share.
 struct Run {
   Options opt;
@@ -81,6 +90,7 @@ struct Run {
   std::map<std::string, MethodRuns> methods;  // circle crossing, by key
   std::map<std::string, MethodRuns> eth;      // ETH/UCY, by key
   json eth_info;                              // what was imported
+  std::vector<HumanScene> human;              // the human-likeness stage, by scene
   Clock::time_point started = Clock::now();
   /// MPI (pipeline.cpp, docs/scaling.md). In a sharing pass every rank walks the same
   /// stages and runs the k-th only when k % size == rank, recording its wall time in
