@@ -27,7 +27,7 @@ void add_reproduce_command(CLI::App& app) {
          "--eth-ucy", o->eth_ucy,
          std::string("ETH/UCY dataset folder (default: ") + cg::reproduce::kDefaultEthUcyText + " of the repository)")
       ->check(CLI::ExistingDirectory);
-  cmd->add_flag("--no-eth-ucy", o->no_eth_ucy, "skip the goal-conditioned ETH/UCY stage");
+  cmd->add_flag("--no-eth-ucy", o->no_eth_ucy, "skip the ETH/UCY stages (goal-conditioned navigation, human-likeness)");
   cmd->add_flag(
       "--quiet", [o](std::int64_t) { o->progress = false; }, "no stage or training progress lines");
   // Hidden: for tests, seconds instead of minutes.

@@ -310,8 +310,8 @@ std::string human_tables(Run& run) {
 
 void human_likeness(Run& run) {
   const std::string dataset = eth_ucy_dataset(run);
-  if (dataset.empty()) {
-    run.notes.push_back("Human-likeness: no ETH/UCY dataset; stage skipped.");
+  if (dataset.empty()) {  // the ETH/UCY stage's note says why (--no-eth-ucy, or no dataset)
+    if (!run.opt.no_eth_ucy) run.notes.push_back("Human-likeness: no ETH/UCY dataset; stage skipped.");
     return;
   }
   const std::string scene_src = find_scene_file("eth_ucy_open.toml");
