@@ -347,15 +347,10 @@ void add_eval_command(CLI::App& app) {
                                                   "--radius and --threads; each pedestrian is simulated alone "
                                                   "among the replayed others with the mean action");
       if (a.dataset.empty()) throw cg::InputError({"--dataset"}, "required with --protocol goal");
-      cg::learn::GoalEvalRequest r;
-      r.dataset = a.dataset;
-      r.model = a.model;
-      r.baseline = a.baseline;
-      r.params = a.params;
-      r.split = a.split;
-      r.radius = a.radius;
-      r.threads = a.threads;
-      cg::cli::run_goal_eval(r, a.out, a.json);
+      cg::cli::run_goal_eval({.dataset = a.dataset, .scene_dirs = {}, .model = a.model, .baseline = a.baseline,
+                              .params = a.params, .split = a.split, .radius = a.radius, .threads = a.threads,
+                              .rollout = !a.out.empty()},
+                             a.out, a.json);
       return;
     }
     if (!a.params.empty()) throw cg::InputError({"--params"}, "only with --protocol goal");
