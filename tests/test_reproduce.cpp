@@ -2,7 +2,8 @@
 // iterations per model): every file is written and parses, the tables agree with the
 // per-model eval JSONs (mean and std across test cases and across 2 training seeds), a
 // rerun reuses every stage, a damaged output is redone alone, 1 and 2 threads give the
-// same bytes, and bad flags exit 2. The library (tools/reproduce/) directly: the report's
+// same bytes (the human-likeness stage: called as a library with 1 thread against the CLI's
+// 2), and bad flags exit 2. The library (tools/reproduce/) directly: the report's
 // command lines come from the stages' request structs, and the tables' statistics and
 // per-case files are checked on hand-made numbers.
 #include <doctest/doctest.h>
@@ -243,6 +244,40 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
     CHECK(cg::render::read_chart_csv((kOut / "human_ade.csv").string()).size() == 4);
     CHECK(cg::read_trajectory_csv((h / "tracks/truth.csv").string()).trajectories.size() == 4);
     CHECK(slurp(kOut / "human_likeness.md").find("| Chosen on val |") != std::string::npos);
+
+    // The stage called as a library with 1 thread gives the files the CLI made with 2.
+    cg::reproduce::Options o;
+    o.out = cg::test::scratch_path("human_t1").string();
+    fs::remove_all(o.out);
+    fs::create_directories(o.out);
+    o.quick = true;
+    o.budget_scale = 0.001;
+    o.threads = 1;
+    o.progress = false;
+    cg::reproduce::Run run(o);  // the dataset found as the CLI finds it (the same paths in the files)
+    run.training_seeds = {1};
+    cg::reproduce::human_likeness(run);
+    REQUIRE(run.human.size() == 1);
+    CHECK(run.human[0].test.size() == 11);  // 6 rules, 4 learned, the chosen one
+    CHECK(run.human[0].chosen == chosen);
+    int compared = 0;
+    for (const auto& e : fs::recursive_directory_iterator(fs::path(o.out) / "human")) {
+      const std::string name = e.path().filename().string();
+      // wall times, and the resume state (the models themselves are compared)
+      if (!e.is_regular_file() || name == "train_log.csv" || name == "done.json" || name == "state.ckpt") continue;
+      const fs::path rel = fs::relative(e.path(), o.out);
+      CAPTURE(rel);
+      if (e.path().extension() == ".json") {  // eval reports name the model and parameter paths
+        nlohmann::json x = read_json(e.path()), y = read_json(kOut / rel);
+        for (const char* k : {"model", "params"}) x.erase(k), y.erase(k);
+        CHECK(x == y);
+      } else {
+        CHECK(slurp(e.path()) == slurp(kOut / rel));
+      }
+      ++compared;
+    }
+    CHECK(compared > 30);
+    fs::remove_all(o.out);
   }
 
   // Figures and the report.
@@ -340,46 +375,6 @@ TEST_CASE("reproduce: bit-identical models and evaluations with 1 and 2 threads"
   CHECK(slurp(a / "table1.csv") == slurp(b / "table1.csv"));
   fs::remove_all(a);
   fs::remove_all(b);
-}
-
-TEST_CASE("reproduce library: the human-likeness stage gives the same bytes with 1 and 2 threads") {
-  std::map<int, fs::path> dirs;
-  for (int threads : {1, 2}) {
-    cg::reproduce::Options o;
-    o.out = cg::test::scratch_path("human_t" + std::to_string(threads)).string();
-    fs::remove_all(o.out);
-    fs::create_directories(o.out);
-    o.quick = true;
-    o.budget_scale = 0.001;
-    o.threads = threads;
-    o.progress = false;
-    o.eth_ucy = std::string(CROWDGAIL_ASSETS_DIR) + "/eth_ucy";
-    cg::reproduce::Run run(o);
-    run.training_seeds = {1};
-    cg::reproduce::human_likeness(run);
-    REQUIRE(run.human.size() == 1);
-    CHECK(run.human[0].scene == "zara1");
-    CHECK(run.human[0].test.size() == 11);  // 6 rules, 4 learned, the chosen one
-    dirs[threads] = o.out;
-  }
-  int compared = 0;
-  for (const auto& e : fs::recursive_directory_iterator(dirs[1] / "human")) {
-    const std::string name = e.path().filename().string();
-    // wall times, and the resume state (the models themselves are compared)
-    if (!e.is_regular_file() || name == "train_log.csv" || name == "done.json" || name == "state.ckpt") continue;
-    const fs::path rel = fs::relative(e.path(), dirs[1]);
-    CAPTURE(rel);
-    if (e.path().extension() == ".json") {  // eval reports name the model and parameter paths
-      nlohmann::json x = read_json(e.path()), y = read_json(dirs[2] / rel);
-      for (const char* k : {"model", "params"}) x.erase(k), y.erase(k);
-      CHECK(x == y);
-    } else {
-      CHECK(slurp(e.path()) == slurp(dirs[2] / rel));
-    }
-    ++compared;
-  }
-  CHECK(compared > 30);
-  for (const auto& [t, d] : dirs) fs::remove_all(d);
 }
 
 TEST_CASE("reproduce: bad flags exit 2 with a message") {
