@@ -76,8 +76,26 @@ std::map<std::string, fs::file_time_type> mtimes(const fs::path& dir) {
 }
 
 const fs::path kOut = cg::test::scratch_path("reproduce");
-const std::string kArgs =
-    "reproduce --out " + kOut.string() + " --quick --seeds 2 --budget-scale 0.001 --eth-windows 1 --threads 2 --quiet";
+/// The shipped zara1 split, each file cut to its first kEthLines annotations (the CI time limit:
+/// the human-likeness stage trains four variants on the train files and scores every method).
+const fs::path kEth = cg::test::scratch_path("eth_ucy_small");
+constexpr int kEthLines = 1200;
+const std::string kArgs = "reproduce --out " + kOut.string() + " --quick --seeds 2 --budget-scale 0.001 --eth-windows 1 " +
+                          "--eth-ucy " + kEth.string() + " --threads 2 --quiet";
+
+void write_small_eth_ucy() {
+  fs::remove_all(kEth);
+  for (const char* split : {"train", "val", "test"}) {
+    const fs::path from = fs::path(CROWDGAIL_ASSETS_DIR) / "eth_ucy/zara1" / split;
+    fs::create_directories(kEth / "zara1" / split);
+    for (const auto& f : fs::directory_iterator(from)) {
+      std::istringstream in(slurp(f.path()));
+      std::ofstream out(kEth / "zara1" / split / f.path().filename());
+      std::string line;
+      for (int n = 0; n < kEthLines && std::getline(in, line); ++n) out << line << "\n";
+    }
+  }
+}
 const char* const kAlgos[] = {"gail-trpo", "gail-ppo", "gail-ppo-padding", "memorygail", "crowdgail", "bc"};
 const char* const kBaselines[] = {"straight_line", "constant_velocity", "orca", "social_force"};
 
@@ -87,6 +105,7 @@ double population_std(double a, double b) { return std::abs(a - b) / 2.0; }
 
 TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; rerun reuses; damage is redone") {
   fs::remove_all(kOut);
+  write_small_eth_ucy();
   const std::string log = cg::test::scratch_path("reproduce.log").string();
   REQUIRE_MESSAGE(run_cli(kArgs, log) == 0, slurp(log));
 
@@ -198,7 +217,7 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   const auto f3rows = read_csv(kOut / "figure3.csv");
   CHECK(f3rows[0] == std::vector<std::string>{"method", "metric", "mean", "std", "std_seeds", "cases", "seeds"});
 
-  // ETH/UCY, found by default in the repository's assets/eth_ucy.
+  // ETH/UCY (--eth-ucy: the cut copy of zara1).
   const cg::TrajectorySet eth = cg::read_trajectory_csv((kOut / "eth_ucy/test.csv").string());
   CHECK(eth.episodes().size() == 1);
   CHECK(cg::read_trajectory_csv((kOut / "eth_ucy/test.csv").string()).time_step() == doctest::Approx(0.4));
@@ -254,7 +273,8 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
     o.budget_scale = 0.001;
     o.threads = 1;
     o.progress = false;
-    cg::reproduce::Run run(o);  // the dataset found as the CLI finds it (the same paths in the files)
+    o.eth_ucy = kEth.string();  // as the CLI got it (the same paths in the files)
+    cg::reproduce::Run run(o);
     run.training_seeds = {1};
     cg::reproduce::human_likeness(run);
     REQUIRE(run.human.size() == 1);
@@ -345,6 +365,7 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
     ::close(fd);
   }
   fs::remove_all(kOut);
+  fs::remove_all(kEth);
 }
 
 TEST_CASE("reproduce: bit-identical models and evaluations with 1 and 2 threads") {
