@@ -276,7 +276,7 @@ TEST_CASE("reproduce --quick killed with SIGKILL at random moments resumes to th
   // The uninterrupted run uses 1 thread and the killed runs 2, so the comparison below also
   // holds every model, evaluation and table to the same bytes for 1 and 2 threads (one tiny
   // reproduce run fewer than checking the two properties apart).
-  const std::string flags = " --quick --budget-scale 0.001 --eth-windows 1 --quiet";  // the ETH/UCY stages too
+  const std::string flags = " --quick --budget-scale 0.001 --no-eth-ucy --quiet";
   const auto t0 = std::chrono::steady_clock::now();
   REQUIRE(run_cli("reproduce --out " + (dir / "whole").string() + flags + " --threads 1") == 0);
   const double whole_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -1,9 +1,11 @@
 // `crowdgail reproduce` end to end on a tiny budget (--budget-scale 0.001: one or two training
 // iterations per model): every file is written and parses, the tables agree with the
 // per-model eval JSONs (mean and std across test cases and across 2 training seeds), a
-// rerun reuses every stage, a damaged output is redone alone, and bad flags exit 2 (that 1
-// and 2 threads give the same bytes is checked by test_crash_safety's kill test, whose killed
-// runs use 2 threads and its uninterrupted run 1). The library (tools/reproduce/) directly: the report's
+// rerun reuses every stage, a damaged output is redone alone, the human-likeness stage gives
+// the same bytes with 1 and 2 threads (called as a library with 1 thread against the CLI's 2),
+// and bad flags exit 2 (that the other stages give the same bytes with 1 and 2 threads is
+// checked by test_crash_safety's kill test, whose killed runs use 2 threads and its
+// uninterrupted run 1). The library (tools/reproduce/) directly: the report's
 // command lines come from the stages' request structs, and the tables' statistics and
 // per-case files are checked on hand-made numbers.
 #include <doctest/doctest.h>
@@ -77,8 +79,26 @@ std::map<std::string, fs::file_time_type> mtimes(const fs::path& dir) {
 }
 
 const fs::path kOut = cg::test::scratch_path("reproduce");
-const std::string kArgs =
-    "reproduce --out " + kOut.string() + " --quick --seeds 2 --budget-scale 0.001 --eth-windows 1 --threads 2 --quiet";
+/// The shipped zara1 split, each file cut to its first kEthLines annotations (the CI time limit:
+/// the human-likeness stage trains four variants on the train files and scores every method).
+const fs::path kEth = cg::test::scratch_path("eth_ucy_small");
+constexpr int kEthLines = 1200;
+const std::string kArgs = "reproduce --out " + kOut.string() + " --quick --seeds 2 --budget-scale 0.001 --eth-windows 1 " +
+                          "--eth-ucy " + kEth.string() + " --threads 2 --quiet";
+
+void write_small_eth_ucy() {
+  fs::remove_all(kEth);
+  for (const char* split : {"train", "val", "test"}) {
+    const fs::path from = fs::path(CROWDGAIL_ASSETS_DIR) / "eth_ucy/zara1" / split;
+    fs::create_directories(kEth / "zara1" / split);
+    for (const auto& f : fs::directory_iterator(from)) {
+      std::istringstream in(slurp(f.path()));
+      std::ofstream out(kEth / "zara1" / split / f.path().filename());
+      std::string line;
+      for (int n = 0; n < kEthLines && std::getline(in, line); ++n) out << line << "\n";
+    }
+  }
+}
 const char* const kAlgos[] = {"gail-trpo", "gail-ppo", "gail-ppo-padding", "memorygail", "crowdgail", "bc"};
 const char* const kBaselines[] = {"straight_line", "constant_velocity", "orca", "social_force"};
 
@@ -88,6 +108,7 @@ double population_std(double a, double b) { return std::abs(a - b) / 2.0; }
 
 TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; rerun reuses; damage is redone") {
   fs::remove_all(kOut);
+  write_small_eth_ucy();
   const std::string log = cg::test::scratch_path("reproduce.log").string();
   REQUIRE_MESSAGE(run_cli(kArgs, log) == 0, slurp(log));
 
@@ -199,7 +220,7 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   const auto f3rows = read_csv(kOut / "figure3.csv");
   CHECK(f3rows[0] == std::vector<std::string>{"method", "metric", "mean", "std", "std_seeds", "cases", "seeds"});
 
-  // ETH/UCY, found by default in the repository's assets/eth_ucy.
+  // ETH/UCY (--eth-ucy: the cut copy of zara1).
   const cg::TrajectorySet eth = cg::read_trajectory_csv((kOut / "eth_ucy/test.csv").string());
   CHECK(eth.episodes().size() == 1);
   CHECK(cg::read_trajectory_csv((kOut / "eth_ucy/test.csv").string()).time_step() == doctest::Approx(0.4));
@@ -207,15 +228,92 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   check_eval(kOut / "eth_ucy/eval/orca", "baseline", eth.trajectories.size());
   check_eval(kOut / "eth_ucy/eval/memorygail", "seed_2", eth.trajectories.size());
 
+  // Human-likeness (--quick: zara1): every method x scene x metric, the chosen variant is the
+  // one with the lowest val ADE, the table's numbers are the eval JSONs'.
+  {
+    const fs::path h = kOut / "human/zara1";
+    const auto rows = read_csv(kOut / "human_likeness.csv");
+    CHECK(rows.size() == 1 + 2 * 11 * 14);  // header; zara1 and average x 11 methods x 14 metrics
+    CHECK(rows[0] == std::vector<std::string>{"scene", "key", "method", "variant", "metric", "mean", "std", "n"});
+    double best = 1e9;
+    std::string chosen;
+    for (const char* algo : {"bc", "gail-ppo", "memorygail", "crowdgail"}) {
+      CAPTURE(algo);
+      const fs::path m = h / "models" / algo / "seed_1";
+      CHECK(std::string(cg::learn::to_string(cg::learn::NavPolicy::load((m / "model.ckpt").string()).algo())) == algo);
+      const nlohmann::json val = read_json(h / "eval" / algo / "val.json");
+      CHECK(val["split"] == "val");
+      if (val["scenes"][0]["ade"]["mean"].get<double>() < best)
+        best = val["scenes"][0]["ade"]["mean"].get<double>(), chosen = algo;
+    }
+    std::map<std::string, double> ade;
+    for (const auto& r : rows)
+      if (r.size() >= 6 && r[0] == "zara1" && r[4] == "ade") ade[r[1]] = std::stod(r[5]);
+    CHECK(ade.size() == 11);
+    for (const char* key : {"straight_line", "constant_velocity", "orca", "orca_calibrated", "social_force",
+                            "social_force_calibrated", "bc", "gail-ppo", "memorygail", "crowdgail"}) {
+      CAPTURE(key);
+      const nlohmann::json j = read_json(h / "eval" / key / "test.json");
+      CHECK(j["protocol"] == "goal");
+      CHECK(ade[key] == j["scenes"][0]["ade"]["mean"].get<double>());
+      const cg::TrajectorySet rollout = cg::read_trajectory_csv((h / "eval" / key / "test_rollout.csv").string());
+      CHECK(rollout.trajectories.size() == j["scenes"][0]["pedestrians"].get<std::size_t>());
+    }
+    CHECK(ade["chosen_on_val"] == ade[chosen]);
+    for (const auto& r : rows)
+      if (r.size() >= 5 && r[0] == "zara1" && r[1] == "chosen_on_val") CHECK(r[3] == chosen);
+    CHECK(read_json(h / "eval/orca_calibrated/test.json")["params"] == (h / "calibrated/orca.toml").string());
+    CHECK(cg::render::read_chart_csv((kOut / "human_ade.csv").string()).size() == 4);
+    CHECK(cg::read_trajectory_csv((h / "tracks/truth.csv").string()).trajectories.size() == 4);
+    CHECK(slurp(kOut / "human_likeness.md").find("| Chosen on val |") != std::string::npos);
+
+    // The stage called as a library with 1 thread gives the files the CLI made with 2.
+    cg::reproduce::Options o;
+    o.out = cg::test::scratch_path("human_t1").string();
+    fs::remove_all(o.out);
+    fs::create_directories(o.out);
+    o.quick = true;
+    o.budget_scale = 0.001;
+    o.threads = 1;
+    o.progress = false;
+    o.eth_ucy = kEth.string();  // as the CLI got it (the same paths in the files)
+    cg::reproduce::Run run(o);
+    run.training_seeds = {1};
+    cg::reproduce::human_likeness(run);
+    REQUIRE(run.human.size() == 1);
+    CHECK(run.human[0].test.size() == 11);  // 6 rules, 4 learned, the chosen one
+    CHECK(run.human[0].chosen == chosen);
+    int compared = 0;
+    for (const auto& e : fs::recursive_directory_iterator(fs::path(o.out) / "human")) {
+      const std::string name = e.path().filename().string();
+      // wall times, and the resume state (the models themselves are compared)
+      if (!e.is_regular_file() || name == "train_log.csv" || name == "done.json" || name == "state.ckpt") continue;
+      const fs::path rel = fs::relative(e.path(), o.out);
+      CAPTURE(rel);
+      if (e.path().extension() == ".json") {  // eval reports name the model and parameter paths
+        nlohmann::json x = read_json(e.path()), y = read_json(kOut / rel);
+        for (const char* k : {"model", "params"}) x.erase(k), y.erase(k);
+        CHECK(x == y);
+      } else {
+        CHECK(slurp(e.path()) == slurp(kOut / rel));
+      }
+      ++compared;
+    }
+    CHECK(compared > 30);
+    fs::remove_all(o.out);
+  }
+
   // Figures and the report.
-  for (const char* png : {"figure3.png", "figure4.png", "social.png", "figure5.png", "figure6.png"}) {
+  for (const char* png : {"figure3.png", "figure4.png", "social.png", "figure5.png", "figure6.png", "human_ade.png",
+                          "human_tracks_zara1.png"}) {
     CAPTURE(png);
     CHECK(is_png(kOut / png));
   }
   const std::string report = slurp(kOut / "report.md");
   for (const char* s : {"## Table 1", "## Figure 3", "## Figure 4", "## Social awareness", "## Training budgets",
                         "## Wall time per stage", "## The equivalent commands", "crowdgail train --algo memorygail",
-                        "crowdgail expert --scene", "seeds 100..109", "![Figure 5"}) {
+                        "crowdgail expert --scene", "seeds 100..109", "![Figure 5", "## Human-likeness",
+                        "crowdgail calibrate --baseline orca", "crowdgail eval --protocol goal"}) {
     CAPTURE(s);
     CHECK(report.find(s) != std::string::npos);
   }
@@ -226,7 +324,7 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   auto after = mtimes(kOut);
   for (const auto& [path, t] : before) {
     if (path.find("models/") == 0 || path.find("eval/") == 0 || path.find("demos/") == 0 ||
-        path.find("eth_ucy/") == 0 || path.find(".png") != std::string::npos) {
+        path.find("eth_ucy/") == 0 || path.find("human/") == 0 || path.find(".png") != std::string::npos) {
       const std::string& file = path;  // clang 14 cannot capture a structured binding
       CAPTURE(file);
       CHECK(after.at(path) == t);
@@ -273,6 +371,7 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
     ::close(fd);
   }
   fs::remove_all(kOut);
+  fs::remove_all(kEth);
 }
 
 TEST_CASE("reproduce: bad flags exit 2 with a message") {
