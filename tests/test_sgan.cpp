@@ -111,6 +111,51 @@ TEST_CASE("LstmSteps: BPTT from every step's output matches central differences 
   CHECK(rel_error(flat(dh0), numeric_grad(h0.data(), h0.size(), loss)) < kTol);
 }
 
+TEST_CASE("DisplacementEncoder equals Linear then nn::Lstm, and its gradients match central differences") {
+  const Index E = 4, H = 5, N = 6, T = 4;
+  ParamLayout layout;
+  layout.take(3);  // the slice need not start at 0
+  DisplacementEncoder<double> enc(E, H, layout);
+  Vd p(layout.size), g = Vd::Zero(layout.size);
+  enc.bind(p.data(), g.data());
+  Rng rng(4);
+  for (Index i = 0; i < p.size(); ++i) p(i) = 0.6 * rng.normal();
+  Md X = random_mat(2 * T, N, rng), R = random_mat(H, N, rng);
+
+  // The unfolded definition on the same parameters: the same layout as Linear(2, E) then Lstm(E, H).
+  ParamLayout plain;
+  plain.take(3);
+  cg::nn::Linear<double> embed(2, E, plain);
+  cg::nn::Lstm<double> lstm(E, H, plain);
+  REQUIRE(plain.size == layout.size);
+  Vd g2 = Vd::Zero(plain.size);
+  embed.bind(p.data(), g2.data());
+  lstm.bind(p.data(), g2.data());
+  Md e;
+  embed.forward(cg::nn::CMatMap<double>(X.data(), 2, T * N), e);  // E x (T N), column i T + t
+  const Md h_plain = lstm.forward(cg::nn::CMatMap<double>(e.data(), E * T, N));
+  CHECK((enc.forward(X) - h_plain).norm() < 1e-12);
+
+  auto loss = [&] { return (R.array() * enc.forward(X).array()).sum(); };
+  loss();
+  Md dX;
+  enc.backward(R, &dX);
+  CHECK(rel_error(g, numeric_grad(p.data(), p.size(), loss)) < kTol);
+  CHECK(g.head(3).isZero());
+  CHECK(rel_error(flat(dX), numeric_grad(X.data(), X.size(), loss)) < kTol);
+
+  // The input gradient of the last steps alone: the same rows, zeros above, no parameter gradient.
+  const Index first = 2;
+  loss();
+  const Vd before = g;
+  Md dlate;
+  enc.input_backward(R, first, dlate);
+  CHECK(g == before);
+  REQUIRE(dlate.rows() == 2 * T);
+  CHECK(dlate.topRows(2 * first).isZero(0));
+  CHECK((dlate.bottomRows(2 * (T - first)) - dX.bottomRows(2 * (T - first))).norm() < 1e-12);
+}
+
 TEST_CASE("SocialPooling equals its definition pair by pair, and its gradients match central differences") {
   const Index E = 4, Hd = 5, M = 11, Bn = 6, N = 7;
   ParamLayout layout;
@@ -227,6 +272,13 @@ TEST_CASE("TrajectoryDiscriminator (local and global, ReLU on the score or not) 
       disc.backward(R, &dtraj);
       CHECK(rel_error(disc.grads(), numeric_grad(disc.params().data(), disc.size(), loss)) < kTol);
       CHECK(rel_error(flat(dtraj), numeric_grad(traj.data(), traj.size(), loss)) < kTol);
+      // The generator's step asks for the predicted rows only.
+      loss();
+      Md dpred;
+      disc.predicted_backward(R, dpred);
+      const Index O2 = 2 * d.obs_len, P2 = 2 * d.pred_len;
+      CHECK(dpred.topRows(O2).isZero(0));
+      CHECK((dpred.bottomRows(P2) - dtraj.bottomRows(P2)).norm() < 1e-12);
     }
 }
 

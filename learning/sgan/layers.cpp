@@ -100,6 +100,124 @@ void LstmSteps<S>::finish_backward(Mat<S>& dh0) {
   dh0 = dh_carry_;
 }
 
+// ---------------------------------------------------------------- DisplacementEncoder
+
+namespace {
+
+// Backward of nn::lstm_cell_forward for one column (H units), the equations of LstmSteps'
+// backward_step: in dh = dL/dh_t, dc = dL/dc_t through c_{t+1}; out dG = dL/d(pre-activation)
+// (4H) and dc <- dL/dc_{t-1} in place. cprev null: c_{t-1} = 0.
+template <class S>
+void cell_backward_column(Index H, const S* gates, const S* cprev, const S* tc, const S* dh, S* dc, S* dG) {
+  using A = Eigen::Array<S, Eigen::Dynamic, 1>;
+  Eigen::Map<const A> i(gates, H), f(gates + H, H), g(gates + 2 * H, H), o(gates + 3 * H, H), tcm(tc, H), dhm(dh, H);
+  Eigen::Map<A> dcm(dc, H), di(dG, H), df(dG + H, H), dg(dG + 2 * H, H), dO(dG + 3 * H, H);
+  dO = dhm * tcm * o * (S(1) - o);
+  dcm += dhm * o * (S(1) - tcm.square());
+  di = dcm * g * i * (S(1) - i);
+  if (cprev) df = dcm * Eigen::Map<const A>(cprev, H) * f * (S(1) - f);
+  else df.setZero();
+  dg = dcm * i * (S(1) - g.square());
+  dcm *= f;
+}
+
+}  // namespace
+
+template <class S>
+DisplacementEncoder<S>::DisplacementEncoder(Index embed, Index hidden, ParamLayout& layout)
+    : embed_(2, embed, layout), hid_(hidden), offset_(layout.take(4 * hidden * (embed + hidden + 1))) {}
+
+template <class S>
+void DisplacementEncoder<S>::bind(S* params, S* grads) {
+  embed_.bind(params, grads);
+  w_ = params + offset_;
+  g_ = grads + offset_;
+}
+
+template <class S>
+const Mat<S>& DisplacementEncoder<S>::forward(const MatRef<S>& X) {
+  const Index H = hid_, E = embed_.out(), N = X.cols(), T = X.rows() / 2;
+  assert(X.rows() == 2 * T && T >= 1);
+  steps_ = T;
+  batch_ = N;
+  const auto W = this->W();
+  P_.noalias() = W.leftCols(E) * embed_.W();
+  bias_ = b();
+  bias_.noalias() += W.leftCols(E) * embed_.b();
+  x_.resize(2, T * N);
+  for (Index t = 0; t < T; ++t) x_.middleCols(t * N, N) = X.middleRows(2 * t, 2);
+  // Input side of all steps at once: 4H x 2 times 2 x (T N), two multiply-adds per entry.
+  gates_.resize(4 * H, T * N);
+  gates_.noalias() = P_.lazyProduct(x_);
+  hprev_.resize(H, T * N);
+  hprev_.leftCols(N).setZero();
+  c_.resize(H, T * N);
+  tc_.resize(H, T * N);
+  hT_.resize(H, N);
+  for (Index t = 0; t < T; ++t) {
+    if (t > 0) gates_.middleCols(t * N, N).noalias() += W.rightCols(H) * hprev_.middleCols(t * N, N);
+    for (Index j = 0; j < N; ++j) {
+      const Index col = t * N + j;
+      S* h = t + 1 < T ? &hprev_(0, col + N) : &hT_(0, j);
+      nn::lstm_cell_forward<S>(H, bias_.data(), &gates_(0, col), t > 0 ? &c_(0, col - N) : nullptr, &c_(0, col),
+                               &tc_(0, col), h);
+    }
+  }
+  return hT_;
+}
+
+template <class S>
+void DisplacementEncoder<S>::backward_steps(const MatRef<S>& dh, Index first) {
+  const Index H = hid_, N = batch_, T = steps_;
+  assert(dh.rows() == H && dh.cols() == N && first >= 0 && first < T);
+  const auto W = this->W();
+  dgates_.resize(4 * H, T * N);
+  dh_ = dh;
+  dc_.setZero(H, N);
+  for (Index t = T; t-- > first;) {
+    for (Index j = 0; j < N; ++j) {
+      const Index col = t * N + j;
+      cell_backward_column<S>(H, &gates_(0, col), t > 0 ? &c_(0, col - N) : nullptr, &tc_(0, col), &dh_(0, j),
+                              &dc_(0, j), &dgates_(0, col));
+    }
+    if (t > first) dh_.noalias() = W.rightCols(H).transpose() * dgates_.middleCols(t * N, N);  // dL/dh_{t-1}
+  }
+}
+
+template <class S>
+void DisplacementEncoder<S>::input_backward(const MatRef<S>& dh, Index first, Mat<S>& dX) {
+  const Index N = batch_, T = steps_;
+  backward_steps(dh, first);
+  dx_.noalias() = P_.transpose() * dgates_.rightCols((T - first) * N);
+  dX.setZero(2 * T, N);
+  for (Index t = first; t < T; ++t) dX.middleRows(2 * t, 2) = dx_.middleCols((t - first) * N, N);
+}
+
+template <class S>
+void DisplacementEncoder<S>::backward(const MatRef<S>& dh, Mat<S>* dX) {
+  const Index H = hid_, E = embed_.out(), N = batch_, T = steps_;
+  const auto W = this->W();
+  backward_steps(dh, 0);
+  // With dG_t = dL/d(pre-activation of step t), Q = Σ_t dG_t x_tᵀ (4H x 2), g = Σ_t dG_t (4H):
+  //   dW_h += Σ_t dG_t h_{t-1}ᵀ,  db += g,  dW_x += Q W_eᵀ + g b_eᵀ,  dW_e += W_xᵀ Q,  db_e += W_xᵀ g,
+  //   dx_t = Pᵀ dG_t.
+  MatMap<S> gW(g_, 4 * H, E + H);
+  nn::VecMap<S> gb(g_ + 4 * H * (E + H), 4 * H);
+  if (T > 1) gW.rightCols(H).noalias() += dgates_.rightCols((T - 1) * N) * hprev_.rightCols((T - 1) * N).transpose();
+  const Vec<S> gsum = dgates_.rowwise().sum();
+  Q_.noalias() = dgates_ * x_.transpose();
+  gb += gsum;
+  gW.leftCols(E).noalias() += Q_ * embed_.W().transpose();
+  gW.leftCols(E).noalias() += gsum * embed_.b().transpose();
+  embed_.dW().noalias() += W.leftCols(E).transpose() * Q_;
+  embed_.db().noalias() += W.leftCols(E).transpose() * gsum;
+  if (dX) {
+    dx_.noalias() = P_.transpose() * dgates_;
+    dX->resize(2 * T, N);
+    for (Index t = 0; t < T; ++t) dX->middleRows(2 * t, 2) = dx_.middleCols(t * N, N);
+  }
+}
+
 // ---------------------------------------------------------------- SocialPooling
 
 template <class S>
@@ -243,6 +361,8 @@ S variety_loss(const std::vector<Mat<S>>& samples, const MatRef<S>& truth, const
 
 template class LstmSteps<float>;
 template class LstmSteps<double>;
+template class DisplacementEncoder<float>;
+template class DisplacementEncoder<double>;
 template class SocialPooling<float>;
 template class SocialPooling<double>;
 template float variety_loss<float>(const std::vector<Mat<float>>&, const MatRef<float>&, const SceneRanges&,

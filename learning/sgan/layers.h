@@ -66,6 +66,54 @@ class LstmSteps {
   Mat<S> dh_carry_, dc_, dxh_;  // recurrence carries: dL/dh_{t-1} (through W_h), dL/dc_{t-1}
 };
 
+/// The authors' Encoder: a spatial embedding e_t = W_e x_t + b_e (Linear 2 -> E) of every
+/// displacement x_t of a window, then an LSTM E -> H over the window (h_0 = c_0 = 0, the
+/// equations of nn::Lstm), returning h_T. The embedding is folded into the gates:
+///   W_x e_t + W_h h_{t-1} + b = P x_t + W_h h_{t-1} + b',  P = W_x W_e (4H x 2), b' = b + W_x b_e,
+/// so the input side costs 4H x 2 per column and step instead of 4H x E (and E x 2), forward and
+/// backward. Window X: (2T) x N, rows 2t, 2t+1 = step t's (dx, dy) (m); h_T: H x N.
+/// Parameter slice layout: the Linear's (W_e, b_e), then the LSTM's (W = [W_x | W_h]:
+/// 4H x (E+H) column-major, b: 4H), the layout of an nn::Linear followed by an nn::Lstm.
+template <class S>
+class DisplacementEncoder {
+ public:
+  DisplacementEncoder() = default;
+  DisplacementEncoder(Index embed, Index hidden, ParamLayout& layout);
+  void bind(S* params, S* grads);
+  Index hidden_size() const { return hid_; }
+  Index size() const { return embed_.size() + 4 * hid_ * (embed_.out() + hid_ + 1); }
+  nn::Linear<S>& embedding() { return embed_; }
+  MatMap<S> W() const { return {w_, 4 * hid_, embed_.out() + hid_}; }
+  nn::VecMap<S> b() const { return {w_ + 4 * hid_ * (embed_.out() + hid_), 4 * hid_}; }
+
+  /// X: (2T) x N -> h_T: H x N (valid until the next forward).
+  const Mat<S>& forward(const MatRef<S>& X);
+  /// BPTT from dh = dL/dh_T (H x N): accumulates the embedding's and the LSTM's gradients and
+  /// writes dX = dL/dX ((2T) x N) when not null.
+  void backward(const MatRef<S>& dh, Mat<S>* dX);
+  /// backward()'s dX for steps first .. T-1 only (rows of earlier steps zero), without any
+  /// parameter gradient: BPTT stops at step `first`. For a caller that differentiates the
+  /// window's later steps only (the generator's step through D's score).
+  void input_backward(const MatRef<S>& dh, Index first, Mat<S>& dX);
+
+ private:
+  /// BPTT of steps T-1 down to `first` from dh into dgates_ (dh_, dc_ end as dL/dh, dL/dc of step first-1).
+  void backward_steps(const MatRef<S>& dh, Index first);
+
+  nn::Linear<S> embed_;
+  Index hid_ = 0, offset_ = 0, steps_ = 0, batch_ = 0;
+  S* w_ = nullptr;
+  S* g_ = nullptr;
+  Mat<S> P_;      // 4H x 2: W_x W_e
+  Vec<S> bias_;   // 4H: b + W_x b_e
+  Mat<S> x_;      // 2 x (T*N): column t*N + i = x_t of pedestrian i (time-major)
+  Mat<S> hprev_;  // H x (T*N): block t = h_{t-1} (block 0: h_0 = 0)
+  Mat<S> gates_;  // 4H x (T*N): activated gates [i f g o]
+  Mat<S> c_, tc_; // H x (T*N): c_t, tanh(c_t)
+  Mat<S> hT_;     // H x N
+  Mat<S> dgates_, dh_, dc_, dx_, Q_;
+};
+
 /// Social-GAN's pooling module for every pedestrian i of a scene over all pedestrians j of the
 /// same scene (j = i included), as the authors' PoolHiddenNet:
 ///   e_ij = W_e (p_j - p_i) + b_e                       (embedding E of the relative position, m)

@@ -58,18 +58,10 @@ void init_pooling(SocialPooling<S>& pool, nn::Rng& rng) {
   init_linear(pool.layer2(), rng);
 }
 
-/// nn::Lstm's W (4H x (I+H)) and b (4H) inside the flat vector.
 template <class S>
-void init_nn_lstm(const nn::Lstm<S>& lstm, S* params, nn::Rng& rng) {
-  const Index H = lstm.hidden_size(), I = lstm.input_size();
-  S* w = params + lstm.offset();
-  init_lstm<S>(MatMap<S>(w, 4 * H, I + H), nn::VecMap<S>(w + 4 * H * (I + H), 4 * H), rng);
-}
-
-/// A (rows x cols) matrix stored as (rows * cols / r) x ... : the same memory seen another way.
-template <class S>
-nn::CMatMap<S> reshape(const Mat<S>& m, Index rows) {
-  return {m.data(), rows, m.size() / rows};
+void init_encoder(DisplacementEncoder<S>& encoder, nn::Rng& rng) {
+  init_linear(encoder.embedding(), rng);
+  init_lstm(encoder.W(), encoder.b(), rng);
 }
 
 ParamLayout& unused_layout() {
@@ -84,7 +76,6 @@ ParamLayout& unused_layout() {
 template <class S>
 Generator<S>::Generator(const SganDef& d, NoInit)
     : def_(d),
-      enc_embed_(2, d.embed, layout_),
       encoder_(d.embed, d.encoder_h, layout_),
       pool_(d.embed, d.encoder_h, d.pool_mlp, d.bottleneck, d.pooling ? layout_ : unused_layout()),
       context_({d.encoder_h + (d.pooling ? d.bottleneck : 0), d.mlp, d.decoder_h - d.noise}, nn::Activation::ReLU,
@@ -100,8 +91,7 @@ Generator<S>::Generator(const SganDef& d, NoInit)
 template <class S>
 Generator<S>::Generator(const SganDef& d, std::uint64_t seed) : Generator(d, NoInit{}) {
   nn::Rng rng(seed);
-  init_linear(enc_embed_, rng);
-  init_nn_lstm(encoder_, this->params_.data(), rng);
+  init_encoder(encoder_, rng);
   if (def_.pooling) init_pooling(pool_, rng);
   init_mlp(context_, rng);
   init_linear(dec_embed_, rng);
@@ -113,7 +103,6 @@ template <class S>
 void Generator<S>::bind() {
   S* p = this->params_.data();
   S* g = this->grads_.data();
-  enc_embed_.bind(p, g);
   encoder_.bind(p, g);
   if (def_.pooling) pool_.bind(p, g);
   context_.bind(p, g);
@@ -124,11 +113,9 @@ void Generator<S>::bind() {
 
 template <class S>
 const Mat<S>& Generator<S>::encode(const MatRef<S>& obs_rel, const MatRef<S>& last_pos, const SceneRanges& scenes) {
-  const Index N = obs_rel.cols(), E = def_.embed, H = def_.encoder_h;
+  const Index N = obs_rel.cols(), H = def_.encoder_h;
   assert(obs_rel.rows() == 2 * def_.obs_len);
-  obs_ = obs_rel;
-  enc_embed_.forward(reshape(obs_, 2), emb_);          // E x (obs N): one column per (pedestrian, step)
-  const Mat<S>& h = encoder_.forward(reshape(emb_, E * def_.obs_len));  // H x N
+  const Mat<S>& h = encoder_.forward(obs_rel);  // H x N
   if (def_.pooling) {
     ctx_in_.resize(H + def_.bottleneck, N);
     ctx_in_.topRows(H) = h;
@@ -142,13 +129,12 @@ const Mat<S>& Generator<S>::encode(const MatRef<S>& obs_rel, const MatRef<S>& la
 
 template <class S>
 void Generator<S>::encode_backward(const MatRef<S>& dctx) {
-  const Index H = def_.encoder_h, E = def_.embed;
+  const Index H = def_.encoder_h;
   dpre_ = (ctx_.array() > S(0)).select(dctx.array(), S(0));
   context_.backward(dpre_, &dctx_in_);
   dh_ = dctx_in_.topRows(H);
   if (def_.pooling) pool_.backward(dctx_in_.bottomRows(def_.bottleneck), &dh_);
-  encoder_.backward(dh_, &dwin_);  // (E obs) x N
-  enc_embed_.backward(reshape(obs_, 2), reshape(dwin_, E), nullptr);
+  encoder_.backward(dh_, nullptr);
 }
 
 template <class S>
@@ -233,7 +219,6 @@ void initial_state(const MatRef<S>& ctx, const MatRef<S>& z, const SceneRanges& 
 template <class S>
 TrajectoryDiscriminator<S>::TrajectoryDiscriminator(const SganDef& d, NoInit)
     : def_(d),
-      embed_(2, d.embed, layout_),
       encoder_(d.embed, d.disc_h, layout_),
       pool_(d.embed, d.disc_h, d.pool_mlp, d.disc_h, d.disc_global ? layout_ : unused_layout()),
       classifier_({d.disc_h, d.mlp, 1}, nn::Activation::ReLU, layout_) {
@@ -246,8 +231,7 @@ template <class S>
 TrajectoryDiscriminator<S>::TrajectoryDiscriminator(const SganDef& d, std::uint64_t seed)
     : TrajectoryDiscriminator(d, NoInit{}) {
   nn::Rng rng(seed);
-  init_linear(embed_, rng);
-  init_nn_lstm(encoder_, this->params_.data(), rng);
+  init_encoder(encoder_, rng);
   if (def_.disc_global) init_pooling(pool_, rng);
   init_mlp(classifier_, rng);
 }
@@ -256,7 +240,6 @@ template <class S>
 void TrajectoryDiscriminator<S>::bind() {
   S* p = this->params_.data();
   S* g = this->grads_.data();
-  embed_.bind(p, g);
   encoder_.bind(p, g);
   if (def_.disc_global) pool_.bind(p, g);
   classifier_.bind(p, g);
@@ -265,18 +248,16 @@ void TrajectoryDiscriminator<S>::bind() {
 template <class S>
 const Mat<S>& TrajectoryDiscriminator<S>::forward(const MatRef<S>& traj_rel, const MatRef<S>& first_pos,
                                                   const SceneRanges& scenes) {
-  const Index L = def_.obs_len + def_.pred_len;
-  assert(traj_rel.rows() == 2 * L);
-  traj_ = traj_rel;
-  embed_.forward(reshape(traj_, 2), emb_);
-  const Mat<S>& h = encoder_.forward(reshape(emb_, def_.embed * L));
+  assert(traj_rel.rows() == 2 * (def_.obs_len + def_.pred_len));
+  rows_ = traj_rel.rows();
+  const Mat<S>& h = encoder_.forward(traj_rel);
   scores_ = def_.disc_global ? classifier_.forward(pool_.forward(h, first_pos, scenes)) : classifier_.forward(h);
   if (def_.disc_output_relu) scores_ = scores_.cwiseMax(S(0));
   return scores_;
 }
 
 template <class S>
-void TrajectoryDiscriminator<S>::backward(const MatRef<S>& dscores, Mat<S>* dtraj_rel) {
+bool TrajectoryDiscriminator<S>::feature_backward(const MatRef<S>& dscores) {
   if (def_.disc_output_relu) {
     dlogit_ = (scores_.array() > S(0)).select(dscores.array(), S(0));
   } else {
@@ -284,10 +265,7 @@ void TrajectoryDiscriminator<S>::backward(const MatRef<S>& dscores, Mat<S>* dtra
   }
   // A ReLU'd score of 0 passes no gradient; when no score does (the usual case for generated
   // trajectories once D rejects them), nothing below the classifier receives any.
-  if (dlogit_.isZero(0)) {
-    if (dtraj_rel) dtraj_rel->setZero(traj_.rows(), traj_.cols());
-    return;
-  }
+  if (dlogit_.isZero(0)) return false;
   classifier_.backward(dlogit_, &dfeat_);
   if (def_.disc_global) {
     dh_.setZero(def_.disc_h, dfeat_.cols());
@@ -295,9 +273,25 @@ void TrajectoryDiscriminator<S>::backward(const MatRef<S>& dscores, Mat<S>* dtra
   } else {
     dh_ = dfeat_;
   }
-  encoder_.backward(dh_, &dwin_);
-  embed_.backward(reshape(traj_, 2), reshape(dwin_, def_.embed), dtraj_rel ? &dsteps_ : nullptr);
-  if (dtraj_rel) *dtraj_rel = reshape(dsteps_, traj_.rows());
+  return true;
+}
+
+template <class S>
+void TrajectoryDiscriminator<S>::backward(const MatRef<S>& dscores, Mat<S>* dtraj_rel) {
+  if (feature_backward(dscores)) {
+    encoder_.backward(dh_, dtraj_rel);
+  } else if (dtraj_rel) {
+    dtraj_rel->setZero(rows_, scores_.cols());
+  }
+}
+
+template <class S>
+void TrajectoryDiscriminator<S>::predicted_backward(const MatRef<S>& dscores, Mat<S>& dtraj_rel) {
+  if (feature_backward(dscores)) {
+    encoder_.input_backward(dh_, def_.obs_len, dtraj_rel);
+  } else {
+    dtraj_rel.setZero(rows_, scores_.cols());
+  }
 }
 
 template void init_linear<float>(nn::Linear<float>&, nn::Rng&);

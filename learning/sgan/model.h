@@ -113,15 +113,14 @@ class Generator : public FlatParams<S> {
 
   SganDef def_;
   ParamLayout layout_;
-  nn::Linear<S> enc_embed_;
-  nn::Lstm<S> encoder_;
+  DisplacementEncoder<S> encoder_;  // the authors' Encoder: Linear 2 -> embed, LSTM -> encoder_h
   SocialPooling<S> pool_;
   nn::Mlp<S> context_;
   nn::Linear<S> dec_embed_;
   LstmSteps<S> decoder_;
   nn::Linear<S> to_rel_;
   // encode caches
-  Mat<S> obs_, emb_, ctx_in_, ctx_, dctx_in_, dpre_, dwin_, dh_;
+  Mat<S> ctx_in_, ctx_, dctx_in_, dpre_, dh_;
   // decode caches: step t's embedding input (2 x B block t of dec_in_), displacement, hidden
   Mat<S> dec_in_, xe_, rel_, pred_, hs_, drel_, dxe_, dx_, dh_t_, drel_t_;
 };
@@ -151,19 +150,26 @@ class TrajectoryDiscriminator : public FlatParams<S> {
   const Mat<S>& forward(const MatRef<S>& traj_rel, const MatRef<S>& first_pos, const SceneRanges& scenes);
   /// From dscores (1 x N): accumulates gradients; writes dtraj_rel when not null.
   void backward(const MatRef<S>& dscores, Mat<S>* dtraj_rel);
+  /// backward()'s dtraj_rel for steps obs_len .. (the predicted part) only, earlier rows zero,
+  /// by BPTT down to step obs_len: the generator's step needs no more. D's parameter gradients
+  /// are left partly accumulated (the classifier's, the pooling's): zero them before D's own step.
+  void predicted_backward(const MatRef<S>& dscores, Mat<S>& dtraj_rel);
 
  private:
   struct NoInit {};
   TrajectoryDiscriminator(const SganDef& def, NoInit);
   void bind();
+  /// dL/dh of the encoder from dscores (1 x N) through the score's ReLU, the classifier and the
+  /// pooling into dh_; false when no score passes a gradient.
+  bool feature_backward(const MatRef<S>& dscores);
 
   SganDef def_;
   ParamLayout layout_;
-  nn::Linear<S> embed_;
-  nn::Lstm<S> encoder_;
+  DisplacementEncoder<S> encoder_;  // Linear 2 -> embed, LSTM -> disc_h over all steps
   SocialPooling<S> pool_;
   nn::Mlp<S> classifier_;
-  Mat<S> traj_, emb_, scores_, dlogit_, dfeat_, dh_, dwin_, dsteps_;
+  Index rows_ = 0;  // rows of the last forward's traj_rel
+  Mat<S> scores_, dlogit_, dfeat_, dh_;
 };
 
 }  // namespace cg::sgan

@@ -159,7 +159,7 @@ void SganLearner::generator_step(const SganBatch& b, nn::Rng& rng, SganStepStats
         nn::Row<float> dscores;
         st.g_adv = bce(scores, label, dscores);
         MatF dfake;
-        disc.backward(dscores, &dfake);  // D's own gradients are discarded: its step zeroes them first
+        disc.predicted_backward(dscores, dfake);  // D's own gradients are discarded: its step zeroes them first
         gen.zero_grad();
         gen.decode_backward(dfake.bottomRows(T2), dh0_last);
       });
