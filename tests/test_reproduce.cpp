@@ -82,7 +82,7 @@ const fs::path kOut = cg::test::scratch_path("reproduce");
 /// The shipped zara1 split, each file cut to its first kEthLines annotations (the CI time limit:
 /// the human-likeness stage trains four variants on the train files and scores every method).
 const fs::path kEth = cg::test::scratch_path("eth_ucy_small");
-constexpr int kEthLines = 1200;
+constexpr int kEthLines = 600;
 const std::string kArgs = "reproduce --out " + kOut.string() + " --quick --seeds 2 --budget-scale 0.001 --eth-windows 1 " +
                           "--eth-ucy " + kEth.string() + " --threads 2 --quiet";
 
