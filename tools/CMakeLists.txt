@@ -14,6 +14,10 @@ set_target_properties(crowdgail PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINA
 # work is: they compile at CROWDGAIL_GLUE_OPT (root CMakeLists.txt).
 target_compile_options(crowdgail_reproduce PRIVATE ${CROWDGAIL_GLUE_OPT})
 target_compile_options(crowdgail PRIVATE ${CROWDGAIL_GLUE_OPT})
+# They share most of what they include (CLI11, nlohmann/json, Eigen, the libraries' headers), which
+# is most of their compile time: CMake's unity build compiles them in batches of 8 files, each
+# batch parsing those headers once.
+set_target_properties(crowdgail crowdgail_reproduce PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
 
 # The Python module crowdgail (tools/python/, docs/python.md), into build/python/.
 if(CROWDGAIL_PYTHON)
