@@ -334,14 +334,18 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   CHECK(slurp(kOut / "report.md").find("| ran |") == std::string::npos);
 
   // A damaged output is redone, and only its stage.
-  // (import.json edited to a field of another type counts as damaged too, not as an error.)
+  // (JSON files edited to a field of another type count as damaged too, not as an error.)
   const fs::path damaged = kOut / "eval/gail-ppo/seed_2_items.csv";
   { std::ofstream(damaged, std::ios::trunc) << "episode,agent\n1,2\n"; }
   { std::ofstream(kOut / "eth_ucy/import.json", std::ios::trunc) << "{\"windows_requested\": \"1\", \"episodes\": 1}\n"; }
+  { std::ofstream(kOut / "human/zara1/eval/orca/test.json", std::ios::trunc) << "{\"protocol\": 5}\n"; }
+  { std::ofstream(kOut / "human/zara1/calibrated/orca.toml.json", std::ios::trunc) << "{\"max_cases\": \"4\"}\n"; }
   before = mtimes(kOut);
   REQUIRE_MESSAGE(run_cli(kArgs, log) == 0, slurp(log));
   after = mtimes(kOut);
   CHECK(read_json(kOut / "eth_ucy/import.json")["windows_requested"] == 1);
+  CHECK(read_json(kOut / "human/zara1/eval/orca/test.json")["protocol"] == "goal");
+  CHECK(read_json(kOut / "human/zara1/calibrated/orca.toml.json")["max_cases"].is_number_integer());
   CHECK(read_csv(damaged).size() == test.trajectories.size() + 1);
   CHECK(after.at("eval/gail-ppo/seed_2.json") != before.at("eval/gail-ppo/seed_2.json"));
   CHECK(after.at("eval/gail-ppo/seed_1.json") == before.at("eval/gail-ppo/seed_1.json"));

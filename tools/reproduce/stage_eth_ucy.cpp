@@ -21,15 +21,10 @@ void import_test_windows(Run& run, const ImportRequest& r, const std::string& cs
       [&] {
         const auto info = read_json(folder / "import.json");
         const auto set = read_trajectories(csv);
-        // import.json may have been edited: a field of another type means the stage is redone
-        // (nlohmann's value() would throw out of reproduce).
-        const auto count = [&](const char* key) {
-          const auto it = info->find(key);
-          return it != info->end() && it->is_number_integer() ? it->get<long long>() : -1LL;
-        };
-        return info && set && count("windows_requested") == windows &&
-               count("episodes") == static_cast<long long>(set->episodes().size()) && read_trajectories(r.out) &&
-               !set->trajectories.empty();
+        // import.json may have been edited: a field of another type means the stage is redone.
+        return info && set && int_field(*info, "windows_requested") == windows &&
+               int_field(*info, "episodes") == static_cast<long long>(set->episodes().size()) &&
+               read_trajectories(r.out) && !set->trajectories.empty();
       },
       [&] {
         std::vector<EthUcyFile> files;

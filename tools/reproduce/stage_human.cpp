@@ -26,7 +26,7 @@ namespace {
 /// A goal-protocol report of one scene (eval --json) with `split`; nullopt otherwise.
 std::optional<json> read_report(const fs::path& p, const std::string& split) {
   auto j = read_json(p);
-  if (!j || j->value("protocol", std::string()) != "goal" || j->value("split", std::string()) != split ||
+  if (!j || string_field(*j, "protocol") != "goal" || string_field(*j, "split") != split ||
       !j->contains("scenes") || !(*j)["scenes"].is_array() || (*j)["scenes"].size() != 1 ||
       !(*j)["scenes"][0].is_object())
     return std::nullopt;
@@ -96,7 +96,7 @@ void calibrate(Run& run, const std::string& scene, const std::string& scene_dir,
         // The case cap is kept beside the file, so that another --budget-scale calibrates again.
         const auto info = read_json(out + ".json");
         const auto text = read_text(out);
-        if (!info || info->value("max_cases", -1) != r.max_cases || !text) return false;
+        if (!info || int_field(*info, "max_cases") != r.max_cases || !text) return false;
         try {
           return parse_rule_params(*text, out).baseline == rule;
         } catch (const std::exception&) {

@@ -22,6 +22,18 @@ std::optional<json> read_json(const fs::path& p) {
   return j;
 }
 
+std::optional<long long> int_field(const json& j, const char* key) {
+  const auto it = j.find(key);
+  if (it == j.end() || !it->is_number_integer()) return std::nullopt;
+  return it->get<long long>();
+}
+
+std::optional<std::string> string_field(const json& j, const char* key) {
+  const auto it = j.find(key);
+  if (it == j.end() || !it->is_string()) return std::nullopt;
+  return it->get<std::string>();
+}
+
 std::optional<std::string> read_text(const fs::path& p) {
   std::error_code ec;
   if (!fs::is_regular_file(p, ec)) return std::nullopt;

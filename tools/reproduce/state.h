@@ -27,6 +27,10 @@ using json = nlohmann::json;
 
 /// The file as a JSON object; nullopt when it is missing or does not parse.
 std::optional<json> read_json(const fs::path& p);
+/// A field of a JSON object read back from a file that may have been edited: its value when
+/// present with that type, else nullopt (nlohmann's value() would throw out of reproduce).
+std::optional<long long> int_field(const json& j, const char* key);
+std::optional<std::string> string_field(const json& j, const char* key);
 /// The file's bytes; nullopt when it is missing or unreadable.
 std::optional<std::string> read_text(const fs::path& p);
 /// The trajectory file; nullopt when it is missing or does not parse.
