@@ -68,6 +68,7 @@ endif()
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)        # libosmesa6-dev
 pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng16)         # libpng-dev
+pkg_check_modules(ISAL REQUIRED IMPORTED_TARGET libisal)           # libisal-dev (igzip: frame PNGs)
 pkg_check_modules(FREETYPE REQUIRED IMPORTED_TARGET freetype2)   # libfreetype-dev
 pkg_check_modules(AV REQUIRED IMPORTED_TARGET libavcodec libavformat libavutil libswscale) # FFmpeg
 

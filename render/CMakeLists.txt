@@ -15,4 +15,4 @@ file(GLOB_RECURSE RENDER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*
 add_library(crowdgail_render STATIC ${RENDER_SOURCES} ${SHADERS_HEADER})
 target_include_directories(crowdgail_render PUBLIC ${CMAKE_SOURCE_DIR} PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_compile_definitions(crowdgail_render PRIVATE GL_GLEXT_PROTOTYPES)
-target_link_libraries(crowdgail_render PUBLIC crowdgail_sim PRIVATE PkgConfig::OSMESA PkgConfig::PNG PkgConfig::FREETYPE PkgConfig::AV)
+target_link_libraries(crowdgail_render PUBLIC crowdgail_sim PRIVATE PkgConfig::OSMESA PkgConfig::PNG PkgConfig::ISAL PkgConfig::FREETYPE PkgConfig::AV)

@@ -1,12 +1,14 @@
 #include "render/image.h"
 
+#include <isa-l/igzip_lib.h>
 #include <png.h>
-#include <zlib.h>
 
 #include <algorithm>
+#include <bit>
 #include <cassert>
 #include <condition_variable>
 #include <csetjmp>
+#include <cstring>
 #include <deque>
 #include <exception>
 #include <mutex>
@@ -38,27 +40,78 @@ void flush_nothing(png_structp) {}
   png_longjmp(png, 1);
 }
 
-// Runs libpng on prepared rows. Kept apart from encode_png so that no C++ object with a
-// destructor lives in the frame that setjmp returns to twice.
-bool run_libpng(png_structp png, png_infop info, const Image& image, png_bytepp rows, PngSpeed speed,
-                std::string* out) {
+// PngSpeed::Fast: the zlib stream of the image's scanlines, each a filter byte 0 (None) and
+// the row's RGB bytes, compressed by ISA-L's igzip at level 1. zlib's level 1 spent most of
+// its time on flat figures copying the input into its window, in adler32 and in sliding its
+// hash table every 32 KiB; igzip works on the whole buffer in place with SIMD code.
+std::vector<std::uint8_t> fast_zlib_stream(const Image& image) {
+  static_assert(std::endian::native == std::endian::little, "the RGBX -> RGB packing below assumes little endian");
+  const std::size_t w = static_cast<std::size_t>(image.width), h = static_cast<std::size_t>(image.height);
+  const std::size_t row_bytes = 1 + 3 * w;
+  if (h * row_bytes > 0xFFFFFFF0u / 2) throw std::runtime_error("png: image too large for one IDAT stream");
+  // Uninitialised on purpose (every byte is written below): a zeroed vector would clear 2 MB per frame.
+  const std::unique_ptr<std::uint8_t[]> scan(new std::uint8_t[h * row_bytes]);
+  for (std::size_t y = 0; y < h; ++y) {
+    const std::uint8_t* in = &image.rgba[y * w * 4];
+    std::uint8_t* out = &scan[y * row_bytes];
+    *out++ = 0;  // filter type None
+    // RGBX -> RGB, four pixels (16 bytes in, 12 out) at a time in 64-bit words (little
+    // endian: R is the low byte); the row's last w % 4 pixels one by one.
+    std::size_t x = 0;
+    for (; x + 4 <= w; x += 4) {
+      std::uint64_t a, b;
+      std::memcpy(&a, in + 4 * x, 8);
+      std::memcpy(&b, in + 4 * x + 8, 8);
+      a = (a & 0xFFFFFFu) | ((a >> 8) & 0xFFFFFF000000u);  // 6 bytes: RGB RGB
+      b = (b & 0xFFFFFFu) | ((b >> 8) & 0xFFFFFF000000u);
+      const std::uint64_t lo = a | (b << 48);
+      const std::uint32_t hi = static_cast<std::uint32_t>(b >> 16);
+      std::memcpy(out + 3 * x, &lo, 8);
+      std::memcpy(out + 3 * x + 8, &hi, 4);
+    }
+    for (; x < w; ++x) std::memcpy(out + 3 * x, in + 4 * x, 3);
+  }
+  const std::size_t in_bytes = h * row_bytes;
+  // Stored blocks are igzip's fallback when compression does not pay: the input, 5 bytes per
+  // 64 KiB block, the 2-byte zlib header and the 4-byte Adler-32 fit in this.
+  const std::size_t out_capacity = in_bytes + 5 * (in_bytes / 65535 + 1) + 64;
+  const std::unique_ptr<std::uint8_t[]> out(new std::uint8_t[out_capacity]);
+  const std::unique_ptr<std::uint8_t[]> level_buf(new std::uint8_t[ISAL_DEF_LVL1_DEFAULT]);
+  isal_zstream z;
+  isal_deflate_stateless_init(&z);
+  z.level = 1;
+  z.level_buf = level_buf.get();
+  z.level_buf_size = ISAL_DEF_LVL1_DEFAULT;
+  z.gzip_flag = IGZIP_ZLIB;
+  z.end_of_stream = 1;
+  z.flush = NO_FLUSH;
+  z.next_in = scan.get();
+  z.avail_in = static_cast<std::uint32_t>(in_bytes);
+  z.next_out = out.get();
+  z.avail_out = static_cast<std::uint32_t>(out_capacity);
+  if (const int rc = isal_deflate_stateless(&z); rc != COMP_OK) {
+    throw std::runtime_error("png: igzip compression failed (code " + std::to_string(rc) + ")");
+  }
+  return std::vector<std::uint8_t>(out.get(), out.get() + z.total_out);
+}
+
+// Runs libpng on prepared rows (or, for PngSpeed::Fast, on a ready IDAT stream). Kept apart
+// from encode_png so that no C++ object with a destructor lives in the frame that setjmp
+// returns to twice.
+bool run_libpng(png_structp png, png_infop info, const Image& image, png_bytepp rows,
+                const std::vector<std::uint8_t>* idat, std::string* out) {
   if (setjmp(png_jmpbuf(png))) return false;
   png_set_write_fn(png, out, append_to_string, flush_nothing);
-  if (speed == PngSpeed::Fast) {
-    // Figures are mostly flat colour: zlib level 1 with no row filter is several times
-    // faster than the defaults and still shrinks the white space ~100x.
-    png_set_compression_level(png, 1);
-    png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_FILTER_NONE);
-    // zlib rescales its whole hash table every 32 KiB of input (slide_hash), which with
-    // adler32 is most of level 1's cost on flat images; memLevel 7 halves the table
-    // (16 Ki entries): 4.1 instead of 4.3-4.9 ms per 800x800 frame, same size within 0.5%.
-    png_set_compression_mem_level(png, 7);
-  } else {
-    png_set_compression_level(png, 6);
-    png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_ALL_FILTERS);
-  }
   png_set_IHDR(png, info, static_cast<png_uint_32>(image.width), static_cast<png_uint_32>(image.height), 8,
                PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_BASE, PNG_FILTER_TYPE_BASE);
+  if (idat) {  // signature and IHDR, the compressed scanlines as one IDAT, IEND
+    png_write_info(png, info);
+    png_write_chunk(png, reinterpret_cast<png_const_bytep>("IDAT"), idat->data(), idat->size());
+    png_write_chunk(png, reinterpret_cast<png_const_bytep>("IEND"), nullptr, 0);
+    return true;
+  }
+  png_set_compression_level(png, 6);
+  png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_ALL_FILTERS);
   png_write_info(png, info);
   png_set_filler(png, 0, PNG_FILLER_AFTER);  // input rows are RGBX: libpng drops the 4th byte
   png_write_image(png, rows);
@@ -73,17 +126,23 @@ std::string encode_png(const Image& image, PngSpeed speed) {
       image.rgba.size() != static_cast<std::size_t>(image.width) * image.height * 4) {
     throw std::invalid_argument("encode_png: image size does not match its pixel buffer");
   }
-  std::vector<png_bytep> rows(static_cast<std::size_t>(image.height));
-  for (int y = 0; y < image.height; ++y) {
-    rows[y] = const_cast<png_bytep>(&image.rgba[static_cast<std::size_t>(y) * image.width * 4]);
+  std::vector<std::uint8_t> idat;
+  std::vector<png_bytep> rows;
+  if (speed == PngSpeed::Fast) {
+    idat = fast_zlib_stream(image);
+  } else {
+    rows.resize(static_cast<std::size_t>(image.height));
+    for (int y = 0; y < image.height; ++y) {
+      rows[y] = const_cast<png_bytep>(&image.rgba[static_cast<std::size_t>(y) * image.width * 4]);
+    }
   }
   std::string out;
-  out.reserve(static_cast<std::size_t>(image.width) * image.height / 8);
+  out.reserve(speed == PngSpeed::Fast ? idat.size() + 64 : static_cast<std::size_t>(image.width) * image.height / 8);
   std::string error;
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &error, png_error_to_exception, nullptr);
   if (!png) throw std::runtime_error("libpng: cannot create write struct");
   png_infop info = png_create_info_struct(png);
-  const bool ok = info && run_libpng(png, info, image, rows.data(), speed, &out);
+  const bool ok = info && run_libpng(png, info, image, rows.data(), speed == PngSpeed::Fast ? &idat : nullptr, &out);
   png_destroy_write_struct(&png, info ? &info : nullptr);
   if (!ok) throw std::runtime_error("libpng: " + (error.empty() ? std::string("out of memory") : error));
   return out;

@@ -254,6 +254,26 @@ TEST_CASE("PNG: libpng reads back the same pixels; written atomically") {
   CHECK_THROWS(w.wait());
 }
 
+TEST_CASE("PNG: the fast encoder (igzip) round-trips widths that are not a multiple of 4 and noise") {
+  // Noise does not compress: igzip falls back to stored blocks, which must fit its output buffer.
+  // Widths 1, 3, 5, 6, 7 exercise the 4-pixel packing loop's remainder.
+  std::uint32_t state = 12345;
+  for (const int width : {1, 3, 5, 6, 7, 101}) {
+    Image img;
+    img.width = width;
+    img.height = 37;
+    img.rgba.resize(static_cast<std::size_t>(width) * img.height * 4);
+    for (std::size_t i = 0; i < img.rgba.size(); ++i) {
+      state = state * 1664525u + 1013904223u;
+      img.rgba[i] = i % 4 == 3 ? 255 : static_cast<std::uint8_t>(state >> 24);
+    }
+    const std::string fast = encode_png(img, PngSpeed::Fast);
+    CHECK(fast.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0);
+    CHECK(decode(fast).rgba == img.rgba);
+    CHECK(decode(encode_png(img, PngSpeed::Small)).rgba == img.rgba);
+  }
+}
+
 TEST_CASE("strip: frames x rows cells, red agents in every frame") {
   const TrajectorySet a = crossing(3, 12, 0.5), b = crossing(3, 12, 0.0);
   const std::vector<Layer> rows = {{"bent", a.episode(0), false, nullptr}, {"straight", b.episode(0), false, nullptr}};
