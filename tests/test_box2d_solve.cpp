@@ -1,6 +1,7 @@
 // The free-body path of b2World::Solve (sim/box2d_solve.h) against Box2D's own solver: the
 // same episodes run with the path on and off must give the same bytes (every position and
-// velocity double, every World contact, every outcome), and both paths must have run.
+// velocity double, every World contact, every outcome), and both of its branches (no touching
+// contact; touching islands to Box2D beside free bodies) must have run.
 #include <doctest/doctest.h>
 
 #include <algorithm>
@@ -58,8 +59,10 @@ void compare(const std::string& what, Run run, Paths& paths) {
   const cg::Box2DSolveCounts c2 = cg::box2d_solve_counts();
   cg::set_box2d_free_body_solve(true);
   paths.on.free_body += c1.free_body - c0.free_body;
+  paths.on.partial += c1.partial - c0.partial;
   paths.on.box2d += c1.box2d - c0.box2d;
   paths.off.free_body += c2.free_body - c1.free_body;
+  paths.off.partial += c2.partial - c1.partial;
   paths.off.box2d += c2.box2d - c1.box2d;
   REQUIRE(fast.size() == slow.size());
   for (std::size_t e = 0; e < fast.size(); ++e) {
@@ -157,10 +160,13 @@ TEST_CASE("b2World::Solve's free-body path gives Box2D's own results, bit for bi
   compare("crush of 49", [] { return grid(49, true); }, paths);
   compare("replayed agents among ORCA walkers", [] { return replay_among_walkers(); }, paths);
 
-  MESSAGE("Solve calls, path on: " << paths.on.free_body << " free-body, " << paths.on.box2d << " Box2D's");
-  // Both branches ran, and off means off.
+  MESSAGE("Solve calls, path on: " << paths.on.free_body << " free-body, " << paths.on.partial
+                                     << " Box2D's for the touching islands only, " << paths.on.box2d << " Box2D's");
+  // Both branches ran (no touching contact; touching islands beside free bodies), and off means off.
   CHECK(paths.on.free_body > 1000);
-  CHECK(paths.on.box2d > 1000);
+  CHECK(paths.on.partial > 1000);
+  CHECK(paths.on.box2d == 0);
   CHECK(paths.off.free_body == 0);
-  CHECK(paths.off.box2d == paths.on.free_body + paths.on.box2d);
+  CHECK(paths.off.partial == 0);
+  CHECK(paths.off.box2d == paths.on.free_body + paths.on.partial);
 }
