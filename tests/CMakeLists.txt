@@ -31,8 +31,9 @@ endif()
 # (end-to-end reproduce and the kill harnesses) are given a high cost so that `ctest -j` starts
 # them first and the short suites fill the other cores.
 set_tests_properties(test_reproduce test_crash_safety PROPERTIES COST 1000)
-# The reproduce pipeline is a library (tools/reproduce/); its suite also calls it directly.
+# The reproduce pipeline is a library (tools/reproduce/); its suites also call it directly.
 target_link_libraries(test_reproduce PRIVATE crowdgail_reproduce)
+target_link_libraries(test_reproduce_sgan PRIVATE crowdgail_reproduce)
 
 # The shipped ETH/UCY files are byte for byte the ones assets/eth_ucy/SOURCE.md describes.
 add_test(NAME eth_ucy_checksums

@@ -2,6 +2,7 @@
 #include "learning/sgan/evaluate.h"
 
 #include <algorithm>
+#include <filesystem>
 #include <limits>
 #include <stdexcept>
 
@@ -88,6 +89,32 @@ SganMetrics score_predictions(const std::vector<SganWindow>& windows, const std:
   m.ade_per_ped = ade_ped / T;
   m.fde_per_ped = fde_ped / T;
   return m;
+}
+
+nlohmann::ordered_json sgan_report(const SganMetrics& m, const SganDef& def, const std::string& dataset,
+                                   const std::string& model, int samples, std::uint64_t seed) {
+  return nlohmann::ordered_json{
+      {"protocol", "sgan"},
+      {"dataset", dataset},
+      {"scene", std::filesystem::path(dataset).filename().string()},
+      {"model", model},
+      {"method", def.pooling ? "sgan-p" : "sgan"},
+      {"obs_len", def.obs_len},
+      {"pred_len", def.pred_len},
+      {"samples", samples},
+      {"seed", seed},
+      {"windows", m.windows},
+      {"trajectories", m.trajectories},
+      {"ade", m.ade},
+      {"fde", m.fde},
+      {"rule",
+       "Social-GAN's evaluate_model.py: per window, the minimum over the samples of the error summed over the "
+       "window's pedestrians; summed over windows; ADE divided by trajectories x pred_len, FDE by trajectories "
+       "(the minima of ADE and FDE taken separately)"},
+      {"ade_per_ped", m.ade_per_ped},
+      {"fde_per_ped", m.fde_per_ped},
+      {"per_ped_rule", "per pedestrian, min over the samples of its ADE and, separately, of its FDE; mean over "
+                       "pedestrians"}};
 }
 
 }  // namespace cg::sgan

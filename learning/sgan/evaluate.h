@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "learning/sgan/data.h"
 #include "learning/sgan/model.h"
 
@@ -40,5 +42,11 @@ struct SganMetrics {
 /// Scores predictions (from sample_windows) against the windows' futures.
 SganMetrics score_predictions(const std::vector<SganWindow>& windows, const std::vector<WindowPrediction>& predictions,
                               int obs_len, int pred_len);
+
+/// What `crowdgail eval --protocol sgan --json` writes: `m` of the generator `def` (MODEL_DIR
+/// `model`) on the test windows of the scene folder `dataset`, best of `samples` at `seed`,
+/// with the two rules spelled out.
+nlohmann::ordered_json sgan_report(const SganMetrics& m, const SganDef& def, const std::string& dataset,
+                                   const std::string& model, int samples, std::uint64_t seed);
 
 }  // namespace cg::sgan

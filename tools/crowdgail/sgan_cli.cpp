@@ -94,28 +94,7 @@ void run_sgan_eval(const SganEvalArgs& a) {
     write_file_atomic(a.out, csv.str());
   }
   if (!a.json.empty()) {
-    nlohmann::ordered_json j{
-        {"protocol", "sgan"},
-        {"dataset", a.dataset},
-        {"scene", scene},
-        {"model", a.model},
-        {"method", d.pooling ? "sgan-p" : "sgan"},
-        {"obs_len", d.obs_len},
-        {"pred_len", d.pred_len},
-        {"samples", a.samples},
-        {"seed", a.seed},
-        {"windows", m.windows},
-        {"trajectories", m.trajectories},
-        {"ade", m.ade},
-        {"fde", m.fde},
-        {"rule",
-         "Social-GAN's evaluate_model.py: per window, the minimum over the samples of the error summed over the "
-         "window's pedestrians; summed over windows; ADE divided by trajectories x pred_len, FDE by trajectories "
-         "(the minima of ADE and FDE taken separately)"},
-        {"ade_per_ped", m.ade_per_ped},
-        {"fde_per_ped", m.fde_per_ped},
-        {"per_ped_rule", "per pedestrian, min over the samples of its ADE and, separately, of its FDE; mean over "
-                         "pedestrians"}};
+    const nlohmann::ordered_json j = sgan::sgan_report(m, d, a.dataset, a.model, a.samples, a.seed);
     write_file_atomic(a.json, j.dump(2) + "\n");
   }
   std::cout << std::fixed << std::setprecision(3) << method << " on " << scene << "'s test windows, best of "

@@ -160,6 +160,8 @@ bool run(const Options& options) {
   if (run.stop()) return false;
   human_likeness(run);
   if (run.stop()) return false;
+  social_gan_eth_ucy(run);
+  if (run.stop()) return false;
   const Tables tables = write_tables(run);
   FigureList figs;
   try {

@@ -43,6 +43,12 @@ const std::vector<std::string> kHumanRules = {"straight_line", "constant_velocit
 const std::vector<std::string> kHumanFigureKeys = {"straight_line", "orca_calibrated", "social_force_calibrated",
                                                    kHumanChosenKey};
 
+const std::vector<SganReference> kSganReference = {
+    {"eth", 0.81, 1.52, 0.87, 1.62, 0.71, 1.29},   {"hotel", 0.72, 1.61, 0.67, 1.37, 0.48, 1.02},
+    {"univ", 0.60, 1.26, 0.76, 1.52, 0.56, 1.18},  {"zara1", 0.34, 0.69, 0.35, 0.68, 0.34, 0.69},
+    {"zara2", 0.42, 0.84, 0.42, 0.84, 0.31, 0.64},
+};
+
 const Variant* find_variant(const std::string& algo) {
   for (const Variant& v : variants())
     if (algo == v.algo) return &v;

@@ -67,6 +67,28 @@ inline constexpr const char* kSganOpenLoopLabel = "Social-GAN (paper's protocol:
 inline constexpr const char* kSganRecedingKey = "social_gan_receding";
 inline constexpr const char* kSganRecedingLabel = "Social-GAN (receding horizon)";
 
+/// Social-GAN on ETH/UCY (stage_sgan_eth.cpp, the full run only): both variants trained on
+/// each of the five leave-one-scene-out splits as their authors did (docs/social_gan.md), at
+/// the run's first training seed, scored on the split's test/ by the authors' rule, best of
+/// kSganSamples.
+inline constexpr int kSganSamples = 20;
+inline constexpr std::uint64_t kSganEvalSeed = 0;  ///< crowdgail eval --protocol sgan's default
+/// The published ADE / FDE (m) the table sits beside: Gupta et al. 2018, Table 1
+/// (SGAN-20V-20, SGAN-20VP-20), and the authors' released SGAN-20V-20 checkpoints (their
+/// model zoo), in the order the splits are trained.
+struct SganReference {
+  const char* scene;
+  double v_ade, v_fde;      ///< SGAN-20V-20, published
+  double vp_ade, vp_fde;    ///< SGAN-20VP-20, published
+  double zoo_ade, zoo_fde;  ///< SGAN-20V-20, model zoo
+};
+extern const std::vector<SganReference> kSganReference;
+/// Pedestrian-trajectories per second of wall time of one training (the D and G batches of an
+/// iteration, validation excluded), sgan and sgan-p, measured on the 2 shared cores at load
+/// ~8-15 (docs/social_gan.md): the stage prints iterations x trajectories per iteration / rate
+/// as each training's expected wall time.
+inline constexpr double kSganTrajPerSecond = 3000, kSganPoolTrajPerSecond = 2500;
+
 /// The tables' name of a baseline ("Straight line" for straight_line, ...).
 std::string label_of_baseline(const std::string& name);
 

@@ -59,6 +59,7 @@ std::string timings_md(const Run& run) {
                              : s.rfind("eval", 0) == 0    ? "evaluation"
                              : s.rfind("eth_ucy", 0) == 0 ? "ETH/UCY"
                              : s.rfind("human", 0) == 0   ? "human-likeness"
+                             : s.rfind("social_gan", 0) == 0 ? "Social-GAN on ETH/UCY"
                              : s.rfind("figure", 0) == 0  ? "figures"
                                                           : "demonstrations";
     if (std::isfinite(t)) by_kind[kind] += t;
@@ -121,6 +122,9 @@ void write_report(Run& run, const Tables& t, const FigureList& figs) {
          "(`real_contact_rate`) is the floor every method's is judged against.\n\n"
       << t.human_md;
   }
+  if (!t.sgan_eth_md.empty())
+    o << "\n## Social-GAN on ETH/UCY, beside the published table (`social_gan.csv`, `social_gan.md`)\n\n"
+      << t.sgan_eth_md;
   if (!figs.empty()) {
     o << "\n## Figures\n\n";
     for (const auto& [png, title] : figs) {
@@ -143,6 +147,9 @@ void write_report(Run& run, const Tables& t, const FigureList& figs) {
   if (!run.human.empty())
     o << "- `human/SCENE/`: train.csv, test.csv, calibrated/, models/, eval/KEY/ (test.json, test_rollout.csv, "
          "val.json), tracks/ (the tracks figure's rows)\n";
+  if (!run.sgan_eth.empty())
+    o << "- `social_gan/SCENE/ALGO/`: seed_S/ (model.ckpt, state.ckpt, train_log.csv, done.json), test.json "
+         "(crowdgail eval --protocol sgan)\n";
   o << "- `plan.json`, `timings.json`: the protocol and stage times\n";
   write_file_atomic(run.path("report.md"), o.str());
 }

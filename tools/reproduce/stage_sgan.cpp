@@ -36,42 +36,18 @@ bool sgan_done(const std::string& dir, long iterations) {
   }
 }
 
-/// Trains (or resumes) the seed's generator unless its done.json matches the schedule.
+/// Trains (or resumes) the seed's generator on the demonstrations' windows.
 void train_sgan_model(Run& run, const std::vector<SganWindow>& windows, int seed, const std::string& dir) {
   sgan::SganTrainRequest r;
   r.out_dir = dir;
   r.pooling = std::string(kSganAlgo) == "sgan-p";
   r.seed = static_cast<std::uint64_t>(seed);
-  r.threads = run.opt.threads;
-  r.progress = run.opt.progress;
-  // The authors' schedule, int(200 windows / 64) iterations, times --budget-scale (at least 1).
-  r.iterations = std::max(1L, std::lround(std::floor(kSganEpochs * static_cast<double>(windows.size()) /
-                                                     r.hyper.batch) * run.opt.budget_scale));
+  r.iterations = sgan_iterations(run, windows.size());
   run.commands.push_back("# Social-GAN " + std::string(kSganAlgo) + " seed " + std::to_string(seed) + ": " +
                          std::to_string(windows.size()) + " windows of " + run.rel(run.train_csv) + ", " +
                          std::to_string(r.iterations) + " iterations into " + run.rel(dir) +
                          " (no CLI form: crowdgail train --algo sgan-p reads ETH/UCY folders)");
-  stage(
-      run, "train social_gan seed " + std::to_string(seed), [&] { return sgan_done(dir, r.iterations); },
-      [&] {
-        std::error_code ec;
-        r.resume = fs::is_regular_file(fs::path(dir) / "state.ckpt", ec);
-        sgan::SganTrainSummary s;
-        try {
-          s = sgan::train_sgan(windows, {}, r);
-        } catch (const InputError& e) {
-          if (!r.resume) throw;
-          run.say("could not resume " + dir + " (" + e.what() + "); training from the start");
-          r.resume = false;
-          s = sgan::train_sgan(windows, {}, r);
-        }
-        if (s.interrupted) return;  // checkpoint saved; the next run resumes it
-        const json j{{"algo", kSganAlgo},        {"seed", seed},
-                     {"windows", windows.size()}, {"iterations", s.iterations},
-                     {"wall_seconds", s.wall_seconds}, {"resumed", r.resume}};
-        write_file_atomic(dir + "/done.json", j.dump(2) + "\n");
-      });
-  if (const auto j = read_sgan_done(dir))
+  if (const auto j = train_social_gan(run, "train social_gan seed " + std::to_string(seed), windows, {}, r))
     run.notes.push_back("Social-GAN (" + std::string(kSganAlgo) + ") seed " + std::to_string(seed) + ": " +
                         std::to_string(windows.size()) + " training windows, " +
                         std::to_string(j->value("iterations", 0L)) + " iterations in " +
@@ -79,6 +55,41 @@ void train_sgan_model(Run& run, const std::vector<SganWindow>& windows, int seed
 }
 
 }  // namespace
+
+long sgan_iterations(const Run& run, std::size_t windows) {
+  const sgan::SganHyper hyper;
+  return std::max(1L, std::lround(std::floor(kSganEpochs * static_cast<double>(windows) / hyper.batch) *
+                                  run.opt.budget_scale));
+}
+
+std::optional<json> train_social_gan(Run& run, const std::string& name, const std::vector<SganWindow>& train,
+                                     const std::vector<SganWindow>& val, sgan::SganTrainRequest r) {
+  const std::string dir = r.out_dir;
+  r.threads = run.opt.threads;
+  r.progress = run.opt.progress;
+  stage(
+      run, name, [&] { return sgan_done(dir, r.iterations); },
+      [&] {
+        std::error_code ec;
+        r.resume = fs::is_regular_file(fs::path(dir) / "state.ckpt", ec);
+        sgan::SganTrainSummary s;
+        try {
+          s = sgan::train_sgan(train, val, r);
+        } catch (const InputError& e) {
+          if (!r.resume) throw;
+          run.say("could not resume " + dir + " (" + e.what() + "); training from the start");
+          r.resume = false;
+          s = sgan::train_sgan(train, val, r);
+        }
+        if (s.interrupted) return;  // checkpoint saved; the next run resumes it
+        json j{{"algo", r.pooling ? "sgan-p" : "sgan"}, {"seed", r.seed},
+               {"windows", train.size()},               {"iterations", s.iterations},
+               {"wall_seconds", s.wall_seconds},        {"resumed", r.resume}};
+        if (!val.empty()) j["best_iteration"] = s.best_iteration, j["best_val_ade"] = s.best_val_ade;
+        write_file_atomic(dir + "/done.json", j.dump(2) + "\n");
+      });
+  return sgan_done(dir, r.iterations) ? read_sgan_done(dir) : std::nullopt;
+}
 
 void social_gan(Run& run) {
   SganOptions so;  // obs 8, pred 12, skip 1: the authors' loader, on the demonstration episodes

@@ -59,6 +59,7 @@ Tables write_tables(Run& run) {
     t.eth_metrics_md = metrics_md(e);
   }
   if (!run.human.empty()) t.human_md = human_tables(run);
+  if (!run.sgan_eth.empty()) t.sgan_eth_md = sgan_eth_tables(run);
   return t;
 }
 

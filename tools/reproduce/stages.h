@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "learning/sgan/train.h"
 #include "learning/trainer.h"
 #include "sim/eval/baselines.h"
 #include "tools/reproduce/protocol.h"
@@ -105,6 +106,23 @@ void evaluate_all(Run& run);
 /// Social-GAN at every training seed: trained on demos/train.csv's windows, evaluated on the
 /// test cases open loop and as a receding-horizon policy (keys kSganOpenLoopKey, kSganRecedingKey).
 void social_gan(Run& run);
+/// The authors' schedule, int(200 windows / 64) iterations, times --budget-scale (at least 1).
+long sgan_iterations(const Run& run, std::size_t windows);
+/// Trains (or resumes, from r.out_dir/state.ckpt) one Social-GAN model as the stage `name`,
+/// unless its done.json records r.iterations and its model.ckpt loads (r.threads and
+/// r.progress come from the run). Returns the done.json; nullopt when interrupted.
+std::optional<json> train_social_gan(Run& run, const std::string& name, const std::vector<SganWindow>& train,
+                                     const std::vector<SganWindow>& val, sgan::SganTrainRequest r);
+
+// ------------------------------------------------------------------ 4c: Social-GAN on ETH/UCY (stage_sgan_eth.cpp)
+
+/// The full run only: SGAN-20V-20 and SGAN-20VP-20 trained on each of the five ETH/UCY splits
+/// (kSganReference's scenes, the run's first training seed) and scored on its test/; fills
+/// run.sgan_eth (skipped without the dataset and in --quick).
+void social_gan_eth_ucy(Run& run);
+/// social_gan.csv and social_gan.md (ours beside the published and the model zoo's numbers)
+/// from run.sgan_eth; returns the Markdown.
+std::string sgan_eth_tables(Run& run);
 
 // ------------------------------------------------------------------ 4: ETH/UCY
 
@@ -142,6 +160,7 @@ std::string human_label(const std::string& key);
 struct Tables {
   std::string table1_md, figure3_md, figure4_md, social_md, metrics_md, eth_md, eth_metrics_md;
   std::string human_md;  ///< human_likeness.md (empty: the stage did not run)
+  std::string sgan_eth_md;  ///< social_gan.md (empty: the stage did not run)
 };
 /// table1.csv/.md, figure3.csv, figure4.csv, social.csv, eth_ucy.csv from the evaluations.
 Tables write_tables(Run& run);

@@ -95,6 +95,7 @@ struct Run {
   std::map<std::string, MethodRuns> eth;      // ETH/UCY, by key
   json eth_info;                              // what was imported
   std::vector<HumanScene> human;              // the human-likeness stage, by scene
+  json sgan_eth = json::array();              // Social-GAN on ETH/UCY: one eval report per scene x variant
   Clock::time_point started = Clock::now();
   /// MPI (pipeline.cpp, docs/scaling.md). In a sharing pass every rank walks the same
   /// stages and runs the k-th only when k % size == rank, recording its wall time in
