@@ -251,25 +251,31 @@ const Mat<S>& SocialPooling<S>::forward(const MatRef<S>& h, const MatRef<S>& pos
   for (const auto& [s, e] : scenes) most = std::max(most, e - s);
   z_.resize(a_.rows(), most * most);
   v_.resize(Bn, most * most);
+  Vec<S> shift(a_.rows());
+  std::vector<S> vmax(static_cast<size_t>(Bn));
+  std::vector<Index> best(static_cast<size_t>(Bn));
   for (const auto& [s, e] : scenes) {
     const Index n = e - s;
-    // Every pair of the scene at once: column il * n + jl of z holds relu(a_j - u_i + c).
+    // Every pair of the scene at once: column il * n + jl of z holds relu(a_j - u_i + c), one pass.
     for (Index il = 0; il < n; ++il) {
-      auto zi = z_.middleCols(il * n, n);
-      zi = a_.middleCols(s, n);
-      zi.colwise() += c_ - u_.col(s + il);
-      zi = zi.cwiseMax(S(0));
+      shift = c_ - u_.col(s + il);
+      z_.middleCols(il * n, n) = (a_.middleCols(s, n).colwise() + shift).cwiseMax(S(0));
     }
     v_.leftCols(n * n).noalias() = layer2_.W() * z_.leftCols(n * n);  // Bn x n²; the bias is the same for every j
-    for (Index il = 0; il < n; ++il)
-      for (Index d = 0; d < Bn; ++d) {
-        Index best = 0;
-        S vmax = v_(d, il * n);
-        for (Index jl = 1; jl < n; ++jl)
-          if (v_(d, il * n + jl) > vmax) vmax = v_(d, il * n + (best = jl));
-        out_(d, s + il) = std::max(S(0), vmax + layer2_.b()(d));
-        arg_(d, s + il) = s + best;
+    // max over j of each output, the first maximiser kept; column by column (contiguous in d).
+    for (Index il = 0; il < n; ++il) {
+      const S* col = v_.data() + il * n * Bn;
+      for (Index d = 0; d < Bn; ++d) vmax[static_cast<size_t>(d)] = col[d], best[static_cast<size_t>(d)] = 0;
+      for (Index jl = 1; jl < n; ++jl) {
+        col += Bn;
+        for (Index d = 0; d < Bn; ++d)
+          if (col[d] > vmax[static_cast<size_t>(d)]) vmax[static_cast<size_t>(d)] = col[d], best[static_cast<size_t>(d)] = jl;
       }
+      for (Index d = 0; d < Bn; ++d) {
+        out_(d, s + il) = std::max(S(0), vmax[static_cast<size_t>(d)] + layer2_.b()(d));
+        arg_(d, s + il) = s + best[static_cast<size_t>(d)];
+      }
+    }
   }
   return out_;
 }
@@ -280,8 +286,9 @@ void SocialPooling<S>::backward(const MatRef<S>& dout, Mat<S>* dh) {
   assert(dout.rows() == Bn && dout.cols() == N);
   // The pairs (i, j) that maximise some output of i with a positive value, each with its
   // dL/dy_ij (Bn, zero where j is not the maximiser).
+  // First the pairs and the column of each (d, i) (-1: no gradient), then dv in one allocation.
   std::vector<std::pair<Index, Index>> pairs;
-  Mat<S> dv(Bn, 0);
+  std::vector<Index> slot(static_cast<size_t>(Bn * N), -1);
   for (Index i = 0; i < N; ++i) {
     const size_t first = pairs.size();
     for (Index d = 0; d < Bn; ++d) {
@@ -289,15 +296,15 @@ void SocialPooling<S>::backward(const MatRef<S>& dout, Mat<S>* dh) {
       const Index j = arg_(d, i);
       size_t k = first;
       while (k < pairs.size() && pairs[k].second != j) ++k;
-      if (k == pairs.size()) {
-        pairs.emplace_back(i, j);
-        dv.conservativeResize(Eigen::NoChange, static_cast<Index>(pairs.size()));
-        dv.col(static_cast<Index>(k)).setZero();
-      }
-      dv(d, static_cast<Index>(k)) = dout(d, i);
+      if (k == pairs.size()) pairs.emplace_back(i, j);
+      slot[static_cast<size_t>(i * Bn + d)] = static_cast<Index>(k);
     }
   }
   const Index Q = static_cast<Index>(pairs.size());
+  Mat<S> dv = Mat<S>::Zero(Bn, Q);
+  for (Index i = 0; i < N; ++i)
+    for (Index d = 0; d < Bn; ++d)
+      if (const Index k = slot[static_cast<size_t>(i * Bn + d)]; k >= 0) dv(d, k) = dout(d, i);
   Mat<S> z(M, Q);
   for (Index q = 0; q < Q; ++q) {
     const auto [i, j] = pairs[static_cast<size_t>(q)];
