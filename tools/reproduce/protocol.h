@@ -84,10 +84,12 @@ struct SganReference {
 };
 extern const std::vector<SganReference> kSganReference;
 /// Pedestrian-trajectories per second of wall time of one training (the D and G batches of an
-/// iteration, validation excluded), sgan and sgan-p, measured on the 2 shared cores at load
-/// ~8-15 (docs/social_gan.md): the stage prints iterations x trajectories per iteration / rate
-/// as each training's expected wall time.
-inline constexpr double kSganTrajPerSecond = 3000, kSganPoolTrajPerSecond = 2500;
+/// iteration, validations included) on the 2 shared cores at load average ~10
+/// (docs/social_gan.md): HOTEL's full SGAN-20V-20 schedule (8,106 iterations x 1,438 in 6,416 s,
+/// session 6) and SGAN-20VP-20's iterations 1,000-2,100 (1,247 s, session 8). The stage prints
+/// iterations x trajectories per iteration / rate as each training's expected wall time (a
+/// quiet machine is about 4-5x faster: 7,000-8,400 per second for sgan-p).
+inline constexpr double kSganTrajPerSecond = 1800, kSganPoolTrajPerSecond = 1300;
 
 /// The tables' name of a baseline ("Straight line" for straight_line, ...).
 std::string label_of_baseline(const std::string& name);

@@ -161,7 +161,7 @@ void social_gan_eth_ucy(Run& run) {
   run.say("social_gan: 10 trainings, expected wall time about " + secs(total) +
           " on 2 shared cores (resumable: finished trainings are kept, an interrupted one resumes)");
   run.notes.push_back("Social-GAN on ETH/UCY: expected wall time about " + secs(total) +
-                      " for the ten trainings (protocol.h kSgan*TrajPerSecond, measured at load ~8-15).");
+                      " for the ten trainings (protocol.h kSgan*TrajPerSecond, measured at load average ~10; a quiet machine is 4-5x faster).");
 
   for (const SganSplit& s : splits)
     for (const std::string algo : kSganVariants) {
