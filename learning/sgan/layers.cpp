@@ -121,6 +121,14 @@ void cell_backward_column(Index H, const S* gates, const S* cprev, const S* tc, 
   dcm *= f;
 }
 
+/// Makes m rows x (at least) cols, keeping its memory when it is already large enough: the
+/// scratch of a layer whose batch size changes from call to call is allocated (and its pages
+/// faulted in) once for the largest batch, not at every call. Callers use m.leftCols(cols).
+template <class S>
+void reserve_cols(Mat<S>& m, Index rows, Index cols) {
+  if (m.rows() != rows || m.cols() < cols) m.resize(rows, cols);
+}
+
 }  // namespace
 
 template <class S>
@@ -144,15 +152,15 @@ const Mat<S>& DisplacementEncoder<S>::forward(const MatRef<S>& X) {
   P_.noalias() = W.leftCols(E) * embed_.W();
   bias_ = b();
   bias_.noalias() += W.leftCols(E) * embed_.b();
-  x_.resize(2, T * N);
+  reserve_cols(x_, 2, T * N);  // x_, gates_, hprev_, c_, tc_, dgates_: their first T N columns are used
   for (Index t = 0; t < T; ++t) x_.middleCols(t * N, N) = X.middleRows(2 * t, 2);
   // Input side of all steps at once: 4H x 2 times 2 x (T N), two multiply-adds per entry.
-  gates_.resize(4 * H, T * N);
-  gates_.noalias() = P_.lazyProduct(x_);
-  hprev_.resize(H, T * N);
+  reserve_cols(gates_, 4 * H, T * N);
+  gates_.leftCols(T * N).noalias() = P_.lazyProduct(x_.leftCols(T * N));
+  reserve_cols(hprev_, H, T * N);
   hprev_.leftCols(N).setZero();
-  c_.resize(H, T * N);
-  tc_.resize(H, T * N);
+  reserve_cols(c_, H, T * N);
+  reserve_cols(tc_, H, T * N);
   hT_.resize(H, N);
   for (Index t = 0; t < T; ++t) {
     if (t > 0) gates_.middleCols(t * N, N).noalias() += W.rightCols(H) * hprev_.middleCols(t * N, N);
@@ -171,7 +179,7 @@ void DisplacementEncoder<S>::backward_steps(const MatRef<S>& dh, Index first) {
   const Index H = hid_, N = batch_, T = steps_;
   assert(dh.rows() == H && dh.cols() == N && first >= 0 && first < T);
   const auto W = this->W();
-  dgates_.resize(4 * H, T * N);
+  reserve_cols(dgates_, 4 * H, T * N);
   dh_ = dh;
   dc_.setZero(H, N);
   for (Index t = T; t-- > first;) {
@@ -188,7 +196,7 @@ template <class S>
 void DisplacementEncoder<S>::input_backward(const MatRef<S>& dh, Index first, Mat<S>& dX) {
   const Index N = batch_, T = steps_;
   backward_steps(dh, first);
-  dx_.noalias() = P_.transpose() * dgates_.rightCols((T - first) * N);
+  dx_.noalias() = P_.transpose() * dgates_.middleCols(first * N, (T - first) * N);
   dX.setZero(2 * T, N);
   for (Index t = first; t < T; ++t) dX.middleRows(2 * t, 2) = dx_.middleCols((t - first) * N, N);
 }
@@ -203,16 +211,17 @@ void DisplacementEncoder<S>::backward(const MatRef<S>& dh, Mat<S>* dX) {
   //   dx_t = Pᵀ dG_t.
   MatMap<S> gW(g_, 4 * H, E + H);
   nn::VecMap<S> gb(g_ + 4 * H * (E + H), 4 * H);
-  if (T > 1) gW.rightCols(H).noalias() += dgates_.rightCols((T - 1) * N) * hprev_.rightCols((T - 1) * N).transpose();
-  const Vec<S> gsum = dgates_.rowwise().sum();
-  Q_.noalias() = dgates_ * x_.transpose();
+  const auto dG = dgates_.leftCols(T * N);
+  if (T > 1) gW.rightCols(H).noalias() += dG.rightCols((T - 1) * N) * hprev_.middleCols(N, (T - 1) * N).transpose();
+  const Vec<S> gsum = dG.rowwise().sum();
+  Q_.noalias() = dG * x_.leftCols(T * N).transpose();
   gb += gsum;
   gW.leftCols(E).noalias() += Q_ * embed_.W().transpose();
   gW.leftCols(E).noalias() += gsum * embed_.b().transpose();
   embed_.dW().noalias() += W.leftCols(E).transpose() * Q_;
   embed_.db().noalias() += W.leftCols(E).transpose() * gsum;
   if (dX) {
-    dx_.noalias() = P_.transpose() * dgates_;
+    dx_.noalias() = P_.transpose() * dG;
     dX->resize(2 * T, N);
     for (Index t = 0; t < T; ++t) dX->middleRows(2 * t, 2) = dx_.middleCols(t * N, N);
   }
@@ -249,8 +258,8 @@ const Mat<S>& SocialPooling<S>::forward(const MatRef<S>& h, const MatRef<S>& pos
   arg_.resize(Bn, N);
   Index most = 0;  // the scratch is sized once for the largest scene (no allocation per scene)
   for (const auto& [s, e] : scenes) most = std::max(most, e - s);
-  z_.resize(a_.rows(), most * most);
-  v_.resize(Bn, most * most);
+  reserve_cols(z_, a_.rows(), most * most);
+  reserve_cols(v_, Bn, most * most);
   Vec<S> shift(a_.rows());
   std::vector<S> vmax(static_cast<size_t>(Bn));
   std::vector<Index> best(static_cast<size_t>(Bn));
@@ -305,7 +314,11 @@ void SocialPooling<S>::backward(const MatRef<S>& dout, Mat<S>* dh) {
   for (Index i = 0; i < N; ++i)
     for (Index d = 0; d < Bn; ++d)
       if (const Index k = slot[static_cast<size_t>(i * Bn + d)]; k >= 0) dv(d, k) = dout(d, i);
-  Mat<S> z(M, Q);
+  reserve_cols(bz_, M, Q);
+  reserve_cols(bdz_, M, Q);
+  reserve_cols(bda_, M, N);
+  reserve_cols(bdu_, M, N);
+  auto z = bz_.leftCols(Q), dz = bdz_.leftCols(Q), da = bda_.leftCols(N), du = bdu_.leftCols(N);
   for (Index q = 0; q < Q; ++q) {
     const auto [i, j] = pairs[static_cast<size_t>(q)];
     z.col(q) = (a_.col(j) - u_.col(i) + c_).cwiseMax(S(0));
@@ -313,10 +326,11 @@ void SocialPooling<S>::backward(const MatRef<S>& dout, Mat<S>* dh) {
   // y = relu(W_2 z + b_2): dW_2 += dv zᵀ, db_2 += dv 1, dz = W_2ᵀ dv ⊙ [z > 0].
   layer2_.dW().noalias() += dv * z.transpose();
   layer2_.db() += dv.rowwise().sum();
-  Mat<S> dz = layer2_.W().transpose() * dv;
+  dz.noalias() = layer2_.W().transpose() * dv;
   dz = (z.array() > S(0)).select(dz.array(), S(0));
   // z = relu(a_j - u_i + c): scatter into dL/da, dL/du, dL/dc.
-  Mat<S> da = Mat<S>::Zero(M, N), du = Mat<S>::Zero(M, N);
+  da.setZero();
+  du.setZero();
   Vec<S> dc = Vec<S>::Zero(M);
   for (Index q = 0; q < Q; ++q) {
     const auto [i, j] = pairs[static_cast<size_t>(q)];

@@ -150,6 +150,8 @@ class SocialPooling {
   Mat<S> z_, v_;         // scratch: M x n, Bn x n of one pedestrian's pairs
   Mat<S> out_;           // Bn x N: max_j relu(...)
   Eigen::Matrix<Index, Eigen::Dynamic, Eigen::Dynamic> arg_;  // Bn x N: the maximising j (a column index)
+  Mat<S> bz_, bdz_;      // backward scratch: M x Q, z and dL/dz of the Q maximising pairs
+  Mat<S> bda_, bdu_;     // backward scratch: M x N, dL/da, dL/du
 };
 
 /// The variety loss (Gupta et al. Eq. 6, k = samples.size()), normalised as the authors' code:
