@@ -158,11 +158,12 @@ TEST_CASE("reproduce: Social-GAN on the five ETH/UCY splits, resumable, the same
     Run again(o2);
     CHECK(run_stage(again) == md);
     const auto after = mtimes(out);
-    for (const auto& [rel, t] : before) {
+    for (const auto& entry : before) {
+      const std::string& rel = entry.first;
       CAPTURE(rel);
       const bool redone = rel.rfind("social_gan/hotel/sgan/test.json", 0) == 0 ||
                           rel.rfind("social_gan/zara2/sgan-p/", 0) == 0;  // its training, then its eval
-      if (!redone && rel.find("social_gan/") == 0) CHECK(after.at(rel) == t);
+      if (!redone && rel.find("social_gan/") == 0) CHECK(after.at(rel) == entry.second);
     }
     CHECK(read_json(out / "social_gan/zara2/sgan-p/seed_1/done.json")["iterations"].is_number_integer());
   }
