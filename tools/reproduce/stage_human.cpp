@@ -33,15 +33,6 @@ std::optional<json> read_report(const fs::path& p, const std::string& split) {
   return j;
 }
 
-/// `a` was written no earlier than `b` (a missing file counts as newer: nothing to compare).
-bool not_older(const fs::path& a, const fs::path& b) {
-  std::error_code ec;
-  const auto ta = fs::last_write_time(a, ec);
-  if (ec) return false;
-  const auto tb = fs::last_write_time(b, ec);
-  return ec || ta >= tb;
-}
-
 std::string import_command(const std::string& source, const std::string& out) {
   return CommandLine("crowdgail import eth-ucy").arg(source).opt("--out", out).opt_real("--radius", kHumanRadius).str();
 }
@@ -233,19 +224,6 @@ Cell cell(const json& report, const std::string& metric) {
     c.n = s.value("pedestrians", json()).is_number_integer() ? s["pedestrians"].get<int>() : 0;
   }
   return c;
-}
-
-std::string fixed3(double v) {
-  if (!std::isfinite(v)) return "—";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.3f", v);
-  return buf;
-}
-std::string csv_num(double v) {
-  if (!std::isfinite(v)) return "";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  return buf;
 }
 
 }  // namespace

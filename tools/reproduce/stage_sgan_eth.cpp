@@ -32,15 +32,6 @@ std::optional<json> read_sgan_report(const fs::path& p) {
   return j;
 }
 
-/// `a` was written no earlier than `b`.
-bool written_after(const fs::path& a, const fs::path& b) {
-  std::error_code ec;
-  const auto ta = fs::last_write_time(a, ec);
-  if (ec) return false;
-  const auto tb = fs::last_write_time(b, ec);
-  return !ec && ta >= tb;
-}
-
 /// One split: the windows its trainings read, and what each training is expected to take.
 struct SganSplit {
   std::string scene, dir;  ///< "zara1", D/zara1
@@ -90,7 +81,7 @@ json evaluate_sgan(Run& run, const SganSplit& s, const std::string& name, const 
                              .str());
   const fs::path ckpt = fs::path(model) / "model.ckpt";
   stage(
-      run, name, [&] { return read_sgan_report(report) && written_after(report, ckpt); },
+      run, name, [&] { return read_sgan_report(report) && not_older(report, ckpt); },
       [&] {
         const sgan::Generator<float> gen = sgan::load_generator(ckpt.string());
         SganOptions so;
@@ -114,18 +105,6 @@ json evaluate_sgan(Run& run, const SganSplit& s, const std::string& name, const 
   return j ? *j : json();
 }
 
-std::string fixed2or3(double v, int digits) {
-  if (!std::isfinite(v)) return "—";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
-  return buf;
-}
-std::string csv_number(double v) {
-  if (!std::isfinite(v)) return "";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  return buf;
-}
 double number(const json& j, const char* key) {
   return j.is_object() && j.contains(key) && j[key].is_number() ? j[key].get<double>()
                                                                 : std::numeric_limits<double>::quiet_NaN();
@@ -208,7 +187,7 @@ std::string sgan_eth_tables(Run& run) {
         "|---|---|---|---|---|---|\n";
   double sum[2][2] = {{0, 0}, {0, 0}}, ref_sum[3][2] = {{0, 0}, {0, 0}, {0, 0}};
   int scenes[2] = {0, 0};
-  auto pair = [](double a, double f) { return fixed2or3(a, 3) + " / " + fixed2or3(f, 3); };
+  auto pair = [](double a, double f) { return fixed_cell(a, 3) + " / " + fixed_cell(f, 3); };
   for (const SganReference& ref : kSganReference) {
     md << "| " << ref.scene;
     for (int v = 0; v < 2; ++v) {
@@ -218,15 +197,15 @@ std::string sgan_eth_tables(Run& run) {
       const double pub_ade = v ? ref.vp_ade : ref.v_ade, pub_fde = v ? ref.vp_fde : ref.v_fde;
       csv << ref.scene << "," << sgan_variant_label(algo) << "," << algo << ","
           << (row.is_object() ? std::to_string(row.value("training_seed", 0)) : "") << ","
-          << (row.is_object() ? std::to_string(row.value("iterations", 0L)) : "") << "," << csv_number(ade) << ","
-          << csv_number(fde) << "," << csv_number(number(row, "ade_per_ped")) << ","
-          << csv_number(number(row, "fde_per_ped")) << "," << csv_number(pub_ade) << "," << csv_number(pub_fde) << ","
-          << (v ? "" : csv_number(ref.zoo_ade)) << "," << (v ? "" : csv_number(ref.zoo_fde)) << "\n";
+          << (row.is_object() ? std::to_string(row.value("iterations", 0L)) : "") << "," << csv_num(ade) << ","
+          << csv_num(fde) << "," << csv_num(number(row, "ade_per_ped")) << ","
+          << csv_num(number(row, "fde_per_ped")) << "," << csv_num(pub_ade) << "," << csv_num(pub_fde) << ","
+          << (v ? "" : csv_num(ref.zoo_ade)) << "," << (v ? "" : csv_num(ref.zoo_fde)) << "\n";
       md << " | "
          << (row.is_object() ? pair(ade, fde) + " (" + pair(number(row, "ade_per_ped"), number(row, "fde_per_ped")) + ")"
                              : "not run")
-         << " | " << fixed2or3(pub_ade, 2) << " / " << fixed2or3(pub_fde, 2);
-      if (v == 0) md << " | " << fixed2or3(ref.zoo_ade, 2) << " / " << fixed2or3(ref.zoo_fde, 2);
+         << " | " << fixed_cell(pub_ade, 2) << " / " << fixed_cell(pub_fde, 2);
+      if (v == 0) md << " | " << fixed_cell(ref.zoo_ade, 2) << " / " << fixed_cell(ref.zoo_fde, 2);
       if (std::isfinite(ade)) sum[v][0] += ade, sum[v][1] += fde, ++scenes[v];
       ref_sum[v][0] += pub_ade, ref_sum[v][1] += pub_fde;
     }
@@ -238,12 +217,12 @@ std::string sgan_eth_tables(Run& run) {
   md << "| average |";
   for (int v = 0; v < 2; ++v) {
     const std::string algo = kSganVariants[v];
-    csv << "average," << sgan_variant_label(algo) << "," << algo << ",,," << csv_number(mean(v, 0)) << ","
-        << csv_number(mean(v, 1)) << ",,," << csv_number(ref_sum[v][0] / n) << "," << csv_number(ref_sum[v][1] / n)
-        << "," << (v ? "" : csv_number(ref_sum[2][0] / n)) << "," << (v ? "" : csv_number(ref_sum[2][1] / n)) << "\n";
+    csv << "average," << sgan_variant_label(algo) << "," << algo << ",,," << csv_num(mean(v, 0)) << ","
+        << csv_num(mean(v, 1)) << ",,," << csv_num(ref_sum[v][0] / n) << "," << csv_num(ref_sum[v][1] / n)
+        << "," << (v ? "" : csv_num(ref_sum[2][0] / n)) << "," << (v ? "" : csv_num(ref_sum[2][1] / n)) << "\n";
     md << " " << pair(mean(v, 0), mean(v, 1)) << " (" << scenes[v] << " of " << kSganReference.size() << " scenes) | "
-       << fixed2or3(ref_sum[v][0] / n, 2) << " / " << fixed2or3(ref_sum[v][1] / n, 2) << " |";
-    if (v == 0) md << " " << fixed2or3(ref_sum[2][0] / n, 2) << " / " << fixed2or3(ref_sum[2][1] / n, 2) << " |";
+       << fixed_cell(ref_sum[v][0] / n, 2) << " / " << fixed_cell(ref_sum[v][1] / n, 2) << " |";
+    if (v == 0) md << " " << fixed_cell(ref_sum[2][0] / n, 2) << " / " << fixed_cell(ref_sum[2][1] / n, 2) << " |";
   }
   md << "\n";
   write_if_changed(run.path("social_gan.csv"), csv.str());

@@ -74,6 +74,28 @@ void write_if_changed(const std::string& path, const std::string& content) {
   if (read_text(path) != content) write_file_atomic(path, content);
 }
 
+bool not_older(const fs::path& a, const fs::path& b) {
+  std::error_code ec;
+  const auto ta = fs::last_write_time(a, ec);
+  if (ec) return false;
+  const auto tb = fs::last_write_time(b, ec);
+  return ec || ta >= tb;
+}
+
+std::string fixed_cell(double v, int digits) {
+  if (!std::isfinite(v)) return "—";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+std::string csv_num(double v) {
+  if (!std::isfinite(v)) return "";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
 std::string secs(double s) {
   char buf[32];
   std::snprintf(buf, sizeof buf, s < 10 ? "%.2f s" : "%.1f s", s);

@@ -41,6 +41,14 @@ bool png_ok(const fs::path& p, const std::vector<fs::path>& inputs);
 /// when they change, so figures drawn from them stay up to date and are not redrawn.
 void write_if_changed(const std::string& path, const std::string& content);
 
+/// `a` was written no earlier than `b` (a missing `b` counts as older: nothing to compare;
+/// a missing `a` as not written).
+bool not_older(const fs::path& a, const fs::path& b);
+/// A Markdown table cell: `v` with `digits` decimals, "—" when not finite.
+std::string fixed_cell(double v, int digits = 3);
+inline std::string fixed3(double v) { return fixed_cell(v, 3); }
+/// A CSV cell: `v` by %.17g (it reads back exactly), "" when not finite.
+std::string csv_num(double v);
 /// "1.23 s" below 10 s, else "12.3 s".
 std::string secs(double s);
 std::string now_utc();
