@@ -1,5 +1,5 @@
 // `crowdgail reproduce`'s Social-GAN ETH/UCY stage (tools/reproduce/stage_sgan_eth.cpp) called
-// as a library on the five shipped splits cut to their first 26 frames, at budget scale 0.001 (one
+// as a library on the five shipped splits cut to their first frames, at budget scale 0.001 (one
 // iteration per training): both variants of every split trained and scored, social_gan.csv/.md
 // beside the published numbers, a rerun reuses every stage, a damaged output is redone alone,
 // the stage computes what its listed crowdgail train / eval commands do, 1 and 2 threads give
@@ -36,8 +36,9 @@ std::string read_all(const fs::path& p) {
   return s.str();
 }
 
-/// Every split of the five scenes, each file cut to the annotations of its first `frames` frames.
-fs::path write_cut_dataset(const std::string& name, int frames) {
+/// Every split of the five scenes, each file cut to the annotations of its first `frames` frames
+/// (`test_frames` in test/).
+fs::path write_cut_dataset(const std::string& name, int frames, int test_frames) {
   const fs::path root = cg::test::fresh_dir(name);
   for (const char* scene : {"eth", "hotel", "univ", "zara1", "zara2"})
     for (const char* split : {"train", "val", "test"}) {
@@ -50,7 +51,7 @@ fs::path write_cut_dataset(const std::string& name, int frames) {
         int seen = 0;
         while (std::getline(in, line)) {
           frame = line.substr(0, line.find_first_of(" \t"));
-          if (frame != last && ++seen > frames) break;
+          if (frame != last && ++seen > (std::string(split) == "test" ? test_frames : frames)) break;
           last = frame;
           out << line << "\n";
         }
@@ -58,6 +59,11 @@ fs::path write_cut_dataset(const std::string& name, int frames) {
     }
   return root;
 }
+
+/// Frames kept per file: 20 make one window, 21 give each split's train/ and val/ a few (the
+/// sanitizer build's CI time: 21 trainings in all); test/ keeps 26, so that eth's one file has
+/// windows of two or more pedestrians.
+constexpr int kFrames = 21, kTestFrames = 26;
 
 cg::reproduce::Options options(const std::string& out, const fs::path& dataset, int threads) {
   cg::reproduce::Options o;
@@ -88,7 +94,7 @@ nlohmann::json read_json(const fs::path& p) { return nlohmann::json::parse(read_
 }  // namespace
 
 TEST_CASE("reproduce: Social-GAN on the five ETH/UCY splits, resumable, the same bytes with 1 and 2 threads") {
-  const fs::path data = write_cut_dataset("sgan_eth_small", 26);
+  const fs::path data = write_cut_dataset("sgan_eth_small", kFrames, kTestFrames);
   const cg::reproduce::Options o2 = options("sgan_eth_t2", data, 2);
   Run run(o2);
   const std::string md = run_stage(run);
@@ -192,7 +198,7 @@ TEST_CASE("reproduce: Social-GAN on the five ETH/UCY splits, resumable, the same
 
 TEST_CASE("reproduce: the Social-GAN ETH/UCY stage is skipped in --quick and with --no-eth-ucy; a missing split is "
           "refused") {
-  const fs::path data = write_cut_dataset("sgan_eth_skip", 2);
+  const fs::path data = write_cut_dataset("sgan_eth_skip", kFrames, kTestFrames);
   cg::reproduce::Options o = options("sgan_eth_skip_out", data, 1);
   o.quick = true;
   {
@@ -212,5 +218,10 @@ TEST_CASE("reproduce: the Social-GAN ETH/UCY stage is skipped in --quick and wit
   o.no_eth_ucy = false;
   fs::remove_all(data / "univ" / "val");
   Run run(o);
-  CHECK_THROWS_AS(run_stage(run), cg::InputError);
+  try {
+    run_stage(run);
+    FAIL("a missing split must be refused");
+  } catch (const cg::InputError& e) {
+    CHECK(std::string(e.what()).find("univ/val") != std::string::npos);
+  }
 }
