@@ -41,6 +41,14 @@ bool png_ok(const fs::path& p, const std::vector<fs::path>& inputs);
 /// when they change, so figures drawn from them stay up to date and are not redrawn.
 void write_if_changed(const std::string& path, const std::string& content);
 
+/// `a` was written no earlier than `b` (a missing `b` counts as older: nothing to compare;
+/// a missing `a` as not written).
+bool not_older(const fs::path& a, const fs::path& b);
+/// A Markdown table cell: `v` with `digits` decimals, "—" when not finite.
+std::string fixed_cell(double v, int digits = 3);
+inline std::string fixed3(double v) { return fixed_cell(v, 3); }
+/// A CSV cell: `v` by %.17g (it reads back exactly), "" when not finite.
+std::string csv_num(double v);
 /// "1.23 s" below 10 s, else "12.3 s".
 std::string secs(double s);
 std::string now_utc();
@@ -95,6 +103,7 @@ struct Run {
   std::map<std::string, MethodRuns> eth;      // ETH/UCY, by key
   json eth_info;                              // what was imported
   std::vector<HumanScene> human;              // the human-likeness stage, by scene
+  json sgan_eth = json::array();              // Social-GAN on ETH/UCY: one eval report per scene x variant
   Clock::time_point started = Clock::now();
   /// MPI (pipeline.cpp, docs/scaling.md). In a sharing pass every rank walks the same
   /// stages and runs the k-th only when k % size == rank, recording its wall time in
