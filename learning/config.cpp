@@ -327,10 +327,14 @@ TrainConfig default_config(Algo algo, const Scene& scene) {
   // "Learning from real people", measures each value.
   c.scene_episodes = 0;  // nothing to draw fresh episodes from
   // A split's train files hold ~100k demo samples (zara1: 1669 people), 100x circle
-  // crossing's: 50 BC epochs and 20k GAIL steps fit one split's training in 5 minutes on 2
-  // cores, and GAIL's 20k steps are ~700 pedestrians walked among the real others.
-  c.bc_epochs = 50;
-  if (c.algo != Algo::Bc) c.total_steps = 20000;
+  // crossing's. BC alone: 50 epochs. The GAIL variants: a 10-epoch warm start and 200k
+  // steps (~7,000 pedestrians walked among the real others). The 50-epoch warm start was
+  // 70 % of a 100k-step run's time, and with 20k GAIL steps the walker, once pushed back by
+  // a replayed body, kept walking away from its goal (26 of eth's 251 val pedestrians;
+  // 15 with these values, val ADE 1.166 -> 1.090 m): docs/learning.md, "Learning from
+  // real people".
+  c.bc_epochs = c.algo == Algo::Bc ? 50 : 10;
+  if (c.algo != Algo::Bc) c.total_steps = 200000;
   return c;
 }
 

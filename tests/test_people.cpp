@@ -137,9 +137,11 @@ TEST_CASE("scene-adaptive defaults: recorded people get their budget; a scene wi
   const cg::Scene scene = eth_ucy_scene();
   const auto adapted = cg::learn::default_config(cg::learn::Algo::CrowdGail, scene);
   CHECK(adapted.scene_episodes == 0);
-  CHECK(adapted.bc_epochs == 50);
-  CHECK(adapted.total_steps == 20000);
-  CHECK(cg::learn::default_config(cg::learn::Algo::Bc, scene).total_steps == 0);  // BC runs no GAIL steps
+  CHECK(adapted.bc_epochs == 10);  // the GAIL variants' warm start
+  CHECK(adapted.total_steps == 200000);
+  const auto bc = cg::learn::default_config(cg::learn::Algo::Bc, scene);
+  CHECK(bc.total_steps == 0);  // BC runs no GAIL steps
+  CHECK(bc.bc_epochs == 50);
   const cg::Scene circle = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/circle_crossing.toml");
   CHECK(cg::learn::to_toml(cg::learn::default_config(cg::learn::Algo::CrowdGail, circle)) ==
         cg::learn::to_toml(cg::learn::default_config(cg::learn::Algo::CrowdGail)));
