@@ -149,6 +149,12 @@ Field unless_zero(Field f, const int* p) {
   return f;
 }
 
+/// `f`, left out of to_toml's text while the boolean *p equals `usual` (the same reason).
+Field unless_usual(Field f, const bool* p, bool usual) {
+  f.written = [p, usual] { return *p != usual; };
+  return f;
+}
+
 std::vector<Field> fields(TrainConfig& c) {
   constexpr double kBig = 1e12;
   return {
@@ -164,6 +170,7 @@ std::vector<Field> fields(TrainConfig& c) {
       boolean("obs", "time", &c.time),
       boolean("obs", "goal_frame", &c.goal_frame),
       boolean("obs", "neighbour_velocity", &c.neighbour_velocity),
+      unless_usual(boolean("obs", "neighbour_ttc", &c.neighbour_ttc), &c.neighbour_ttc, false),
       sizes("network", "policy_hidden", &c.policy_hidden),
       integer("network", "lstm_hidden", &c.lstm_hidden, 1, 1024),
       sizes("network", "disc_hidden", &c.disc_hidden),
@@ -195,6 +202,7 @@ std::vector<Field> fields(TrainConfig& c) {
       integer("disc", "batch", &c.disc_batch, 1, 1000000),
       choice("disc", "reward", &c.reward, reward_table()),
       boolean("disc", "absorbing", &c.absorbing),
+      unless_usual(boolean("disc", "neighbours", &c.disc_neighbours), &c.disc_neighbours, true),
       boolean("episode", "collision_terminal", &c.collision_terminal),
       real("episode", "collision_penalty", &c.collision_penalty, 0, kBig),
       real("episode", "comfort_coef", &c.comfort_coef, 0, kBig),
@@ -269,6 +277,7 @@ ObsSpec TrainConfig::obs_spec() const {
   s.time = time;
   s.goal_frame = goal_frame;
   s.neighbour_velocity = neighbour_velocity;
+  s.neighbour_ttc = neighbour_ttc;
   switch (algo) {
     case Algo::GailTrpo:
     case Algo::GailPpo: s.stage = 1; break;

@@ -50,6 +50,9 @@ struct TrainConfig {
   bool goal_frame = true;           ///< agent-centric frame, x toward the goal (needs goal_relative;
                                     ///< docs/learning.md, "Observations", measures it).
   bool neighbour_velocity = false;  ///< CrowdGAIL also sees the neighbours' velocities (crowdgail: true).
+  /// CrowdGAIL also sees each neighbour's velocity relative to its own and 1 / (1 + t), t its
+  /// time to contact (ObsSpec::neighbour_ttc). Off by default.
+  bool neighbour_ttc = false;
 
   // Networks.
   std::vector<int> policy_hidden{64, 64};
@@ -91,6 +94,9 @@ struct TrainConfig {
   int disc_batch = 128;  ///< policy samples (and as many expert ones) per step.
   RewardKind reward = RewardKind::NegLog1mD;
   bool absorbing = true;  ///< DAC absorbing state at goal (see docs/learning.md).
+  /// false: the discriminator's input leaves out the neighbour columns of stage 3, so it
+  /// judges the agent's own motion only (the policy still sees them). Default true.
+  bool disc_neighbours = true;
 
   // Episodes.
   bool collision_terminal = false;  ///< end a learned agent's episode at its first collision (crowdgail: true).

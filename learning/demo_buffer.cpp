@@ -26,7 +26,7 @@ std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& epi
     // Past its last point an agent has left (recorded_lifetime), unless the recording
     // stopped with it still there: then it stands where it ended (as on_goal = "stop" leaves it).
     if (it == tr->points.end() && p.step < step && p.step < episode_last) continue;
-    out.push_back({p.position, p.step == step ? p.velocity : Vec2{}, info(tr->episode, tr->agent).visible});
+    out.push_back({p.position, p.step == step ? p.velocity : Vec2{}, info(tr->episode, tr->agent).visible, tr->radius});
   }
   return out;
 }
@@ -85,7 +85,8 @@ SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const Obs
         // (run_task) and the goal protocol: a recording's file time would tell a pedestrian who
         // enters at 300 s that it has walked for 300 s.
         history.push_back({pts[k].t - pts.front().t, pts[k].position});
-        observe(spec, history, tr->goal, others_at(episode, tr->agent, pts[k].step, info), o);
+        observe(spec, history, tr->goal, others_at(episode, tr->agent, pts[k].step, info), o,
+                {pts[k].velocity, tr->radius, {}});
         obs_.col(col) = Eigen::Map<const Eigen::VectorXf>(o.data(), spec.dim());
         const double dt = pts[k + 1].t - pts[k].t;
         const Vec2 a = dt > 0 && vp > 0 ? (pts[k + 1].position - pts[k].position) / (dt * vp) : Vec2{};

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cassert>
+#include <cmath>
+#include <limits>
 #include <numeric>
 
 namespace cg::learn {
@@ -11,7 +13,17 @@ std::string ObsSpec::describe() const {
          " neighbours=" + std::to_string(neighbours) + " goal_relative=" + std::to_string(goal_relative ? 1 : 0) +
          " recurrent=" + std::to_string(recurrent ? 1 : 0) + " time=" + std::to_string(time ? 1 : 0) +
          " goal_frame=" + std::to_string(goal_frame ? 1 : 0) +
-         " neighbour_velocity=" + std::to_string(neighbour_velocity ? 1 : 0);
+         " neighbour_velocity=" + std::to_string(neighbour_velocity ? 1 : 0) + (neighbour_ttc ? " neighbour_ttc=1" : "");
+}
+
+double time_to_contact(Vec2 rel_position, Vec2 rel_velocity, double contact_distance) {
+  // |p + t v|^2 = R^2:  (v.v) t^2 + 2 (p.v) t + (p.p - R^2) = 0, the smaller root.
+  const double c = norm_sq(rel_position) - contact_distance * contact_distance;
+  if (c <= 0) return 0.0;  // overlapping now
+  const double b = dot(rel_position, rel_velocity), a = norm_sq(rel_velocity);
+  const double disc = b * b - a * c;
+  if (b >= 0 || a <= 0 || disc < 0) return std::numeric_limits<double>::infinity();  // apart, or passing wide
+  return (-b - std::sqrt(disc)) / a;
 }
 
 Vec2 frame_axis(const ObsSpec& spec, Vec2 position, Vec2 goal) {
@@ -43,12 +55,25 @@ void write_tuple(const ObsSpec& spec, const HistoryPoint& p, const HistoryPoint&
   }
 }
 
+/// Relative velocity (m/s, in the frame) and closeness 1 / (1 + t), t the time to contact
+/// in s (1 when touching, 0 when they never would): 3 numbers at `out`. Positions and
+/// velocities are the other's minus the observer's, in world coordinates.
+void write_contact(Vec2 rel_position, Vec2 rel_velocity, double contact_distance, Vec2 axis, float* out) {
+  const Vec2 v = to_frame(rel_velocity, axis);
+  const double t = time_to_contact(rel_position, rel_velocity, contact_distance);
+  out[0] = static_cast<float>(v.x);
+  out[1] = static_cast<float>(v.y);
+  out[2] = std::isinf(t) ? 0.0f : static_cast<float>(1.0 / (1.0 + t));
+}
+
 }  // namespace
 
 void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal,
-                       std::span<const Vec2> others, std::span<float> out, std::span<const Vec2> others_velocity) {
+                       std::span<const Vec2> others, std::span<float> out, std::span<const Vec2> others_velocity,
+                       const OwnMotion& self) {
   assert(static_cast<int>(out.size()) == spec.dim());
-  assert(!spec.neighbour_velocity || others_velocity.size() == others.size());
+  assert(!(spec.neighbour_velocity || spec.neighbour_ttc) || others_velocity.size() == others.size());
+  assert(!spec.neighbour_ttc || self.others_radius.size() == others.size());
   assert(!history.empty());
   const HistoryPoint& now = history.back();
   const Vec2 axis = frame_axis(spec, now.position, goal);
@@ -74,11 +99,14 @@ void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> histor
       if (spec.goal_relative) p = to_frame(p - now.position, axis);
       state[per * j] = static_cast<float>(p.x);
       state[per * j + 1] = static_cast<float>(p.y);
+      float* extra = state + per * j + 2;
       if (spec.neighbour_velocity) {
         const Vec2 v = to_frame(others_velocity[i], axis);
-        state[per * j + 2] = static_cast<float>(v.x);
-        state[per * j + 3] = static_cast<float>(v.y);
+        *extra++ = static_cast<float>(v.x);
+        *extra++ = static_cast<float>(v.y);
       }
+      if (spec.neighbour_ttc) write_contact(others[i] - now.position, others_velocity[i] - self.velocity,
+                                            self.radius + self.others_radius[i], axis, extra);
     }
   }
   // Window part: slot s (0 = oldest) holds history point (size - n + s); slots before the
@@ -94,16 +122,21 @@ void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> histor
 }
 
 void observe(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal, std::span<const OtherAgent> others,
-             std::span<float> out) {
+             std::span<float> out, const OwnMotion& self) {
   thread_local std::vector<Vec2> position, velocity;
+  thread_local std::vector<double> radius;
   position.clear();
   velocity.clear();
+  radius.clear();
   for (const OtherAgent& a : others) {
     if (!a.visible) continue;
     position.push_back(a.position);
     velocity.push_back(a.velocity);
+    radius.push_back(a.radius);
   }
-  build_observation(spec, history, goal, position, out, velocity);
+  OwnMotion me = self;
+  me.others_radius = radius;
+  build_observation(spec, history, goal, position, out, velocity, me);
 }
 
 void mirror_observation(const ObsSpec& spec, std::span<float> obs) {
@@ -118,7 +151,7 @@ void mirror_observation(const ObsSpec& spec, std::span<float> obs) {
     p += ObsSpec::kTuple;
   }
   if (spec.stage == 3) {
-    const int per = spec.neighbour_dim();  // (x, y[, vx, vy])
+    const int per = spec.neighbour_dim();  // (x, y[, vx, vy][, rvx, rvy, closeness]): every odd column is a y
     for (int j = 0; j < spec.neighbours; ++j)
       for (int c = 1; c < per; c += 2) p[per * j + c] = -p[per * j + c];
     p += per * spec.neighbours;

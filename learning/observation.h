@@ -7,6 +7,9 @@
 //            zero-padded when fewer than `neighbours`                 (n x 5 + 2K)
 //            (+ their velocities with neighbour_velocity, ours: CrowdNav's
 //            observable state; 4 numbers per neighbour               (n x 5 + 4K))
+//            (+ with neighbour_ttc, ours: the velocity relative to the observer
+//            and 1 / (1 + t), t the time to contact at the current velocities:
+//            3 more numbers per neighbour)
 // Goal-relative (ours): each tuple becomes <t, x_j - x_t, y_j - y_t, x_g - x_j, y_g - y_j>
 // (past positions relative to the current one, goal as a vector) and neighbours are
 // relative to the agent. Goal frame (ours, on top of goal-relative): every vector is
@@ -19,7 +22,8 @@
 // Layout of the flat vector (the column layout of nn::ObsSpec, state rows first):
 //   [state ; window]  state  = current tuple o_t (stage 1, or when recurrent)
 //                              + K neighbours (stage 3): position (m), and velocity
-//                                (m/s) with neighbour_velocity: 2 or 4 per neighbour
+//                                (m/s) with neighbour_velocity, then relative velocity
+//                                (m/s) and 1 / (1 + t / 1 s) with neighbour_ttc: 2 to 7 per neighbour
 //                     window = the n tuples, oldest first (stages 2 and 3)
 // A recurrent model (MemoryGAIL, Eq. 3.2-3.4) reads the window with its LSTM and feeds
 // cat(state, h) to its MLP; a feed-forward model (GAIL-PPO-Padding) sees the flattened
@@ -41,12 +45,13 @@ struct ObsSpec {
   bool time = true;                 ///< keep t in each tuple (the paper's); false writes 0 there.
   bool goal_frame = false;          ///< rotate into the goal frame (see above); needs goal_relative.
   bool neighbour_velocity = false;  ///< stage 3 also sees each neighbour's velocity.
+  bool neighbour_ttc = false;       ///< stage 3 also sees each neighbour's relative velocity and time to contact.
 
   static constexpr int kTuple = 5;  ///< numbers per tuple.
   /// Tuples in the window part: `window` for stages 2/3, 0 for stage 1.
   int window_len() const { return stage == 1 ? 0 : window; }
   /// Numbers per neighbour in stage 3.
-  int neighbour_dim() const { return neighbour_velocity ? 4 : 2; }
+  int neighbour_dim() const { return 2 + (neighbour_velocity ? 2 : 0) + (neighbour_ttc ? 3 : 0); }
   /// Rows of the state part.
   int state_dim() const {
     return (stage == 1 || recurrent ? kTuple : 0) + (stage == 3 ? neighbour_dim() * neighbours : 0);
@@ -54,7 +59,7 @@ struct ObsSpec {
   /// Length of the flat observation vector.
   int dim() const { return state_dim() + window_len() * kTuple; }
   /// e.g. "stage=2 window=5 neighbours=4 goal_relative=0 recurrent=1 time=1 goal_frame=0
-  /// neighbour_velocity=0".
+  /// neighbour_velocity=0" (and " neighbour_ttc=1" when set).
   std::string describe() const;
 };
 
@@ -83,21 +88,39 @@ struct OtherAgent {
   Vec2 position;        ///< m
   Vec2 velocity;        ///< m/s
   bool visible = true;  ///< false: in no one's observation (CrowdNav's invisible robot).
+  double radius = 0;    ///< m (read with neighbour_ttc).
 };
+
+/// The observer's own motion, read only with spec.neighbour_ttc: with the others' radii it
+/// gives each neighbour's relative velocity and time to contact.
+struct OwnMotion {
+  Vec2 velocity;                          ///< m/s, the observer's current velocity.
+  double radius = 0;                      ///< m, the observer's.
+  std::span<const double> others_radius;  ///< m, one per other agent (build_observation's order).
+};
+
+/// s: the first time t >= 0 at which two discs whose centres are `rel_position` apart (m,
+/// the other's minus this one's) and move apart at `rel_velocity` (m/s, the other's minus
+/// this one's) touch, |rel_position + t rel_velocity| = `contact_distance` (m, the sum of
+/// the radii). 0 when they overlap already; +infinity when, at these velocities, they never do.
+double time_to_contact(Vec2 rel_position, Vec2 rel_velocity, double contact_distance);
 
 /// The observation of an agent at its newest history point among `others` (every other
 /// agent present, visible or not): the one function that decides who is seen, used for
 /// the demonstrations' windows and the rollouts' observations alike. The visible ones go
-/// to build_observation.
+/// to build_observation. `self`: the observer's velocity and radius (its others_radius is
+/// filled here), read with spec.neighbour_ttc.
 void observe(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal, std::span<const OtherAgent> others,
-             std::span<float> out);
+             std::span<float> out, const OwnMotion& self);
 
 /// Writes the observation of an agent at its newest history point into `out`
 /// (size spec.dim()). `history` holds the agent's points so far, oldest first (only the
 /// last `window` are used). `others` are the other agents' current positions (m);
 /// only the K nearest are used, nearest first, ties broken by index. `others_velocity`
-/// (m/s, same order as `others`) is read only with spec.neighbour_velocity.
+/// (m/s, same order as `others`) is read with spec.neighbour_velocity or neighbour_ttc, and
+/// `self` with spec.neighbour_ttc.
 void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> history, Vec2 goal,
-                       std::span<const Vec2> others, std::span<float> out, std::span<const Vec2> others_velocity = {});
+                       std::span<const Vec2> others, std::span<float> out, std::span<const Vec2> others_velocity = {},
+                       const OwnMotion& self = {});
 
 }  // namespace cg::learn

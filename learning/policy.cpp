@@ -79,6 +79,7 @@ void NavPolicy::save(nn::Checkpoint& ckpt) const {
   ckpt.set("obs.time", spec_.time ? "1" : "0");
   ckpt.set("obs.goal_frame", spec_.goal_frame ? "1" : "0");
   ckpt.set("obs.neighbour_velocity", spec_.neighbour_velocity ? "1" : "0");
+  if (spec_.neighbour_ttc) ckpt.set("obs.neighbour_ttc", "1");  // absent = 0: earlier files read the same
   for (const auto& [k, v] : net_.describe()) ckpt.set("net." + k, v);
   ckpt.put<float>("policy.params", net_.params());
   norm_.save(ckpt, "policy.norm");
@@ -166,6 +167,7 @@ NavPolicy NavPolicy::load(const std::string& path) {
   spec.goal_frame = ckpt.find("obs.goal_frame") && header_int(ckpt, "obs.goal_frame", 0, 1, path) == 1;
   spec.neighbour_velocity =
       ckpt.find("obs.neighbour_velocity") && header_int(ckpt, "obs.neighbour_velocity", 0, 1, path) == 1;
+  spec.neighbour_ttc = ckpt.find("obs.neighbour_ttc") && header_int(ckpt, "obs.neighbour_ttc", 0, 1, path) == 1;
   if (spec.goal_frame && !spec.goal_relative)
     throw InputError({path, 0, 0}, "header obs.goal_frame = 1 needs obs.goal_relative = 1");
   nn::ActorCriticDef def;

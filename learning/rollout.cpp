@@ -19,16 +19,6 @@ std::uint64_t task_seed(std::uint64_t seed, std::uint64_t k) {
   return z ^ (z >> 31);
 }
 
-double time_to_contact(Vec2 rel_position, Vec2 rel_velocity, double contact_distance) {
-  // |p + t v|^2 = R^2:  (v.v) t^2 + 2 (p.v) t + (p.p - R^2) = 0, the smaller root.
-  const double c = norm_sq(rel_position) - contact_distance * contact_distance;
-  if (c <= 0) return 0.0;  // overlapping now
-  const double b = dot(rel_position, rel_velocity), a = norm_sq(rel_velocity);
-  const double disc = b * b - a * c;
-  if (b >= 0 || a <= 0 || disc < 0) return std::numeric_limits<double>::infinity();  // apart, or passing wide
-  return (-b - std::sqrt(disc)) / a;
-}
-
 std::vector<RolloutTask> make_tasks(const TrajectorySet& demos, bool joint) {
   std::vector<RolloutTask> tasks;
   for (int ep : demos.episodes()) {
@@ -58,10 +48,11 @@ void observe_agent(const World& world, int agent, std::span<const HistoryPoint> 
   for (int j = 0; j < world.num_agents(); ++j) {
     const auto& s = world.states()[static_cast<size_t>(j)];
     if (j == agent || !s.active) continue;
-    others.push_back({s.position, s.velocity, defs[static_cast<size_t>(j)].visible});
+    others.push_back({s.position, s.velocity, defs[static_cast<size_t>(j)].visible, defs[static_cast<size_t>(j)].radius});
   }
-  observe(spec, history, defs[static_cast<size_t>(agent)].goal, others,
-          std::span<float>(out, static_cast<size_t>(spec.dim())));
+  const auto& me = defs[static_cast<size_t>(agent)];
+  observe(spec, history, me.goal, others, std::span<float>(out, static_cast<size_t>(spec.dim())),
+          {world.states()[static_cast<size_t>(agent)].velocity, me.radius, {}});
 }
 
 static_assert(sizeof(LearnedPath) == 240 && sizeof(TaskResult) == 104,

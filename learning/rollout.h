@@ -105,11 +105,7 @@ std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos
 void observe_agent(const World& world, int agent, std::span<const HistoryPoint> history, const ObsSpec& spec,
                    float* out);
 
-/// s: the first time t >= 0 at which two discs whose centres are `rel_position` apart (m,
-/// the other's minus this one's) and move apart at `rel_velocity` (m/s, the other's minus
-/// this one's) touch, |rel_position + t rel_velocity| = `contact_distance` (m, the sum of
-/// the radii). 0 when they overlap already; +infinity when, at these velocities, they never do.
-double time_to_contact(Vec2 rel_position, Vec2 rel_velocity, double contact_distance);
+// time_to_contact: learning/observation.h.
 
 /// SplitMix64 of (seed, k): independent streams per task and iteration.
 std::uint64_t task_seed(std::uint64_t seed, std::uint64_t k);

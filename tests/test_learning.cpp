@@ -12,6 +12,7 @@
 #include "learning/config.h"
 #include "learning/demo_buffer.h"
 #include "learning/evaluate.h"
+#include "learning/gail/discriminator.h"
 #include "learning/nn/checkpoint.h"
 #include "learning/observation.h"
 #include "learning/policy.h"
@@ -790,4 +791,94 @@ TEST_CASE("time to contact by hand; the penalty charges a neighbour closing in b
   CHECK(c.ttc_horizon == 1.5);
   CHECK_THROWS_WITH_AS(apply_config_text("[episode]\nttc_horizon = 0\n", "cfg.toml", c),
                        doctest::Contains("cfg.toml:2:15: ttc_horizon = 0.0 is out of range"), InputError);
+}
+
+TEST_CASE("neighbour_ttc: each neighbour's relative velocity and 1 / (1 + time to contact), by hand") {
+  ObsSpec spec = every_option_spec();
+  spec.neighbour_ttc = true;
+  CHECK(spec.neighbour_dim() == 7);
+  CHECK(spec.state_dim() == 5 + 7 * 2);
+  // The agent at (0, 0) walks toward its goal (4, 0) at 1 m/s (the goal frame is the world's).
+  // A, 2 m ahead, comes at it at 1 m/s: they close at 2 m/s, touch at (2 - 0.6) / 2 = 0.7 s.
+  // B, 2.5 m to its right, walks away: never.
+  const std::vector<HistoryPoint> h{{0.0, {-0.25, 0}}, {0.25, {0, 0}}};
+  const std::vector<Vec2> others{{0, -2.5}, {2, 0}}, vel{{0, -1}, {-1, 0}};
+  const std::vector<double> radius{0.3, 0.3};
+  std::vector<float> o(static_cast<size_t>(spec.dim()));
+  build_observation(spec, h, {4, 0}, others, o, vel, {{1, 0}, 0.3, radius});
+  const std::vector<float> a(o.begin() + 5, o.begin() + 12), b(o.begin() + 12, o.begin() + 19);
+  const std::vector<float> want_a{2, 0, -1, 0, -2, 0, static_cast<float>(1 / 1.7)}, want_b{0, -2.5, 0, -1, -1, -1, 0};
+  for (size_t k = 0; k < 7; ++k) {
+    CHECK(a[k] == doctest::Approx(want_a[k]));
+    CHECK(b[k] == doctest::Approx(want_b[k]));
+  }
+  // Overlapping: 1. And the mirrored world's observation is the mirror (closeness keeps its sign).
+  build_observation(spec, h, {4, 0}, std::vector<Vec2>{{0.5, 0.2}, {2, 0}}, o, vel, {{1, 0}, 0.3, radius});
+  CHECK(o[11] == 1.0f);
+  const std::vector<Vec2> om{{0, 2.5}, {2, 0}}, vm{{0, 1}, {-1, 0}};
+  std::vector<float> x(o.size()), y(o.size());
+  build_observation(spec, h, {4, 0}, others, x, vel, {{1, 0.2}, 0.3, radius});
+  build_observation(spec, h, {4, 0}, om, y, vm, {{1, -0.2}, 0.3, radius});
+  mirror_observation(spec, x);
+  for (size_t r = 0; r < x.size(); ++r) CHECK(x[r] == doctest::Approx(y[r]));
+
+  // Off by default: the resolved config and the checkpoint leave it out (the shipped files
+  // read the same); on, both carry it and the policy reads it back.
+  const TrainConfig def = default_config(Algo::CrowdGail);
+  CHECK_FALSE(def.neighbour_ttc);
+  CHECK(to_toml(def).find("neighbour_ttc") == std::string::npos);
+  const fs::path dir = fresh_dir("neighbour_ttc");
+  const std::string demos = make_demos(dir, 2, 0);
+  TrainRequest r = tiny_request(demos, dir / "m", Algo::CrowdGail);
+  r.config.neighbour_ttc = true;
+  CHECK(to_toml(r.config).find("neighbour_ttc = true") != std::string::npos);
+  const NavPolicy p = train_and_load(r);
+  CHECK(p.spec().neighbour_ttc);
+  CHECK(p.spec().dim() == 5 + 7 * 4 + 25);
+  CHECK(nn::load_checkpoint(r.out_dir + "/model.ckpt").find("obs.neighbour_ttc") != nullptr);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("[disc] neighbours = false: the discriminator's reward ignores the neighbour columns") {
+  TrainConfig cfg = tiny_config(Algo::CrowdGail);
+  const ObsSpec spec = cfg.obs_spec();
+  const int own = ObsSpec::kTuple, nb = spec.neighbour_dim() * spec.neighbours;
+  auto rewards = [&](bool neighbours, int changed_row) {
+    cfg.disc_neighbours = neighbours;
+    nn::Discriminator<float> disc(disc_def(cfg), 3);
+    Batch b;
+    nn::Rng rng(5);
+    b.obs.resize(spec.dim(), 16);
+    for (Eigen::Index k = 0; k < b.obs.size(); ++k) b.obs.data()[k] = static_cast<float>(rng.uniform() - 0.5);
+    if (changed_row >= 0) b.obs.row(changed_row).array() += 1.5f;
+    b.act = b.obs.topRows(2);
+    b.env_act = b.act;
+    b.penalty = Eigen::RowVectorXf::Zero(16);
+    compute_rewards(disc, cfg, b);
+    return b.rewards;
+  };
+  cfg.disc_neighbours = false;
+  CHECK(disc_def(cfg).obs.state_dim == own + 1);  // the own tuple and the absorbing flag
+  cfg.disc_neighbours = true;
+  CHECK(disc_def(cfg).obs.state_dim == own + nb + 1);
+  const Eigen::RowVectorXf base = rewards(false, -1);
+  CHECK((rewards(false, own + 1) == base));                   // a neighbour's y moved: same rewards
+  CHECK_FALSE((rewards(false, spec.state_dim() + 3) == base));  // a window tuple moved: they change
+  CHECK_FALSE((rewards(true, own + 1) == rewards(true, -1)));   // the default sees the neighbour
+
+  TrainConfig c = default_config(Algo::CrowdGail);
+  CHECK(c.disc_neighbours);
+  CHECK(to_toml(c).find("neighbours = false") == std::string::npos);  // no [disc] neighbours key by default
+  apply_config_text("[disc]\nneighbours = false\n", "cfg.toml", c);
+  CHECK_FALSE(c.disc_neighbours);
+  TrainConfig back = default_config(Algo::CrowdGail);
+  apply_config_text(to_toml(c), "resolved.toml", back);
+  CHECK_FALSE(back.disc_neighbours);
+  // A short training with it runs to a finite model.
+  const fs::path dir = fresh_dir("disc_neighbours");
+  TrainRequest r = tiny_request(make_demos(dir, 2, 0), dir / "m", Algo::CrowdGail);
+  r.config.disc_neighbours = false;
+  const NavPolicy p = train_and_load(r);
+  CHECK(p.net().params().allFinite());
+  fs::remove_all(dir);
 }

@@ -11,16 +11,35 @@ namespace {
 
 using Mat = Eigen::MatrixXf;
 
-/// Column `out_col` of `out` from observation column `obs` (normalised) and action `act`.
-void put_disc_column(const ObsSpec& spec, bool absorbing, const float* obs, const float* act, Mat& out,
-                     Eigen::Index out_col) {
-  const int sd = spec.state_dim(), wd = spec.window_len() * ObsSpec::kTuple;
+/// Where the discriminator's input rows come from (disc_def's layout): the observation's own
+/// tuple, its neighbour rows of stage 3 unless cfg.disc_neighbours is false, the absorbing
+/// flag (cfg.absorbing), the window, the action.
+struct DiscRows {
+  int own = 0;         ///< the observation's state rows before the neighbours
+  int neighbours = 0;  ///< the observation's neighbour rows (stage 3)
+  int window = 0;      ///< the observation's window rows
+  bool keep_neighbours = true, absorbing = false;
+  /// The discriminator's state rows: the absorbing flag's row.
+  int state() const { return own + (keep_neighbours ? neighbours : 0); }
+};
+
+DiscRows disc_rows(const TrainConfig& cfg) {
+  const ObsSpec spec = cfg.obs_spec();
+  const int neighbours = spec.stage == 3 ? spec.neighbour_dim() * spec.neighbours : 0;
+  return {spec.state_dim() - neighbours, neighbours, spec.window_len() * ObsSpec::kTuple, cfg.disc_neighbours,
+          cfg.absorbing};
+}
+
+/// Column `out_col` of `out` from observation column `obs` (normalised, ObsSpec layout) and action `act`.
+void put_disc_column(const DiscRows& rows, const float* obs, const float* act, Mat& out, Eigen::Index out_col) {
   float* o = out.col(out_col).data();
-  std::copy(obs, obs + sd, o);
+  const int sd = rows.state();
+  std::copy(obs, obs + sd, o);  // the own tuple, and the neighbours (which follow it) when kept
   int r = sd;
-  if (absorbing) o[r++] = 0.0f;
-  std::copy(obs + sd, obs + sd + wd, o + r);
-  r += wd;
+  if (rows.absorbing) o[r++] = 0.0f;
+  const float* window = obs + rows.own + rows.neighbours;
+  std::copy(window, window + rows.window, o + r);
+  r += rows.window;
   o[r] = act[0];
   o[r + 1] = act[1];
 }
@@ -46,6 +65,7 @@ float reward_of(RewardKind kind, float l) {
 nn::DiscriminatorDef disc_def(const TrainConfig& cfg) {
   nn::DiscriminatorDef d;
   d.obs = network_obs(cfg.obs_spec());
+  d.obs.state_dim = disc_rows(cfg).state();
   if (cfg.absorbing) d.obs.state_dim += 1;
   d.action_dim = 2;
   d.lstm_hidden = cfg.disc_lstm_hidden;
@@ -56,8 +76,8 @@ nn::DiscriminatorDef disc_def(const TrainConfig& cfg) {
 nn::DiscStats update_discriminator(nn::Discriminator<float>& disc, nn::Adam<float>& adam, const TrainConfig& cfg,
                                    const SequentialDemoBuffer& demos, const Mat& demo_obs, const Batch& b,
                                    nn::Rng& rng) {
-  const ObsSpec spec = cfg.obs_spec();
-  const int sd = spec.state_dim();
+  const DiscRows rows = disc_rows(cfg);
+  const int sd = rows.state();
   const Eigen::Index N = b.size();
   const Eigen::Index expert_pool = demos.size() + (cfg.absorbing ? demos.goal_endings() : 0);
   const Eigen::Index policy_pool = N + (cfg.absorbing ? b.goal_paths : 0);
@@ -83,10 +103,10 @@ nn::DiscStats update_discriminator(nn::Discriminator<float>& disc, nn::Adam<floa
     for (int j = 0; j < cfg.disc_batch; ++j) {
       const auto e = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(expert_pool));
       if (e < demos.size())
-        put_disc_column(spec, cfg.absorbing, demo_obs.col(e).data(), demos.actions().col(e).data(), ein, j);
+        put_disc_column(rows, demo_obs.col(e).data(), demos.actions().col(e).data(), ein, j);
       else put_absorbing_column(ein, j, sd);
       const auto p = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(policy_pool));
-      if (p < N) put_disc_column(spec, cfg.absorbing, b.obs.col(p).data(), b.env_act.col(p).data(), pin, j);
+      if (p < N) put_disc_column(rows, b.obs.col(p).data(), b.env_act.col(p).data(), pin, j);
       else put_absorbing_column(pin, j, sd);
     }
     if (chunked && penalty) {  // the draws Discriminator::loss makes, in its order
@@ -105,11 +125,11 @@ nn::DiscStats update_discriminator(nn::Discriminator<float>& disc, nn::Adam<floa
 }
 
 void compute_rewards(nn::Discriminator<float>& disc, const TrainConfig& cfg, Batch& b) {
-  const ObsSpec spec = cfg.obs_spec();
+  const DiscRows rows = disc_rows(cfg);
   const Eigen::Index N = b.size();
   Mat all(disc.input_rows(), N);
   for (Eigen::Index k = 0; k < N; ++k)
-    put_disc_column(spec, cfg.absorbing, b.obs.col(k).data(), b.env_act.col(k).data(), all, k);
+    put_disc_column(rows, b.obs.col(k).data(), b.env_act.col(k).data(), all, k);
   const Mat logits = disc.logits(all);
   b.rewards.resize(N);
   for (Eigen::Index k = 0; k < N; ++k) b.rewards(k) = reward_of(cfg.reward, logits(0, k)) - b.penalty(k);
@@ -118,7 +138,7 @@ void compute_rewards(nn::Discriminator<float>& disc, const TrainConfig& cfg, Bat
 float absorbing_state_value(nn::Discriminator<float>& disc, const TrainConfig& cfg) {
   if (!cfg.absorbing) return 0.0f;
   Mat in(disc.input_rows(), 1);
-  put_absorbing_column(in, 0, cfg.obs_spec().state_dim());
+  put_absorbing_column(in, 0, disc_rows(cfg).state());
   return reward_of(cfg.reward, disc.logits(in)(0, 0)) / static_cast<float>(1.0 - cfg.gamma);
 }
 

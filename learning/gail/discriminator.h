@@ -12,9 +12,9 @@
 
 namespace cg::learn {
 
-/// The discriminator's layout for `cfg`. Its input rows: [state (state_dim); absorbing flag
-/// (1, when cfg.absorbing); window; action (2)]; an absorbing sample is all zeros with the
-/// flag set.
+/// The discriminator's layout for `cfg`. Its input rows: [state (state_dim, less the
+/// neighbour rows when cfg.disc_neighbours is false); absorbing flag (1, when
+/// cfg.absorbing); window; action (2)]; an absorbing sample is all zeros with the flag set.
 nn::DiscriminatorDef disc_def(const TrainConfig& cfg);
 
 /// cfg.disc_updates passes over the batch's policy samples in minibatches of cfg.disc_batch
