@@ -36,12 +36,14 @@ extern const std::vector<std::string> kHumanRules;
 /// variant with the lowest val ADE).
 extern const std::vector<std::string> kHumanFigureKeys;
 inline constexpr const char* kHumanChosenKey = "chosen_on_val";
-/// s per scene, measured on zara1 with --quick --threads 2 on the 2 shared cores at load average
-/// ~15 (docs/reproduce.md): both calibrations per 300 pedestrians per split (214 s for 100),
-/// the four trainings at budget scale 1 (bc 322, gail-ppo 37, memorygail 409, crowdgail 317),
-/// every evaluation. The stage prints their sum (calibration x cases / 300, training x
-/// --budget-scale) as its expected wall time.
-inline constexpr double kHumanCalibrateSeconds = 640, kHumanTrainSeconds = 1085, kHumanEvalSeconds = 20;
+/// s per scene, measured on zara1 with --quick --threads 2 on an idle 2-core machine (session 8,
+/// docs/reproduce.md): both calibrations per 300 pedestrians per split (57.8 s for 100), the
+/// four trainings at budget scale 1 with the recorded-people defaults (bc 36.4, gail-ppo 21.4,
+/// memorygail 56.7, crowdgail 63.2), every evaluation (3 s). The stage prints their sum
+/// (calibration x cases / 300, training x --budget-scale) as its expected wall time; a machine
+/// shared with other jobs takes several times longer (load ~15: 22 min for the quick stage with
+/// the previous defaults).
+inline constexpr double kHumanCalibrateSeconds = 173, kHumanTrainSeconds = 178, kHumanEvalSeconds = 3;
 
 /// A learned variant. Its training budget is its default configuration's total_steps
 /// (learning/config.cpp default_config: 300,000 for the single-agent GAIL variants,

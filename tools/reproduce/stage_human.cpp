@@ -316,7 +316,7 @@ void human_likeness(Run& run) {
   run.say("human-likeness: " + std::to_string(scenes.size()) + " scene(s), expected wall time about " +
           secs(expected) + " on 2 shared cores (resumable: finished parts are kept)");
   run.notes.push_back("Human-likeness: expected wall time about " + secs(expected) + " for " +
-                      std::to_string(scenes.size()) + " scene(s) (protocol.h kHuman*Seconds, measured at load ~15).");
+                      std::to_string(scenes.size()) + " scene(s) (protocol.h kHuman*Seconds, measured on an idle 2-core machine).");
 
   for (const std::string& s : scenes) {
     const std::string scene_dir = (fs::path(dataset) / s).string();
