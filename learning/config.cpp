@@ -142,15 +142,10 @@ Field choice(const char* sec, const char* key, E* p, const std::vector<std::pair
           }};
 }
 
-/// `f`, left out of to_toml's text while *p is 0 (a key added after models were shipped: their
-/// config.toml files, which lack it, read back the same).
-Field unless_zero(Field f, const int* p) {
-  f.written = [p] { return *p != 0; };
-  return f;
-}
-
-/// `f`, left out of to_toml's text while the boolean *p equals `usual` (the same reason).
-Field unless_usual(Field f, const bool* p, bool usual) {
+/// `f`, left out of to_toml's text while *p equals `usual` (a key added after models were
+/// shipped: their config.toml files, which lack it, read back the same).
+template <class T>
+Field unless_usual(Field f, const T* p, T usual) {
   f.written = [p, usual] { return *p != usual; };
   return f;
 }
@@ -163,7 +158,7 @@ std::vector<Field> fields(TrainConfig& c) {
       integer("train", "total_steps", &c.total_steps, 0, 1000000000000LL),
       integer("train", "steps_per_iter", &c.steps_per_iter, 1, 100000000),
       integer("train", "checkpoint_every", &c.checkpoint_every, 1, 1000000),
-      unless_zero(integer("train", "grad_chunk", &c.grad_chunk, 0, 1000000), &c.grad_chunk),
+      unless_usual(integer("train", "grad_chunk", &c.grad_chunk, 0, 1000000), &c.grad_chunk, 0),
       integer("obs", "window", &c.window, 1, 64),
       integer("obs", "neighbours", &c.neighbours, 0, 64),
       boolean("obs", "goal_relative", &c.goal_relative),

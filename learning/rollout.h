@@ -105,8 +105,6 @@ std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos
 void observe_agent(const World& world, int agent, std::span<const HistoryPoint> history, const ObsSpec& spec,
                    float* out);
 
-// time_to_contact: learning/observation.h.
-
 /// SplitMix64 of (seed, k): independent streams per task and iteration.
 std::uint64_t task_seed(std::uint64_t seed, std::uint64_t k);
 
