@@ -8,3 +8,6 @@ foreach(src ${BENCH_SOURCES})
   target_link_libraries(bench_${name} PRIVATE crowdgail_learning crowdgail_render crowdgail_sim)
   target_compile_definitions(bench_${name} PRIVATE CROWDGAIL_SCENES_DIR="${CROWDGAIL_SCENES_DIR}")
 endforeach()
+# bench/sim's cli_process_500 runs the command-line program as a user does.
+target_compile_definitions(bench_sim PRIVATE CROWDGAIL_BIN="$<TARGET_FILE:crowdgail>")
+add_dependencies(bench_sim crowdgail)

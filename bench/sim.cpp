@@ -13,11 +13,14 @@
 // with the per-step latency percentiles. cli_expert_500 = the user's job `crowdgail expert
 // --scene scenes/crowdnav_circle_crossing.toml --episodes 500 --seed 1000 --threads 2 --out
 // F.csv` on the CLI's path (scene load, episodes with the audit, summary, CSV written), in
-// wall-clock seconds beside CrowdNav's 2.24 s for those 500 cases (process start excluded).
+// wall-clock seconds beside CrowdNav's 2.24 s for those 500 cases (process start excluded);
+// cli_process_500 = that command run as the user runs it, the built program in a process of its
+// own (process start, loading its shared libraries, exit included), best and median of 10.
 // threads_2 = 1000 episodes of CrowdNav's scene (on Box2D, and as shipped) on 1 and on 2
 // threads, wall clock and process CPU time, best of 5 each.
 // Usage: sim [--quick] [--case NAME] (--quick: fewer repetitions, for smoke tests; --case:
 // only that case, e.g. orca_6, for profiling).
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -28,6 +31,7 @@
 #include <ctime>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "sim/episode.h"
@@ -146,7 +150,7 @@ JobTime cli_expert_seconds(int reps) {
     const auto t0 = std::chrono::steady_clock::now();
     const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml");
     const auto results = cg::run_episodes(scene, 1000, 500, {}, 2);
-    cg::write_trajectory_csv(out, cg::merge_trajectories(results));
+    cg::write_trajectory_csv(out, cg::merge_trajectories(results), 2);
     const std::string text = cg::summarize(results, true).to_text();
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (text.empty()) return {};
@@ -155,6 +159,30 @@ JobTime cli_expert_seconds(int reps) {
   }
   std::remove(out.c_str());
   return best;
+}
+
+/// Wall times (s) of `reps` runs of the user's expert job by the built program, each a process
+/// of its own (fork, exec, wait), its output to /dev/null. Empty when a run fails.
+std::vector<double> cli_process_seconds(int reps) {
+  const std::string out = "/tmp/crowdgail_bench_sim_" + std::to_string(::getpid()) + "_process.csv";
+  const std::string scene = std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml";
+  const char* argv[] = {CROWDGAIL_BIN, "expert", "--scene", scene.c_str(), "--episodes", "500", "--seed", "1000",
+                        "--threads", "2", "--out", out.c_str(), nullptr};
+  std::vector<double> times;
+  for (int r = 0; r < reps; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      if (std::freopen("/dev/null", "w", stdout) == nullptr) ::_exit(127);
+      ::execv(CROWDGAIL_BIN, const_cast<char* const*>(argv));
+      ::_exit(127);
+    }
+    int status = 0;
+    if (pid < 0 || ::waitpid(pid, &status, 0) != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0) return {};
+    times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::remove(out.c_str());
+  return times;
 }
 
 /// Wall time and process CPU time (s, every thread) of run_episodes over `count` episodes on
@@ -182,7 +210,7 @@ int main(int argc, char** argv) {
     } else {
       std::fprintf(stderr,
                    "usage: sim [--quick] [--case orca_6|crowdnav_6|orca_50|orca_500|orca_5000|stadium_50000|"
-                   "cli_expert_500|threads_2]\n");
+                   "cli_expert_500|cli_process_500|threads_2]\n");
       return 2;
     }
   }
@@ -275,6 +303,22 @@ int main(int argc, char** argv) {
     std::printf("{\"bench\":\"sim\",\"case\":\"cli_expert_500\",\"metric\":\"speedup_vs_crowdnav_one_core\",\"value\":%.4g,"
                 "\"unit\":\"x\",\"baseline_s\":2.24}\n",
                 2.24 / t.cpu_s);
+  }
+  if (wanted("cli_process_500")) {
+    std::vector<double> t = cli_process_seconds(quick ? 2 : 10);
+    if (t.empty()) {
+      std::fprintf(stderr, "sim: %s expert failed\n", CROWDGAIL_BIN);
+      return 1;
+    }
+    std::sort(t.begin(), t.end());
+    const double median = t[t.size() / 2];
+    for (const auto& [metric, v] : {std::pair{"wall_s_best", t.front()}, std::pair{"wall_s_median", median}})
+      std::printf("{\"bench\":\"sim\",\"case\":\"cli_process_500\",\"metric\":\"%s\",\"value\":%.6g,\"unit\":\"s\","
+                  "\"threads\":2,\"clock\":\"wall\",\"runs\":%zu}\n",
+                  metric, v, t.size());
+    std::printf("{\"bench\":\"sim\",\"case\":\"cli_process_500\",\"metric\":\"speedup_vs_crowdnav_wall\","
+                "\"value\":%.4g,\"unit\":\"x\",\"baseline_s\":2.24,\"of\":\"median\"}\n",
+                2.24 / median);
   }
   return 0;
 }

@@ -22,6 +22,7 @@
 #include "sim/util/atomic_file.h"
 #include "sim/util/csv.h"
 #include "sim/util/errors.h"
+#include "sim/util/parallel.h"
 
 namespace cg {
 namespace {
@@ -360,9 +361,16 @@ bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; 
 
 }  // namespace
 
-std::string format_trajectory_csv(const TrajectorySet& set) {
-  std::string out = "episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius";
-  out += set.has_group ? ",group\n" : "\n";
+namespace {
+
+/// Rows cut into pieces at episode boundaries, each formatted on its own: about 256 KB of text.
+constexpr std::size_t kPieceRows = 2048;
+
+/// A set's CSV text: the header, then the rows in pieces of whole episodes (in order), so that
+/// the pieces can be formatted on several threads and written one after another.
+std::vector<std::string> csv_pieces(const TrajectorySet& set, int threads) {
+  std::string header = "episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius";
+  header += set.has_group ? ",group\n" : "\n";
   // What a trajectory repeats on each of its rows ("episode,agent," and ",goal_x,goal_y,
   // radius[,group]\n") is formatted once; so is t while consecutive rows share it.
   std::vector<std::string> head(set.trajectories.size()), tail(set.trajectories.size());
@@ -383,31 +391,55 @@ std::string format_trajectory_csv(const TrajectorySet& set) {
     tail[k] += '\n';
   }
   const std::vector<Row> rows = rows_in_order(set);
-  out.reserve(rows.size() * 96 + out.size());
-  std::string t_text;
-  double t_last = 0;
-  for (const Row& r : rows) {
-    const auto k = static_cast<std::size_t>(r.tr - set.trajectories.data());
-    out += head[k];
-    append_int(out, r.p->step);
-    out += ',';
-    if (t_text.empty() || !same_bits(r.p->t, t_last)) {
-      t_text.clear();
-      append_number(t_text, r.p->t);
-      t_last = r.p->t;
-    }
-    out += t_text;
-    for (double v : {r.p->position.x, r.p->position.y, r.p->velocity.x, r.p->velocity.y}) {
+  std::vector<std::size_t> cuts{0};  // piece p holds rows [cuts[p], cuts[p + 1])
+  for (std::size_t i = 1; i < rows.size(); ++i)
+    if (i - cuts.back() >= kPieceRows && rows[i].tr->episode != rows[i - 1].tr->episode) cuts.push_back(i);
+  cuts.push_back(rows.size());
+  std::vector<std::string> pieces(cuts.size());
+  pieces[0] = std::move(header);
+  parallel_for(cuts.size() - 1, threads, [] { return 0; }, [&](int&, std::size_t p) {
+    std::string& out = pieces[p + 1];
+    out.reserve((cuts[p + 1] - cuts[p]) * 128);
+    std::string t_text;
+    double t_last = 0;
+    for (std::size_t i = cuts[p]; i < cuts[p + 1]; ++i) {
+      const Row& r = rows[i];
+      const auto k = static_cast<std::size_t>(r.tr - set.trajectories.data());
+      out += head[k];
+      append_int(out, r.p->step);
       out += ',';
-      append_number(out, v);
+      if (t_text.empty() || !same_bits(r.p->t, t_last)) {
+        t_text.clear();
+        append_number(t_text, r.p->t);
+        t_last = r.p->t;
+      }
+      out += t_text;
+      for (double v : {r.p->position.x, r.p->position.y, r.p->velocity.x, r.p->velocity.y}) {
+        out += ',';
+        append_number(out, v);
+      }
+      out += tail[k];
     }
-    out += tail[k];
-  }
+  });
+  return pieces;
+}
+
+}  // namespace
+
+std::string format_trajectory_csv(const TrajectorySet& set, int threads) {
+  const std::vector<std::string> pieces = csv_pieces(set, threads);
+  std::size_t size = 0;
+  for (const std::string& p : pieces) size += p.size();
+  std::string out;
+  out.reserve(size);
+  for (const std::string& p : pieces) out += p;
   return out;
 }
 
-void write_trajectory_csv(const std::string& path, const TrajectorySet& set) {
-  write_file_atomic(path, format_trajectory_csv(set));
+void write_trajectory_csv(const std::string& path, const TrajectorySet& set, int threads) {
+  AtomicFile f(path, true);
+  for (const std::string& p : csv_pieces(set, threads)) f.stream().write(p.data(), static_cast<std::streamsize>(p.size()));
+  f.commit();
 }
 
 }  // namespace cg

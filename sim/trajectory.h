@@ -59,8 +59,9 @@ Lifetime recorded_lifetime(std::span<const AgentTrajectory* const> episode, std:
 TrajectorySet read_trajectory_csv(const std::string& path);
 /// Parses CSV text (`path` only names it in messages).
 TrajectorySet parse_trajectory_csv(const std::string& text, const std::string& path);
-/// Writes atomically; numbers with enough digits to round-trip doubles.
-void write_trajectory_csv(const std::string& path, const TrajectorySet& set);
-std::string format_trajectory_csv(const TrajectorySet& set);
+/// Writes atomically; numbers with enough digits to round-trip doubles. Rows are formatted on
+/// `threads` threads, in pieces of whole episodes; the bytes do not depend on `threads`.
+void write_trajectory_csv(const std::string& path, const TrajectorySet& set, int threads = 1);
+std::string format_trajectory_csv(const TrajectorySet& set, int threads = 1);
 
 }  // namespace cg

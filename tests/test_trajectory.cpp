@@ -273,3 +273,30 @@ TEST_CASE("garbage bytes never crash the reader: it parses or throws InputError"
   CHECK(parsed > 0);
   CHECK(rejected > 0);
 }
+
+TEST_CASE("writer: rows formatted in pieces on several threads give the same bytes as one thread") {
+  // 300 episodes of 3 agents, 1-30 steps each: about 14,000 rows, several pieces of whole episodes.
+  std::mt19937_64 rng(21);
+  cg::TrajectorySet set;
+  for (int ep = 0; ep < 300; ++ep) {
+    for (int agent = 0; agent < 3; ++agent) {
+      cg::AgentTrajectory tr;
+      tr.episode = ep;
+      tr.agent = agent;
+      tr.goal = {awkward(rng), awkward(rng)};
+      tr.radius = 0.3;
+      const int steps = 1 + static_cast<int>(rng() % 30);
+      for (int s = 0; s < steps; ++s)
+        tr.points.push_back({s, 0.25 * s, {awkward(rng), awkward(rng)}, {awkward(rng), awkward(rng)}});
+      set.trajectories.push_back(tr);
+    }
+  }
+  const std::string one = cg::format_trajectory_csv(set, 1);
+  for (int threads : {2, 3, 8}) CHECK(cg::format_trajectory_csv(set, threads) == one);
+  check_identical(set, cg::parse_trajectory_csv(one, "mem.csv"));
+  const fs::path dir = cg::test::fresh_dir("trajectory_pieces");
+  const std::string path = (dir / "traj.csv").string();
+  cg::write_trajectory_csv(path, set, 2);
+  CHECK(cg::read_file(path) == one);
+  fs::remove_all(dir);
+}

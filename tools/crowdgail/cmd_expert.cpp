@@ -50,7 +50,7 @@ void run_expert(const ExpertOptions& o) {
   const auto results = cg::run_episodes_on_ranks(scene, static_cast<std::uint64_t>(o.seed), o.episodes, opt, o.threads,
                                                  {}, cg::ranks::Deliver::Root);
   if (!cg::ranks::is_root()) return;  // under MPI rank 0 writes what one process would
-  if (!o.out.empty()) cg::write_trajectory_csv(o.out, cg::merge_trajectories(results));
+  if (!o.out.empty()) cg::write_trajectory_csv(o.out, cg::merge_trajectories(results), o.threads);
   const cg::EpisodeSummary summary = cg::summarize(results, opt.audit);
   // The robot's outcome apart from the humans' (CrowdNav reports the robot's only).
   const nlohmann::json robot = cg::summarize_role(results, "robot"), humans = cg::summarize_role(results, "human");
