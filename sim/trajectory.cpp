@@ -400,25 +400,28 @@ std::vector<std::string> csv_pieces(const TrajectorySet& set, int threads) {
   parallel_for(cuts.size() - 1, threads, [] { return 0; }, [&](int&, std::size_t p) {
     std::string& out = pieces[p + 1];
     out.reserve((cuts[p + 1] - cuts[p]) * 128);
-    std::string t_text;
+    // Each row is put together in `line` and appended once: at most 24 + 12 + 24 + 4 x 25 + 89 bytes.
+    char line[512];
+    char t_text[32];
+    std::size_t t_size = 0;
     double t_last = 0;
     for (std::size_t i = cuts[p]; i < cuts[p + 1]; ++i) {
       const Row& r = rows[i];
       const auto k = static_cast<std::size_t>(r.tr - set.trajectories.data());
-      out += head[k];
-      append_int(out, r.p->step);
-      out += ',';
-      if (t_text.empty() || !same_bits(r.p->t, t_last)) {
-        t_text.clear();
-        append_number(t_text, r.p->t);
+      char* at = std::copy(head[k].begin(), head[k].end(), line);
+      at = std::to_chars(at, line + sizeof line, r.p->step).ptr;
+      *at++ = ',';
+      if (t_size == 0 || !same_bits(r.p->t, t_last)) {
+        t_size = static_cast<std::size_t>(std::to_chars(t_text, t_text + sizeof t_text, r.p->t).ptr - t_text);
         t_last = r.p->t;
       }
-      out += t_text;
+      at = std::copy(t_text, t_text + t_size, at);
       for (double v : {r.p->position.x, r.p->position.y, r.p->velocity.x, r.p->velocity.y}) {
-        out += ',';
-        append_number(out, v);
+        *at++ = ',';
+        at = std::to_chars(at, line + sizeof line, v).ptr;  // shortest round-trip form
       }
-      out += tail[k];
+      at = std::copy(tail[k].begin(), tail[k].end(), at);
+      out.append(line, at);
     }
   });
   return pieces;
