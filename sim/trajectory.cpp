@@ -359,18 +359,17 @@ std::vector<Row> rows_in_order(const TrajectorySet& set) {
 
 bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
-}  // namespace
-
-namespace {
-
 /// Rows cut into pieces at episode boundaries, each formatted on its own: about 256 KB of text.
 constexpr std::size_t kPieceRows = 2048;
 
-/// A set's CSV text: the header, then the rows in pieces of whole episodes (in order), so that
-/// the pieces can be formatted on several threads and written one after another.
-std::vector<std::string> csv_pieces(const TrajectorySet& set, int threads) {
+/// A set's CSV text, made piece by piece: the header, then the rows in pieces of whole episodes,
+/// formatted a batch of pieces at a time on several threads and handed to `sink` in order. The
+/// batch's buffers are reused, so the text is never all in memory.
+template <class Sink>
+void format_in_pieces(const TrajectorySet& set, int threads, Sink sink) {
   std::string header = "episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius";
   header += set.has_group ? ",group\n" : "\n";
+  sink(header);
   // What a trajectory repeats on each of its rows ("episode,agent," and ",goal_x,goal_y,
   // radius[,group]\n") is formatted once; so is t while consecutive rows share it.
   std::vector<std::string> head(set.trajectories.size()), tail(set.trajectories.size());
@@ -395,11 +394,8 @@ std::vector<std::string> csv_pieces(const TrajectorySet& set, int threads) {
   for (std::size_t i = 1; i < rows.size(); ++i)
     if (i - cuts.back() >= kPieceRows && rows[i].tr->episode != rows[i - 1].tr->episode) cuts.push_back(i);
   cuts.push_back(rows.size());
-  std::vector<std::string> pieces(cuts.size());
-  pieces[0] = std::move(header);
-  parallel_for(cuts.size() - 1, threads, [] { return 0; }, [&](int&, std::size_t p) {
-    std::string& out = pieces[p + 1];
-    out.reserve((cuts[p + 1] - cuts[p]) * 128);
+  const auto format_piece = [&](std::size_t p, std::string& out) {
+    out.clear();
     // Each row is put together in `line` and appended once: at most 24 + 12 + 24 + 4 x 25 + 89 bytes.
     char line[512];
     char t_text[32];
@@ -423,25 +419,29 @@ std::vector<std::string> csv_pieces(const TrajectorySet& set, int threads) {
       at = std::copy(tail[k].begin(), tail[k].end(), at);
       out.append(line, at);
     }
-  });
-  return pieces;
+  };
+  const std::size_t pieces = cuts.size() - 1;
+  std::vector<std::string> batch(std::min<std::size_t>(pieces, 4 * static_cast<std::size_t>(std::max(1, threads))));
+  for (std::size_t first = 0; first < pieces; first += batch.size()) {
+    const std::size_t n = std::min(batch.size(), pieces - first);
+    parallel_for(n, threads, [] { return 0; }, [&](int&, std::size_t j) { format_piece(first + j, batch[j]); });
+    for (std::size_t j = 0; j < n; ++j) sink(batch[j]);
+  }
 }
 
 }  // namespace
 
 std::string format_trajectory_csv(const TrajectorySet& set, int threads) {
-  const std::vector<std::string> pieces = csv_pieces(set, threads);
-  std::size_t size = 0;
-  for (const std::string& p : pieces) size += p.size();
   std::string out;
-  out.reserve(size);
-  for (const std::string& p : pieces) out += p;
+  format_in_pieces(set, threads, [&](const std::string& piece) { out += piece; });
   return out;
 }
 
 void write_trajectory_csv(const std::string& path, const TrajectorySet& set, int threads) {
   AtomicFile f(path, true);
-  for (const std::string& p : csv_pieces(set, threads)) f.stream().write(p.data(), static_cast<std::streamsize>(p.size()));
+  format_in_pieces(set, threads, [&](const std::string& piece) {
+    f.stream().write(piece.data(), static_cast<std::streamsize>(piece.size()));
+  });
   f.commit();
 }
 
