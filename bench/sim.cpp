@@ -15,11 +15,12 @@
 // F.csv` on the CLI's path (scene load, episodes with the audit, summary, CSV written), in
 // wall-clock seconds beside CrowdNav's 2.24 s for those 500 cases (process start excluded);
 // cli_process_500 = that command run as the user runs it, the built program in a process of its
-// own (process start, loading its shared libraries, exit included), best and median of 10.
+// own (process start, loading its shared libraries, exit included): wall and CPU time, median of 10.
 // threads_2 = 1000 episodes of CrowdNav's scene (on Box2D, and as shipped) on 1 and on 2
 // threads, wall clock and process CPU time, best of 5 each.
 // Usage: sim [--quick] [--case NAME] (--quick: fewer repetitions, for smoke tests; --case:
 // only that case, e.g. orca_6, for profiling).
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -31,6 +32,7 @@
 #include <ctime>
 #include <random>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -136,9 +138,10 @@ double process_cpu_seconds() {
   return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
+/// A job's times: of one run, or the best of several (cli_expert_seconds).
 struct JobTime {
-  double wall_s = 1e300;  ///< the best of the repetitions
-  double cpu_s = 1e300;   ///< the best, summed over the threads
+  double wall_s = 1e300;  ///< wall clock, s
+  double cpu_s = 1e300;   ///< CPU time summed over the threads, s
 };
 
 /// The user's expert job on the CLI's path (the best of `reps`).
@@ -161,14 +164,15 @@ JobTime cli_expert_seconds(int reps) {
   return best;
 }
 
-/// Wall times (s) of `reps` runs of the user's expert job by the built program, each a process
-/// of its own (fork, exec, wait), its output to /dev/null. Empty when a run fails.
-std::vector<double> cli_process_seconds(int reps) {
+/// Wall time and CPU time (s, every thread, user + system) of `reps` runs of the user's expert
+/// job by the built program, each a process of its own (fork, exec, wait4), its output to
+/// /dev/null. Empty when a run fails.
+std::vector<JobTime> cli_process_seconds(int reps) {
   const std::string out = "/tmp/crowdgail_bench_sim_" + std::to_string(::getpid()) + "_process.csv";
   const std::string scene = std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml";
   const char* argv[] = {CROWDGAIL_BIN, "expert", "--scene", scene.c_str(), "--episodes", "500", "--seed", "1000",
                         "--threads", "2", "--out", out.c_str(), nullptr};
-  std::vector<double> times;
+  std::vector<JobTime> times;
   for (int r = 0; r < reps; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
     const pid_t pid = ::fork();
@@ -178,8 +182,11 @@ std::vector<double> cli_process_seconds(int reps) {
       ::_exit(127);
     }
     int status = 0;
-    if (pid < 0 || ::waitpid(pid, &status, 0) != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0) return {};
-    times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    rusage ru{};
+    if (pid < 0 || ::wait4(pid, &status, 0, &ru) != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0) return {};
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const auto seconds = [](const timeval& tv) { return static_cast<double>(tv.tv_sec) + 1e-6 * tv.tv_usec; };
+    times.push_back({wall, seconds(ru.ru_utime) + seconds(ru.ru_stime)});
   }
   std::remove(out.c_str());
   return times;
@@ -305,20 +312,34 @@ int main(int argc, char** argv) {
                 2.24 / t.cpu_s);
   }
   if (wanted("cli_process_500")) {
-    std::vector<double> t = cli_process_seconds(quick ? 2 : 10);
+    // As in cli_expert_500, the wall clock counts other processes' time slices on a shared
+    // machine; the CPU time (the child's, over its threads) is what the job costs.
+    const std::vector<JobTime> t = cli_process_seconds(quick ? 2 : 10);
     if (t.empty()) {
       std::fprintf(stderr, "sim: %s expert failed\n", CROWDGAIL_BIN);
       return 1;
     }
-    std::sort(t.begin(), t.end());
-    const double median = t[t.size() / 2];
-    for (const auto& [metric, v] : {std::pair{"wall_s_best", t.front()}, std::pair{"wall_s_median", median}})
+    const auto median = [](std::vector<double> v) {
+      std::sort(v.begin(), v.end());
+      return v[v.size() / 2];
+    };
+    std::vector<double> wall, cpu;
+    for (const JobTime& j : t) {
+      wall.push_back(j.wall_s);
+      cpu.push_back(j.cpu_s);
+    }
+    const double wall_median = median(wall), cpu_median = median(cpu);
+    for (const auto& [metric, clock, v] : {std::tuple{"wall_s_median", "wall", wall_median},
+                                           std::tuple{"wall_s_best", "wall", *std::min_element(wall.begin(), wall.end())},
+                                           std::tuple{"cpu_s_median", "process_cpu", cpu_median}})
       std::printf("{\"bench\":\"sim\",\"case\":\"cli_process_500\",\"metric\":\"%s\",\"value\":%.6g,\"unit\":\"s\","
-                  "\"threads\":2,\"clock\":\"wall\",\"runs\":%zu}\n",
-                  metric, v, t.size());
-    std::printf("{\"bench\":\"sim\",\"case\":\"cli_process_500\",\"metric\":\"speedup_vs_crowdnav_wall\","
-                "\"value\":%.4g,\"unit\":\"x\",\"baseline_s\":2.24,\"of\":\"median\"}\n",
-                2.24 / median);
+                  "\"threads\":2,\"clock\":\"%s\",\"runs\":%zu}\n",
+                  metric, v, clock, t.size());
+    for (const auto& [metric, v] : {std::pair{"speedup_vs_crowdnav_wall", wall_median},
+                                    std::pair{"speedup_vs_crowdnav_one_core", cpu_median}})
+      std::printf("{\"bench\":\"sim\",\"case\":\"cli_process_500\",\"metric\":\"%s\",\"value\":%.4g,"
+                  "\"unit\":\"x\",\"baseline_s\":2.24,\"of\":\"median\"}\n",
+                  metric, 2.24 / v);
   }
   return 0;
 }

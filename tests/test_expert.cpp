@@ -258,6 +258,29 @@ TEST_CASE("crowdgail expert writes trajectories and the summary; thread count ch
   fs::remove_all(dir);
 }
 
+TEST_CASE("crowdgail starts without render/'s libraries and runs render, reproduce and the help in crowdgail-draw") {
+  const fs::path dir = cg::test::fresh_dir("expert_draw");
+  // The dynamic loader's list of what the program loads (what ldd prints), without running it.
+  const std::string libs = (dir / "libs.txt").string();
+  REQUIRE(std::system(("LD_TRACE_LOADED_OBJECTS=1 " + std::string(CROWDGAIL_BIN) + " >" + libs).c_str()) == 0);
+  const std::string loaded = cg::read_file(libs);
+  CHECK(loaded.find("libbox2d") != std::string::npos);
+  for (const char* heavy : {"libavcodec", "libavformat", "libOSMesa", "libLLVM", "libfreetype", "libpng"})
+    CHECK_MESSAGE(loaded.find(heavy) == std::string::npos, heavy);
+  // The bare help lists every command, those of crowdgail-draw included.
+  const std::string help = (dir / "help.txt").string();
+  REQUIRE(run_cli("--help", help) == 0);
+  const std::string text = cg::read_file(help);
+  for (const char* command : {"expert", "train", "eval", "render", "reproduce"})
+    CHECK_MESSAGE(text.find(std::string("\n  ") + command + " ") != std::string::npos, command);
+  const std::string png = (dir / "scene.png").string();
+  REQUIRE(run_cli("render scene --scene " + kScenes + "/circle_crossing.toml --out " + png) == 0);
+  CHECK(cg::read_file(png).substr(1, 3) == "PNG");
+  CHECK(run_cli("exprt --episodes 2") == 2);  // a misspelt command: crowdgail-draw's parse error
+  CHECK(run_cli("") == 2);                     // no command
+  fs::remove_all(dir);
+}
+
 TEST_CASE("the audit's collisions are among the World's contacts; the World sees substeps too") {
   // ORCA with RVO2's rule (stopped neighbours take half) touches: contacts to compare.
   // The audit sees the recorded steps and the linear motion between them; the World each
