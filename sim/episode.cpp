@@ -347,6 +347,9 @@ std::string EpisodeSummary::to_text() const {
 
 TrajectorySet merge_trajectories(std::span<const EpisodeResult> results) {
   TrajectorySet set;
+  std::size_t total = 0;
+  for (const EpisodeResult& r : results) total += r.trajectories.size();
+  set.trajectories.reserve(total);
   for (const EpisodeResult& r : results) {
     for (const AgentTrajectory& t : r.trajectories) {
       set.trajectories.push_back(t);

@@ -326,6 +326,9 @@ bool merge_applies(const TrajectorySet& set) {
 /// Rows by (episode, step, agent), ties in file order: the order a simulation produces them.
 std::vector<Row> rows_in_order(const TrajectorySet& set) {
   std::vector<Row> rows;
+  std::size_t total = 0;
+  for (const auto& tr : set.trajectories) total += tr.points.size();
+  rows.reserve(total);
   if (merge_applies(set)) {
     // Each episode's trajectories side by side, step by step (a handful per episode).
     for (std::size_t first = 0; first < set.trajectories.size();) {
