@@ -65,7 +65,7 @@ struct EvalOptions {
 /// Outputs are written only after everything was computed.
 void write_eval(const EvalOptions& a, const cg::EvalReport& r) {
   if (!cg::ranks::is_root()) return;  // under MPI rank 0 writes what one process would
-  if (!a.out.empty()) cg::write_trajectory_csv(a.out, r.rollouts);
+  if (!a.out.empty()) cg::write_trajectory_csv(a.out, r.rollouts, a.threads);
   if (!a.json.empty()) cg::write_file_atomic(a.json, cg::eval_json(r).dump(2) + "\n");
   std::cout << cg::eval_table(r);
 }

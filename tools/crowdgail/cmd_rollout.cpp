@@ -53,7 +53,7 @@ void add_rollout_command(CLI::App& app) {
     const bool joint = o.joint;
     const auto& results = eval.results;
     if (!cg::ranks::is_root()) return;  // under MPI rank 0 writes what one process would
-    cg::write_trajectory_csv(a->out, eval.report.rollouts);
+    cg::write_trajectory_csv(a->out, eval.report.rollouts, a->threads);
     int reached = 0, collided = 0, total = 0;
     for (const auto& r : results)
       for (const auto& p : r.paths) reached += p.reached, collided += p.collided, ++total;
