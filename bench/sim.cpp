@@ -152,9 +152,9 @@ JobTime cli_expert_seconds(int reps) {
     const double c0 = process_cpu_seconds();
     const auto t0 = std::chrono::steady_clock::now();
     const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml");
-    const auto results = cg::run_episodes(scene, 1000, 500, {}, 2);
-    cg::write_trajectory_csv(out, cg::merge_trajectories(results), 2);
+    auto results = cg::run_episodes(scene, 1000, 500, {}, 2);
     const std::string text = cg::summarize(results, true).to_text();
+    cg::write_trajectory_csv(out, cg::merge_trajectories(std::move(results)), 2);
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (text.empty()) return {};
     best.wall_s = std::min(best.wall_s, s);

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <sstream>
 #include <stdexcept>
+#include <type_traits>
 
 #include <nlohmann/json.hpp>
 
@@ -345,21 +346,39 @@ std::string EpisodeSummary::to_text() const {
   return out.str();
 }
 
-TrajectorySet merge_trajectories(std::span<const EpisodeResult> results) {
+namespace {
+
+/// Every trajectory of `results`, copied or (Results = std::vector<EpisodeResult>) moved out,
+/// by (episode, agent).
+template <class Results>
+TrajectorySet merge_trajectories_of(Results& results) {
   TrajectorySet set;
   std::size_t total = 0;
   for (const EpisodeResult& r : results) total += r.trajectories.size();
   set.trajectories.reserve(total);
-  for (const EpisodeResult& r : results) {
-    for (const AgentTrajectory& t : r.trajectories) {
-      set.trajectories.push_back(t);
+  for (auto& r : results) {
+    for (auto& t : r.trajectories) {
       if (t.group >= 0) set.has_group = true;
+      if constexpr (std::is_const_v<std::remove_reference_t<decltype(t)>>)
+        set.trajectories.push_back(t);
+      else
+        set.trajectories.push_back(std::move(t));
     }
   }
   std::stable_sort(set.trajectories.begin(), set.trajectories.end(),
                    [](const AgentTrajectory& a, const AgentTrajectory& b) {
                      return a.episode != b.episode ? a.episode < b.episode : a.agent < b.agent;
                    });
+  return set;
+}
+
+}  // namespace
+
+TrajectorySet merge_trajectories(std::span<const EpisodeResult> results) { return merge_trajectories_of(results); }
+
+TrajectorySet merge_trajectories(std::vector<EpisodeResult>&& results) {
+  TrajectorySet set = merge_trajectories_of(results);
+  for (EpisodeResult& r : results) r.trajectories.clear();
   return set;
 }
 

@@ -115,6 +115,9 @@ EpisodeSummary summarize(std::span<const EpisodeResult> results, bool audited = 
 nlohmann::json summarize_role(std::span<const EpisodeResult> results, const std::string& role);
 /// Every recorded trajectory, by (episode, agent).
 TrajectorySet merge_trajectories(std::span<const EpisodeResult> results);
+/// The same, moving the trajectories out (`results` keep everything else, their trajectories
+/// left empty): no copy of the points.
+TrajectorySet merge_trajectories(std::vector<EpisodeResult>&& results);
 /// One report over all episodes, in order.
 AuditReport merge_audits(std::span<const EpisodeResult> results);
 

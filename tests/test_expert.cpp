@@ -15,6 +15,7 @@
 #include <set>
 #include <string>
 #include <tuple>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -256,6 +257,18 @@ TEST_CASE("crowdgail expert writes trajectories and the summary; thread count ch
   CHECK(run_cli("expert --scene " + scene + " --episodes 2 --seed -1 --out " + c) == 2);
   CHECK_FALSE(fs::exists(c));
   fs::remove_all(dir);
+}
+
+TEST_CASE("merge_trajectories: moving the results out gives the set a copy gives") {
+  const cg::Scene scene = cg::load_scene(kScenes + "/circle_crossing.toml");
+  std::vector<cg::EpisodeResult> results = cg::run_episodes(scene, 5, 3, {}, 1);
+  const std::string copied = cg::format_trajectory_csv(cg::merge_trajectories(results));
+  REQUIRE(copied.size() > 100);
+  const std::size_t outcomes = results[0].agents.size();
+  CHECK(cg::format_trajectory_csv(cg::merge_trajectories(std::move(results))) == copied);
+  REQUIRE(results.size() == 3);  // documented: everything but the trajectories stays
+  CHECK(results[0].trajectories.empty());
+  CHECK(results[0].agents.size() == outcomes);
 }
 
 TEST_CASE("crowdgail starts without render/'s libraries and runs render, reproduce and the help in crowdgail-draw") {

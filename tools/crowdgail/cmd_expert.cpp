@@ -8,6 +8,7 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -47,13 +48,14 @@ void run_expert(const ExpertOptions& o) {
   cg::EpisodeOptions opt;
   opt.audit = !o.no_audit;
   opt.expert_override = o.policy;
-  const auto results = cg::run_episodes_on_ranks(scene, static_cast<std::uint64_t>(o.seed), o.episodes, opt, o.threads,
-                                                 {}, cg::ranks::Deliver::Root);
+  auto results = cg::run_episodes_on_ranks(scene, static_cast<std::uint64_t>(o.seed), o.episodes, opt, o.threads, {},
+                                           cg::ranks::Deliver::Root);
   if (!cg::ranks::is_root()) return;  // under MPI rank 0 writes what one process would
-  if (!o.out.empty()) cg::write_trajectory_csv(o.out, cg::merge_trajectories(results), o.threads);
   const cg::EpisodeSummary summary = cg::summarize(results, opt.audit);
   // The robot's outcome apart from the humans' (CrowdNav reports the robot's only).
   const nlohmann::json robot = cg::summarize_role(results, "robot"), humans = cg::summarize_role(results, "human");
+  // The trajectories are moved into the CSV's set (results keep the outcomes, used above).
+  if (!o.out.empty()) cg::write_trajectory_csv(o.out, cg::merge_trajectories(std::move(results)), o.threads);
   std::cout << scene.name << " (" << o.scene << "), seeds " << o.seed << ".." << o.seed + o.episodes - 1
             << (o.policy.empty() ? std::string() : ", policy " + o.policy) << "\n"
             << summary.to_text();
