@@ -22,6 +22,7 @@
 #include "sim/util/atomic_file.h"
 #include "sim/util/csv.h"
 #include "sim/util/errors.h"
+#include "sim/util/parallel.h"
 
 namespace cg {
 namespace {
@@ -325,6 +326,9 @@ bool merge_applies(const TrajectorySet& set) {
 /// Rows by (episode, step, agent), ties in file order: the order a simulation produces them.
 std::vector<Row> rows_in_order(const TrajectorySet& set) {
   std::vector<Row> rows;
+  std::size_t total = 0;
+  for (const auto& tr : set.trajectories) total += tr.points.size();
+  rows.reserve(total);
   if (merge_applies(set)) {
     // Each episode's trajectories side by side, step by step (a handful per episode).
     for (std::size_t first = 0; first < set.trajectories.size();) {
@@ -358,11 +362,17 @@ std::vector<Row> rows_in_order(const TrajectorySet& set) {
 
 bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
-}  // namespace
+/// Rows cut into pieces at episode boundaries, each formatted on its own: about 256 KB of text.
+constexpr std::size_t kPieceRows = 2048;
 
-std::string format_trajectory_csv(const TrajectorySet& set) {
-  std::string out = "episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius";
-  out += set.has_group ? ",group\n" : "\n";
+/// A set's CSV text, made piece by piece: the header, then the rows in pieces of whole episodes,
+/// formatted a batch of pieces at a time on several threads and handed to `sink` in order. The
+/// batch's buffers are reused, so the text is never all in memory.
+template <class Sink>
+void format_in_pieces(const TrajectorySet& set, int threads, Sink sink) {
+  std::string header = "episode,agent,step,t,x,y,vx,vy,goal_x,goal_y,radius";
+  header += set.has_group ? ",group\n" : "\n";
+  sink(header);
   // What a trajectory repeats on each of its rows ("episode,agent," and ",goal_x,goal_y,
   // radius[,group]\n") is formatted once; so is t while consecutive rows share it.
   std::vector<std::string> head(set.trajectories.size()), tail(set.trajectories.size());
@@ -383,31 +393,59 @@ std::string format_trajectory_csv(const TrajectorySet& set) {
     tail[k] += '\n';
   }
   const std::vector<Row> rows = rows_in_order(set);
-  out.reserve(rows.size() * 96 + out.size());
-  std::string t_text;
-  double t_last = 0;
-  for (const Row& r : rows) {
-    const auto k = static_cast<std::size_t>(r.tr - set.trajectories.data());
-    out += head[k];
-    append_int(out, r.p->step);
-    out += ',';
-    if (t_text.empty() || !same_bits(r.p->t, t_last)) {
-      t_text.clear();
-      append_number(t_text, r.p->t);
-      t_last = r.p->t;
+  std::vector<std::size_t> cuts{0};  // piece p holds rows [cuts[p], cuts[p + 1])
+  for (std::size_t i = 1; i < rows.size(); ++i)
+    if (i - cuts.back() >= kPieceRows && rows[i].tr->episode != rows[i - 1].tr->episode) cuts.push_back(i);
+  cuts.push_back(rows.size());
+  const auto format_piece = [&](std::size_t p, std::string& out) {
+    out.clear();
+    // Each row is put together in `line` and appended once: at most 24 + 12 + 24 + 4 x 25 + 89 bytes.
+    char line[512];
+    char t_text[32];
+    std::size_t t_size = 0;
+    double t_last = 0;
+    for (std::size_t i = cuts[p]; i < cuts[p + 1]; ++i) {
+      const Row& r = rows[i];
+      const auto k = static_cast<std::size_t>(r.tr - set.trajectories.data());
+      char* at = std::copy(head[k].begin(), head[k].end(), line);
+      at = std::to_chars(at, line + sizeof line, r.p->step).ptr;
+      *at++ = ',';
+      if (t_size == 0 || !same_bits(r.p->t, t_last)) {
+        t_size = static_cast<std::size_t>(std::to_chars(t_text, t_text + sizeof t_text, r.p->t).ptr - t_text);
+        t_last = r.p->t;
+      }
+      at = std::copy(t_text, t_text + t_size, at);
+      for (double v : {r.p->position.x, r.p->position.y, r.p->velocity.x, r.p->velocity.y}) {
+        *at++ = ',';
+        at = std::to_chars(at, line + sizeof line, v).ptr;  // shortest round-trip form
+      }
+      at = std::copy(tail[k].begin(), tail[k].end(), at);
+      out.append(line, at);
     }
-    out += t_text;
-    for (double v : {r.p->position.x, r.p->position.y, r.p->velocity.x, r.p->velocity.y}) {
-      out += ',';
-      append_number(out, v);
-    }
-    out += tail[k];
+  };
+  const std::size_t pieces = cuts.size() - 1;
+  std::vector<std::string> batch(std::min<std::size_t>(pieces, 4 * static_cast<std::size_t>(std::max(1, threads))));
+  for (std::size_t first = 0; first < pieces; first += batch.size()) {
+    const std::size_t n = std::min(batch.size(), pieces - first);
+    parallel_for(n, threads, [] { return 0; }, [&](int&, std::size_t j) { format_piece(first + j, batch[j]); });
+    for (std::size_t j = 0; j < n; ++j) sink(batch[j]);
   }
+}
+
+}  // namespace
+
+std::string format_trajectory_csv(const TrajectorySet& set, int threads) {
+  std::string out;
+  format_in_pieces(set, threads, [&](const std::string& piece) { out += piece; });
   return out;
 }
 
-void write_trajectory_csv(const std::string& path, const TrajectorySet& set) {
-  write_file_atomic(path, format_trajectory_csv(set));
+void write_trajectory_csv(const std::string& path, const TrajectorySet& set, int threads) {
+  AtomicFile f(path, true);
+  format_in_pieces(set, threads, [&](const std::string& piece) {
+    f.stream().write(piece.data(), static_cast<std::streamsize>(piece.size()));
+  });
+  f.commit();
 }
 
 }  // namespace cg
