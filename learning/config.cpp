@@ -166,6 +166,9 @@ std::vector<Field> fields(TrainConfig& c) {
       boolean("obs", "goal_frame", &c.goal_frame),
       boolean("obs", "neighbour_velocity", &c.neighbour_velocity),
       unless_usual(boolean("obs", "neighbour_ttc", &c.neighbour_ttc), &c.neighbour_ttc, false),
+      unless_usual(real("obs", "speed_headroom", &c.speed_headroom, 1, ObsSpec::kMaxSpeedHeadroom), &c.speed_headroom,
+                   1.0),
+      unless_usual(boolean("obs", "own_speed", &c.own_speed), &c.own_speed, false),
       sizes("network", "policy_hidden", &c.policy_hidden),
       integer("network", "lstm_hidden", &c.lstm_hidden, 1, 1024),
       sizes("network", "disc_hidden", &c.disc_hidden),
@@ -273,6 +276,8 @@ ObsSpec TrainConfig::obs_spec() const {
   s.goal_frame = goal_frame;
   s.neighbour_velocity = neighbour_velocity;
   s.neighbour_ttc = neighbour_ttc;
+  s.speed_headroom = speed_headroom;
+  s.own_speed = own_speed;
   switch (algo) {
     case Algo::GailTrpo:
     case Algo::GailPpo: s.stage = 1; break;

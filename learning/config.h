@@ -53,6 +53,12 @@ struct TrainConfig {
   /// CrowdGAIL also sees each neighbour's velocity relative to its own and 1 / (1 + t), t its
   /// time to contact (ObsSpec::neighbour_ttc). Off by default.
   bool neighbour_ttc = false;
+  /// The learned agent's top speed in units of its preferred speed (ObsSpec::speed_headroom):
+  /// 1 = the unit disc of v_pref; recorded people (default_config with a scene without
+  /// generators) get room to walk faster than their observed speed.
+  double speed_headroom = 1.0;
+  /// The observation also holds the agent's own v_pref in m/s (ObsSpec::own_speed).
+  bool own_speed = false;
 
   // Networks.
   std::vector<int> policy_hidden{64, 64};

@@ -78,7 +78,8 @@ SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const Obs
       const std::vector<TrajectoryPoint> pts(tr->points.begin(),
                                              tr->points.begin() + static_cast<long>(used_points(*tr)));
       if (pts.size() < 2) continue;
-      const double vp = info(tr->episode, tr->agent).v_pref;
+      const double v_pref = info(tr->episode, tr->agent).v_pref;
+      const double vp = v_pref * spec.speed_headroom;  // m/s: the action unit
       history.clear();
       for (size_t k = 0; k + 1 < pts.size(); ++k) {
         // The policy's clock starts when the agent enters (its first row), as in the rollouts
@@ -86,7 +87,7 @@ SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const Obs
         // enters at 300 s that it has walked for 300 s.
         history.push_back({pts[k].t - pts.front().t, pts[k].position});
         observe(spec, history, tr->goal, others_at(episode, tr->agent, pts[k].step, info), o,
-                {pts[k].velocity, tr->radius, {}});
+                {pts[k].velocity, tr->radius, {}, v_pref});
         obs_.col(col) = Eigen::Map<const Eigen::VectorXf>(o.data(), spec.dim());
         const double dt = pts[k + 1].t - pts[k].t;
         const Vec2 a = dt > 0 && vp > 0 ? (pts[k + 1].position - pts[k].position) / (dt * vp) : Vec2{};

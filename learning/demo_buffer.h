@@ -2,7 +2,8 @@
 // The Sequential DemoBuffer (Section 3 of the paper): every expert trajectory of a
 // trajectory file turned into exactly the observations the policy sees (same ObsSpec,
 // same zero padding and invisible agents left out, built by the same observe), each paired with the expert's
-// action a_t = (p_{t+1} - p_t) / (dt * v_pref), the normalised velocity it took.
+// action a_t = (p_{t+1} - p_t) / (dt * v_pref * spec.speed_headroom), the normalised
+// velocity it took (clipped to the unit disc).
 // A trajectory is cut at the first step within its radius of the goal.
 #include <cstdint>
 #include <functional>

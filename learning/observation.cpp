@@ -2,18 +2,26 @@
 
 #include <algorithm>
 #include <cassert>
+#include <charconv>
 #include <cmath>
 #include <limits>
 #include <numeric>
 
 namespace cg::learn {
 
+std::string shortest_text(double x) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, x);
+  return std::string(buf, r.ptr);
+}
+
 std::string ObsSpec::describe() const {
   return "stage=" + std::to_string(stage) + " window=" + std::to_string(window) +
          " neighbours=" + std::to_string(neighbours) + " goal_relative=" + std::to_string(goal_relative ? 1 : 0) +
          " recurrent=" + std::to_string(recurrent ? 1 : 0) + " time=" + std::to_string(time ? 1 : 0) +
          " goal_frame=" + std::to_string(goal_frame ? 1 : 0) +
-         " neighbour_velocity=" + std::to_string(neighbour_velocity ? 1 : 0) + (neighbour_ttc ? " neighbour_ttc=1" : "");
+         " neighbour_velocity=" + std::to_string(neighbour_velocity ? 1 : 0) + (neighbour_ttc ? " neighbour_ttc=1" : "") + (own_speed ? " own_speed=1" : "") +
+         (speed_headroom != 1.0 ? " speed_headroom=" + shortest_text(speed_headroom) : "");
 }
 
 double time_to_contact(Vec2 rel_position, Vec2 rel_velocity, double contact_distance) {
@@ -84,6 +92,7 @@ void build_observation(const ObsSpec& spec, std::span<const HistoryPoint> histor
     write_tuple(spec, now, now, goal, axis, state);
     state += ObsSpec::kTuple;
   }
+  if (spec.own_speed) *state++ = static_cast<float>(self.v_pref);
   if (spec.stage == 3 && spec.neighbours > 0) {
     std::vector<int> order(others.size());
     std::iota(order.begin(), order.end(), 0);
@@ -150,6 +159,7 @@ void mirror_observation(const ObsSpec& spec, std::span<float> obs) {
     flip_tuple(p);
     p += ObsSpec::kTuple;
   }
+  if (spec.own_speed) ++p;  // a speed: the mirror keeps it
   if (spec.stage == 3) {
     const int per = spec.neighbour_dim();  // (x, y[, vx, vy][, rvx, rvy, closeness]): every odd column is a y
     for (int j = 0; j < spec.neighbours; ++j)

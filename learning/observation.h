@@ -10,6 +10,9 @@
 //            (+ with neighbour_ttc, ours: the velocity relative to the observer
 //            and 1 / (1 + t), t the time to contact at the current velocities:
 //            3 more numbers per neighbour)
+// Own speed (ours, any stage): the agent's preferred speed v_pref (m/s), one more state
+// number. The actions' unit is speed_headroom x v_pref, so without it neither the policy
+// nor the discriminator can tell which action keeps the speed the window shows.
 // Goal-relative (ours): each tuple becomes <t, x_j - x_t, y_j - y_t, x_g - x_j, y_g - y_j>
 // (past positions relative to the current one, goal as a vector) and neighbours are
 // relative to the agent. Goal frame (ours, on top of goal-relative): every vector is
@@ -21,6 +24,7 @@
 //
 // Layout of the flat vector (the column layout of nn::ObsSpec, state rows first):
 //   [state ; window]  state  = current tuple o_t (stage 1, or when recurrent)
+//                              + v_pref (m/s) with own_speed
 //                              + K neighbours (stage 3): position (m), and velocity
 //                                (m/s) with neighbour_velocity, then relative velocity
 //                                (m/s) and 1 / (1 + t / 1 s) with neighbour_ttc: 2 to 7 per neighbour
@@ -46,6 +50,14 @@ struct ObsSpec {
   bool goal_frame = false;          ///< rotate into the goal frame (see above); needs goal_relative.
   bool neighbour_velocity = false;  ///< stage 3 also sees each neighbour's velocity.
   bool neighbour_ttc = false;       ///< stage 3 also sees each neighbour's relative velocity and time to contact.
+  /// The policy's top speed in units of the agent's preferred speed: an action of length 1
+  /// walks at speed_headroom x v_pref, so the DemoBuffer divides the expert's velocity by
+  /// speed_headroom x v_pref and the rollouts give the learned agent's World body that top
+  /// speed. 1 (the default): the paper's unit disc of v_pref. Recorded people walk faster than
+  /// their observed speed 37 % of the time (docs/learning.md, "Room to speed up").
+  double speed_headroom = 1.0;
+  bool own_speed = false;  ///< the state also holds the agent's v_pref, m/s (see above).
+  static constexpr double kMaxSpeedHeadroom = 4.0;  ///< the largest speed_headroom accepted.
 
   static constexpr int kTuple = 5;  ///< numbers per tuple.
   /// Tuples in the window part: `window` for stages 2/3, 0 for stage 1.
@@ -54,14 +66,19 @@ struct ObsSpec {
   int neighbour_dim() const { return 2 + (neighbour_velocity ? 2 : 0) + (neighbour_ttc ? 3 : 0); }
   /// Rows of the state part.
   int state_dim() const {
-    return (stage == 1 || recurrent ? kTuple : 0) + (stage == 3 ? neighbour_dim() * neighbours : 0);
+    return (stage == 1 || recurrent ? kTuple : 0) + (own_speed ? 1 : 0) +
+           (stage == 3 ? neighbour_dim() * neighbours : 0);
   }
   /// Length of the flat observation vector.
   int dim() const { return state_dim() + window_len() * kTuple; }
   /// e.g. "stage=2 window=5 neighbours=4 goal_relative=0 recurrent=1 time=1 goal_frame=0
-  /// neighbour_velocity=0" (and " neighbour_ttc=1" when set).
+  /// neighbour_velocity=0" (and " neighbour_ttc=1" / " own_speed=1" when set, " speed_headroom=H"
+  /// when not 1).
   std::string describe() const;
 };
+
+/// The shortest text that reads back as x (std::to_chars), e.g. "1.5".
+std::string shortest_text(double x);
 
 /// One recorded sample of an agent's own history.
 struct HistoryPoint {
@@ -91,12 +108,13 @@ struct OtherAgent {
   double radius = 0;    ///< m (read with neighbour_ttc).
 };
 
-/// The observer's own motion, read only with spec.neighbour_ttc: with the others' radii it
-/// gives each neighbour's relative velocity and time to contact.
+/// The observer's own motion, read with spec.neighbour_ttc (with the others' radii it gives
+/// each neighbour's relative velocity and time to contact) and spec.own_speed (v_pref).
 struct OwnMotion {
   Vec2 velocity;                          ///< m/s, the observer's current velocity.
   double radius = 0;                      ///< m, the observer's.
   std::span<const double> others_radius;  ///< m, one per other agent (build_observation's order).
+  double v_pref = 0;                      ///< m/s, the observer's preferred speed (own_speed).
 };
 
 /// s: the first time t >= 0 at which two discs whose centres are `rel_position` apart (m,

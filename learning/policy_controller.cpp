@@ -1,12 +1,20 @@
 #include "learning/policy_controller.h"
 
+#include <stdexcept>
+
 #include "learning/rollout.h"
 #include "sim/world.h"
 
 namespace cg::learn {
 
 PolicyController::PolicyController(NavPolicy policy, int samples, std::uint64_t seed)
-    : policy_(std::move(policy)), samples_(samples), rng_(seed) {}
+    : policy_(std::move(policy)), samples_(samples), rng_(seed) {
+  // The World scales actions by the scene agents' own v_pref, which this controller cannot raise.
+  if (policy_.spec().speed_headroom != 1.0)
+    throw std::invalid_argument("PolicyController: a policy with speed_headroom " +
+                                shortest_text(policy_.spec().speed_headroom) +
+                                " needs its agents' top speed raised; run it with run_task (learning/rollout.h)");
+}
 
 void PolicyController::act(const World& world, std::span<const int> ids, std::span<Vec2> actions) {
   const int n = world.num_agents();

@@ -14,6 +14,7 @@ namespace cg::learn {
 class PolicyController final : public Controller {
  public:
   /// samples = 0: the mean action; K > 0: the average of K samples per step from `seed`.
+  /// Throws std::invalid_argument for a policy whose speed_headroom is not 1.
   explicit PolicyController(NavPolicy policy, int samples = 0, std::uint64_t seed = 0);
   /// Normalised actions for agents `ids` of `world` (called once per control step).
   void act(const World& world, std::span<const int> ids, std::span<Vec2> actions) override;

@@ -51,7 +51,8 @@ void observe_agent(const World& world, int agent, std::span<const HistoryPoint> 
   }
   const auto& me = defs[static_cast<size_t>(agent)];
   observe(spec, history, me.goal, others, std::span<float>(out, static_cast<size_t>(spec.dim())),
-          {world.states()[static_cast<size_t>(agent)].velocity, me.radius, {}});
+          {world.states()[static_cast<size_t>(agent)].velocity, me.radius, {},
+           me.v_pref / spec.speed_headroom});  // the body's top speed is v_pref x headroom (run_task)
 }
 
 static_assert(sizeof(LearnedPath) == 240 && sizeof(TaskResult) == 104,
@@ -101,6 +102,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     defs[static_cast<size_t>(a)].on_goal = OnGoal::Stop;
     defs[static_cast<size_t>(a)].exit_step = -1;  // it enters at its first step, stays to its goal or the end
     if (!task.v_pref.empty()) defs[static_cast<size_t>(a)].v_pref = task.v_pref.at(k);
+    defs[static_cast<size_t>(a)].v_pref *= policy.spec().speed_headroom;  // the body's top speed (action unit)
   }
   std::vector<AgentTrajectory> recordings;
   std::vector<int> replay_ids;

@@ -30,7 +30,8 @@ struct RolloutTask {
   /// is filled instead of zero-padded.
   std::vector<std::vector<HistoryPoint>> history;
   /// m/s, per learned agent (in `learned` order), when not empty: replaces the v_pref
-  /// demo_agent_defs (sim/eval/baselines.h) gives.
+  /// demo_agent_defs (sim/eval/baselines.h) gives. Either way the learned agent's World body
+  /// gets v_pref x the policy's speed_headroom (ObsSpec), the speed of an action of length 1.
   std::vector<double> v_pref;
   /// s: the policy's clock when the learned agent enters; every new history point (and so
   /// the observation's t) reads start_time + the time since its entry (the DemoBuffer's clock

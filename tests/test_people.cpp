@@ -91,6 +91,105 @@ TEST_CASE("recorded people: v_pref is the speed of their first 3.2 s, and their 
   CHECK(cg::learn::demo_agent_lookup(circle, own)(0, 0).v_pref == doctest::Approx(agents.front().v_pref));
 }
 
+TEST_CASE("speed headroom: demo actions in units of headroom x v_pref, so a person may be taught to speed up") {
+  TrajectorySet demos;  // 0.5 m/s for its first 3.2 s (its v_pref), then 1.0 m/s
+  AgentTrajectory t = walker(0, 0, 7, {0, 0}, {0.5, 0});
+  for (int k = 8; k <= 30; ++k) t.points.push_back({k, k * kDt, {2.8 * 0.5 + (k - 7) * kDt * 1.0, 0}, {1.0, 0}});
+  t.goal = t.points.back().position;
+  demos.trajectories.push_back(t);
+  demos.trajectories.push_back(walker(1, 0, 30, {0, 9}, {1.0, 0}));  // one person alone would be the scene's template agent
+  const cg::learn::DemoAgentLookup info = cg::learn::demo_agent_lookup(eth_ucy_scene(), demos);
+  REQUIRE(info(0, 0).v_pref == doctest::Approx(0.5));
+  cg::learn::ObsSpec spec;
+  spec.goal_relative = spec.goal_frame = true;
+  const cg::learn::SequentialDemoBuffer unit(demos, spec, info);
+  spec.speed_headroom = 2.0;
+  const cg::learn::SequentialDemoBuffer room(demos, spec, info);
+  REQUIRE(unit.size() == room.size());  // agent 0's samples first
+  CHECK(unit.actions()(0, 0) == doctest::Approx(1.0));   // at v_pref
+  CHECK(room.actions()(0, 0) == doctest::Approx(0.5));   // half the top speed
+  CHECK(unit.actions()(0, 10) == doctest::Approx(1.0));  // 2 v_pref, clipped to v_pref
+  CHECK(room.actions()(0, 10) == doctest::Approx(1.0));  // 2 v_pref, the top speed
+}
+
+TEST_CASE("own speed: the state holds v_pref after the current tuple, in the demos and the rollouts alike") {
+  const TrajectorySet demos = recording();  // agent 0 at 0.5 m/s, agent 1 at 2.0 m/s
+  cg::learn::ObsSpec spec;
+  spec.stage = 2;
+  spec.recurrent = true;
+  spec.goal_relative = spec.goal_frame = true;
+  spec.own_speed = true;
+  spec.speed_headroom = 1.5;
+  REQUIRE(spec.state_dim() == cg::learn::ObsSpec::kTuple + 1);
+  const cg::learn::SequentialDemoBuffer buffer(demos, spec, cg::learn::demo_agent_lookup(eth_ucy_scene(), demos));
+  CHECK(buffer.observations()(5, 0) == doctest::Approx(0.5));    // v_pref, not the action unit 0.75
+  CHECK(buffer.observations()(5, 299) == doctest::Approx(2.0));
+  std::vector<float> o(buffer.observations().col(0).data(), buffer.observations().col(0).data() + spec.dim());
+  cg::learn::mirror_observation(spec, o);
+  CHECK(o[5] == doctest::Approx(0.5));  // a speed: the mirror keeps it
+
+  cg::Scene scene;
+  scene.name = "open";
+  scene.time_step = kDt;
+  scene.time_limit = 2.0;
+  cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::MemoryGail);
+  cfg.own_speed = true;
+  cfg.speed_headroom = 1.5;
+  cg::learn::NavPolicy policy(cfg);
+  cg::learn::RolloutTask task;
+  task.learned = {0};
+  task.v_pref = {0.5};
+  cg::learn::RolloutOptions ro;
+  ro.mode = cg::learn::RolloutOptions::Mode::Mean;
+  cg::nn::Rng rng(1);
+  const cg::learn::TaskResult r = cg::learn::run_task(scene, demos, task, policy, ro, rng);
+  REQUIRE(r.paths.at(0).steps >= 1);
+  CHECK(r.paths.at(0).obs[5] == doctest::Approx(0.5));  // the body's top speed is 0.75; it sees its v_pref
+}
+
+TEST_CASE("speed headroom: the learned body's top speed is headroom x v_pref, and the model keeps it") {
+  cg::Scene scene;
+  scene.name = "open";
+  scene.time_step = kDt;
+  scene.time_limit = 4.0;
+  TrajectorySet demos;
+  demos.trajectories.push_back(walker(0, 0, 40, {0, 0}, {1.0, 0}));  // goal 16 m away, never reached
+  auto step_lengths = [&](double headroom) {
+    cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::GailPpo);
+    cfg.speed_headroom = headroom;
+    cg::learn::NavPolicy policy(cfg);
+    policy.net().params().setZero();  // mean action 0: every sampled action is the noise alone
+    policy.net().log_std().setConstant(-1.0f);
+    cg::learn::RolloutTask task;
+    task.learned = {0};
+    task.v_pref = {0.8};
+    cg::learn::RolloutOptions ro;
+    ro.record_training = false;
+    cg::nn::Rng rng(3);
+    const cg::learn::TaskResult r = cg::learn::run_task(scene, demos, task, policy, ro, rng);
+    std::vector<double> v;
+    const auto& pts = r.paths.at(0).path.points;
+    for (std::size_t k = 1; k < pts.size(); ++k) v.push_back(cg::norm(pts[k].position - pts[k - 1].position));
+    return v;
+  };
+  const std::vector<double> one = step_lengths(1.0), two = step_lengths(2.0);
+  REQUIRE(one.size() == 10);
+  REQUIRE(two.size() == one.size());
+  for (std::size_t k = 0; k < one.size(); ++k) {
+    CHECK(one[k] <= 0.8 * kDt + 1e-6);
+    CHECK(two[k] == doctest::Approx(2.0 * one[k]).epsilon(1e-4));  // the same sampled actions, twice the unit
+  }
+
+  const std::filesystem::path dir = cg::test::fresh_dir("people_headroom");
+  cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::MemoryGail);
+  CHECK(cg::learn::to_toml(cfg).find("speed_headroom") == std::string::npos);  // absent at 1
+  cfg.speed_headroom = 1.5;
+  CHECK(cg::learn::to_toml(cfg).find("speed_headroom = 1.5") != std::string::npos);
+  cg::learn::NavPolicy(cfg).save((dir / "m.ckpt").string());
+  CHECK(cg::learn::NavPolicy::load((dir / "m.ckpt").string()).spec().speed_headroom == 1.5);
+  std::filesystem::remove_all(dir);
+}
+
 TEST_CASE("pedestrian episodes: each person from its first row, the others cut to its span") {
   TrajectorySet set = recording();
   set.trajectories.push_back(walker(2, 0, 5, {9, 9}, {0, 0}));  // gone before agent 1 enters
