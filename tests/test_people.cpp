@@ -42,6 +42,15 @@ TrajectorySet recording() {
 
 cg::Scene eth_ucy_scene() { return cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/eth_ucy_open.toml"); }
 
+/// Open ground at ETH/UCY's step, `time_limit` s long.
+cg::Scene open_scene(const char* name, double time_limit) {
+  cg::Scene scene;
+  scene.name = name;
+  scene.time_step = kDt;
+  scene.time_limit = time_limit;
+  return scene;
+}
+
 }  // namespace
 
 TEST_CASE("the DemoBuffer's clock starts at each trajectory's first row, not at the file's") {
@@ -128,10 +137,7 @@ TEST_CASE("own speed: the state holds v_pref after the current tuple, in the dem
   cg::learn::mirror_observation(spec, o);
   CHECK(o[5] == doctest::Approx(0.5));  // a speed: the mirror keeps it
 
-  cg::Scene scene;
-  scene.name = "open";
-  scene.time_step = kDt;
-  scene.time_limit = 2.0;
+  const cg::Scene scene = open_scene("open", 2.0);
   cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::MemoryGail);
   cfg.own_speed = true;
   cfg.speed_headroom = 1.5;
@@ -148,10 +154,7 @@ TEST_CASE("own speed: the state holds v_pref after the current tuple, in the dem
 }
 
 TEST_CASE("speed headroom: the learned body's top speed is headroom x v_pref, and the model keeps it") {
-  cg::Scene scene;
-  scene.name = "open";
-  scene.time_step = kDt;
-  scene.time_limit = 4.0;
+  const cg::Scene scene = open_scene("open", 4.0);
   TrajectorySet demos;
   demos.trajectories.push_back(walker(0, 0, 40, {0, 0}, {1.0, 0}));  // goal 16 m away, never reached
   auto step_lengths = [&](double headroom) {
@@ -209,10 +212,7 @@ TEST_CASE("pedestrian episodes: each person from its first row, the others cut t
 }
 
 TEST_CASE("a learner who enters late reads its clock from its entry") {
-  cg::Scene scene;
-  scene.name = "late_learner";
-  scene.time_step = kDt;
-  scene.time_limit = 20.0;
+  const cg::Scene scene = open_scene("late_learner", 20.0);
   TrajectorySet demos;
   demos.trajectories.push_back(walker(0, 0, 40, {0, 5}, {0.5, 0}));
   demos.trajectories.push_back(walker(1, 6, 20, {0, 0}, {1.0, 0}));  // enters at step 6 (2.4 s)
