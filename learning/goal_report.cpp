@@ -64,17 +64,28 @@ GoalEvalResult evaluate_goal_protocol(const GoalEvalRequest& a) {
     throw InputError({"--out"}, "the rollout file takes one scene's ids; give --dataset DIR/<scene>");
   std::optional<NavPolicy> policy;
   if (model) policy.emplace(NavPolicy::load(a.model + "/model.ckpt"));
+  if (!a.ensemble.empty() && !model) throw InputError({"--ensemble"}, "only with --model (its further members)");
+  std::vector<NavPolicy> ensemble;
+  for (const std::string& dir : a.ensemble) {
+    ensemble.push_back(NavPolicy::load(dir + "/model.ckpt"));
+    if (ensemble.back().spec().describe() != policy->spec().describe())
+      throw InputError({dir + "/model.ckpt"}, "observes '" + ensemble.back().spec().describe() + "', not '" +
+                                                  policy->spec().describe() + "' as --model does; an ensemble's "
+                                                  "members must share one observation");
+  }
   GoalEvalResult out;
   GoalProtocolOptions& protocol = out.protocol;
   if (params) protocol.speed_scale = params->speed_scale;
   const Scene scene = params ? goal_scene(params->orca, params->social_force) : goal_scene();
   out.method = model ? std::string(to_string(policy->algo())) : a.baseline + (params ? " (calibrated)" : "");
+  if (!ensemble.empty()) out.method += " (ensemble of " + std::to_string(ensemble.size() + 1) + ")";
 
   for (const std::string& dir : a.scene_dirs) {
     const std::vector<GoalCase> cases = load_goal_cases((fs::path(dir) / a.split).string(), protocol, a.radius);
     std::vector<AgentTrajectory> rollouts;
-    const std::vector<GoalMetrics> items = model ? evaluate_goal_policy(scene, cases, *policy, a.threads, &rollouts)
-                                                 : evaluate_goal_rule(scene, cases, a.baseline, a.threads, &rollouts);
+    const std::vector<GoalMetrics> items =
+        model ? evaluate_goal_policy(scene, cases, *policy, a.threads, &rollouts, ensemble)
+              : evaluate_goal_rule(scene, cases, a.baseline, a.threads, &rollouts);
     out.summaries.push_back(summarize_goal(items, fs::path(dir).filename().string()));
     if (a.rollout)
       for (std::size_t i = 0; i < cases.size(); ++i)
@@ -104,6 +115,7 @@ GoalEvalResult evaluate_goal_protocol(const GoalEvalRequest& a) {
       {"scenes", scenes},
       {"average", average_json(out.summaries)}};
   if (model) out.report["model"] = a.model;
+  if (!ensemble.empty()) out.report["ensemble"] = a.ensemble;
   if (params) out.report["params"] = a.params;
   return out;
 }

@@ -18,6 +18,9 @@ struct GoalEvalRequest {
   std::string dataset;                  ///< named in the report (the --dataset given).
   std::vector<std::string> scene_dirs;  ///< DIR/<scene> folders, each with `split`/.
   std::string model;                    ///< a trained policy's directory, or
+  /// With `model`: more trained policies' directories (the same observation); each step's
+  /// action is the mean of all their mean actions (RolloutOptions::ensemble).
+  std::vector<std::string> ensemble;
   std::string baseline;                 ///< straight_line | constant_velocity | orca | social_force
   std::string params;  ///< calibrated rule parameters (crowdgail calibrate --out); orca / social_force only.
   std::string split = "test";  ///< test, or val for model selection.

@@ -123,7 +123,7 @@ SganSceneResult evaluate_policy_prediction(const std::vector<SganWindow>& window
   return pool_sample_errors(flat, o.best, static_cast<int>(windows.size()), scene_name);
 }
 
-AgentTrajectory run_goal_policy(const Scene& base, const GoalCase& c, NavPolicy& policy) {
+AgentTrajectory run_goal_policy(const Scene& base, const GoalCase& c, NavPolicy& policy, std::span<NavPolicy> ensemble) {
   Scene scene = base;
   scene.time_limit = c.max_steps * scene.time_step;
   RolloutTask task;
@@ -137,6 +137,7 @@ AgentTrajectory run_goal_policy(const Scene& base, const GoalCase& c, NavPolicy&
   RolloutOptions ro;
   ro.record_training = false;
   ro.mode = RolloutOptions::Mode::Mean;
+  ro.ensemble = ensemble;
   nn::Rng rng(0);  // unused by the mean action
   const TaskResult r = run_task(scene, c.local, task, policy, ro, rng);
   return r.paths.at(0).path;
@@ -144,13 +145,19 @@ AgentTrajectory run_goal_policy(const Scene& base, const GoalCase& c, NavPolicy&
 
 std::vector<GoalMetrics> evaluate_goal_policy(const Scene& scene, std::span<const GoalCase> cases,
                                               const NavPolicy& policy, int threads,
-                                              std::vector<AgentTrajectory>* rollouts) {
+                                              std::vector<AgentTrajectory>* rollouts,
+                                              std::span<const NavPolicy> ensemble) {
   std::vector<GoalMetrics> items(cases.size());
   std::vector<AgentTrajectory> paths(cases.size());
+  struct Local {
+    NavPolicy policy;
+    std::vector<NavPolicy> ensemble;
+  };
   parallel_for(
-      cases.size(), threads, [&] { return NavPolicy(policy); },  // networks keep scratch buffers: a copy per thread
-      [&](NavPolicy& local, std::size_t i) {
-        paths[i] = run_goal_policy(scene, cases[i], local);
+      cases.size(), threads,  // networks keep scratch buffers: a copy per thread
+      [&] { return Local{policy, std::vector<NavPolicy>(ensemble.begin(), ensemble.end())}; },
+      [&](Local& local, std::size_t i) {
+        paths[i] = run_goal_policy(scene, cases[i], local.policy, local.ensemble);
         items[i] = score_goal_case(cases[i], paths[i]);
       });
   if (rollouts != nullptr) *rollouts = std::move(paths);

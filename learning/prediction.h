@@ -53,13 +53,16 @@ SganSceneResult evaluate_policy_prediction(const std::vector<SganWindow>& window
 /// The goal protocol (sim/eval/goal_protocol.h) with a policy: the pedestrian of case `c` starts
 /// at x_{obs_len-1} with its observed points before it as the history window (the policy's clock
 /// reads k 0.4 s at x_k), v_pref = c.v_pref, heading for c.goal (privileged) among the replayed
-/// others; the mean action; the rollout ends at the goal or after c.max_steps steps. Returns its
-/// path in local steps, as run_goal_rule does.
-AgentTrajectory run_goal_policy(const Scene& scene, const GoalCase& c, NavPolicy& policy);
+/// others; the mean action (averaged with `ensemble`'s members', RolloutOptions::ensemble); the
+/// rollout ends at the goal or after c.max_steps steps. Returns its path in local steps, as
+/// run_goal_rule does.
+AgentTrajectory run_goal_policy(const Scene& scene, const GoalCase& c, NavPolicy& policy,
+                                std::span<NavPolicy> ensemble = {});
 /// run_goal_policy on every case and its scores, cases on up to `threads` threads, each with its
-/// own copy of the policy (results do not depend on it); rollouts (local steps) to `rollouts`.
+/// own copy of the policies (results do not depend on it); rollouts (local steps) to `rollouts`.
 std::vector<GoalMetrics> evaluate_goal_policy(const Scene& scene, std::span<const GoalCase> cases,
                                               const NavPolicy& policy, int threads,
-                                              std::vector<AgentTrajectory>* rollouts = nullptr);
+                                              std::vector<AgentTrajectory>* rollouts = nullptr,
+                                              std::span<const NavPolicy> ensemble = {});
 
 }  // namespace cg::learn

@@ -1,6 +1,7 @@
 #include "learning/rollout.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <stdexcept>
 
@@ -226,7 +227,16 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     policy.normalize(raw, normed);
     auto& net = policy.net();
     if (opt.record_training) net.forward(normed);
-    const Eigen::MatrixXf mean = opt.record_training ? net.mean() : net.mean(normed);
+    Eigen::MatrixXf mean = opt.record_training ? net.mean() : net.mean(normed);
+    if (!opt.ensemble.empty()) {  // the members' average mean action
+      assert(opt.mode == RolloutOptions::Mode::Mean && !opt.record_training);
+      Eigen::MatrixXf member_normed;
+      for (NavPolicy& m : opt.ensemble) {
+        m.normalize(raw, member_normed);
+        mean += m.net().mean(member_normed);
+      }
+      mean /= static_cast<float>(opt.ensemble.size() + 1);
+    }
     Eigen::MatrixXf values;
     if (opt.record_training) {
       values = net.value();

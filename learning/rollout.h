@@ -86,6 +86,10 @@ struct RolloutOptions {
   double ttc_coef = 0.0;
   double ttc_horizon = 1.0;                ///< s, > 0.
   std::optional<double> comfort_override;  ///< m: audit comfort distance for every agent.
+  /// Mode::Mean only: further policies with the policy's ObsSpec; the action is the average of
+  /// all their mean actions (each through its own normaliser), one walker acting on an
+  /// ensemble of trained seeds. Used from the calling thread only.
+  std::span<NavPolicy> ensemble;
 };
 
 /// Runs one task with `policy` (used from the calling thread only) and `rng`.

@@ -4,7 +4,9 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -191,6 +193,37 @@ TEST_CASE("speed headroom: the learned body's top speed is headroom x v_pref, an
   cg::learn::NavPolicy(cfg).save((dir / "m.ckpt").string());
   CHECK(cg::learn::NavPolicy::load((dir / "m.ckpt").string()).spec().speed_headroom == 1.5);
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("an ensemble walker takes the mean of its members' mean actions") {
+  const cg::Scene scene = open_scene("open", 0.8);
+  TrajectorySet demos;
+  demos.trajectories.push_back(walker(0, 0, 40, {0, 0}, {1.0, 0}));  // goal 16 m away, never reached
+  cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::MemoryGail);
+  std::vector<cg::learn::NavPolicy> members;
+  for (std::uint64_t seed : {1, 2, 3}) {
+    cfg.seed = seed;
+    members.emplace_back(cfg);  // different initial weights: different mean actions
+  }
+  auto first_step = [&](cg::learn::NavPolicy& policy, std::span<cg::learn::NavPolicy> ensemble) {
+    cg::learn::RolloutTask task;
+    task.learned = {0};
+    task.v_pref = {1.0};
+    cg::learn::RolloutOptions ro;
+    ro.mode = cg::learn::RolloutOptions::Mode::Mean;
+    ro.record_training = false;
+    ro.ensemble = ensemble;
+    cg::nn::Rng rng(1);
+    const auto& pts = cg::learn::run_task(scene, demos, task, policy, ro, rng).paths.at(0).path.points;
+    REQUIRE(pts.size() >= 2);
+    return pts[1].position - pts[0].position;  // m: the first action x v_pref x dt, in the world frame
+  };
+  const Vec2 a = first_step(members[0], {}), b = first_step(members[1], {}), c = first_step(members[2], {});
+  REQUIRE(cg::norm(a - b) > 1e-3);
+  const Vec2 mean = (a + b + c) / 3.0;
+  const Vec2 all = first_step(members[0], std::span<cg::learn::NavPolicy>(members).subspan(1));
+  CHECK(all.x == doctest::Approx(mean.x).epsilon(1e-4));
+  CHECK(all.y == doctest::Approx(mean.y).epsilon(1e-4));
 }
 
 TEST_CASE("pedestrian episodes: each person from its first row, the others cut to its span") {

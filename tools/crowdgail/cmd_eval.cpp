@@ -50,6 +50,7 @@ struct EvalOptions {
   double angle_std = 25.0;  // degrees
   std::uint64_t seed = 0;
   std::string model;      // a trained policy's directory (crowdgail train --out)
+  std::vector<std::string> ensemble;  // --protocol goal: more policies whose mean actions are averaged with it
   int rollouts = 0;       // model: average K stochastic samples per step; 0 = mean action
   bool joint = false;     // model: all agents of an episode learned at once
   bool no_joint = false;  // model: one learned agent among replayed ones, even for crowdgail
@@ -283,6 +284,11 @@ void add_eval_command(CLI::App& app) {
   auto* model = cmd->add_option("--model", a.model, "a trained policy's directory (crowdgail train --out)")
                     ->check(CLI::ExistingDirectory);
   baseline->excludes(model);
+  cmd->add_option("--ensemble", a.ensemble,
+                  "--protocol goal: more trained policies' directories; each step's action is the mean of all their "
+                  "and --model's mean actions (one walker on an ensemble of seeds)")
+      ->check(CLI::ExistingDirectory)
+      ->needs(model);
   cmd->add_option("--rollouts", a.rollouts,
                   "model: average the actions of K stochastic samples per step (0: mean action)")
       ->check(CLI::Range(0, 1000));
@@ -343,17 +349,19 @@ void add_eval_command(CLI::App& app) {
     if (a.protocol == "goal") {
       if (a.rollouts > 0 || a.joint || a.no_joint || !a.scene.empty() || !a.demos.empty() || a.samples != 1 ||
           !a.best_rule.empty())
-        throw cg::InputError({"--protocol goal"}, "takes --dataset, --model or --baseline [--params], --out, --json, "
+        throw cg::InputError({"--protocol goal"}, "takes --dataset, --model [--ensemble] or --baseline [--params], --out, --json, "
                                                   "--radius and --threads; each pedestrian is simulated alone "
                                                   "among the replayed others with the mean action");
       if (a.dataset.empty()) throw cg::InputError({"--dataset"}, "required with --protocol goal");
-      cg::cli::run_goal_eval({.dataset = a.dataset, .scene_dirs = {}, .model = a.model, .baseline = a.baseline,
+      cg::cli::run_goal_eval({.dataset = a.dataset, .scene_dirs = {}, .model = a.model, .ensemble = a.ensemble,
+                              .baseline = a.baseline,
                               .params = a.params, .split = a.split, .radius = a.radius, .threads = a.threads,
                               .rollout = !a.out.empty()},
                              a.out, a.json);
       return;
     }
     if (!a.params.empty()) throw cg::InputError({"--params"}, "only with --protocol goal");
+    if (!a.ensemble.empty()) throw cg::InputError({"--ensemble"}, "only with --protocol goal");
     if (!a.protocol.empty()) {
       const std::string p = "--protocol " + a.protocol;
       if (!a.model.empty() && cg::cli::is_sgan_model(a.model)) {  // Social-GAN: a generative predictor
