@@ -12,11 +12,14 @@
 
 #include "learning/config.h"
 #include "learning/demo_buffer.h"
+#include "learning/goal_report.h"
 #include "learning/policy.h"
 #include "learning/rollout.h"
 #include "learning/trainer.h"
 #include "sim/eval/goal_protocol.h"
 #include "sim/scene.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 #include "recorded_track.h"
 #include "temp_dir.h"
 
@@ -224,6 +227,39 @@ TEST_CASE("an ensemble walker takes the mean of its members' mean actions") {
   const Vec2 all = first_step(members[0], std::span<cg::learn::NavPolicy>(members).subspan(1));
   CHECK(all.x == doctest::Approx(mean.x).epsilon(1e-4));
   CHECK(all.y == doctest::Approx(mean.y).epsilon(1e-4));
+}
+
+TEST_CASE("eval --protocol goal --ensemble: members of one observation only, named in the report") {
+  const std::filesystem::path dir = cg::test::fresh_dir("people_ensemble");
+  std::filesystem::create_directories(dir / "tiny" / "test");
+  std::string rows;  // one pedestrian of 21 annotated steps at 1 m/s: frame, ped, x, y
+  for (int k = 0; k <= 20; ++k) rows += std::to_string(10 * k) + "\t1\t" + std::to_string(0.4 * k) + "\t0\n";
+  cg::write_file_atomic((dir / "tiny" / "test" / "tiny.txt").string(), rows);
+  auto save = [&](cg::learn::Algo algo, std::uint64_t seed, const char* name) {
+    cg::learn::TrainConfig cfg = cg::learn::default_config(algo);
+    cfg.seed = seed;
+    std::filesystem::create_directories(dir / name);
+    cg::learn::NavPolicy(cfg).save((dir / name / "model.ckpt").string());
+    return (dir / name).string();
+  };
+  const std::string a = save(cg::learn::Algo::MemoryGail, 1, "a"), b = save(cg::learn::Algo::MemoryGail, 2, "b");
+  const std::string ppo = save(cg::learn::Algo::GailPpo, 1, "ppo");
+  cg::learn::GoalEvalRequest r;
+  r.dataset = (dir / "tiny").string();
+  r.scene_dirs = {r.dataset};
+  r.model = a;
+  r.ensemble = {b};
+  const cg::learn::GoalEvalResult e = cg::learn::evaluate_goal_protocol(r);
+  CHECK(e.method == "memorygail (ensemble of 2)");
+  CHECK(e.report["ensemble"].size() == 1);
+  CHECK(e.summaries.at(0).pedestrians == 1);
+  r.ensemble = {ppo};  // another observation layout
+  CHECK_THROWS_AS(cg::learn::evaluate_goal_protocol(r), cg::InputError);
+  r.model.clear();
+  r.baseline = "straight_line";
+  r.ensemble = {b};
+  CHECK_THROWS_AS(cg::learn::evaluate_goal_protocol(r), cg::InputError);
+  std::filesystem::remove_all(dir);
 }
 
 TEST_CASE("pedestrian episodes: each person from its first row, the others cut to its span") {
