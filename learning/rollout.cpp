@@ -1,6 +1,7 @@
 #include "learning/rollout.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <stdexcept>
 
@@ -51,7 +52,8 @@ void observe_agent(const World& world, int agent, std::span<const HistoryPoint> 
   }
   const auto& me = defs[static_cast<size_t>(agent)];
   observe(spec, history, me.goal, others, std::span<float>(out, static_cast<size_t>(spec.dim())),
-          {world.states()[static_cast<size_t>(agent)].velocity, me.radius, {}});
+          {world.states()[static_cast<size_t>(agent)].velocity, me.radius, {},
+           me.v_pref / spec.speed_headroom});  // the body's top speed is v_pref x headroom (run_task)
 }
 
 static_assert(sizeof(LearnedPath) == 240 && sizeof(TaskResult) == 104,
@@ -101,6 +103,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     defs[static_cast<size_t>(a)].on_goal = OnGoal::Stop;
     defs[static_cast<size_t>(a)].exit_step = -1;  // it enters at its first step, stays to its goal or the end
     if (!task.v_pref.empty()) defs[static_cast<size_t>(a)].v_pref = task.v_pref.at(k);
+    defs[static_cast<size_t>(a)].v_pref *= policy.spec().speed_headroom;  // the body's top speed (action unit)
   }
   std::vector<AgentTrajectory> recordings;
   std::vector<int> replay_ids;
@@ -224,7 +227,16 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     policy.normalize(raw, normed);
     auto& net = policy.net();
     if (opt.record_training) net.forward(normed);
-    const Eigen::MatrixXf mean = opt.record_training ? net.mean() : net.mean(normed);
+    Eigen::MatrixXf mean = opt.record_training ? net.mean() : net.mean(normed);
+    if (!opt.ensemble.empty()) {  // the members' average mean action
+      assert(opt.mode == RolloutOptions::Mode::Mean && !opt.record_training);
+      Eigen::MatrixXf member_normed;
+      for (NavPolicy& m : opt.ensemble) {
+        m.normalize(raw, member_normed);
+        mean += m.net().mean(member_normed);
+      }
+      mean /= static_cast<float>(opt.ensemble.size() + 1);
+    }
     Eigen::MatrixXf values;
     if (opt.record_training) {
       values = net.value();

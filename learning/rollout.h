@@ -30,7 +30,8 @@ struct RolloutTask {
   /// is filled instead of zero-padded.
   std::vector<std::vector<HistoryPoint>> history;
   /// m/s, per learned agent (in `learned` order), when not empty: replaces the v_pref
-  /// demo_agent_defs (sim/eval/baselines.h) gives.
+  /// demo_agent_defs (sim/eval/baselines.h) gives. Either way the learned agent's World body
+  /// gets v_pref x the policy's speed_headroom (ObsSpec), the speed of an action of length 1.
   std::vector<double> v_pref;
   /// s: the policy's clock when the learned agent enters; every new history point (and so
   /// the observation's t) reads start_time + the time since its entry (the DemoBuffer's clock
@@ -85,6 +86,10 @@ struct RolloutOptions {
   double ttc_coef = 0.0;
   double ttc_horizon = 1.0;                ///< s, > 0.
   std::optional<double> comfort_override;  ///< m: audit comfort distance for every agent.
+  /// Mode::Mean only: further policies with the policy's ObsSpec; the action is the average of
+  /// all their mean actions (each through its own normaliser), one walker acting on an
+  /// ensemble of trained seeds. Used from the calling thread only.
+  std::span<NavPolicy> ensemble;
 };
 
 /// Runs one task with `policy` (used from the calling thread only) and `rng`.

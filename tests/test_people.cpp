@@ -4,17 +4,22 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "learning/config.h"
 #include "learning/demo_buffer.h"
+#include "learning/goal_report.h"
 #include "learning/policy.h"
 #include "learning/rollout.h"
 #include "learning/trainer.h"
 #include "sim/eval/goal_protocol.h"
 #include "sim/scene.h"
+#include "sim/util/atomic_file.h"
+#include "sim/util/errors.h"
 #include "recorded_track.h"
 #include "temp_dir.h"
 
@@ -41,6 +46,15 @@ TrajectorySet recording() {
 }
 
 cg::Scene eth_ucy_scene() { return cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/eth_ucy_open.toml"); }
+
+/// Open ground at ETH/UCY's step, `time_limit` s long.
+cg::Scene open_scene(const char* name, double time_limit) {
+  cg::Scene scene;
+  scene.name = name;
+  scene.time_step = kDt;
+  scene.time_limit = time_limit;
+  return scene;
+}
 
 }  // namespace
 
@@ -91,6 +105,163 @@ TEST_CASE("recorded people: v_pref is the speed of their first 3.2 s, and their 
   CHECK(cg::learn::demo_agent_lookup(circle, own)(0, 0).v_pref == doctest::Approx(agents.front().v_pref));
 }
 
+TEST_CASE("speed headroom: demo actions in units of headroom x v_pref, so a person may be taught to speed up") {
+  TrajectorySet demos;  // 0.5 m/s for its first 3.2 s (its v_pref), then 1.0 m/s
+  AgentTrajectory t = walker(0, 0, 7, {0, 0}, {0.5, 0});
+  for (int k = 8; k <= 30; ++k) t.points.push_back({k, k * kDt, {2.8 * 0.5 + (k - 7) * kDt * 1.0, 0}, {1.0, 0}});
+  t.goal = t.points.back().position;
+  demos.trajectories.push_back(t);
+  demos.trajectories.push_back(walker(1, 0, 30, {0, 9}, {1.0, 0}));  // one person alone would be the scene's template agent
+  const cg::learn::DemoAgentLookup info = cg::learn::demo_agent_lookup(eth_ucy_scene(), demos);
+  REQUIRE(info(0, 0).v_pref == doctest::Approx(0.5));
+  cg::learn::ObsSpec spec;
+  spec.goal_relative = spec.goal_frame = true;
+  const cg::learn::SequentialDemoBuffer unit(demos, spec, info);
+  spec.speed_headroom = 2.0;
+  const cg::learn::SequentialDemoBuffer room(demos, spec, info);
+  REQUIRE(unit.size() == room.size());  // agent 0's samples first
+  CHECK(unit.actions()(0, 0) == doctest::Approx(1.0));   // at v_pref
+  CHECK(room.actions()(0, 0) == doctest::Approx(0.5));   // half the top speed
+  CHECK(unit.actions()(0, 10) == doctest::Approx(1.0));  // 2 v_pref, clipped to v_pref
+  CHECK(room.actions()(0, 10) == doctest::Approx(1.0));  // 2 v_pref, the top speed
+}
+
+TEST_CASE("own speed: the state holds v_pref after the current tuple, in the demos and the rollouts alike") {
+  const TrajectorySet demos = recording();  // agent 0 at 0.5 m/s, agent 1 at 2.0 m/s
+  cg::learn::ObsSpec spec;
+  spec.stage = 2;
+  spec.recurrent = true;
+  spec.goal_relative = spec.goal_frame = true;
+  spec.own_speed = true;
+  spec.speed_headroom = 1.5;
+  REQUIRE(spec.state_dim() == cg::learn::ObsSpec::kTuple + 1);
+  const cg::learn::SequentialDemoBuffer buffer(demos, spec, cg::learn::demo_agent_lookup(eth_ucy_scene(), demos));
+  CHECK(buffer.observations()(5, 0) == doctest::Approx(0.5));    // v_pref, not the action unit 0.75
+  CHECK(buffer.observations()(5, 299) == doctest::Approx(2.0));
+  std::vector<float> o(buffer.observations().col(0).data(), buffer.observations().col(0).data() + spec.dim());
+  cg::learn::mirror_observation(spec, o);
+  CHECK(o[5] == doctest::Approx(0.5));  // a speed: the mirror keeps it
+
+  const cg::Scene scene = open_scene("open", 2.0);
+  cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::MemoryGail);
+  cfg.own_speed = true;
+  cfg.speed_headroom = 1.5;
+  cg::learn::NavPolicy policy(cfg);
+  cg::learn::RolloutTask task;
+  task.learned = {0};
+  task.v_pref = {0.5};
+  cg::learn::RolloutOptions ro;
+  ro.mode = cg::learn::RolloutOptions::Mode::Mean;
+  cg::nn::Rng rng(1);
+  const cg::learn::TaskResult r = cg::learn::run_task(scene, demos, task, policy, ro, rng);
+  REQUIRE(r.paths.at(0).steps >= 1);
+  CHECK(r.paths.at(0).obs[5] == doctest::Approx(0.5));  // the body's top speed is 0.75; it sees its v_pref
+}
+
+TEST_CASE("speed headroom: the learned body's top speed is headroom x v_pref, and the model keeps it") {
+  const cg::Scene scene = open_scene("open", 4.0);
+  TrajectorySet demos;
+  demos.trajectories.push_back(walker(0, 0, 40, {0, 0}, {1.0, 0}));  // goal 16 m away, never reached
+  auto step_lengths = [&](double headroom) {
+    cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::GailPpo);
+    cfg.speed_headroom = headroom;
+    cg::learn::NavPolicy policy(cfg);
+    policy.net().params().setZero();  // mean action 0: every sampled action is the noise alone
+    policy.net().log_std().setConstant(-1.0f);
+    cg::learn::RolloutTask task;
+    task.learned = {0};
+    task.v_pref = {0.8};
+    cg::learn::RolloutOptions ro;
+    ro.record_training = false;
+    cg::nn::Rng rng(3);
+    const cg::learn::TaskResult r = cg::learn::run_task(scene, demos, task, policy, ro, rng);
+    std::vector<double> v;
+    const auto& pts = r.paths.at(0).path.points;
+    for (std::size_t k = 1; k < pts.size(); ++k) v.push_back(cg::norm(pts[k].position - pts[k - 1].position));
+    return v;
+  };
+  const std::vector<double> one = step_lengths(1.0), two = step_lengths(2.0);
+  REQUIRE(one.size() == 10);
+  REQUIRE(two.size() == one.size());
+  for (std::size_t k = 0; k < one.size(); ++k) {
+    CHECK(one[k] <= 0.8 * kDt + 1e-6);
+    CHECK(two[k] == doctest::Approx(2.0 * one[k]).epsilon(1e-4));  // the same sampled actions, twice the unit
+  }
+
+  const std::filesystem::path dir = cg::test::fresh_dir("people_headroom");
+  cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::MemoryGail);
+  CHECK(cg::learn::to_toml(cfg).find("speed_headroom") == std::string::npos);  // absent at 1
+  cfg.speed_headroom = 1.5;
+  CHECK(cg::learn::to_toml(cfg).find("speed_headroom = 1.5") != std::string::npos);
+  cg::learn::NavPolicy(cfg).save((dir / "m.ckpt").string());
+  CHECK(cg::learn::NavPolicy::load((dir / "m.ckpt").string()).spec().speed_headroom == 1.5);
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("an ensemble walker takes the mean of its members' mean actions") {
+  const cg::Scene scene = open_scene("open", 0.8);
+  TrajectorySet demos;
+  demos.trajectories.push_back(walker(0, 0, 40, {0, 0}, {1.0, 0}));  // goal 16 m away, never reached
+  cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::MemoryGail);
+  std::vector<cg::learn::NavPolicy> members;
+  for (std::uint64_t seed : {1, 2, 3}) {
+    cfg.seed = seed;
+    members.emplace_back(cfg);  // different initial weights: different mean actions
+  }
+  auto first_step = [&](cg::learn::NavPolicy& policy, std::span<cg::learn::NavPolicy> ensemble) {
+    cg::learn::RolloutTask task;
+    task.learned = {0};
+    task.v_pref = {1.0};
+    cg::learn::RolloutOptions ro;
+    ro.mode = cg::learn::RolloutOptions::Mode::Mean;
+    ro.record_training = false;
+    ro.ensemble = ensemble;
+    cg::nn::Rng rng(1);
+    const auto& pts = cg::learn::run_task(scene, demos, task, policy, ro, rng).paths.at(0).path.points;
+    REQUIRE(pts.size() >= 2);
+    return pts[1].position - pts[0].position;  // m: the first action x v_pref x dt, in the world frame
+  };
+  const Vec2 a = first_step(members[0], {}), b = first_step(members[1], {}), c = first_step(members[2], {});
+  REQUIRE(cg::norm(a - b) > 1e-3);
+  const Vec2 mean = (a + b + c) / 3.0;
+  const Vec2 all = first_step(members[0], std::span<cg::learn::NavPolicy>(members).subspan(1));
+  CHECK(all.x == doctest::Approx(mean.x).epsilon(1e-4));
+  CHECK(all.y == doctest::Approx(mean.y).epsilon(1e-4));
+}
+
+TEST_CASE("eval --protocol goal --ensemble: members of one observation only, named in the report") {
+  const std::filesystem::path dir = cg::test::fresh_dir("people_ensemble");
+  std::filesystem::create_directories(dir / "tiny" / "test");
+  std::string rows;  // one pedestrian of 21 annotated steps at 1 m/s: frame, ped, x, y
+  for (int k = 0; k <= 20; ++k) rows += std::to_string(10 * k) + "\t1\t" + std::to_string(0.4 * k) + "\t0\n";
+  cg::write_file_atomic((dir / "tiny" / "test" / "tiny.txt").string(), rows);
+  auto save = [&](cg::learn::Algo algo, std::uint64_t seed, const char* name) {
+    cg::learn::TrainConfig cfg = cg::learn::default_config(algo);
+    cfg.seed = seed;
+    std::filesystem::create_directories(dir / name);
+    cg::learn::NavPolicy(cfg).save((dir / name / "model.ckpt").string());
+    return (dir / name).string();
+  };
+  const std::string a = save(cg::learn::Algo::MemoryGail, 1, "a"), b = save(cg::learn::Algo::MemoryGail, 2, "b");
+  const std::string ppo = save(cg::learn::Algo::GailPpo, 1, "ppo");
+  cg::learn::GoalEvalRequest r;
+  r.dataset = (dir / "tiny").string();
+  r.scene_dirs = {r.dataset};
+  r.model = a;
+  r.ensemble = {b};
+  const cg::learn::GoalEvalResult e = cg::learn::evaluate_goal_protocol(r);
+  CHECK(e.method == "memorygail (ensemble of 2)");
+  CHECK(e.report["ensemble"].size() == 1);
+  CHECK(e.summaries.at(0).pedestrians == 1);
+  r.ensemble = {ppo};  // another observation layout
+  CHECK_THROWS_AS(cg::learn::evaluate_goal_protocol(r), cg::InputError);
+  r.model.clear();
+  r.baseline = "straight_line";
+  r.ensemble = {b};
+  CHECK_THROWS_AS(cg::learn::evaluate_goal_protocol(r), cg::InputError);
+  std::filesystem::remove_all(dir);
+}
+
 TEST_CASE("pedestrian episodes: each person from its first row, the others cut to its span") {
   TrajectorySet set = recording();
   set.trajectories.push_back(walker(2, 0, 5, {9, 9}, {0, 0}));  // gone before agent 1 enters
@@ -110,10 +281,7 @@ TEST_CASE("pedestrian episodes: each person from its first row, the others cut t
 }
 
 TEST_CASE("a learner who enters late reads its clock from its entry") {
-  cg::Scene scene;
-  scene.name = "late_learner";
-  scene.time_step = kDt;
-  scene.time_limit = 20.0;
+  const cg::Scene scene = open_scene("late_learner", 20.0);
   TrajectorySet demos;
   demos.trajectories.push_back(walker(0, 0, 40, {0, 5}, {0.5, 0}));
   demos.trajectories.push_back(walker(1, 6, 20, {0, 0}, {1.0, 0}));  // enters at step 6 (2.4 s)
