@@ -199,11 +199,14 @@ std::vector<Field> fields(TrainConfig& c) {
       boolean("disc", "absorbing", &c.absorbing),
       unless_usual(boolean("disc", "neighbours", &c.disc_neighbours), &c.disc_neighbours, true),
       boolean("episode", "collision_terminal", &c.collision_terminal),
+      unless_usual(boolean("episode", "collision_continues", &c.collision_continues), &c.collision_continues, false),
       real("episode", "collision_penalty", &c.collision_penalty, 0, kBig),
       real("episode", "comfort_coef", &c.comfort_coef, 0, kBig),
       real("episode", "comfort_distance", &c.comfort_distance, -1, 100),
       real("episode", "ttc_coef", &c.ttc_coef, 0, kBig),
       real("episode", "ttc_horizon", &c.ttc_horizon, 0.01, 100),
+      unless_usual(real("episode", "same_direction_coef", &c.same_direction_coef, 0, kBig), &c.same_direction_coef,
+                   0.0),
       integer("episode", "scene_episodes", &c.scene_episodes, 0, 100000),
       boolean("demos", "mirror", &c.mirror_demos),
       integer("bc", "epochs", &c.bc_epochs, 0, 100000),
@@ -231,6 +234,10 @@ std::optional<Conflict> first_conflict(const TrainConfig& c) {
     return Conflict{std::string("[episode] scene_episodes needs a joint algorithm (crowdgail): ") + to_string(c.algo) +
                         " replays the other agents from recordings that generated episodes lack",
                     {"episode.scene_episodes", "train.algo"}};
+  if (c.collision_continues && !c.collision_terminal)
+    return Conflict{"[episode] collision_continues = true needs collision_terminal = true (without it a contact "
+                    "ends neither the walk nor the return)",
+                    {"episode.collision_continues", "episode.collision_terminal"}};
   return std::nullopt;
 }
 

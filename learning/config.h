@@ -100,6 +100,10 @@ struct TrainConfig {
 
   // Episodes.
   bool collision_terminal = false;  ///< end a learned agent's episode at its first collision (crowdgail: true).
+  /// With collision_terminal: a contact ends the return (GAE's value 0 after it) but not the
+  /// walk, so the policy also learns from the steps in contact that follow (each charged
+  /// collision_penalty and cut in turn). Off by default.
+  bool collision_continues = false;
   double collision_penalty = 0.0;   ///< subtracted from the reward at a collision step.
   double comfort_coef = 0.0;        ///< CrowdGAIL: reward -= coef * (c - d) / c per violation.
   double comfort_distance = -1.0;   ///< m: c of that term; negative = each agent's own (the scene's).
@@ -108,6 +112,9 @@ struct TrainConfig {
   /// closing in, before any comfort violation or contact. 0 = off.
   double ttc_coef = 0.0;
   double ttc_horizon = 1.0;
+  /// k: the comfort and ttc terms of a pair are weighted 1 + k max(0, cos θ), θ the angle
+  /// between the two agents' velocities (learn::same_direction_weight). 0 = off.
+  double same_direction_coef = 0.0;
   /// Joint variants: episodes drawn fresh from the scene's generators for every rollout pass,
   /// besides the demonstrations' starts (the discriminator still sees only the demos). Their
   /// seeds have bit 63 set, so they never coincide with an `expert --seed` set. 0 = off.

@@ -54,14 +54,19 @@ void observe_agent(const World& world, int agent, std::span<const HistoryPoint> 
           {world.states()[static_cast<size_t>(agent)].velocity, me.radius, {}});
 }
 
-static_assert(sizeof(LearnedPath) == 240 && sizeof(TaskResult) == 104,
+double same_direction_weight(Vec2 a, Vec2 b, double k) {
+  const double n = norm(a) * norm(b);
+  return n > 0.0 ? 1.0 + k * std::max(0.0, dot(a, b) / n) : 1.0;
+}
+
+static_assert(sizeof(LearnedPath) == 264 && sizeof(TaskResult) == 104,
               "a rollout result struct changed: update its fields() in learning/rollout.cpp");
 
 /// What of a task's result travels between the ranks of an MPI job (sim/util/wire.h).
 template <class Archive>
 void fields(Archive& a, LearnedPath& p) {
-  a(p.episode, p.agent, p.steps, p.obs, p.actions, p.logp, p.values, p.penalty, p.final_obs, p.end, p.reached,
-    p.collided, p.time_to_goal, p.path);
+  a(p.episode, p.agent, p.steps, p.obs, p.actions, p.logp, p.values, p.penalty, p.final_obs, p.cuts, p.end,
+    p.reached, p.collided, p.time_to_goal, p.path);
 }
 template <class Archive>
 void fields(Archive& a, TaskResult& r) {
@@ -170,8 +175,17 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     audit.check_step(task.episode, world.step_index(), world.time(), positions, radius, comfort, active, result.audit);
   };
 
-  // Sum over the other present agents of (1 - t / horizon) for a time to contact t below
-  // the horizon, at the velocities of the step just taken (0 with nobody closing in).
+  // The weight of the pair (agent, other) in the comfort and ttc terms: 1, or more for two
+  // agents walking the same way (same_direction_weight); 1 against an obstacle (other < 0).
+  auto pair_weight = [&](int agent, int other) {
+    if (opt.same_direction_coef == 0.0 || other < 0) return 1.0;
+    return same_direction_weight(world.states()[static_cast<size_t>(agent)].velocity,
+                                 world.states()[static_cast<size_t>(other)].velocity, opt.same_direction_coef);
+  };
+
+  // Sum over the other present agents of w (1 - t / horizon) for a time to contact t below
+  // the horizon, at the velocities of the step just taken (0 with nobody closing in); w the
+  // pair's weight.
   auto contact_urgency = [&](int agent) {
     const AgentState& me = world.states()[static_cast<size_t>(agent)];
     double sum = 0.0;
@@ -180,7 +194,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
       if (j == agent || !other.present) continue;
       const double t = time_to_contact(other.position - me.position, other.velocity - me.velocity,
                                        radius[static_cast<size_t>(agent)] + radius[static_cast<size_t>(j)]);
-      if (t < opt.ttc_horizon) sum += 1.0 - t / opt.ttc_horizon;
+      if (t < opt.ttc_horizon) sum += pair_weight(agent, j) * (1.0 - t / opt.ttc_horizon);
     }
     return sum;
   };
@@ -276,7 +290,8 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
         if (ev.a != l.agent && ev.b != l.agent) continue;
         // The pair's comfort distance, as the audit measured it (never the agent's own alone,
         // which made a violation a bonus when the other's was larger).
-        penalty += static_cast<float>(opt.comfort_coef * comfort_violation_depth(ev, comfort));
+        penalty += static_cast<float>(opt.comfort_coef * pair_weight(l.agent, ev.a == l.agent ? ev.b : ev.a) *
+                                      comfort_violation_depth(ev, comfort));
       }
       if (opt.ttc_coef > 0) penalty += static_cast<float>(opt.ttc_coef * contact_urgency(l.agent));
       if (collided_now) {
@@ -299,12 +314,16 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
         p.time_to_goal = st.reach_time;
         p.end = EndKind::Goal;
         l.running = false;
-      } else if (collided_now && opt.collision_terminal) {
+      } else if (collided_now && opt.collision_terminal && !opt.collision_continues) {
         p.end = EndKind::Collision;
         l.running = false;
-      } else if (world.time() >= limit - 1e-9 * dt) {
-        p.end = EndKind::Timeout;
-        l.running = false;
+      } else {
+        // The return ends here, the walk goes on (until the goal or the time limit).
+        if (collided_now && opt.collision_terminal) p.cuts.push_back(p.steps - 1);
+        if (world.time() >= limit - 1e-9 * dt) {
+          p.end = EndKind::Timeout;
+          l.running = false;
+        }
       }
       if (!l.running && opt.record_training) {
         p.final_obs.resize(static_cast<size_t>(dim));

@@ -56,6 +56,9 @@ struct LearnedPath {
   std::vector<float> values;     ///< T: V(s) at sampling time (training mode).
   std::vector<float> penalty;    ///< T: comfort + collision penalty of the step (>= 0).
   std::vector<float> final_obs;  ///< dim: the observation after the last step.
+  /// Decisions (0-based, increasing) after which the return is cut: a contact with
+  /// RolloutOptions::collision_continues, the walk going on (append_path_spans, gail/gae.h).
+  std::vector<int> cuts;
   EndKind end = EndKind::Timeout;
   bool reached = false;      ///< within its radius of the goal before the time limit.
   bool collided = false;     ///< in at least one audit collision.
@@ -78,12 +81,18 @@ struct RolloutOptions {
   int samples = 3;
   bool record_training = true;             ///< keep obs/actions/logp/values (training only).
   bool collision_terminal = false;         ///< a learned agent's episode ends at its first collision.
+  /// With collision_terminal: the walk goes on after a contact and every decision whose step
+  /// has one is recorded in LearnedPath::cuts, where GAE ends the return at 0 instead.
+  bool collision_continues = false;
   double comfort_coef = 0.0;               ///< penalty += coef * comfort_violation_depth per violation (sim/audit.h).
   double collision_penalty = 0.0;          ///< penalty += this at a step with a collision.
   /// penalty += ttc_coef * (1 - t / ttc_horizon) per present agent whose time to contact t
   /// (time_to_contact, at both agents' current velocities) is below ttc_horizon (s).
   double ttc_coef = 0.0;
   double ttc_horizon = 1.0;                ///< s, > 0.
+  /// k of same_direction_weight: the comfort and ttc terms of a pair count that many times
+  /// more as their velocities align. 0 = off.
+  double same_direction_coef = 0.0;
   std::optional<double> comfort_override;  ///< m: audit comfort distance for every agent.
 };
 
@@ -104,6 +113,11 @@ std::vector<TaskResult> run_tasks(const Scene& scene, const TrajectorySet& demos
 /// ones left out).
 void observe_agent(const World& world, int agent, std::span<const HistoryPoint> history, const ObsSpec& spec,
                    float* out);
+
+/// 1 + k max(0, cos θ), θ the angle between the velocities `a` and `b` (m/s); 1 when either
+/// is zero. The weight of a pair's comfort and ttc terms: the contacts left in CrowdGAIL's
+/// joint runs are mostly between agents walking the same way (docs/learning.md).
+double same_direction_weight(Vec2 a, Vec2 b, double k);
 
 /// SplitMix64 of (seed, k): independent streams per task and iteration.
 std::uint64_t task_seed(std::uint64_t seed, std::uint64_t k);

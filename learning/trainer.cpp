@@ -417,7 +417,7 @@ TrainSummary train(const TrainRequest& req) {
     Batch b = collect_rollouts(in.scene, *plan.demos, plan.for_iteration(s.iteration), cfg, s.policy, s.iteration,
                                req.threads);
     const Eigen::Index N = b.size();
-    const auto P = static_cast<Eigen::Index>(b.paths.size());
+    const auto P = static_cast<Eigen::Index>(b.walks);
     Mat demo_obs;
     s.policy.normalize(buffer.observations(), demo_obs);
     nn::Rng rng(task_seed(cfg.seed ^ 0xD15C, static_cast<std::uint64_t>(s.iteration)));

@@ -51,3 +51,40 @@ TEST_CASE("GAE: lambda = 1 gives the discounted return minus V, lambda = 0 the o
   CHECK(adv[1] == 0.875f);
   CHECK(adv[2] == 0.25f);
 }
+
+TEST_CASE("GAE: a contact that cuts the return and not the walk (collision_continues)") {
+  // Five decisions from sample 10, contacts at decisions 1 and 2, then the time limit.
+  std::vector<PathSpan> spans;
+  const std::vector<int> cuts = {1, 2};
+  cg::learn::append_path_spans(10, 5, cuts, EndKind::Timeout, spans);
+  REQUIRE(spans.size() == 3);
+  CHECK((spans[0].begin == 10 && spans[0].length == 2 && spans[0].end == EndKind::Collision));
+  CHECK((spans[1].begin == 12 && spans[1].length == 1 && spans[1].end == EndKind::Collision));
+  CHECK((spans[2].begin == 13 && spans[2].length == 2 && spans[2].end == EndKind::Timeout));
+  // A contact at the last decision: the walk's last span ends there, at 0.
+  spans.clear();
+  const std::vector<int> last = {4};
+  cg::learn::append_path_spans(0, 5, last, EndKind::Timeout, spans);
+  REQUIRE(spans.size() == 1);
+  CHECK((spans[0].begin == 0 && spans[0].length == 5 && spans[0].end == EndKind::Collision));
+  spans.clear();
+  cg::learn::append_path_spans(3, 4, {}, EndKind::Goal, spans);
+  REQUIRE(spans.size() == 1);
+  CHECK((spans[0].begin == 3 && spans[0].length == 4 && spans[0].end == EndKind::Goal));
+
+  // GAE over the first walk (samples renumbered from 0), lambda = 1 and gamma = 0.5: Monte
+  // Carlo returns that stop at each contact; the last span bootstraps V(s_T) = 4. Uncut, the
+  // return of decision 0 would be 1 + 0.5 + 0.25 + 0.125 (1 + 0.5 * 4) = 2.125.
+  std::vector<PathSpan> walk;
+  cg::learn::append_path_spans(0, 5, cuts, EndKind::Timeout, walk);
+  const std::vector<float> rewards(5, 1.0f), values = {0.5f, 0.5f, 0.5f, 0.5f, 0.5f};
+  const std::vector<float> final_values = {100, 100, 4};  // one per span; only the timeout's is read
+  std::vector<float> adv(5, -9), ret(5, -9);
+  cg::learn::compute_returns_and_advantage(walk, rewards, values, final_values, 0, 0.5f, 1.0f, adv, ret);
+  CHECK(ret[0] == 1.5f);  // 1 + 0.5 * 1: decision 1's contact ends it
+  CHECK(ret[1] == 1.0f);  // the contact step itself: its reward, nothing after
+  CHECK(ret[2] == 1.0f);  // still in contact
+  CHECK(ret[4] == 3.0f);  // separated: 1 + 0.5 * 4
+  CHECK(ret[3] == 2.5f);  // 1 + 0.5 * 3
+  CHECK(adv[3] == 2.0f);
+}

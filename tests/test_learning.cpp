@@ -81,13 +81,16 @@ NavPolicy train_and_load(const TrainRequest& r) {
 
 /// Agent 0 of `scene_file` learned with an all-zero policy (mean action 0: it stands at its
 /// start), the others replayed from the scene's ORCA episode, under `ro` with the mean action.
-TaskResult standing_agent_rollout(const std::string& scene_file, Algo algo, RolloutOptions ro) {
+/// With `forward` > 0 the policy's output bias (the action_dim numbers before the log-std in
+/// its parameter layout) is (forward, 0): it walks toward its goal at forward * v_pref.
+TaskResult standing_agent_rollout(const std::string& scene_file, Algo algo, RolloutOptions ro, float forward = 0) {
   const Scene scene = load_scene(scene_file);
   EpisodeOptions eo;
   eo.audit = false;
   TrajectorySet demos = merge_trajectories(run_episodes(scene, 0, 1, eo, 1));
   NavPolicy policy(tiny_config(algo));
   policy.net().params().setZero();
+  policy.net().params()(policy.net().log_std().data() - policy.net().params().data() - 2) = forward;
   RolloutTask task;
   task.episode = demos.trajectories.front().episode;
   task.learned = {0};
@@ -791,6 +794,96 @@ TEST_CASE("time to contact by hand; the penalty charges a neighbour closing in b
   CHECK(c.ttc_horizon == 1.5);
   CHECK_THROWS_WITH_AS(apply_config_text("[episode]\nttc_horizon = 0\n", "cfg.toml", c),
                        doctest::Contains("cfg.toml:2:15: ttc_horizon = 0.0 is out of range"), InputError);
+}
+
+TEST_CASE("collision_continues: a contact cuts the return, the walk goes on") {
+  // The time-to-contact test's crossing: agent 1 is replayed through the standing agent 0.
+  const fs::path dir = fresh_dir("continues");
+  const std::string scene_file = (dir / "pass.toml").string();
+  std::ofstream(scene_file) << "name = \"pass\"\ntime_step = 0.25\ntime_limit = 6.0\nsubsteps = 4\n"
+                               "[[agents]]\nstart = [0.0, 0.0]\ngoal = [0.0, -8.0]\nradius = 0.3\nv_pref = 1.5\n"
+                               "controller = \"orca\"\n"
+                               "[[agents]]\nstart = [-3.0, 0.4]\ngoal = [3.0, 0.4]\nradius = 0.3\nv_pref = 1.0\n"
+                               "controller = \"orca\"\n";
+  RolloutOptions ro;
+  ro.collision_terminal = true;
+  ro.collision_penalty = 2.0;
+  const TaskResult ends = standing_agent_rollout(scene_file, Algo::CrowdGail, ro);
+  const LearnedPath& e = ends.paths.front();
+  REQUIRE(e.end == EndKind::Collision);
+  CHECK(e.cuts.empty());
+  CHECK(e.steps < 24);
+  ro.collision_continues = true;
+  const TaskResult goes_on = standing_agent_rollout(scene_file, Algo::CrowdGail, ro);
+  const LearnedPath& g = goes_on.paths.front();
+  CHECK(g.end == EndKind::Timeout);
+  CHECK(g.steps == 24);  // 6 s of 0.25 s steps
+  REQUIRE(g.cuts.size() >= 2);  // in contact for more than one step
+  CHECK(g.cuts.front() == e.steps - 1);  // the first contact, where the terminal episode ended
+  for (size_t k = 0; k < g.cuts.size(); ++k) {
+    if (k > 0) CHECK(g.cuts[k] > g.cuts[k - 1]);
+    CHECK(g.penalty[static_cast<size_t>(g.cuts[k])] >= 2.0f);  // every step in contact is charged
+  }
+  CHECK(g.penalty.back() == 0.0f);  // apart again at the end
+  fs::remove_all(dir);
+
+  TrainConfig c = default_config(Algo::CrowdGail);
+  CHECK(to_toml(c).find("collision_continues") == std::string::npos);
+  apply_config_text("[episode]\ncollision_continues = true\n", "cfg.toml", c);
+  CHECK(c.collision_continues);
+  CHECK(to_toml(c).find("collision_continues = true") != std::string::npos);
+  CHECK_THROWS_WITH_AS(apply_config_text("[episode]\ncollision_terminal = false\n", "cfg.toml", c),
+                       doctest::Contains("cfg.toml:2:22: [episode] collision_continues = true needs collision_terminal"),
+                       InputError);
+}
+
+TEST_CASE("same_direction_coef: a pair's comfort and ttc terms weighted by how alike their headings are") {
+  CHECK(same_direction_weight({1, 0}, {2, 0}, 2.0) == doctest::Approx(3.0));
+  CHECK(same_direction_weight({1, 0}, {0.5, std::sqrt(0.75)}, 2.0) == doctest::Approx(2.0));  // 60 degrees
+  CHECK(same_direction_weight({1, 0}, {0, 1}, 2.0) == 1.0);
+  CHECK(same_direction_weight({1, 0}, {-1, 0}, 2.0) == 1.0);
+  CHECK(same_direction_weight({0, 0}, {1, 0}, 2.0) == 1.0);  // standing: no heading
+  CHECK(same_direction_weight({1, 0}, {1, 0}, 0.0) == 1.0);
+
+  // Agent 0 walks toward its goal at 1 m/s; agent 1 is replayed 0.75 m beside its line
+  // (0.15 m between surfaces, inside the 0.2 m comfort distance), the same way or the other.
+  const fs::path dir = fresh_dir("same_direction");
+  auto penalties = [&](bool same_way, double coef) {
+    const std::string scene_file = (dir / "side.toml").string();
+    std::ofstream(scene_file) << "name = \"side\"\ntime_step = 0.25\ntime_limit = 4.0\nsubsteps = 4\n"
+                                 "[[agents]]\nstart = [0.0, 0.0]\ngoal = [8.0, 0.0]\nradius = 0.3\nv_pref = 1.0\n"
+                                 "comfort_distance = 0.2\ncontroller = \"orca\"\n"
+                                 "[[agents]]\nstart = ["
+                              << (same_way ? "0.0" : "4.0") << ", 0.75]\ngoal = [" << (same_way ? "8.0" : "-4.0")
+                              << ", 0.75]\nradius = 0.3\nv_pref = 1.0\ncomfort_distance = 0.2\ncontroller = \"orca\"\n";
+    RolloutOptions ro;
+    ro.comfort_coef = 1.0;
+    ro.ttc_coef = 1.0;
+    ro.same_direction_coef = coef;
+    const TaskResult r = standing_agent_rollout(scene_file, Algo::CrowdGail, ro, 1.0f);
+    REQUIRE(r.audit.collisions.empty());
+    REQUIRE_FALSE(r.audit.comfort_violations.empty());
+    return r.paths.front().penalty;
+  };
+  const std::vector<float> plain = penalties(true, 0.0), weighted = penalties(true, 2.0);
+  REQUIRE(plain.size() == weighted.size());
+  int charged = 0;
+  for (size_t k = 0; k < plain.size(); ++k) {
+    if (plain[k] == 0.0f) continue;
+    ++charged;
+    CHECK(weighted[k] / plain[k] == doctest::Approx(3.0).epsilon(0.05));  // cos ~ 1: 1 + 2
+  }
+  CHECK(charged > 4);
+  const std::vector<float> opposite = penalties(false, 0.0), opposite_weighted = penalties(false, 2.0);
+  CHECK(opposite == opposite_weighted);  // cos -1: weight 1
+  CHECK(std::any_of(opposite.begin(), opposite.end(), [](float p) { return p > 0.0f; }));
+  fs::remove_all(dir);
+
+  TrainConfig c = default_config(Algo::CrowdGail);
+  CHECK(to_toml(c).find("same_direction_coef") == std::string::npos);
+  apply_config_text("[episode]\nsame_direction_coef = 2\n", "cfg.toml", c);
+  CHECK(c.same_direction_coef == 2.0);
+  CHECK(to_toml(c).find("same_direction_coef = 2") != std::string::npos);
 }
 
 TEST_CASE("neighbour_ttc: each neighbour's relative velocity and 1 / (1 + time to contact), by hand") {

@@ -21,8 +21,9 @@ struct Batch {
   Eigen::RowVectorXf rewards;                     ///< N: discriminator reward minus the penalty.
   Eigen::RowVectorXf adv, ret;                    ///< N: GAE advantages and value targets.
   Eigen::RowVectorXf final_values;                ///< P: V of `finals`.
-  std::vector<PathSpan> paths;                    ///< P, in task order.
-  int reached = 0, collided = 0, goal_paths = 0;  ///< paths that reached / collided / ended at the goal.
+  std::vector<PathSpan> paths;                    ///< P, in task order (more than `walks` when contacts cut returns).
+  int walks = 0;                                  ///< learned agents' episodes, one per LearnedPath.
+  int reached = 0, collided = 0, goal_paths = 0;  ///< walks that reached / collided / ended at the goal.
   Eigen::Index size() const { return act.cols(); }
 };
 

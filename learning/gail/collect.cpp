@@ -22,6 +22,8 @@ RolloutOptions training_rollouts(const TrainConfig& cfg) {
   ro.collision_penalty = cfg.collision_penalty;
   ro.ttc_coef = cfg.ttc_coef;
   ro.ttc_horizon = cfg.ttc_horizon;
+  ro.collision_continues = cfg.collision_continues;
+  ro.same_direction_coef = cfg.same_direction_coef;
   return ro;
 }
 
@@ -44,19 +46,21 @@ void append_results(const std::vector<TaskResult>& results, int dim, std::vector
   for (const TaskResult& r : results) {
     for (const LearnedPath& p : r.paths) {
       if (p.steps == 0) continue;
-      PathSpan span;
-      span.begin = static_cast<Eigen::Index>(logp.size());
-      span.length = p.steps;
-      span.end = p.end;
-      b.paths.push_back(span);
+      const size_t first_span = b.paths.size();
+      append_path_spans(static_cast<Eigen::Index>(logp.size()), p.steps, p.cuts, p.end, b.paths);
       raw.insert(raw.end(), p.obs.begin(), p.obs.end());
       act.insert(act.end(), p.actions.begin(), p.actions.end());
       logp.insert(logp.end(), p.logp.begin(), p.logp.end());
       values.insert(values.end(), p.values.begin(), p.values.end());
       penalty.insert(penalty.end(), p.penalty.begin(), p.penalty.end());
-      if (p.final_obs.size() == static_cast<size_t>(dim))
-        finals.insert(finals.end(), p.final_obs.begin(), p.final_obs.end());
-      else finals.insert(finals.end(), static_cast<size_t>(dim), 0.0f);
+      // One final observation per span: the walk's own for its last span, zeros for the
+      // spans before it (they end at a cut, where GAE reads no value).
+      for (size_t k = first_span; k < b.paths.size(); ++k) {
+        if (k + 1 == b.paths.size() && p.final_obs.size() == static_cast<size_t>(dim))
+          finals.insert(finals.end(), p.final_obs.begin(), p.final_obs.end());
+        else finals.insert(finals.end(), static_cast<size_t>(dim), 0.0f);
+      }
+      ++b.walks;
       b.reached += p.reached ? 1 : 0;
       b.collided += p.collided ? 1 : 0;
       b.goal_paths += p.end == EndKind::Goal ? 1 : 0;

@@ -4,6 +4,17 @@
 
 namespace cg::learn {
 
+void append_path_spans(std::ptrdiff_t begin, std::ptrdiff_t steps, std::span<const int> cuts, EndKind end,
+                       std::vector<PathSpan>& out) {
+  std::ptrdiff_t first = 0;
+  for (const int cut : cuts) {
+    assert(cut >= first && cut < steps);
+    out.push_back({begin + first, cut + 1 - first, EndKind::Collision});
+    first = cut + 1;
+  }
+  if (first < steps) out.push_back({begin + first, steps - first, end});
+}
+
 void compute_returns_and_advantage(std::span<const PathSpan> paths, std::span<const float> rewards,
                                    std::span<const float> values, std::span<const float> final_values,
                                    float absorbing_value, float gamma, float lambda, std::span<float> advantages,

@@ -4,6 +4,7 @@
 // RolloutBuffer.compute_returns_and_advantage. Tests: tests/test_gae.cpp (hand-computed).
 #include <cstddef>
 #include <span>
+#include <vector>
 
 #include "learning/rollout.h"
 
@@ -15,6 +16,14 @@ struct PathSpan {
   std::ptrdiff_t begin = 0, length = 0;
   EndKind end = EndKind::Timeout;
 };
+
+/// The spans of one learned agent's `steps` decisions, its first at sample `begin`, cut after
+/// each decision of `cuts` (0-based, increasing, < steps): a span ending at a cut ends in
+/// EndKind::Collision (its return stops there, value 0), the span after it starts at the
+/// next decision, and the last one (when a decision follows the last cut) ends in `end`.
+/// Without cuts: one span [begin, begin + steps) ending in `end`.
+void append_path_spans(std::ptrdiff_t begin, std::ptrdiff_t steps, std::span<const int> cuts, EndKind end,
+                       std::vector<PathSpan>& out);
 
 /// For every sample t of every path, with V_t = values[t]:
 ///   delta_t = r_t + gamma V_{t+1} - V_t,     A_t = delta_t + gamma lambda A_{t+1}   (Eq. 16),
