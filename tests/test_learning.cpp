@@ -99,6 +99,19 @@ TaskResult standing_agent_rollout(const std::string& scene_file, Algo algo, Roll
   return run_task(scene, demos, task, policy, ro, rng);
 }
 
+/// dir/pass.toml: agent 0 at the origin (bound for (0, -8), 1.5 m/s) and agent 1 walking
+/// across from (-3, offset) to (3, offset) at 1 m/s, both of radius 0.3 m, 6 s of 0.25 s steps.
+std::string crossing_scene(const fs::path& dir, double offset) {
+  const std::string scene_file = (dir / "pass.toml").string();
+  std::ofstream(scene_file) << "name = \"pass\"\ntime_step = 0.25\ntime_limit = 6.0\nsubsteps = 4\n"
+                               "[[agents]]\nstart = [0.0, 0.0]\ngoal = [0.0, -8.0]\nradius = 0.3\nv_pref = 1.5\n"
+                               "controller = \"orca\"\n"
+                               "[[agents]]\nstart = [-3.0, "
+                            << offset << "]\ngoal = [3.0, " << offset
+                            << "]\nradius = 0.3\nv_pref = 1.0\ncontroller = \"orca\"\n";
+  return scene_file;
+}
+
 /// Stage 3 through an LSTM, window 3, 2 neighbours, with every option of ours on.
 ObsSpec every_option_spec() {
   ObsSpec spec;
@@ -763,17 +776,10 @@ TEST_CASE("time to contact by hand; the penalty charges a neighbour closing in b
   // centre line `offset` m to the side. Only the ttc term is on.
   const fs::path dir = fresh_dir("ttc");
   auto run = [&](double offset) {
-    const std::string scene_file = (dir / "pass.toml").string();
-    std::ofstream(scene_file) << "name = \"pass\"\ntime_step = 0.25\ntime_limit = 6.0\nsubsteps = 4\n"
-                                 "[[agents]]\nstart = [0.0, 0.0]\ngoal = [0.0, -8.0]\nradius = 0.3\nv_pref = 1.5\n"
-                                 "controller = \"orca\"\n"
-                                 "[[agents]]\nstart = [-3.0, "
-                              << offset << "]\ngoal = [3.0, " << offset
-                              << "]\nradius = 0.3\nv_pref = 1.0\ncontroller = \"orca\"\n";
     RolloutOptions ro;
     ro.ttc_coef = 1.0;
     ro.ttc_horizon = 1.0;
-    return standing_agent_rollout(scene_file, Algo::CrowdGail, ro);
+    return standing_agent_rollout(crossing_scene(dir, offset), Algo::CrowdGail, ro);
   };
   const TaskResult wide = run(0.9);  // the 0.6 m of the two radii never close
   for (float p : wide.paths.front().penalty) CHECK(p == 0.0f);
@@ -797,14 +803,9 @@ TEST_CASE("time to contact by hand; the penalty charges a neighbour closing in b
 }
 
 TEST_CASE("collision_continues: a contact cuts the return, the walk goes on") {
-  // The time-to-contact test's crossing: agent 1 is replayed through the standing agent 0.
+  // Agent 1 is replayed through the standing agent 0, 0.4 m off its centre.
   const fs::path dir = fresh_dir("continues");
-  const std::string scene_file = (dir / "pass.toml").string();
-  std::ofstream(scene_file) << "name = \"pass\"\ntime_step = 0.25\ntime_limit = 6.0\nsubsteps = 4\n"
-                               "[[agents]]\nstart = [0.0, 0.0]\ngoal = [0.0, -8.0]\nradius = 0.3\nv_pref = 1.5\n"
-                               "controller = \"orca\"\n"
-                               "[[agents]]\nstart = [-3.0, 0.4]\ngoal = [3.0, 0.4]\nradius = 0.3\nv_pref = 1.0\n"
-                               "controller = \"orca\"\n";
+  const std::string scene_file = crossing_scene(dir, 0.4);
   RolloutOptions ro;
   ro.collision_terminal = true;
   ro.collision_penalty = 2.0;
