@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <functional>
 
@@ -188,6 +189,48 @@ TEST_CASE("SocialPooling equals its definition pair by pair, and its gradients m
   pool.backward(R, &dh);
   CHECK(rel_error(g, numeric_grad(p.data(), p.size(), loss)) < kTol);
   CHECK(rel_error(flat(dh), numeric_grad(h.data(), h.size(), loss)) < kTol);
+}
+
+TEST_CASE("SocialPooling at the released sizes gives the bytes of its pre-activations formed in full and Eigen's W_2 z") {
+  // The forward builds z a block at a time and sums W_2 z in Eigen's GEMM order (layers.cpp);
+  // here z is formed for all n² pairs and multiplied by Eigen, as before that change. Scenes
+  // of 1 .. 13 and 42 pedestrians cover n² mod 4 = 0, 1 and Eigen's column blocks; the two
+  // widths are the discriminator's (512 -> 48) and the generator's (512 -> 8).
+  using Mf = Mat<float>;
+  SceneRanges scenes;
+  Index N = 0;
+  for (Index n : {2, 1, 3, 4, 5, 6, 7, 13, 42, 9, 10, 11}) scenes.emplace_back(N, N + n), N += n;
+  for (Index Bn : {48, 8}) {
+    CAPTURE(Bn);
+    const Index E = 16, Hd = Bn == 48 ? 48 : 32, M = 512;
+    ParamLayout layout;
+    SocialPooling<float> pool(E, Hd, M, Bn, layout);
+    Vec<float> p(layout.size), g = Vec<float>::Zero(layout.size);
+    pool.bind(p.data(), g.data());
+    Rng rng(5);
+    for (Index i = 0; i < p.size(); ++i) p(i) = static_cast<float>(0.2 * rng.normal());
+    const Mf h = random_mat(Hd, N, rng).cast<float>(), pos = random_mat(2, N, rng, 3.0).cast<float>();
+    const Mf out = pool.forward(h, pos, scenes);
+    const auto W1 = pool.layer1().W();
+    const Mf u = (W1.leftCols(E) * pool.embedding().W()) * pos;
+    Mf a = u;
+    a.noalias() += W1.rightCols(Hd) * h;
+    Vec<float> c = W1.leftCols(E) * pool.embedding().b();
+    c += pool.layer1().b();
+    Mf expect(Bn, N);
+    for (const auto& [s, e] : scenes) {
+      const Index n = e - s;
+      Mf z(M, n * n), v(Bn, n * n);
+      for (Index i = 0; i < n; ++i) {
+        const Vec<float> shift = c - u.col(s + i);
+        z.middleCols(i * n, n) = (a.middleCols(s, n).colwise() + shift).cwiseMax(0.0f);
+      }
+      v.noalias() = pool.layer2().W() * z;
+      for (Index i = 0; i < n; ++i)
+        expect.col(s + i) = (v.middleCols(i * n, n).rowwise().maxCoeff() + pool.layer2().b()).cwiseMax(0.0f);
+    }
+    CHECK(std::memcmp(out.data(), expect.data(), sizeof(float) * static_cast<size_t>(out.size())) == 0);
+  }
 }
 
 TEST_CASE("variety loss: min over samples per scene, normalised by pedestrians x steps; its gradient") {

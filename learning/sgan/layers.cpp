@@ -3,6 +3,7 @@
 #include "learning/sgan/layers.h"
 
 #include <algorithm>
+#include <array>
 #include <cassert>
 #include <limits>
 
@@ -129,6 +130,112 @@ void reserve_cols(Mat<S>& m, Index rows, Index cols) {
   if (m.rows() != rows || m.cols() < cols) m.resize(rows, cols);
 }
 
+// The pooling's second layer over a scene's pairs, v = W z (W: R x M, z: one column per pair),
+// without forming the M x n² matrix z: the caller builds z one block of depth x 8 pairs at a
+// time, in cache, and these kernels add W's block of columns k0 .. k0+depth times it. They sum
+// in the order Eigen 3.4's GEMM (GeneralBlockPanelKernel.h) uses for the same product, so v is
+// bit for bit Eigen's W * z: per depth block of size kc (computeProductBlockingSizes), one chain
+// of multiply-adds per entry over k, added to the running sum; except that rows handled by
+// Eigen's one-packet (or half, quarter) panels in a group of 4 columns keep two chains, even
+// and odd k up to the block's multiple of 8, added before the rest. Rows go in the panels Eigen
+// uses: 3 packets, 2 packets, 1, a half, a quarter (pair_product_depth() checks they cover R).
+namespace ei = Eigen::internal;
+// Packet types as template arguments drop their alignment attributes, which is what is meant
+// here (Eigen's own headers silence the same warning).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wignored-attributes"
+
+/// acc(:, c) += W_k z_c(k) for Cn columns: W_k = Rp packets of one column of W.
+template <class Pk, int Rp, int Cn, class S>
+EIGEN_ALWAYS_INLINE void pair_madd(const S* Wk, const S* const* z, Index k, Pk (&acc)[Rp][Cn]) {
+  constexpr Index L = ei::unpacket_traits<Pk>::size;
+  Pk A[Rp];
+  for (int r = 0; r < Rp; ++r) A[r] = ei::ploadu<Pk>(Wk + r * L);
+  for (int c = 0; c < Cn; ++c) {
+    const Pk b = ei::pset1<Pk>(z[c][k]);
+    for (int r = 0; r < Rp; ++r) acc[r][c] = ei::pmadd(A[r], b, acc[r][c]);
+  }
+}
+
+/// v(r0 .. r0+Rp L, c) += W(r0.., k0 .. k0+depth) z_c(k0 ..) for Cn columns c; W column-major
+/// with leading dimension ldw, z[c] indexed by absolute k, v: ldv x Cn. Split: two chains.
+template <class Pk, int Rp, int Cn, bool Split, class S>
+void pair_panel(const S* W, Index ldw, Index r0, const S* const* z, Index k0, Index depth, S* v, Index ldv) {
+  constexpr Index L = ei::unpacket_traits<Pk>::size;
+  Pk C[Rp][Cn], D[Rp][Cn];
+  for (int r = 0; r < Rp; ++r)
+    for (int c = 0; c < Cn; ++c) C[r][c] = D[r][c] = ei::pset1<Pk>(S(0));
+  const S* Wk = W + k0 * ldw + r0;
+  Index k = k0;
+  if constexpr (Split) {
+    for (const Index peeled = k0 + (depth & ~Index(7)); k < peeled; k += 2, Wk += 2 * ldw) {
+      pair_madd(Wk, z, k, C);
+      pair_madd(Wk + ldw, z, k + 1, D);
+    }
+    for (int r = 0; r < Rp; ++r)
+      for (int c = 0; c < Cn; ++c) C[r][c] = ei::padd(C[r][c], D[r][c]);
+  }
+  for (; k < k0 + depth; ++k, Wk += ldw) pair_madd(Wk, z, k, C);
+  for (int c = 0; c < Cn; ++c)
+    for (int r = 0; r < Rp; ++r) {
+      S* out = v + c * ldv + r0 + r * L;
+      ei::pstoreu(out, ei::padd(C[r][c], ei::ploadu<Pk>(out)));
+    }
+}
+
+template <class S>
+struct PairPackets {
+  using Full = typename ei::packet_traits<S>::type;
+  using Half = typename ei::unpacket_traits<Full>::half;
+  using Quarter = typename ei::unpacket_traits<Half>::half;
+  static constexpr Index L = ei::unpacket_traits<Full>::size, LH = ei::unpacket_traits<Half>::size,
+                         LQ = ei::unpacket_traits<Quarter>::size;
+  /// Ends of Eigen's row panels for R rows: 3 packets, 2, 1, a half, a quarter.
+  static std::array<Index, 5> ends(Index R) {
+    std::array<Index, 5> m{};
+    m[0] = R / (3 * L) * 3 * L;
+    m[1] = m[0] + (R - m[0]) / (2 * L) * 2 * L;
+    m[2] = m[1] + (R - m[1]) / L * L;
+    m[3] = m[2] + (R - m[2]) / LH * LH;
+    m[4] = m[3] + (R - m[3]) / LQ * LQ;
+    return m;
+  }
+};
+
+/// v (R x Cn) += W(:, k0 .. k0+depth) [z_0 .. z_{Cn-1}]: Cn = 4 or 8, one or two of Eigen's
+/// 4-column panels, or Cn = 1, one of its remaining columns.
+template <int Cn, class S>
+void pair_block(const S* W, Index R, Index k0, Index depth, const S* const* z, S* v) {
+  using P = PairPackets<S>;
+  const auto m = P::ends(R);
+  constexpr bool split = Cn % 4 == 0;  // each group of 4 is one of Eigen's panels
+  for (Index r = 0; r < m[0]; r += 3 * P::L) pair_panel<typename P::Full, 3, Cn, false>(W, R, r, z, k0, depth, v, R);
+  for (Index r = m[0]; r < m[1]; r += 2 * P::L) pair_panel<typename P::Full, 2, Cn, false>(W, R, r, z, k0, depth, v, R);
+  for (Index r = m[1]; r < m[2]; r += P::L) pair_panel<typename P::Full, 1, Cn, split>(W, R, r, z, k0, depth, v, R);
+  if constexpr (P::LH < P::L)
+    for (Index r = m[2]; r < m[3]; r += P::LH) pair_panel<typename P::Half, 1, Cn, split>(W, R, r, z, k0, depth, v, R);
+  if constexpr (P::LQ < P::LH)
+    for (Index r = m[3]; r < m[4]; r += P::LQ) pair_panel<typename P::Quarter, 1, Cn, split>(W, R, r, z, k0, depth, v, R);
+}
+
+/// Pairs per pass of pair_block: 8 (two of Eigen's panels, 24 accumulators) with 32 vector
+/// registers, else 4.
+constexpr int kPairCols = EIGEN_ARCH_DEFAULT_NUMBER_OF_REGISTERS >= 32 ? 8 : 4;
+
+/// The depth block kc of Eigen's GEMM for an R x M times M x cols product, or 0 when Eigen would
+/// not compute it in the way pair_block() follows: a coefficient-wise product (small sizes), a
+/// matrix-vector product (one column), rows left to its scalar path, or rows or columns split
+/// into blocks (R beyond one row block; column blocks not a multiple of 4).
+template <class S>
+Index pair_product_depth(Index R, Index M, Index cols) {
+  if (cols < 2 || R + M + cols < EIGEN_GEMM_TO_COEFFBASED_THRESHOLD || PairPackets<S>::ends(R)[4] != R) return 0;
+  Index kc = M, mc = R, nc = cols;
+  ei::computeProductBlockingSizes<S, S, 1, Index>(kc, mc, nc, 1);
+  if (mc < R || (nc < cols && nc % 4 != 0)) return 0;
+  return kc;
+}
+#pragma GCC diagnostic pop
+
 }  // namespace
 
 template <class S>
@@ -242,7 +349,7 @@ void SocialPooling<S>::bind(S* params, S* grads) {
 
 template <class S>
 const Mat<S>& SocialPooling<S>::forward(const MatRef<S>& h, const MatRef<S>& pos, const SceneRanges& scenes) {
-  const Index E = embed_.out(), Hd = h.rows(), N = h.cols(), Bn = layer2_.out();
+  const Index E = embed_.out(), Hd = h.rows(), N = h.cols(), M = layer1_.out(), Bn = layer2_.out();
   assert(Hd + E == layer1_.in() && pos.rows() == 2 && pos.cols() == N);
   h_ = h;
   pos_ = pos;
@@ -258,32 +365,54 @@ const Mat<S>& SocialPooling<S>::forward(const MatRef<S>& h, const MatRef<S>& pos
   arg_.resize(Bn, N);
   Index most = 0;  // the scratch is sized once for the largest scene (no allocation per scene)
   for (const auto& [s, e] : scenes) most = std::max(most, e - s);
-  reserve_cols(z_, a_.rows(), most * most);
   reserve_cols(v_, Bn, most * most);
-  Vec<S> shift(a_.rows());
-  std::vector<S> vmax(static_cast<size_t>(Bn));
-  std::vector<Index> best(static_cast<size_t>(Bn));
+  reserve_cols(shift_, M, most);
+  const S* W2 = layer2_.W().data();
   for (const auto& [s, e] : scenes) {
-    const Index n = e - s;
-    // Every pair of the scene at once: column il * n + jl of z holds relu(a_j - u_i + c), one pass.
-    for (Index il = 0; il < n; ++il) {
-      shift = c_ - u_.col(s + il);
-      z_.middleCols(il * n, n) = (a_.middleCols(s, n).colwise() + shift).cwiseMax(S(0));
+    const Index n = e - s, nn = n * n;
+    // Column il * n + jl of z and v is the pair (i, j): z = relu(a_j - u_i + c), v = W_2 z.
+    for (Index il = 0; il < n; ++il) shift_.col(il) = c_ - u_.col(s + il);
+    auto v = v_.leftCols(nn);
+    if (const Index kc = pair_product_depth<S>(Bn, M, nn)) {
+      // z built depth x kPairCols pairs at a time (in L1), v summed as Eigen's product would: the same bytes.
+      reserve_cols(z_, kc, kPairCols);
+      v.setZero();
+      const Index panels = nn / 4 * 4;  // Eigen's 4-column panels; the last nn % 4 columns go one by one
+      for (Index k0 = 0; k0 < M; k0 += kc) {
+        const Index depth = std::min(kc, M - k0);
+        for (Index q0 = 0; q0 < nn;) {
+          const Index cols = q0 + kPairCols <= panels ? kPairCols : q0 + 4 <= panels ? 4 : 1;
+          const S* z[kPairCols];
+          for (Index q = q0; q < q0 + cols; ++q) {
+            auto zq = z_.col(q - q0).head(depth);
+            zq = (a_.col(s + q % n).segment(k0, depth) + shift_.col(q / n).segment(k0, depth)).cwiseMax(S(0));
+            z[q - q0] = zq.data() - k0;
+          }
+          S* vq = v.data() + q0 * Bn;
+          if (cols == kPairCols) pair_block<kPairCols>(W2, Bn, k0, depth, z, vq);
+          else if (cols == 4) pair_block<4>(W2, Bn, k0, depth, z, vq);
+          else pair_block<1>(W2, Bn, k0, depth, z, vq);
+          q0 += cols;
+        }
+      }
+    } else {
+      reserve_cols(z_, M, nn);
+      for (Index il = 0; il < n; ++il)
+        z_.middleCols(il * n, n) = (a_.middleCols(s, n).colwise() + shift_.col(il)).cwiseMax(S(0));
+      v.noalias() = layer2_.W() * z_.leftCols(nn);  // Bn x n²; the bias is the same for every j
     }
-    v_.leftCols(n * n).noalias() = layer2_.W() * z_.leftCols(n * n);  // Bn x n²; the bias is the same for every j
     // max over j of each output, the first maximiser kept; column by column (contiguous in d).
     for (Index il = 0; il < n; ++il) {
       const S* col = v_.data() + il * n * Bn;
-      for (Index d = 0; d < Bn; ++d) vmax[static_cast<size_t>(d)] = col[d], best[static_cast<size_t>(d)] = 0;
+      S* best = &out_(0, s + il);
+      Index* arg = &arg_(0, s + il);
+      for (Index d = 0; d < Bn; ++d) best[d] = col[d], arg[d] = 0;
       for (Index jl = 1; jl < n; ++jl) {
         col += Bn;
         for (Index d = 0; d < Bn; ++d)
-          if (col[d] > vmax[static_cast<size_t>(d)]) vmax[static_cast<size_t>(d)] = col[d], best[static_cast<size_t>(d)] = jl;
+          if (col[d] > best[d]) best[d] = col[d], arg[d] = jl;
       }
-      for (Index d = 0; d < Bn; ++d) {
-        out_(d, s + il) = std::max(S(0), vmax[static_cast<size_t>(d)] + layer2_.b()(d));
-        arg_(d, s + il) = s + best[static_cast<size_t>(d)];
-      }
+      for (Index d = 0; d < Bn; ++d) best[d] = std::max(S(0), best[d] + layer2_.b()(d)), arg[d] += s;
     }
   }
   return out_;

@@ -121,7 +121,9 @@ class DisplacementEncoder {
 /// W_e: E x 2, W_1: M x (E+Hd) = [W_1e | W_1h], W_2: Bn x M. Computed without forming the N²
 /// inputs: the pre-activation W_1 [e_ij; h_j] + b_1 = a_j - u_i + c with u = W_1e W_e p,
 /// a = u + W_1h h, c = W_1e b_e + b_1 (each M x N or M), so the first layer costs O(N), the
-/// second O(N² M Bn). Backward follows only the maximising pair of each output.
+/// second O(N² M Bn), computed on blocks of z that stay in cache and summed in the order of
+/// Eigen's product W_2 z (the same bytes as forming z). Backward follows only the maximising
+/// pair of each output.
 /// Parameter slice layout: W_e, b_e, W_1, b_1, W_2, b_2 (each Linear's layout).
 template <class S>
 class SocialPooling {
@@ -147,7 +149,8 @@ class SocialPooling {
   SceneRanges scenes_;
   Mat<S> u_, a_;         // M x N
   Vec<S> c_;             // M
-  Mat<S> z_, v_;         // scratch: M x n, Bn x n of one pedestrian's pairs
+  Mat<S> shift_;         // scratch: M x n, c - u_i of one scene's pedestrians
+  Mat<S> z_, v_;         // scratch: z of kc x 4 pairs (M x n² when Eigen's product is used), v = W_2 z: Bn x n²
   Mat<S> out_;           // Bn x N: max_j relu(...)
   Eigen::Matrix<Index, Eigen::Dynamic, Eigen::Dynamic> arg_;  // Bn x N: the maximising j (a column index)
   Mat<S> bz_, bdz_;      // backward scratch: M x Q, z and dL/dz of the Q maximising pairs
