@@ -200,8 +200,14 @@ TEST_CASE("SocialPooling at the released sizes gives the bytes of its pre-activa
   SceneRanges scenes;
   Index N = 0;
   for (Index n : {2, 1, 3, 4, 5, 6, 7, 13, 42, 9, 10, 11}) scenes.emplace_back(N, N + n), N += n;
-  for (Index Bn : {48, 8}) {
+  // With this machine's caches Eigen sums all 512 terms in one block; with small caches set
+  // (restored below) it cuts the depth into blocks of 136 and the columns into smaller blocks.
+  const std::ptrdiff_t l1 = Eigen::l1CacheSize(), l2 = Eigen::l2CacheSize(), l3 = Eigen::l3CacheSize();
+  for (int caches = 0; caches < 4; ++caches) {
+    const Index Bn = caches % 2 ? 8 : 48;
+    if (caches >= 2) Eigen::setCpuCacheSizes(8 * 1024, 64 * 1024, 256 * 1024);
     CAPTURE(Bn);
+    CAPTURE(caches);
     const Index E = 16, Hd = Bn == 48 ? 48 : 32, M = 512;
     ParamLayout layout;
     SocialPooling<float> pool(E, Hd, M, Bn, layout);
@@ -231,6 +237,7 @@ TEST_CASE("SocialPooling at the released sizes gives the bytes of its pre-activa
     }
     CHECK(std::memcmp(out.data(), expect.data(), sizeof(float) * static_cast<size_t>(out.size())) == 0);
   }
+  Eigen::setCpuCacheSizes(l1, l2, l3);
 }
 
 TEST_CASE("variety loss: min over samples per scene, normalised by pedestrians x steps; its gradient") {

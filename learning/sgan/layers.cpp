@@ -157,25 +157,25 @@ EIGEN_ALWAYS_INLINE void pair_madd(const S* Wk, const S* const* z, Index k, Pk (
   }
 }
 
-/// v(r0 .. r0+Rp L, c) += W(r0.., k0 .. k0+depth) z_c(k0 ..) for Cn columns c; W column-major
-/// with leading dimension ldw, z[c] indexed by absolute k, v: ldv x Cn. Split: two chains.
+/// v(r0 .. r0+Rp L, c) += W(r0.., 0 .. depth) z_c for Cn columns c (z[c]: depth values); W
+/// column-major with leading dimension ldw, v: ldv x Cn. Split: two chains.
 template <class Pk, int Rp, int Cn, bool Split, class S>
-void pair_panel(const S* W, Index ldw, Index r0, const S* const* z, Index k0, Index depth, S* v, Index ldv) {
+void pair_panel(const S* W, Index ldw, Index r0, const S* const* z, Index depth, S* v, Index ldv) {
   constexpr Index L = ei::unpacket_traits<Pk>::size;
   Pk C[Rp][Cn], D[Rp][Cn];
   for (int r = 0; r < Rp; ++r)
     for (int c = 0; c < Cn; ++c) C[r][c] = D[r][c] = ei::pset1<Pk>(S(0));
-  const S* Wk = W + k0 * ldw + r0;
-  Index k = k0;
+  const S* Wk = W + r0;
+  Index k = 0;
   if constexpr (Split) {
-    for (const Index peeled = k0 + (depth & ~Index(7)); k < peeled; k += 2, Wk += 2 * ldw) {
+    for (const Index peeled = depth & ~Index(7); k < peeled; k += 2, Wk += 2 * ldw) {
       pair_madd(Wk, z, k, C);
       pair_madd(Wk + ldw, z, k + 1, D);
     }
     for (int r = 0; r < Rp; ++r)
       for (int c = 0; c < Cn; ++c) C[r][c] = ei::padd(C[r][c], D[r][c]);
   }
-  for (; k < k0 + depth; ++k, Wk += ldw) pair_madd(Wk, z, k, C);
+  for (; k < depth; ++k, Wk += ldw) pair_madd(Wk, z, k, C);
   for (int c = 0; c < Cn; ++c)
     for (int r = 0; r < Rp; ++r) {
       S* out = v + c * ldv + r0 + r * L;
@@ -202,20 +202,21 @@ struct PairPackets {
   }
 };
 
-/// v (R x Cn) += W(:, k0 .. k0+depth) [z_0 .. z_{Cn-1}]: Cn = 4 or 8, one or two of Eigen's
-/// 4-column panels, or Cn = 1, one of its remaining columns.
+/// v (R x Cn) += W(:, k0 .. k0+depth) [z_0 .. z_{Cn-1}] (z[c]: pair c's depth values): Cn = 4
+/// or 8, one or two of Eigen's 4-column panels, or Cn = 1, one of its remaining columns.
 template <int Cn, class S>
 void pair_block(const S* W, Index R, Index k0, Index depth, const S* const* z, S* v) {
   using P = PairPackets<S>;
+  W += k0 * R;  // column k0
   const auto m = P::ends(R);
   constexpr bool split = Cn % 4 == 0;  // each group of 4 is one of Eigen's panels
-  for (Index r = 0; r < m[0]; r += 3 * P::L) pair_panel<typename P::Full, 3, Cn, false>(W, R, r, z, k0, depth, v, R);
-  for (Index r = m[0]; r < m[1]; r += 2 * P::L) pair_panel<typename P::Full, 2, Cn, false>(W, R, r, z, k0, depth, v, R);
-  for (Index r = m[1]; r < m[2]; r += P::L) pair_panel<typename P::Full, 1, Cn, split>(W, R, r, z, k0, depth, v, R);
+  for (Index r = 0; r < m[0]; r += 3 * P::L) pair_panel<typename P::Full, 3, Cn, false>(W, R, r, z, depth, v, R);
+  for (Index r = m[0]; r < m[1]; r += 2 * P::L) pair_panel<typename P::Full, 2, Cn, false>(W, R, r, z, depth, v, R);
+  for (Index r = m[1]; r < m[2]; r += P::L) pair_panel<typename P::Full, 1, Cn, split>(W, R, r, z, depth, v, R);
   if constexpr (P::LH < P::L)
-    for (Index r = m[2]; r < m[3]; r += P::LH) pair_panel<typename P::Half, 1, Cn, split>(W, R, r, z, k0, depth, v, R);
+    for (Index r = m[2]; r < m[3]; r += P::LH) pair_panel<typename P::Half, 1, Cn, split>(W, R, r, z, depth, v, R);
   if constexpr (P::LQ < P::LH)
-    for (Index r = m[3]; r < m[4]; r += P::LQ) pair_panel<typename P::Quarter, 1, Cn, split>(W, R, r, z, k0, depth, v, R);
+    for (Index r = m[3]; r < m[4]; r += P::LQ) pair_panel<typename P::Quarter, 1, Cn, split>(W, R, r, z, depth, v, R);
 }
 
 /// Pairs per pass of pair_block: 8 (two of Eigen's panels, 24 accumulators) with 32 vector
@@ -386,7 +387,7 @@ const Mat<S>& SocialPooling<S>::forward(const MatRef<S>& h, const MatRef<S>& pos
           for (Index q = q0; q < q0 + cols; ++q) {
             auto zq = z_.col(q - q0).head(depth);
             zq = (a_.col(s + q % n).segment(k0, depth) + shift_.col(q / n).segment(k0, depth)).cwiseMax(S(0));
-            z[q - q0] = zq.data() - k0;
+            z[q - q0] = zq.data();
           }
           S* vq = v.data() + q0 * Bn;
           if (cols == kPairCols) pair_block<kPairCols>(W2, Bn, k0, depth, z, vq);
