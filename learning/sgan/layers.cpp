@@ -138,7 +138,8 @@ void reserve_cols(Mat<S>& m, Index rows, Index cols) {
 // of multiply-adds per entry over k, added to the running sum; except that rows handled by
 // Eigen's one-packet (or half, quarter) panels in a group of 4 columns keep two chains, even
 // and odd k up to the block's multiple of 8, added before the rest. Rows go in the panels Eigen
-// uses: 3 packets, 2 packets, 1, a half, a quarter (pair_product_depth() checks they cover R).
+// uses: 3 packets (with FMA), 2 packets, 1, a half, a quarter (pair_product_depth() checks they
+// cover R).
 namespace ei = Eigen::internal;
 // Packet types as template arguments drop their alignment attributes, which is what is meant
 // here (Eigen's own headers silence the same warning).
@@ -190,11 +191,12 @@ struct PairPackets {
   using Quarter = typename ei::unpacket_traits<Half>::half;
   static constexpr Index L = ei::unpacket_traits<Full>::size, LH = ei::unpacket_traits<Half>::size,
                          LQ = ei::unpacket_traits<Quarter>::size;
+  static constexpr Index mr = ei::gebp_traits<S, S>::mr;  // Eigen's widest panel: 3 packets with FMA, else 2
   /// Ends of Eigen's row panels for R rows: 3 packets, 2, 1, a half, a quarter.
   static std::array<Index, 5> ends(Index R) {
     std::array<Index, 5> m{};
-    m[0] = R / (3 * L) * 3 * L;
-    m[1] = m[0] + (R - m[0]) / (2 * L) * 2 * L;
+    m[0] = mr >= 3 * L ? R / (3 * L) * 3 * L : 0;
+    m[1] = m[0] + (mr >= 2 * L ? (R - m[0]) / (2 * L) * 2 * L : 0);
     m[2] = m[1] + (R - m[1]) / L * L;
     m[3] = m[2] + (R - m[2]) / LH * LH;
     m[4] = m[3] + (R - m[3]) / LQ * LQ;
