@@ -150,7 +150,7 @@ class SocialPooling {
   Mat<S> u_, a_;         // M x N
   Vec<S> c_;             // M
   Mat<S> shift_;         // scratch: M x n, c - u_i of one scene's pedestrians
-  Mat<S> z_, v_;         // scratch: z of kc x 4 pairs (M x n² when Eigen's product is used), v = W_2 z: Bn x n²
+  Mat<S> z_, v_;         // scratch: z of kc x 8 pairs (M x n² when Eigen's product is used), v = W_2 z: Bn x n²
   Mat<S> out_;           // Bn x N: max_j relu(...)
   Eigen::Matrix<Index, Eigen::Dynamic, Eigen::Dynamic> arg_;  // Bn x N: the maximising j (a column index)
   Mat<S> bz_, bdz_;      // backward scratch: M x Q, z and dL/dz of the Q maximising pairs
