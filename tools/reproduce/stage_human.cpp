@@ -143,14 +143,6 @@ json evaluate(Run& run, const std::string& scene, const std::string& scene_dir, 
   return j ? *j : json();
 }
 
-double scene_ade(const json& report) {
-  if (!report.is_object() || !report.contains("scenes")) return std::numeric_limits<double>::quiet_NaN();
-  const json& s = report["scenes"][0];
-  return s.contains("ade") && s["ade"].is_object() && s["ade"].value("mean", json()).is_number()
-             ? s["ade"]["mean"].get<double>()
-             : std::numeric_limits<double>::quiet_NaN();
-}
-
 /// A few evaluated pedestrians of the first test file, spread over it: their real rows and each
 /// figure method's rows, in files of their own (the tracks figure's inputs).
 void write_tracks(Run& run, const HumanScene& h, const fs::path& folder) {
@@ -214,13 +206,12 @@ Cell cell(const json& report, const std::string& metric) {
   if (!report.is_object() || !report.contains("scenes")) return c;
   const json& s = report["scenes"][0];
   const json v = s.value(metric, json());
-  auto num = [](const json& x) { return x.is_number() ? x.get<double>() : std::numeric_limits<double>::quiet_NaN(); };
   if (v.is_object()) {
-    c.mean = num(v.value("mean", json()));
-    c.std = num(v.value("std", json()));
+    c.mean = number_field(v, "mean");
+    c.std = number_field(v, "std");
     c.n = v.value("n", json()).is_number_integer() ? v["n"].get<int>() : 0;
   } else {
-    c.mean = num(v);
+    c.mean = v.is_number() ? v.get<double>() : std::nan("");
     c.n = s.value("pedestrians", json()).is_number_integer() ? s["pedestrians"].get<int>() : 0;
   }
   return c;
@@ -366,7 +357,7 @@ void human_likeness(Run& run) {
       r.split = "test";
       h.test[algo] = evaluate(run, s, scene_dir, algo, r, eval);
       if (run.stop()) return;
-      const double v = scene_ade(h.val[algo]);
+      const double v = cell(h.val[algo], "ade").mean;
       if (std::isfinite(v) && v < best) best = v, h.chosen = algo;
     }
     if (!h.chosen.empty()) h.test[kHumanChosenKey] = h.test[h.chosen];

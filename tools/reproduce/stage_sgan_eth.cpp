@@ -105,11 +105,6 @@ json evaluate_sgan(Run& run, const SganSplit& s, const std::string& name, const 
   return j ? *j : json();
 }
 
-double number(const json& j, const char* key) {
-  return j.is_object() && j.contains(key) && j[key].is_number() ? j[key].get<double>()
-                                                                : std::numeric_limits<double>::quiet_NaN();
-}
-
 /// The row of run.sgan_eth for (scene, algo); null when missing.
 json find_row(const Run& run, const std::string& scene, const std::string& algo) {
   for (const json& r : run.sgan_eth)
@@ -193,16 +188,16 @@ std::string sgan_eth_tables(Run& run) {
     for (int v = 0; v < 2; ++v) {
       const std::string algo = kSganVariants[v];
       const json row = find_row(run, ref.scene, algo);
-      const double ade = number(row, "ade"), fde = number(row, "fde");
+      const double ade = number_field(row, "ade"), fde = number_field(row, "fde");
       const double pub_ade = v ? ref.vp_ade : ref.v_ade, pub_fde = v ? ref.vp_fde : ref.v_fde;
       csv << ref.scene << "," << sgan_variant_label(algo) << "," << algo << ","
           << (row.is_object() ? std::to_string(row.value("training_seed", 0)) : "") << ","
           << (row.is_object() ? std::to_string(row.value("iterations", 0L)) : "") << "," << csv_num(ade) << ","
-          << csv_num(fde) << "," << csv_num(number(row, "ade_per_ped")) << ","
-          << csv_num(number(row, "fde_per_ped")) << "," << csv_num(pub_ade) << "," << csv_num(pub_fde) << ","
+          << csv_num(fde) << "," << csv_num(number_field(row, "ade_per_ped")) << ","
+          << csv_num(number_field(row, "fde_per_ped")) << "," << csv_num(pub_ade) << "," << csv_num(pub_fde) << ","
           << (v ? "" : csv_num(ref.zoo_ade)) << "," << (v ? "" : csv_num(ref.zoo_fde)) << "\n";
       md << " | "
-         << (row.is_object() ? pair(ade, fde) + " (" + pair(number(row, "ade_per_ped"), number(row, "fde_per_ped")) + ")"
+         << (row.is_object() ? pair(ade, fde) + " (" + pair(number_field(row, "ade_per_ped"), number_field(row, "fde_per_ped")) + ")"
                              : "not run")
          << " | " << fixed_cell(pub_ade, 2) << " / " << fixed_cell(pub_fde, 2);
       if (v == 0) md << " | " << fixed_cell(ref.zoo_ade, 2) << " / " << fixed_cell(ref.zoo_fde, 2);

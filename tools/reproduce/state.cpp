@@ -34,6 +34,12 @@ std::optional<std::string> string_field(const json& j, const char* key) {
   return it->get<std::string>();
 }
 
+double number_field(const json& j, const char* key) {
+  if (!j.is_object()) return std::nan("");
+  const auto it = j.find(key);
+  return it != j.end() && it->is_number() ? it->get<double>() : std::nan("");
+}
+
 std::optional<std::string> read_text(const fs::path& p) {
   std::error_code ec;
   if (!fs::is_regular_file(p, ec)) return std::nullopt;
@@ -123,8 +129,7 @@ void Timings::ran(const std::string& stage, double seconds) {
 double Timings::seconds(const std::string& stage) const {
   auto it = stages_.find(stage);
   if (it == stages_.end() || !it->is_object()) return std::nan("");
-  const auto s = it->find("seconds");  // timings.json may have been edited: check the type
-  return s != it->end() && s->is_number() ? s->get<double>() : std::nan("");
+  return number_field(*it, "seconds");  // timings.json may have been edited: check the type
 }
 
 std::string Timings::status(const std::string& stage) const {

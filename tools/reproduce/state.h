@@ -31,6 +31,9 @@ std::optional<json> read_json(const fs::path& p);
 /// present with that type, else nullopt (nlohmann's value() would throw out of reproduce).
 std::optional<long long> int_field(const json& j, const char* key);
 std::optional<std::string> string_field(const json& j, const char* key);
+/// A number field as a table cell: its value, or NaN (an empty cell, fixed_cell/csv_num) when
+/// `j` is no object, the key is missing or its value is no number.
+double number_field(const json& j, const char* key);
 /// The file's bytes; nullopt when it is missing or unreadable.
 std::optional<std::string> read_text(const fs::path& p);
 /// The trajectory file; nullopt when it is missing or does not parse.
