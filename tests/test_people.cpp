@@ -217,7 +217,8 @@ TEST_CASE("an ensemble walker takes the mean of its members' mean actions") {
     ro.record_training = false;
     ro.ensemble = ensemble;
     cg::nn::Rng rng(1);
-    const auto& pts = cg::learn::run_task(scene, demos, task, policy, ro, rng).paths.at(0).path.points;
+    const cg::learn::TaskResult result = cg::learn::run_task(scene, demos, task, policy, ro, rng);
+    const auto& pts = result.paths.at(0).path.points;  // a reference into result, which outlives it
     REQUIRE(pts.size() >= 2);
     return pts[1].position - pts[0].position;  // m: the first action x v_pref x dt, in the world frame
   };
