@@ -456,15 +456,23 @@ TEST_CASE("reproduce library: each stage's equivalent command comes from the req
   const cg::learn::TrainRequest t = train_request(run, *find_variant("memorygail"), 1);
   CHECK(t.steps_override == 3000);  // 300,000 x 0.01
   CHECK(t.config.bc_epochs == 2);   // 200 x 0.01
+  CHECK(t.config.epochs == 1);      // 10 x 0.01, rounded, at least 1: an update's passes scale too
+  CHECK(t.config.disc_updates == 1);
+  CHECK(t.config.minibatch == cg::learn::default_config(cg::learn::Algo::MemoryGail).minibatch);  // not a count of passes
   CHECK(t.config.seed == 1);
   CHECK(t.out_dir == o.out + "/models/memorygail/seed_1");
   CHECK(command(t) == "crowdgail train --algo memorygail --scene s.toml --demos t.csv --out " + t.out_dir +
                           " --steps 3000 --seed 1 --threads 2 --config " + t.out_dir +
-                          "/config.toml   # bc_epochs = 2");
+                          "/config.toml   # bc.epochs = 2, ppo.epochs = 1, disc.updates = 1");
   // CrowdGAIL's iterations collect whole scene episodes: their number scales too (at least 1).
   const cg::learn::TrainRequest joint = train_request(run, *find_variant("crowdgail"), 1);
   CHECK(joint.config.scene_episodes == 1);  // 10 x 0.01, rounded, at least 1
-  CHECK(command(joint).find("# bc_epochs = 2, scene_episodes = 1") != std::string::npos);
+  CHECK(command(joint).find("# bc.epochs = 2, episode.scene_episodes = 1, ppo.epochs = 1, disc.updates = 1") !=
+        std::string::npos);
+  // TRPO's comment names its value epochs, not PPO's epochs it does not use.
+  const std::string trpo = command(train_request(run, *find_variant("gail-trpo"), 1));
+  CHECK(trpo.find("trpo.value_epochs = 1") != std::string::npos);
+  CHECK(trpo.find("ppo.epochs") == std::string::npos);
   o.budget_scale = 1.0;
   const cg::learn::TrainRequest full = train_request(Run(o), *find_variant("crowdgail"), 3);
   CHECK(full.steps_override == 1200000);

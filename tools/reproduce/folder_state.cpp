@@ -44,9 +44,11 @@ std::optional<json> parse_done(std::string_view text) {
     if (!has(key, &json::is_number)) return std::nullopt;
   if (!has("algo", &json::is_string) || !has("resumed", &json::is_boolean)) return std::nullopt;
   // Optional (written since scene episodes scale with --budget-scale): an integer when present.
-  if (j.contains("scene_episodes") && !has("scene_episodes", &json::is_number_integer)) return std::nullopt;
+  // So are the update passes, written since they scale too.
+  for (const char* key : {"scene_episodes", "ppo_epochs", "value_epochs", "disc_updates"})
+    if (j.contains(key) && !has(key, &json::is_number_integer)) return std::nullopt;
   // int fields must fit the int they are read into.
-  for (const char* key : {"seed", "bc_epochs", "iterations", "scene_episodes"}) {
+  for (const char* key : {"seed", "bc_epochs", "iterations", "scene_episodes", "ppo_epochs", "value_epochs", "disc_updates"}) {
     if (!j.contains(key)) continue;
     const json& v = j[key];
     if (v.is_number_unsigned() ? v.get<std::uint64_t>() > INT32_MAX

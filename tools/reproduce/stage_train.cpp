@@ -19,6 +19,28 @@ std::optional<json> read_done(const fs::path& p) {
   return text ? parse_done(*text) : std::nullopt;
 }
 
+/// A count --budget-scale multiplies besides the step budget (scaled_config): its done.json
+/// key, its TOML key, and whether the command's comment names it for `algo` (PPO's epochs mean
+/// nothing to TRPO, its value epochs nothing to PPO).
+struct ScaledCount {
+  const char* done_key;
+  const char* toml_key;
+  int learn::TrainConfig::*count;
+  bool (*used)(const learn::TrainConfig&);
+};
+
+bool always(const learn::TrainConfig&) { return true; }
+bool ppo(const learn::TrainConfig& c) { return !c.uses_trpo(); }
+bool trpo(const learn::TrainConfig& c) { return c.uses_trpo(); }
+
+constexpr ScaledCount kScaledCounts[] = {
+    {"bc_epochs", "bc.epochs", &learn::TrainConfig::bc_epochs, always},
+    {"scene_episodes", "episode.scene_episodes", &learn::TrainConfig::scene_episodes, always},
+    {"ppo_epochs", "ppo.epochs", &learn::TrainConfig::epochs, ppo},
+    {"value_epochs", "trpo.value_epochs", &learn::TrainConfig::value_epochs, trpo},
+    {"disc_updates", "disc.updates", &learn::TrainConfig::disc_updates, always},
+};
+
 }  // namespace
 
 std::string model_dir(const Run& run, const std::string& algo, int seed) {
@@ -27,11 +49,14 @@ std::string model_dir(const Run& run, const std::string& algo, int seed) {
 
 learn::TrainConfig scaled_config(const Run& run, learn::TrainConfig c, int seed) {
   c.seed = static_cast<std::uint64_t>(seed);
-  // --budget-scale scales the env-step budget, the BC epochs and the scene episodes a joint
-  // (CrowdGAIL) iteration collects (each at least 1 when any).
+  // --budget-scale scales the env-step budget, the BC epochs, the scene episodes a joint
+  // (CrowdGAIL) iteration collects and the passes an iteration's update makes over its batch
+  // (PPO epochs, TRPO value epochs, discriminator passes), each at least 1 when any. A run at
+  // 0.001 then costs about one rollout pass, not one whole iteration's updates (the tests'
+  // tiny runs spent 3/4 of their training time in those).
   const auto scaled = [&](int n) { return std::max(1, static_cast<int>(std::lround(n * run.opt.budget_scale))); };
-  if (c.bc_epochs > 0) c.bc_epochs = scaled(c.bc_epochs);
-  if (c.scene_episodes > 0) c.scene_episodes = scaled(c.scene_episodes);
+  for (const ScaledCount& k : kScaledCounts)
+    if (c.*k.count > 0) c.*k.count = scaled(c.*k.count);
   return c;
 }
 
@@ -59,9 +84,9 @@ std::string command(const learn::TrainRequest& r, const learn::TrainConfig& defa
       .opt_int("--seed", static_cast<long long>(r.config.seed))
       .opt_int("--threads", r.threads);
   std::string changed;
-  if (r.config.bc_epochs != defaults.bc_epochs) changed += "bc_epochs = " + std::to_string(r.config.bc_epochs);
-  if (r.config.scene_episodes != defaults.scene_episodes)
-    changed += (changed.empty() ? "" : ", ") + std::string("scene_episodes = ") + std::to_string(r.config.scene_episodes);
+  for (const ScaledCount& k : kScaledCounts)
+    if (k.used(r.config) && r.config.*k.count != defaults.*k.count)
+      changed += (changed.empty() ? "" : ", ") + std::string(k.toml_key) + " = " + std::to_string(r.config.*k.count);
   if (!changed.empty()) c.opt("--config", r.out_dir + "/config.toml").comment(changed);
   return c.str();
 }
@@ -84,9 +109,13 @@ std::optional<json> train_model(Run& run, learn::TrainRequest r, const std::stri
       run, name,
       [&] {
         const auto j = read_done(done);
-        if (!j || j->value("steps_budget", -2L) != r.steps_override || j->value("bc_epochs", -2) != r.config.bc_epochs ||
-            j->value("scene_episodes", learn::default_config(r.config.algo).scene_episodes) != r.config.scene_episodes)
-          return false;
+        if (!j || j->value("steps_budget", -2L) != r.steps_override) return false;
+        // A field missing from an older done.json was the configuration's default then.
+        const learn::TrainConfig base = learn::default_config(r.config.algo);
+        for (const ScaledCount& k : kScaledCounts) {
+          const int missing = k.count == &learn::TrainConfig::bc_epochs ? -2 : base.*k.count;  // bc_epochs is required
+          if (j->value(k.done_key, missing) != r.config.*k.count) return false;
+        }
         try {
           return learn::NavPolicy::load(out + "/model.ckpt").algo() == r.config.algo;
         } catch (const std::exception&) {
@@ -110,13 +139,12 @@ std::optional<json> train_model(Run& run, learn::TrainRequest r, const std::stri
         json j{{"algo", algo},
                {"seed", seed},
                {"steps_budget", r.steps_override},
-               {"bc_epochs", r.config.bc_epochs},
-               {"scene_episodes", r.config.scene_episodes},
                {"iterations", s.iterations},
                {"env_steps", s.env_steps},
                {"wall_seconds", s.wall_seconds},
                {"last_success_rate", s.last_success_rate},
                {"resumed", r.resume}};
+        for (const ScaledCount& k : kScaledCounts) j[k.done_key] = r.config.*k.count;
         write_file_atomic(done.string(), j.dump(2) + "\n");
       });
   return read_done(done);

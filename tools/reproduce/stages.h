@@ -42,12 +42,13 @@ void demonstrations(Run& run, const std::string& name, const DemoRequest& r);
 
 /// DIR/models/ALGO/seed_S.
 std::string model_dir(const Run& run, const std::string& algo, int seed);
-/// `c` at `seed`, its BC epochs and scene episodes times --budget-scale (each at least 1).
+/// `c` at `seed`, its BC epochs, scene episodes and update passes (PPO epochs, TRPO value
+/// epochs, discriminator passes) times --budget-scale (each at least 1 when any).
 learn::TrainConfig scaled_config(const Run& run, learn::TrainConfig c, int seed);
 /// The variant's default configuration at `seed`, its budget times --budget-scale.
 learn::TrainRequest train_request(const Run& run, const Variant& v, int seed);
-/// `crowdgail train`; a BC epoch count or scene-episode count other than `defaults`' (the
-/// command's own defaults for the scene: default_config(algo) for circle crossing) is named in a
+/// `crowdgail train`; a count scaled_config changed from `defaults`' (the command's own defaults
+/// for the scene: default_config(algo) for circle crossing) is named by its TOML key in a
 /// comment after `--config`.
 std::string command(const learn::TrainRequest& r, const learn::TrainConfig& defaults);
 /// The same against default_config(algo).
