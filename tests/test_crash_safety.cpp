@@ -231,14 +231,16 @@ TEST_CASE("train killed with SIGKILL at random moments resumes to the uninterrup
 
   std::mt19937 rng(15);
   std::uniform_real_distribution<double> moment(0.02 * whole_s, 0.6 * whole_s);
-  int total_kills = 0;
-  for (int round = 0; round < 3; ++round) {
-    const fs::path out = dir / ("killed" + std::to_string(round));
+  // At least 3 runs; more (up to 8) while fewer than 6 kills landed before a run's end, which
+  // happens when the machine's load makes the uninterrupted run's time a poor guide.
+  int total_kills = 0, rounds = 0;
+  for (; rounds < 8 && (rounds < 3 || total_kills < 6); ++rounds) {
+    const fs::path out = dir / ("killed" + std::to_string(rounds));
     const auto args = [&] { return train_args(dir, out) + (fs::exists(out / "config.toml") ? " --resume" : ""); };
     total_kills += run_with_kills(args, moment, rng, 6, [&] { check_outputs_whole(out); });
     CHECK(slurp(out / "model.ckpt") == expected);
   }
-  MESSAGE("kills survived: " << total_kills << " in 3 runs (uninterrupted run " << whole_s << " s)");
+  MESSAGE("kills survived: " << total_kills << " in " << rounds << " runs (uninterrupted run " << whole_s << " s)");
   CHECK(total_kills >= 6);
   fs::remove_all(dir);
 }
