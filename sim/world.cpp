@@ -156,6 +156,8 @@ struct World::Impl {
   std::vector<Vec2> replay_target;  ///< m, per agent (replay agents only).
   std::vector<char> has_replay_target;
   std::vector<char> is_replay;
+  std::vector<int> replay_agents;      ///< the agents with is_replay set, ascending.
+  std::vector<double> radius;          ///< m, per agent (AgentDef::radius, packed for the contact loops).
   std::vector<b2Vec2> command;         ///< m/s, per agent, for the current step (Box2D's float).
   std::vector<Vec2> velocity;          ///< m/s, per agent, for the current step, in double (kinematic, robot end).
   b2Body* walls = nullptr;             ///< the static body of all obstacles (or nullptr).
@@ -181,17 +183,18 @@ struct World::Impl {
   /// The second half of World::step under kinematic physics.
   void step_kinematic(double dt);
 
-  /// The agent id of an agent's fixture, obstacle_code(k) of obstacle k's.
+  /// The agent id of an agent's fixture, obstacle_code(k) of obstacle k's (both kept in the
+  /// fixture's user data: the contact loops read no body but for its position).
   int code_of(b2Fixture* f) const {
-    if (f->GetBody() == walls) return obstacle_code(static_cast<int>(f->GetUserData().pointer));
-    return static_cast<int>(f->GetBody()->GetUserData().pointer);
+    const int k = static_cast<int>(f->GetUserData().pointer);
+    return f->GetBody() == walls ? obstacle_code(k) : k;
   }
   /// Surface distance (m) of agent i to agent or obstacle `code`, in double from Box2D's
   /// positions: negative = overlap. Agent pairs as the audit computes them (sim/audit.h).
   double surface_distance(int i, int code) const {
     const Vec2 p = from_b2(bodies[i]->GetPosition());
-    if (code < 0) return obstacle_signed_distance(scene->obstacles[-1 - code], p) - agents[i].radius;
-    return norm(from_b2(bodies[code]->GetPosition()) - p) - (agents[i].radius + agents[code].radius);
+    if (code < 0) return obstacle_signed_distance(scene->obstacles[-1 - code], p) - radius[i];
+    return norm(from_b2(bodies[code]->GetPosition()) - p) - (radius[i] + radius[code]);
   }
   /// The overlap of fixtures f and g (if any) as a contact at time t (s) of the next step.
   std::optional<Contact> overlap(b2Fixture* f, b2Fixture* g, double t) const {
@@ -221,8 +224,8 @@ struct World::Impl {
   void find_overlaps(double t) {
     for (b2Contact* c = world->GetContactList(); c != nullptr; c = c->GetNext())
       if (auto o = overlap(c->GetFixtureA(), c->GetFixtureB(), t)) step_overlaps.push_back(*o);
-    for (int i = 0; i < static_cast<int>(bodies.size()); ++i) {
-      if (bodies[i] == nullptr || !is_replay[i]) continue;
+    for (int i : replay_agents) {
+      if (bodies[i] == nullptr) continue;
       b2Fixture* self = bodies[i]->GetFixtureList();
       for (b2Fixture* g : query_near(i))
         if (!is_dynamic(g))
@@ -293,7 +296,11 @@ World::World(const Scene& scene, std::vector<AgentDef> agents) : impl_(std::make
   m.is_replay.assign(n, 0);
   m.command.assign(n, b2Vec2(0.0f, 0.0f));
   m.velocity.assign(n, Vec2{});
-  for (int i = 0; i < n; ++i) m.is_replay[i] = m.agents[i].controller == "replay";
+  for (int i = 0; i < n; ++i) {
+    m.is_replay[i] = m.agents[i].controller == "replay";
+    if (m.is_replay[i]) m.replay_agents.push_back(i);
+    m.radius.push_back(m.agents[i].radius);
+  }
   if (scene.physics == Physics::Box2D) m.build_box2d();
   for (int i = 0; i < n; ++i) {
     const AgentDef& a = m.agents[i];
@@ -353,6 +360,7 @@ void World::Impl::create_body(int i) {
   fd.shape = &circle;
   fd.density = kAgentDensity;
   fd.friction = 0.0f;  // people slide past each other and along walls
+  fd.userData.pointer = static_cast<uintptr_t>(i);
   fd.restitution = 0.0f;
   body->CreateFixture(&fd);
   bodies[i] = body;
