@@ -17,7 +17,8 @@
 // cli_process_500 = that command run as the user runs it, the built program in a process of its
 // own (process start, loading its shared libraries, exit included): wall and CPU time, median of 10.
 // threads_2 = 1000 episodes of CrowdNav's scene (on Box2D, and as shipped) on 1 and on 2
-// threads, wall clock and process CPU time, best of 5 each.
+// threads, wall clock and process CPU time, best of 5 each; the speed-up's line also gives the
+// machine's 1-minute load average before and after (a second core is only there when it is free).
 // Usage: sim [--quick] [--case NAME] (--quick: fewer repetitions, for smoke tests; --case:
 // only that case, e.g. orca_6, for profiling).
 #include <sys/resource.h>
@@ -192,6 +193,18 @@ std::vector<JobTime> cli_process_seconds(int reps) {
   return times;
 }
 
+/// The machine's 1-minute load average (/proc/loadavg), -1 when unreadable. A second thread
+/// only speeds a batch up when a core is free for it: on 2 cores at load 2 or more, the two
+/// threads share the cores with the other processes and wall time says little about the code.
+double load_average() {
+  double load = -1.0;
+  if (FILE* f = std::fopen("/proc/loadavg", "r")) {
+    if (std::fscanf(f, "%lf", &load) != 1) load = -1.0;
+    std::fclose(f);
+  }
+  return load;
+}
+
 /// Wall time and process CPU time (s, every thread) of run_episodes over `count` episodes on
 /// `threads` threads. Wall clock measures how the batch spreads over cores; CPU time whether
 /// the threads add work (contention, serial parts) beside it.
@@ -268,6 +281,7 @@ int main(int argc, char** argv) {
         scene.orca.float_arithmetic = false;
       }
       const int count = quick ? 40 : 1000;
+      const double load_before = load_average();
       double best1 = 1e300, best2 = 1e300, cpu1 = 1e300, cpu2 = 1e300;
       for (int r = 0; r < (quick ? 1 : 5); ++r) {
         const JobTime one = batch_seconds(scene, count, 1), two = batch_seconds(scene, count, 2);
@@ -277,14 +291,16 @@ int main(int argc, char** argv) {
         cpu2 = std::min(cpu2, two.cpu_s);
       }
       const std::string c = std::string("threads_2_") + name;
+      const double load_after = load_average();
       std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"wall_s_1_thread\",\"value\":%.6g,\"unit\":\"s\","
                   "\"episodes\":%d,\"clock\":\"wall\"}\n",
                   c.c_str(), best1, count);
       std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"wall_s_2_threads\",\"value\":%.6g,\"unit\":\"s\","
                   "\"episodes\":%d,\"clock\":\"wall\"}\n",
                   c.c_str(), best2, count);
-      std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"speedup_2_vs_1\",\"value\":%.4g,\"unit\":\"x\"}\n",
-                  c.c_str(), best1 / best2);
+      std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"speedup_2_vs_1\",\"value\":%.4g,\"unit\":\"x\","
+                  "\"load_before\":%.2f,\"load_after\":%.2f}\n",
+                  c.c_str(), best1 / best2, load_before, load_after);
       std::printf("{\"bench\":\"sim\",\"case\":\"%s\",\"metric\":\"cpu_s_1_thread\",\"value\":%.6g,\"unit\":\"s\","
                   "\"clock\":\"process_cpu\"}\n",
                   c.c_str(), cpu1);
