@@ -29,6 +29,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <random>
@@ -193,16 +194,12 @@ std::vector<JobTime> cli_process_seconds(int reps) {
   return times;
 }
 
-/// The machine's 1-minute load average (/proc/loadavg), -1 when unreadable. A second thread
+/// The machine's 1-minute load average (getloadavg), -1 when unreadable. A second thread
 /// only speeds a batch up when a core is free for it: on 2 cores at load 2 or more, the two
 /// threads share the cores with the other processes and wall time says little about the code.
 double load_average() {
   double load = -1.0;
-  if (FILE* f = std::fopen("/proc/loadavg", "r")) {
-    if (std::fscanf(f, "%lf", &load) != 1) load = -1.0;
-    std::fclose(f);
-  }
-  return load;
+  return ::getloadavg(&load, 1) == 1 ? load : -1.0;
 }
 
 /// Wall time and process CPU time (s, every thread) of run_episodes over `count` episodes on
