@@ -208,6 +208,57 @@ TEST_CASE("LSTM forward equals the equations written out naively, at batch 1 and
   }
 }
 
+namespace {
+// h_T of one window by the general path of Lstm::forward, written out: the lazy input
+// projection of all steps, Eigen's matrix-vector product W_h h_{t-1} added per step, then
+// lstm_cell_forward. The fused batch-1 step must reproduce its bits.
+template <class S>
+Mat<S> lstm_general_path(const S* w, Index I, Index H, const Mat<S>& X) {
+  const Index T = X.rows() / I;
+  const Eigen::Map<const Mat<S>> W(w, 4 * H, I + H);
+  const S* bias = w + 4 * H * (I + H);
+  Mat<S> xh(I + H, T), gates(4 * H, T), c(H, T), tc(H, T), hT(H, 1);
+  for (Index t = 0; t < T; ++t) xh.block(0, t, I, 1) = X.middleRows(t * I, I);
+  xh.block(I, 0, H, 1).setZero();
+  gates.noalias() = W.leftCols(I).lazyProduct(xh.topRows(I));
+  for (Index t = 0; t < T; ++t) {
+    if (t > 0) gates.col(t).noalias() += W.rightCols(H) * xh.col(t).tail(H);
+    S* h = t + 1 < T ? &xh(I, t + 1) : hT.data();
+    lstm_cell_forward<S>(H, bias, &gates(0, t), t > 0 ? &c(0, t - 1) : nullptr, &c(0, t), &tc(0, t), h);
+  }
+  return hT;
+}
+
+template <class S>
+void check_lstm_b1_bits(Index H, Rng& rng) {
+  const Index I = 5, T = 8;
+  ParamLayout layout;
+  Lstm<S> lstm(I, H, layout);
+  Vec<S> p(layout.size), g = Vec<S>::Zero(layout.size);
+  lstm.bind(p.data(), g.data());
+  lstm.init(rng);
+  p += (0.3 * random_mat(p.size(), 1, rng)).template cast<S>();
+  for (double scale : {0.5, 3.0, 20.0}) {  // 20: pre-activations below -9 (the logistic's exp branch) and saturated
+    const Mat<S> X = (scale * random_mat(T * I, 1, rng)).template cast<S>();
+    const Mat<S> ref = lstm_general_path<S>(p.data(), I, H, X);
+    const Mat<S> got = lstm.forward(X);
+    REQUIRE(got.size() == ref.size());
+    CHECK(std::memcmp(got.data(), ref.data(), sizeof(S) * static_cast<std::size_t>(H)) == 0);
+  }
+}
+}  // namespace
+
+TEST_CASE("LSTM forward at batch 1 (the fused step) gives the general path's bits") {
+  // The fused step applies when H is a whole number of packets (AVX-512: 16 floats; 48 takes a
+  // block of two packets and one of one); 13 takes the general path itself.
+  Rng rng(33);
+  for (Index H : {64, 48, 16, 13}) {
+    CAPTURE(H);
+    check_lstm_b1_bits<float>(H, rng);
+    check_lstm_b1_bits<double>(H, rng);
+  }
+}
+
 TEST_CASE("batch-1 fast paths (matrix-vector) equal the batched path in float") {
   // Inference at batch 1 takes Eigen's matrix-vector products; training at batch B the GEMMs.
   // Both must give the same numbers up to float rounding.

@@ -4,6 +4,7 @@
 
 #include <cassert>
 #include <cmath>
+#include <cstdint>
 
 #include <Eigen/QR>  // orthogonal_init
 
@@ -351,6 +352,106 @@ void cell_backward(Index H, const S* gates, const S* cprev, const S* tc, const S
   dcm *= f;
 }
 
+// Batch 1: one step of Lstm::forward for the units [u0, u0 + NP*PS) of one sample, in
+// packets of PS values (Eigen's packet for S), the four gates' rows of those units together.
+// It computes every value the general path (the lazy input projection, Eigen's column-major
+// matrix-vector product, lstm_cell_forward) computes, with the same operations in the same
+// order per value, so the bits are the same:
+//   row r:  p_r = fma chain over k = 0..I-1 of W(r, k) x_k, from 0         (input projection)
+//           a_r = fma chain over j = 0..H-1 of W(r, I+j) h_j, from 0       (recurrence, t > 0)
+//           u_r = fma(a_r, 1, p_r)                      (Eigen's res = alpha * acc + res, alpha 1)
+//   then the activations, c, tanh(c) and h with Eigen's packet functions.
+// What differs is the schedule: a unit's gates are activated as soon as its rows are summed,
+// so the transcendentals of one block overlap the loads of W_h (64 KiB, beyond L1) of the
+// next, and the window never makes a pass of its own over W_x, the gates or c.
+// W: 4H x (I+H) column-major; x: I; hprev, cprev: H (null at t = 0: h_0 = c_0 = 0); bias: 4H;
+// out: gates (4H, activated [i f g o]), c, tc = tanh(c), h (H each).
+template <class S, int NP>
+void lstm_step_b1(Index H, Index I, const S* W, const S* bias, const S* x, const S* hprev, const S* cprev, Index u0,
+                  S* gates, S* c, S* tc, S* h) {
+  namespace ei = Eigen::internal;
+  using P = typename ei::packet_traits<S>::type;
+  constexpr Index PS = ei::packet_traits<S>::size;
+  const Index ld = 4 * H;
+  P u[4][NP];  // pre-activations of gates i, f, g, o for the block's NP packets of units
+  for (int q = 0; q < 4; ++q)
+    for (int n = 0; n < NP; ++n) u[q][n] = ei::pset1<P>(S(0));
+  for (Index k = 0; k < I; ++k) {
+    const P xk = ei::pset1<P>(x[k]);
+    for (int q = 0; q < 4; ++q)
+      for (int n = 0; n < NP; ++n) u[q][n] = ei::pmadd(ei::ploadu<P>(W + k * ld + q * H + u0 + n * PS), xk, u[q][n]);
+  }
+  if (hprev) {
+    P a[4][NP];
+    for (int q = 0; q < 4; ++q)
+      for (int n = 0; n < NP; ++n) a[q][n] = ei::pset1<P>(S(0));
+    const S* Wh = W + I * ld;
+    for (Index j = 0; j < H; ++j) {
+      const P hj = ei::pset1<P>(hprev[j]);
+      for (int q = 0; q < 4; ++q)
+        for (int n = 0; n < NP; ++n) a[q][n] = ei::pmadd(ei::ploadu<P>(Wh + j * ld + q * H + u0 + n * PS), hj, a[q][n]);
+    }
+    const P one = ei::pset1<P>(S(1));
+    for (int q = 0; q < 4; ++q)
+      for (int n = 0; n < NP; ++n) u[q][n] = ei::pmadd(a[q][n], one, u[q][n]);
+  }
+  const ei::scalar_logistic_op<S> logistic;
+  const ei::scalar_tanh_op<S> tanh;
+  for (int n = 0; n < NP; ++n) {
+    const Index r = u0 + n * PS;
+    const P i = logistic.packetOp(ei::padd(u[0][n], ei::ploadu<P>(bias + r)));
+    const P f = logistic.packetOp(ei::padd(u[1][n], ei::ploadu<P>(bias + H + r)));
+    const P g = tanh.packetOp(ei::padd(u[2][n], ei::ploadu<P>(bias + 2 * H + r)));
+    const P o = logistic.packetOp(ei::padd(u[3][n], ei::ploadu<P>(bias + 3 * H + r)));
+    ei::pstoreu(gates + r, i);
+    ei::pstoreu(gates + H + r, f);
+    ei::pstoreu(gates + 2 * H + r, g);
+    ei::pstoreu(gates + 3 * H + r, o);
+    const P ig = ei::pmul(i, g);
+    const P cn = cprev ? ei::padd(ei::pmul(f, ei::ploadu<P>(cprev + r)), ig) : ig;
+    const P tcn = tanh.packetOp(cn);
+    ei::pstoreu(c + r, cn);
+    ei::pstoreu(tc + r, tcn);
+    ei::pstoreu(h + r, ei::pmul(o, tcn));
+  }
+}
+
+// lstm_step_b1 gives the general path's bits only where Eigen evaluates the general path's
+// logistic and tanh with its packet functions for every value: they must have packet
+// versions for S (float: yes; double: no tanh), H must be a whole number of packets and the
+// gate and tanh(c) columns must start packet-aligned (otherwise Eigen takes scalar code for
+// the ends, whose rounding differs).
+template <class S>
+constexpr bool kLstmStepB1 = Eigen::internal::packet_traits<S>::Vectorizable &&
+                             Eigen::internal::functor_traits<Eigen::internal::scalar_logistic_op<S>>::PacketAccess &&
+                             Eigen::internal::functor_traits<Eigen::internal::scalar_tanh_op<S>>::PacketAccess;
+
+template <class S>
+bool lstm_step_b1_exact(Index H, const S* gates, const S* tc) {
+  constexpr Index PS = Eigen::internal::packet_traits<S>::size;
+  constexpr std::uintptr_t align = PS * sizeof(S);
+  return H % PS == 0 && reinterpret_cast<std::uintptr_t>(gates) % align == 0 &&
+         reinterpret_cast<std::uintptr_t>(tc) % align == 0;
+}
+
+// Lstm::forward's recurrence at batch 1 by lstm_step_b1 (where lstm_step_b1_exact holds):
+// xh (I+H) x T holds the window and receives h_1 .. h_{T-1}; gates, c, tc as in Lstm; hT: H.
+template <class S>
+void lstm_forward_b1(Index I, Index H, const S* w, Mat<S>& xh, Mat<S>& gates, Mat<S>& c, Mat<S>& tc, Mat<S>& hT) {
+  constexpr Index PS = Eigen::internal::packet_traits<S>::size;
+  const S* bias = w + 4 * H * (I + H);
+  const Index T = xh.cols();
+  for (Index t = 0; t < T; ++t) {
+    const S* hprev = t > 0 ? &xh(I, t) : nullptr;
+    const S* cprev = t > 0 ? &c(0, t - 1) : nullptr;
+    S* h = t + 1 < T ? &xh(I, t + 1) : hT.data();
+    Index u0 = 0;  // blocks of two packets of units: 8 independent FMA chains
+    for (; u0 + 2 * PS <= H; u0 += 2 * PS)
+      lstm_step_b1<S, 2>(H, I, w, bias, &xh(0, t), hprev, cprev, u0, &gates(0, t), &c(0, t), &tc(0, t), h);
+    if (u0 < H) lstm_step_b1<S, 1>(H, I, w, bias, &xh(0, t), hprev, cprev, u0, &gates(0, t), &c(0, t), &tc(0, t), h);
+  }
+}
+
 }  // namespace
 
 template <class S>
@@ -366,14 +467,21 @@ const Mat<S>& Lstm<S>::forward(const MatRef<S>& X) {
   xh_.resize(I + H, T * B);
   for (Index t = 0; t < T; ++t) xh_.block(0, t * B, I, B) = X.middleRows(t * I, I);
   xh_.block(I, 0, H, B).setZero();
-  // Input projections of all T steps in ONE product before the recurrence: W_x (4H x I) times
-  // the time-major window (I x T*B). With I = 5 the coefficient-based (lazy) product, a packet
-  // of W_x times a broadcast x per FMA, beats the packed GEMM, whose panels are 5 deep.
   gates_.resize(4 * H, T * B);
-  gates_.noalias() = W.leftCols(I).lazyProduct(xh_.topRows(I));
   c_.resize(H, T * B);
   tc_.resize(H, T * B);
   hT_.resize(H, B);
+  // Batch 1 (inference): the fused step, same bits (lstm_step_b1).
+  if constexpr (kLstmStepB1<S>) {
+    if (B == 1 && lstm_step_b1_exact<S>(H, gates_.data(), tc_.data())) {
+      lstm_forward_b1<S>(I, H, w_, xh_, gates_, c_, tc_, hT_);
+      return hT_;
+    }
+  }
+  // Input projections of all T steps in ONE product before the recurrence: W_x (4H x I) times
+  // the time-major window (I x T*B). With I = 5 the coefficient-based (lazy) product, a packet
+  // of W_x times a broadcast x per FMA, beats the packed GEMM, whose panels are 5 deep.
+  gates_.noalias() = W.leftCols(I).lazyProduct(xh_.topRows(I));
   for (Index t = 0; t < T; ++t) {
     // Recurrent part (h_0 = 0 skips it at t = 0): G_t += W_h h_{t-1}, 4H x H times H x B.
     if (t > 0) {
