@@ -249,10 +249,11 @@ void check_lstm_b1_bits(Index H, Rng& rng) {
 }  // namespace
 
 TEST_CASE("LSTM forward at batch 1 (the fused step) gives the general path's bits") {
-  // The fused step applies when H is a whole number of packets (AVX-512: 16 floats; 48 takes a
-  // block of two packets and one of one); 13 takes the general path itself.
+  // The fused step applies when H is a whole number of packets below 128 (AVX-512: 16 floats;
+  // 48 takes a block of two packets and one of one); 13 and 128 (Eigen sums 128 columns in
+  // blocks) take the general path itself.
   Rng rng(33);
-  for (Index H : {64, 48, 16, 13}) {
+  for (Index H : {64, 48, 32, 16, 13, 128}) {
     CAPTURE(H);
     check_lstm_b1_bits<float>(H, rng);
     check_lstm_b1_bits<double>(H, rng);

@@ -420,7 +420,8 @@ void lstm_step_b1(Index H, Index I, const S* W, const S* bias, const S* x, const
 // logistic and tanh with its packet functions for every value: they must have packet
 // versions for S (float: yes; double: no tanh), H must be a whole number of packets and the
 // gate and tanh(c) columns must start packet-aligned (otherwise Eigen takes scalar code for
-// the ends, whose rounding differs).
+// the ends, whose rounding differs); and H < 128, below which Eigen 3.4's matrix-vector
+// product sums all H columns in one chain (from 128 columns on it adds partial sums of blocks).
 template <class S>
 constexpr bool kLstmStepB1 = Eigen::internal::packet_traits<S>::Vectorizable &&
                              Eigen::internal::functor_traits<Eigen::internal::scalar_logistic_op<S>>::PacketAccess &&
@@ -430,7 +431,7 @@ template <class S>
 bool lstm_step_b1_exact(Index H, const S* gates, const S* tc) {
   constexpr Index PS = Eigen::internal::packet_traits<S>::size;
   constexpr std::uintptr_t align = PS * sizeof(S);
-  return H % PS == 0 && reinterpret_cast<std::uintptr_t>(gates) % align == 0 &&
+  return H % PS == 0 && H < 128 && reinterpret_cast<std::uintptr_t>(gates) % align == 0 &&
          reinterpret_cast<std::uintptr_t>(tc) % align == 0;
 }
 
