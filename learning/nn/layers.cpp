@@ -361,9 +361,9 @@ void cell_backward(Index H, const S* gates, const S* cprev, const S* tc, const S
 //           a_r = fma chain over j = 0..H-1 of W(r, I+j) h_j, from 0       (recurrence, t > 0)
 //           u_r = fma(a_r, 1, p_r)                      (Eigen's res = alpha * acc + res, alpha 1)
 //   then the activations, c, tanh(c) and h with Eigen's packet functions.
-// What differs is the schedule: a unit's gates are activated as soon as its rows are summed,
-// so the transcendentals of one block overlap the loads of W_h (64 KiB, beyond L1) of the
-// next, and the window never makes a pass of its own over W_x, the gates or c.
+// What differs is the schedule: a block's 8 gate rows are summed in 8 independent FMA chains
+// and its units activated while the sums are still in registers, so no pass of its own goes
+// over W_x, the gates or c (docs/nn.md, session 10: ~8% less CPU per window at H = 64).
 // W: 4H x (I+H) column-major; x: I; hprev, cprev: H (null at t = 0: h_0 = c_0 = 0); bias: 4H;
 // out: gates (4H, activated [i f g o]), c, tc = tanh(c), h (H each).
 template <class S, int NP>
