@@ -215,6 +215,7 @@ std::vector<Field> fields(TrainConfig& c) {
       integer("bc", "epochs", &c.bc_epochs, 0, 100000),
       real("bc", "lr", &c.bc_lr, 0, 1),
       real("bc", "gail_coef", &c.bc_coef, 0, 1e6),
+      unless_usual(real("bc", "dagger_coef", &c.dagger_coef, 0, 1e6), &c.dagger_coef, 0.0),
   };
 }
 
@@ -241,6 +242,10 @@ std::optional<Conflict> first_conflict(const TrainConfig& c) {
     return Conflict{"[episode] collision_continues = true needs collision_terminal = true (without it a contact "
                     "ends neither the walk nor the return)",
                     {"episode.collision_continues", "episode.collision_terminal"}};
+  if (c.dagger_coef > 0 && (c.uses_trpo() || c.algo == Algo::Bc))
+    return Conflict{std::string("[bc] dagger_coef > 0 needs a PPO variant (its term is added to PPO's minibatches): ") +
+                        to_string(c.algo) + " has none",
+                    {"bc.dagger_coef", "train.algo"}};
   return std::nullopt;
 }
 

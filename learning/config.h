@@ -137,6 +137,12 @@ struct TrainConfig {
   /// Weight of the BC term -log π(a_E|o_E) on a demo minibatch added to every PPO minibatch
   /// (the policy mean only; the log-std stays PPO's). 0 = off.
   double bc_coef = 0.0;
+  /// Weight of a BC term on the iteration's own rollout samples, each labelled with the action
+  /// ORCA (the scene's [orca]) would take in that state (DAgger's relabelling, Ross, Gordon &
+  /// Bagnell 2011), added to every PPO minibatch like bc_coef's (the policy mean only). Not
+  /// GAIL: it queries the expert during training, so it needs a scene whose expert is ORCA.
+  /// 0 = off.
+  double dagger_coef = 0.0;
 
   /// The observation layout this algorithm uses.
   ObsSpec obs_spec() const;

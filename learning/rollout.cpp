@@ -61,13 +61,13 @@ double same_direction_weight(Vec2 a, Vec2 b, double k) {
   return n > 0.0 ? 1.0 + k * std::max(0.0, dot(a, b) / n) : 1.0;
 }
 
-static_assert(sizeof(LearnedPath) == 264 && sizeof(TaskResult) == 104,
+static_assert(sizeof(LearnedPath) == 288 && sizeof(TaskResult) == 104,
               "a rollout result struct changed: update its fields() in learning/rollout.cpp");
 
 /// What of a task's result travels between the ranks of an MPI job (sim/util/wire.h).
 template <class Archive>
 void fields(Archive& a, LearnedPath& p) {
-  a(p.episode, p.agent, p.steps, p.obs, p.actions, p.logp, p.values, p.penalty, p.final_obs, p.cuts, p.end,
+  a(p.episode, p.agent, p.steps, p.obs, p.actions, p.logp, p.values, p.penalty, p.expert_actions, p.final_obs, p.cuts, p.end,
     p.reached, p.collided, p.time_to_goal, p.path);
 }
 template <class Archive>
@@ -117,6 +117,8 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     if (!is_learned[i]) replay_ids.push_back(static_cast<int>(i));
   }
   ReplayController replay(std::move(recordings));
+  std::optional<OrcaController> expert;  // the labeller (RolloutOptions::expert_labels)
+  if (opt.expert_labels && opt.record_training) expert.emplace(scene);
   World world(scene, defs);
   ComfortAudit audit(scene.obstacles);
   audit.set_comfort_override(opt.comfort_override);
@@ -164,6 +166,8 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
   std::vector<Vec2> positions(static_cast<size_t>(n)), actions(static_cast<size_t>(n));
   std::vector<char> active(static_cast<size_t>(n));
   std::vector<int> live;  // indices into learners of the agents acting this step
+  std::vector<int> live_ids;
+  std::vector<Vec2> labels;  // ORCA's actions for the live learners (expert_labels)
   Eigen::MatrixXf raw, normed, act, sample;
   std::vector<float> o(static_cast<size_t>(dim));
 
@@ -271,6 +275,12 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     }
     Eigen::RowVectorXf logp;
     if (opt.record_training) net.log_prob(normed, act, logp);
+    if (expert) {  // what ORCA would do in the state the policy just observed, before it moves
+      live_ids.clear();
+      for (int k : live) live_ids.push_back(learners[static_cast<size_t>(k)].agent);
+      labels.assign(live_ids.size(), Vec2{});
+      expert->act(world, live_ids, labels);
+    }
     std::fill(actions.begin(), actions.end(), Vec2{});
     for (Eigen::Index b = 0; b < B; ++b) {
       const Learner& l = learners[static_cast<size_t>(live[static_cast<size_t>(b)])];
@@ -317,6 +327,13 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
         p.logp.push_back(logp(b));
         p.values.push_back(values(0, b));
         p.penalty.push_back(penalty);
+        if (expert) {
+          // In the policy's frame at the observed position, as the DemoBuffer turns the expert's.
+          const Vec2 axis = frame_axis(spec, l.history.back().position, defs[static_cast<size_t>(l.agent)].goal);
+          const Vec2 e = to_frame(clip_length(labels[static_cast<size_t>(b)], 1.0), axis);
+          p.expert_actions.push_back(static_cast<float>(e.x));
+          p.expert_actions.push_back(static_cast<float>(e.y));
+        }
       }
       ++p.steps;
       l.history.push_back({task.start_time + (world.time() - l.entered_at), st.position});

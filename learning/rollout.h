@@ -56,6 +56,10 @@ struct LearnedPath {
   std::vector<float> logp;       ///< T: log pi(a|s) at sampling time (training mode).
   std::vector<float> values;     ///< T: V(s) at sampling time (training mode).
   std::vector<float> penalty;    ///< T: comfort + collision penalty of the step (>= 0).
+  /// 2 x T, with RolloutOptions::expert_labels: the action ORCA (OrcaController, the scene's
+  /// [orca]) would take at each decision's state, in the policy's frame and unit, as the
+  /// DemoBuffer holds the expert's (DAgger's relabelling, Ross et al. 2011).
+  std::vector<float> expert_actions;
   std::vector<float> final_obs;  ///< dim: the observation after the last step.
   /// Decisions (0-based, increasing) after which the return is cut: a contact with
   /// RolloutOptions::collision_continues, the walk going on (append_path_spans, gail/gae.h).
@@ -95,6 +99,9 @@ struct RolloutOptions {
   /// more as their velocities align. 0 = off.
   double same_direction_coef = 0.0;
   std::optional<double> comfort_override;  ///< m: audit comfort distance for every agent.
+  /// With record_training: label every decision with ORCA's action there
+  /// (LearnedPath::expert_actions). Off: no labels.
+  bool expert_labels = false;
   /// Mode::Mean only: further policies with the policy's ObsSpec; the action is the average of
   /// all their mean actions (each through its own normaliser), one walker acting on an
   /// ensemble of trained seeds. Used from the calling thread only.

@@ -838,6 +838,42 @@ TEST_CASE("collision_continues: a contact cuts the return, the walk goes on") {
                        InputError);
 }
 
+TEST_CASE("dagger_coef: every decision labelled with ORCA's action at its state, in the policy's frame") {
+  // Agent 0 (learned, zero policy: it stands) is bound 8 m down at v_pref 1.5 m/s. ORCA
+  // alone would walk at CrowdNav's preferred 1 m/s straight to the goal: 1 / 1.5 along the
+  // goal frame's x-axis.
+  const fs::path dir = fresh_dir("dagger");
+  RolloutOptions ro;
+  ro.expert_labels = true;
+  const TaskResult alone = standing_agent_rollout(crossing_scene(dir, 40.0), Algo::CrowdGail, ro);
+  const LearnedPath& a = alone.paths.front();
+  REQUIRE(a.expert_actions.size() == 2 * static_cast<size_t>(a.steps));
+  for (size_t k = 0; k < a.expert_actions.size(); k += 2) {
+    CHECK(a.expert_actions[k] == doctest::Approx(1.0 / 1.5).epsilon(1e-5));
+    CHECK(a.expert_actions[k + 1] == doctest::Approx(0.0).epsilon(1e-5));
+  }
+  // Agent 1 walks across its way 1 m ahead: ORCA's answer is another (it gives way).
+  const TaskResult crossed = standing_agent_rollout(crossing_scene(dir, -1.0), Algo::CrowdGail, ro);
+  const LearnedPath& c = crossed.paths.front();
+  REQUIRE(c.expert_actions.size() == 2 * static_cast<size_t>(c.steps));
+  double largest_change = 0;
+  for (size_t k = 0; k < c.expert_actions.size(); k += 2)
+    largest_change = std::max(largest_change, std::hypot(c.expert_actions[k] - 1.0 / 1.5, c.expert_actions[k + 1]));
+  CHECK(largest_change > 0.1);
+  ro.expert_labels = false;  // no labels unless asked for
+  CHECK(standing_agent_rollout(crossing_scene(dir, 0.4), Algo::CrowdGail, ro).paths.front().expert_actions.empty());
+  fs::remove_all(dir);
+
+  TrainConfig cfg = default_config(Algo::CrowdGail);
+  CHECK(to_toml(cfg).find("dagger_coef") == std::string::npos);
+  apply_config_text("[bc]\ndagger_coef = 0.5\n", "cfg.toml", cfg);
+  CHECK(cfg.dagger_coef == 0.5);
+  CHECK(to_toml(cfg).find("dagger_coef = 0.5") != std::string::npos);
+  TrainConfig trpo = default_config(Algo::GailTrpo);
+  CHECK_THROWS_WITH_AS(apply_config_text("[bc]\ndagger_coef = 1\n", "cfg.toml", trpo),
+                       doctest::Contains("cfg.toml:2:15: [bc] dagger_coef > 0 needs a PPO variant"), InputError);
+}
+
 TEST_CASE("same_direction_coef: a pair's comfort and ttc terms weighted by how alike their headings are") {
   CHECK(same_direction_weight({1, 0}, {2, 0}, 2.0) == doctest::Approx(3.0));
   CHECK(same_direction_weight({1, 0}, {0.5, std::sqrt(0.75)}, 2.0) == doctest::Approx(2.0));  // 60 degrees

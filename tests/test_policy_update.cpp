@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "learning/config.h"
+#include "learning/demo_buffer.h"
 #include "learning/gail/batch.h"
 #include "learning/gail/data_parallel.h"
 #include "learning/gail/policy_update.h"
@@ -71,6 +72,42 @@ TEST_CASE("one TRPO step: KL within the limit, surrogate improved, value head un
   CHECK((net.params().tail(net.size() - net.policy_size()).array() == value_before.array()).all());
   // The mean moved toward +x, where the advantage is.
   CHECK(net.mean(b.obs).row(0).mean() > mean_old.row(0).mean());
+}
+
+TEST_CASE("PPO with dagger_coef: the mean moves to ORCA's labels; without it, zero advantages leave it as it was") {
+  TrainConfig cfg = default_config(Algo::GailPpo);
+  cfg.policy_hidden = {16, 16};
+  cfg.epochs = 50;
+  cfg.minibatch = 64;
+  const Eigen::Index N = 128;
+  auto run = [&](double dagger) {
+    TrainConfig c = cfg;
+    c.dagger_coef = dagger;
+    NavPolicy policy(c);
+    auto& net = policy.net();
+    nn::Rng rng(4);
+    Batch b;
+    b.obs = Eigen::MatrixXf::Random(policy.spec().dim(), N);
+    net.sample(net.mean(b.obs), rng, b.act);
+    net.log_prob(b.obs, b.act, b.logp);
+    b.adv = Eigen::RowVectorXf::Zero(N);  // no policy-gradient signal at all
+    b.values = b.ret = Eigen::RowVectorXf::Zero(N);
+    b.expert_act = Eigen::MatrixXf(2, N);
+    b.expert_act.row(0).setConstant(0.5f);  // ORCA's action in the goal frame, every state
+    b.expert_act.row(1).setConstant(0.2f);
+    const Eigen::MatrixXf before = net.mean(b.obs);
+    nn::Adam<float> adam(net.size(), nn::AdamConfig{1e-3});
+    const SequentialDemoBuffer no_demos(cg::TrajectorySet{}, policy.spec(), [](int, int) { return DemoAgentInfo{}; });
+    ppo_update(policy, adam, c, b, no_demos, Eigen::MatrixXf(), rng);
+    const Eigen::MatrixXf after = net.mean(b.obs);
+    return std::pair{(before - b.expert_act).squaredNorm() / N, (after - b.expert_act).squaredNorm() / N};
+  };
+  const auto [off_before, off_after] = run(0.0);
+  CHECK(off_after == doctest::Approx(off_before).epsilon(1e-6));
+  const auto [on_before, on_after] = run(1.0);
+  CAPTURE(on_before);
+  CAPTURE(on_after);
+  CHECK(on_after < 0.5 * on_before);
 }
 
 TEST_CASE("chunked gradients: the minibatch's gradient up to rounding, the same bytes on any thread count") {

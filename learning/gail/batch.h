@@ -17,6 +17,7 @@ struct Batch {
   Eigen::MatrixXf env_act;                        ///< 2 x N, the actions clipped to the unit disc (what the World did).
   Eigen::MatrixXf finals;                         ///< dim x P, normalised observation after each path's last step.
   Eigen::MatrixXf mirrored;                       ///< dim x N, normalised mirror of raw (only when mirror_coef > 0).
+  Eigen::MatrixXf expert_act;                     ///< 2 x N, ORCA's action at each sample (only when dagger_coef > 0).
   Eigen::RowVectorXf logp, values, penalty;       ///< N: log pi(a|s), V(s) at sampling time; social penalty (>= 0).
   Eigen::RowVectorXf rewards;                     ///< N: discriminator reward minus the penalty.
   Eigen::RowVectorXf adv, ret;                    ///< N: GAE advantages and value targets.

@@ -24,6 +24,7 @@ RolloutOptions training_rollouts(const TrainConfig& cfg) {
   ro.ttc_horizon = cfg.ttc_horizon;
   ro.collision_continues = cfg.collision_continues;
   ro.same_direction_coef = cfg.same_direction_coef;
+  ro.expert_labels = cfg.dagger_coef > 0;
   return ro;
 }
 
@@ -42,7 +43,7 @@ void add_scene_episodes(const Scene& scene, int count, std::uint64_t pass_seed, 
 
 void append_results(const std::vector<TaskResult>& results, int dim, std::vector<float>& raw, std::vector<float>& act,
                     std::vector<float>& logp, std::vector<float>& values, std::vector<float>& penalty,
-                    std::vector<float>& finals, Batch& b) {
+                    std::vector<float>& expert, std::vector<float>& finals, Batch& b) {
   for (const TaskResult& r : results) {
     for (const LearnedPath& p : r.paths) {
       if (p.steps == 0) continue;
@@ -53,6 +54,7 @@ void append_results(const std::vector<TaskResult>& results, int dim, std::vector
       logp.insert(logp.end(), p.logp.begin(), p.logp.end());
       values.insert(values.end(), p.values.begin(), p.values.end());
       penalty.insert(penalty.end(), p.penalty.begin(), p.penalty.end());
+      expert.insert(expert.end(), p.expert_actions.begin(), p.expert_actions.end());
       // One final observation per span: the walk's own for its last span, zeros for the
       // spans before it (they end at a cut, where GAE reads no value).
       for (size_t k = first_span; k < b.paths.size(); ++k) {
@@ -82,14 +84,14 @@ Batch collect_rollouts(const Scene& scene, const TrajectorySet& demos, std::span
   const int dim = cfg.obs_spec().dim();
   const RolloutOptions ro = training_rollouts(cfg);
   Batch b;
-  std::vector<float> raw, act, logp, values, penalty, finals;
+  std::vector<float> raw, act, logp, values, penalty, expert, finals;
   for (int pass = 0; static_cast<long>(logp.size()) < cfg.steps_per_iter; ++pass) {
     const std::uint64_t seed = task_seed(cfg.seed, static_cast<std::uint64_t>(iteration) * 1000 + pass);
     std::vector<RolloutTask> pass_tasks(demo_tasks.begin(), demo_tasks.end());
     add_scene_episodes(scene, cfg.scene_episodes, seed, pass_tasks);
     const auto results = run_tasks(scene, demos, pass_tasks, policy, ro, seed, threads);
     const size_t before = logp.size();
-    append_results(results, dim, raw, act, logp, values, penalty, finals, b);
+    append_results(results, dim, raw, act, logp, values, penalty, expert, finals, b);
     if (logp.size() == before) break;  // nothing to learn from (every task ends at once)
   }
   const auto N = static_cast<Eigen::Index>(logp.size());
@@ -99,6 +101,7 @@ Batch collect_rollouts(const Scene& scene, const TrajectorySet& demos, std::span
   b.logp = Eigen::Map<Row>(logp.data(), N);
   b.values = Eigen::Map<Row>(values.data(), N);
   b.penalty = Eigen::Map<Row>(penalty.data(), N);
+  if (ro.expert_labels) b.expert_act = Eigen::Map<Mat>(expert.data(), 2, N);
   const auto P = static_cast<Eigen::Index>(b.paths.size());
   const Mat finals_raw = Eigen::Map<Mat>(finals.data(), dim, P);
   policy.normalize(b.raw, b.obs);

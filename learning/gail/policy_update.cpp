@@ -52,6 +52,16 @@ int for_each_minibatch(int epochs, Eigen::Index n, int minibatch, nn::Rng& rng, 
   return batches;
 }
 
+/// grads += coef * dNLL/dθ of the actions `act` (2 x B, the policy's frame) at `obs`: a BC
+/// term on the policy mean only (its log-std gradient is left out, the log-std stays PPO's).
+void add_bc_term(Net& n, const nn::MatRef<float>& obs, const nn::MatRef<float>& act, double coef) {
+  const Eigen::VectorXf others = n.grads();
+  n.zero_grad();
+  n.bc_loss(obs, act);
+  n.grad_log_std().setZero();
+  n.grads() = others + static_cast<float>(coef) * n.grads();
+}
+
 }  // namespace
 
 void normalise_advantages(Row& a) {
@@ -160,7 +170,7 @@ UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConf
   pc.clip = cfg.clip;
   pc.value_coef = cfg.value_coef;
   pc.entropy_coef = cfg.entropy_coef;
-  Mat o, a, m, demo_o, demo_a;
+  Mat o, a, m, e, demo_o, demo_a;
   Row lp, adv, ret, vold;
   std::vector<Eigen::Index> bc_idx(static_cast<size_t>(std::max(1, cfg.minibatch)));
   UpdateStats sum;
@@ -168,14 +178,9 @@ UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConf
     const nn::PpoStats st = n.ppo_loss(cols(o, r), cols(a, r), cols(lp, r), cols(adv, r), cols(ret, r), cols(vold, r), pc);
     stats[0] = st.policy_loss, stats[1] = st.value_loss, stats[2] = st.approx_kl;
     if (cfg.mirror_coef > 0) n.mirror_loss(cols(o, r), cols(m, r), static_cast<float>(cfg.mirror_coef));
-    if (cfg.bc_coef > 0) {
-      // BC on as many demo samples: grads += coef * dNLL/dθ, log-std part excluded.
-      const Eigen::VectorXf ppo_grad = n.grads();
-      n.zero_grad();
-      n.bc_loss(cols(demo_o, r), cols(demo_a, r));
-      n.grad_log_std().setZero();
-      n.grads() = ppo_grad + static_cast<float>(cfg.bc_coef) * n.grads();
-    }
+    // BC on as many demo samples, and DAgger's on the minibatch's own states labelled by ORCA.
+    if (cfg.bc_coef > 0) add_bc_term(n, cols(demo_o, r), cols(demo_a, r), cfg.bc_coef);
+    if (cfg.dagger_coef > 0) add_bc_term(n, cols(o, r), cols(e, r), cfg.dagger_coef);
   };
   auto minibatch_step = [&](const std::vector<Eigen::Index>& idx, size_t from, size_t count) {
     gather(b.obs, idx, from, count, o);
@@ -186,6 +191,7 @@ UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConf
     gather(b.values, idx, from, count, vold);
     normalise_advantages(adv);
     if (cfg.mirror_coef > 0) gather(b.mirrored, idx, from, count, m);
+    if (cfg.dagger_coef > 0) gather(b.expert_act, idx, from, count, e);
     if (cfg.bc_coef > 0) {
       for (size_t j = 0; j < count; ++j)
         bc_idx[j] = static_cast<Eigen::Index>(rng.engine()() % static_cast<std::uint64_t>(demo_obs.cols()));
