@@ -216,6 +216,7 @@ std::vector<Field> fields(TrainConfig& c) {
       real("bc", "lr", &c.bc_lr, 0, 1),
       real("bc", "gail_coef", &c.bc_coef, 0, 1e6),
       unless_usual(real("bc", "dagger_coef", &c.dagger_coef, 0, 1e6), &c.dagger_coef, 0.0),
+      unless_usual(real("bc", "dagger_margin", &c.dagger_margin, 0, 10), &c.dagger_margin, 0.0),
   };
 }
 

@@ -143,6 +143,9 @@ struct TrainConfig {
   /// GAIL: it queries the expert during training, so it needs a scene whose expert is ORCA.
   /// 0 = off.
   double dagger_coef = 0.0;
+  /// m: the labelling ORCA's radius_margin is the scene's plus this (a teacher that passes
+  /// wider than the recorded expert). 0 = the scene's ORCA.
+  double dagger_margin = 0.0;
 
   /// The observation layout this algorithm uses.
   ObsSpec obs_spec() const;

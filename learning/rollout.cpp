@@ -117,8 +117,17 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     if (!is_learned[i]) replay_ids.push_back(static_cast<int>(i));
   }
   ReplayController replay(std::move(recordings));
-  std::optional<OrcaController> expert;  // the labeller (RolloutOptions::expert_labels)
-  if (opt.expert_labels && opt.record_training) expert.emplace(scene);
+  // The labeller (RolloutOptions::expert_labels): the scene's ORCA, its radii widened by
+  // expert_margin; `teacher` outlives it.
+  Scene teacher;
+  std::optional<OrcaController> expert;
+  if (opt.expert_labels && opt.record_training) {
+    teacher.orca = scene.orca;
+    teacher.orca.radius_margin += opt.expert_margin;
+    teacher.obstacles = scene.obstacles;
+    teacher.time_step = scene.time_step;
+    expert.emplace(teacher);
+  }
   World world(scene, defs);
   ComfortAudit audit(scene.obstacles);
   audit.set_comfort_override(opt.comfort_override);

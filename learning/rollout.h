@@ -102,6 +102,9 @@ struct RolloutOptions {
   /// With record_training: label every decision with ORCA's action there
   /// (LearnedPath::expert_actions). Off: no labels.
   bool expert_labels = false;
+  /// m: added to the scene's [orca] radius_margin for the labeller only, so the teacher keeps
+  /// more clearance than the recorded expert (0 = the scene's ORCA).
+  double expert_margin = 0.0;
   /// Mode::Mean only: further policies with the policy's ObsSpec; the action is the average of
   /// all their mean actions (each through its own normaliser), one walker acting on an
   /// ensemble of trained seeds. Used from the calling thread only.

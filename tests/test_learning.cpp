@@ -860,6 +860,13 @@ TEST_CASE("dagger_coef: every decision labelled with ORCA's action at its state,
   for (size_t k = 0; k < c.expert_actions.size(); k += 2)
     largest_change = std::max(largest_change, std::hypot(c.expert_actions[k] - 1.0 / 1.5, c.expert_actions[k + 1]));
   CHECK(largest_change > 0.1);
+  // A wider teacher (expert_margin) gives other labels there, the same ones alone.
+  ro.expert_margin = 0.3;
+  const LearnedPath wide = standing_agent_rollout(crossing_scene(dir, -1.0), Algo::CrowdGail, ro).paths.front();
+  CHECK(wide.expert_actions != c.expert_actions);
+  CHECK(standing_agent_rollout(crossing_scene(dir, 40.0), Algo::CrowdGail, ro).paths.front().expert_actions ==
+        a.expert_actions);
+  ro.expert_margin = 0.0;
   ro.expert_labels = false;  // no labels unless asked for
   CHECK(standing_agent_rollout(crossing_scene(dir, 0.4), Algo::CrowdGail, ro).paths.front().expert_actions.empty());
   fs::remove_all(dir);
@@ -869,6 +876,9 @@ TEST_CASE("dagger_coef: every decision labelled with ORCA's action at its state,
   apply_config_text("[bc]\ndagger_coef = 0.5\n", "cfg.toml", cfg);
   CHECK(cfg.dagger_coef == 0.5);
   CHECK(to_toml(cfg).find("dagger_coef = 0.5") != std::string::npos);
+  CHECK(to_toml(cfg).find("dagger_margin") == std::string::npos);
+  apply_config_text("[bc]\ndagger_margin = 0.04\n", "cfg.toml", cfg);
+  CHECK(cfg.dagger_margin == 0.04);
   TrainConfig trpo = default_config(Algo::GailTrpo);
   CHECK_THROWS_WITH_AS(apply_config_text("[bc]\ndagger_coef = 1\n", "cfg.toml", trpo),
                        doctest::Contains("cfg.toml:2:15: [bc] dagger_coef > 0 needs a PPO variant"), InputError);

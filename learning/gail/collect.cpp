@@ -25,6 +25,7 @@ RolloutOptions training_rollouts(const TrainConfig& cfg) {
   ro.collision_continues = cfg.collision_continues;
   ro.same_direction_coef = cfg.same_direction_coef;
   ro.expert_labels = cfg.dagger_coef > 0;
+  ro.expert_margin = cfg.dagger_margin;
   return ro;
 }
 
