@@ -125,6 +125,16 @@ ObsSpec every_option_spec() {
   return spec;
 }
 
+/// A key config.toml leaves out at its default: absent from crowdgail's resolved TOML, read
+/// from `[section]\nkey = text`, then written back as `key = text`; returns the configuration.
+TrainConfig check_optional_key(const std::string& section, const std::string& key, const std::string& text) {
+  TrainConfig c = default_config(Algo::CrowdGail);
+  CHECK(to_toml(c).find(key) == std::string::npos);
+  apply_config_text("[" + section + "]\n" + key + " = " + text + "\n", "cfg.toml", c);
+  CHECK(to_toml(c).find(key + " = " + text) != std::string::npos);
+  return c;
+}
+
 }  // namespace
 
 TEST_CASE("stage layouts: sizes and the paper's zero padding") {
@@ -871,14 +881,8 @@ TEST_CASE("dagger_coef: every decision labelled with ORCA's action at its state,
   CHECK(standing_agent_rollout(crossing_scene(dir, 0.4), Algo::CrowdGail, ro).paths.front().expert_actions.empty());
   fs::remove_all(dir);
 
-  TrainConfig cfg = default_config(Algo::CrowdGail);
-  CHECK(to_toml(cfg).find("dagger_coef") == std::string::npos);
-  apply_config_text("[bc]\ndagger_coef = 0.5\n", "cfg.toml", cfg);
-  CHECK(cfg.dagger_coef == 0.5);
-  CHECK(to_toml(cfg).find("dagger_coef = 0.5") != std::string::npos);
-  CHECK(to_toml(cfg).find("dagger_margin") == std::string::npos);
-  apply_config_text("[bc]\ndagger_margin = 0.04\n", "cfg.toml", cfg);
-  CHECK(cfg.dagger_margin == 0.04);
+  CHECK(check_optional_key("bc", "dagger_coef", "0.5").dagger_coef == 0.5);
+  CHECK(check_optional_key("bc", "dagger_margin", "0.04").dagger_margin == 0.04);
   TrainConfig trpo = default_config(Algo::GailTrpo);
   CHECK_THROWS_WITH_AS(apply_config_text("[bc]\ndagger_coef = 1\n", "cfg.toml", trpo),
                        doctest::Contains("cfg.toml:2:15: [bc] dagger_coef > 0 needs a PPO variant"), InputError);
@@ -926,11 +930,7 @@ TEST_CASE("same_direction_coef: a pair's comfort and ttc terms weighted by how a
   CHECK(std::any_of(opposite.begin(), opposite.end(), [](float p) { return p > 0.0f; }));
   fs::remove_all(dir);
 
-  TrainConfig c = default_config(Algo::CrowdGail);
-  CHECK(to_toml(c).find("same_direction_coef") == std::string::npos);
-  apply_config_text("[episode]\nsame_direction_coef = 2\n", "cfg.toml", c);
-  CHECK(c.same_direction_coef == 2.0);
-  CHECK(to_toml(c).find("same_direction_coef = 2") != std::string::npos);
+  CHECK(check_optional_key("episode", "same_direction_coef", "2.0").same_direction_coef == 2.0);
 }
 
 TEST_CASE("neighbour_ttc: each neighbour's relative velocity and 1 / (1 + time to contact), by hand") {
