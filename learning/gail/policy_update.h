@@ -23,8 +23,8 @@ struct UpdateStats {
 
 /// PPO: cfg.epochs passes over the batch in random minibatches of cfg.minibatch, each one
 /// Adam step on the clipped surrogate + value loss (b.ret and b.values in the value head's units) (+ the mirror loss, +
-/// cfg.bc_coef times the BC loss on as many demo samples drawn from `demo_obs`, the normalised demo buffer). Advantages
-/// are normalised per minibatch.
+/// cfg.bc_coef times the BC loss on as many demo samples drawn from `demo_obs`, the normalised demo buffer, + cfg.dagger_coef
+/// times the BC loss toward b.expert_act at the minibatch's own samples). Advantages are normalised per minibatch.
 UpdateStats ppo_update(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const Batch& b,
                        const SequentialDemoBuffer& demos, const Eigen::MatrixXf& demo_obs, nn::Rng& rng);
 
