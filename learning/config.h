@@ -140,8 +140,8 @@ struct TrainConfig {
   /// Weight of a BC term on the iteration's own rollout samples, each labelled with the action
   /// ORCA (the scene's [orca]) would take in that state (DAgger's relabelling, Ross, Gordon &
   /// Bagnell 2011), added to every PPO minibatch like bc_coef's (the policy mean only). Not
-  /// GAIL: it queries the expert during training, so it needs a scene whose expert is ORCA.
-  /// 0 = off.
+  /// GAIL: it queries the expert during training; the labels are ORCA's whatever the scene's own
+  /// expert is. 0 = off.
   double dagger_coef = 0.0;
   /// m: the labelling ORCA's radius_margin is the scene's plus this (a teacher that passes
   /// wider than the recorded expert). 0 = the scene's ORCA.
