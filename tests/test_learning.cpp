@@ -125,6 +125,16 @@ ObsSpec every_option_spec() {
   return spec;
 }
 
+/// A key config.toml leaves out at its default: absent from crowdgail's resolved TOML, read
+/// from `[section]\nkey = text`, then written back as `key = text`; returns the configuration.
+TrainConfig check_optional_key(const std::string& section, const std::string& key, const std::string& text) {
+  TrainConfig c = default_config(Algo::CrowdGail);
+  CHECK(to_toml(c).find(key) == std::string::npos);
+  apply_config_text("[" + section + "]\n" + key + " = " + text + "\n", "cfg.toml", c);
+  CHECK(to_toml(c).find(key + " = " + text) != std::string::npos);
+  return c;
+}
+
 }  // namespace
 
 TEST_CASE("stage layouts: sizes and the paper's zero padding") {
@@ -838,6 +848,46 @@ TEST_CASE("collision_continues: a contact cuts the return, the walk goes on") {
                        InputError);
 }
 
+TEST_CASE("dagger_coef: every decision labelled with ORCA's action at its state, in the policy's frame") {
+  // Agent 0 (learned, zero policy: it stands) is bound 8 m down at v_pref 1.5 m/s. ORCA
+  // alone would walk at CrowdNav's preferred 1 m/s straight to the goal: 1 / 1.5 along the
+  // goal frame's x-axis.
+  const fs::path dir = fresh_dir("dagger");
+  RolloutOptions ro;
+  ro.expert_labels = true;
+  const TaskResult alone = standing_agent_rollout(crossing_scene(dir, 40.0), Algo::CrowdGail, ro);
+  const LearnedPath& a = alone.paths.front();
+  REQUIRE(a.expert_actions.size() == 2 * static_cast<size_t>(a.steps));
+  for (size_t k = 0; k < a.expert_actions.size(); k += 2) {
+    CHECK(a.expert_actions[k] == doctest::Approx(1.0 / 1.5).epsilon(1e-5));
+    CHECK(a.expert_actions[k + 1] == doctest::Approx(0.0).epsilon(1e-5));
+  }
+  // Agent 1 walks across its way 1 m ahead: ORCA's answer is another (it gives way).
+  const TaskResult crossed = standing_agent_rollout(crossing_scene(dir, -1.0), Algo::CrowdGail, ro);
+  const LearnedPath& c = crossed.paths.front();
+  REQUIRE(c.expert_actions.size() == 2 * static_cast<size_t>(c.steps));
+  double largest_change = 0;
+  for (size_t k = 0; k < c.expert_actions.size(); k += 2)
+    largest_change = std::max(largest_change, std::hypot(c.expert_actions[k] - 1.0 / 1.5, c.expert_actions[k + 1]));
+  CHECK(largest_change > 0.1);
+  // A wider teacher (expert_margin) gives other labels there, the same ones alone.
+  ro.expert_margin = 0.3;
+  const LearnedPath wide = standing_agent_rollout(crossing_scene(dir, -1.0), Algo::CrowdGail, ro).paths.front();
+  CHECK(wide.expert_actions != c.expert_actions);
+  CHECK(standing_agent_rollout(crossing_scene(dir, 40.0), Algo::CrowdGail, ro).paths.front().expert_actions ==
+        a.expert_actions);
+  ro.expert_margin = 0.0;
+  ro.expert_labels = false;  // no labels unless asked for
+  CHECK(standing_agent_rollout(crossing_scene(dir, 0.4), Algo::CrowdGail, ro).paths.front().expert_actions.empty());
+  fs::remove_all(dir);
+
+  CHECK(check_optional_key("bc", "dagger_coef", "0.5").dagger_coef == 0.5);
+  CHECK(check_optional_key("bc", "dagger_margin", "0.04").dagger_margin == 0.04);
+  TrainConfig trpo = default_config(Algo::GailTrpo);
+  CHECK_THROWS_WITH_AS(apply_config_text("[bc]\ndagger_coef = 1\n", "cfg.toml", trpo),
+                       doctest::Contains("cfg.toml:2:15: [bc] dagger_coef > 0 needs a PPO variant"), InputError);
+}
+
 TEST_CASE("same_direction_coef: a pair's comfort and ttc terms weighted by how alike their headings are") {
   CHECK(same_direction_weight({1, 0}, {2, 0}, 2.0) == doctest::Approx(3.0));
   CHECK(same_direction_weight({1, 0}, {0.5, std::sqrt(0.75)}, 2.0) == doctest::Approx(2.0));  // 60 degrees
@@ -880,11 +930,7 @@ TEST_CASE("same_direction_coef: a pair's comfort and ttc terms weighted by how a
   CHECK(std::any_of(opposite.begin(), opposite.end(), [](float p) { return p > 0.0f; }));
   fs::remove_all(dir);
 
-  TrainConfig c = default_config(Algo::CrowdGail);
-  CHECK(to_toml(c).find("same_direction_coef") == std::string::npos);
-  apply_config_text("[episode]\nsame_direction_coef = 2\n", "cfg.toml", c);
-  CHECK(c.same_direction_coef == 2.0);
-  CHECK(to_toml(c).find("same_direction_coef = 2") != std::string::npos);
+  CHECK(check_optional_key("episode", "same_direction_coef", "2.0").same_direction_coef == 2.0);
 }
 
 TEST_CASE("neighbour_ttc: each neighbour's relative velocity and 1 / (1 + time to contact), by hand") {
