@@ -169,6 +169,7 @@ std::vector<Field> fields(TrainConfig& c) {
       unless_usual(real("obs", "speed_headroom", &c.speed_headroom, 1, ObsSpec::kMaxSpeedHeadroom), &c.speed_headroom,
                    1.0),
       unless_usual(boolean("obs", "own_speed", &c.own_speed), &c.own_speed, false),
+      unless_usual(boolean("obs", "residual", &c.residual), &c.residual, false),
       sizes("network", "policy_hidden", &c.policy_hidden),
       integer("network", "lstm_hidden", &c.lstm_hidden, 1, 1024),
       sizes("network", "disc_hidden", &c.disc_hidden),
@@ -285,6 +286,7 @@ ObsSpec TrainConfig::obs_spec() const {
   s.neighbour_ttc = neighbour_ttc;
   s.speed_headroom = speed_headroom;
   s.own_speed = own_speed;
+  s.residual = residual;
   switch (algo) {
     case Algo::GailTrpo:
     case Algo::GailPpo: s.stage = 1; break;

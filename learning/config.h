@@ -59,6 +59,9 @@ struct TrainConfig {
   double speed_headroom = 1.0;
   /// The observation also holds the agent's own v_pref in m/s (ObsSpec::own_speed).
   bool own_speed = false;
+  /// The policy outputs a correction to the straight line at v_pref (ObsSpec::residual):
+  /// a fresh network walks as the straight-line baseline does. Off by default.
+  bool residual = false;
 
   // Networks.
   std::vector<int> policy_hidden{64, 64};

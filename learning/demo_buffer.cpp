@@ -91,8 +91,11 @@ SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const Obs
         obs_.col(col) = Eigen::Map<const Eigen::VectorXf>(o.data(), spec.dim());
         const double dt = pts[k + 1].t - pts[k].t;
         const Vec2 a = dt > 0 && vp > 0 ? (pts[k + 1].position - pts[k].position) / (dt * vp) : Vec2{};
-        // In the policy's frame (the goal frame turns it like the observation).
-        const Vec2 clipped = to_frame(clip_length(a, 1.0), frame_axis(spec, pts[k].position, tr->goal));
+        // In the policy's frame (the goal frame turns it like the observation); a residual
+        // policy's target is the correction to its straight-line reference.
+        const Vec2 axis = frame_axis(spec, pts[k].position, tr->goal);
+        const Vec2 clipped = to_frame(clip_length(a, 1.0), axis) -
+                             residual_reference(spec, pts[k].position, tr->goal, v_pref, dt, axis);
         actions_(0, col) = static_cast<float>(clipped.x);
         actions_(1, col) = static_cast<float>(clipped.y);
         ++col;

@@ -21,7 +21,20 @@ std::string ObsSpec::describe() const {
          " recurrent=" + std::to_string(recurrent ? 1 : 0) + " time=" + std::to_string(time ? 1 : 0) +
          " goal_frame=" + std::to_string(goal_frame ? 1 : 0) +
          " neighbour_velocity=" + std::to_string(neighbour_velocity ? 1 : 0) + (neighbour_ttc ? " neighbour_ttc=1" : "") + (own_speed ? " own_speed=1" : "") +
+         (residual ? " residual=1" : "") +
          (speed_headroom != 1.0 ? " speed_headroom=" + shortest_text(speed_headroom) : "");
+}
+
+Vec2 residual_reference(const ObsSpec& spec, Vec2 position, Vec2 goal, double v_pref, double dt, Vec2 axis) {
+  const double reach = v_pref * dt;  // m walked in one step at v_pref
+  if (!spec.residual || !(reach > 0.0)) return {};
+  return to_frame(clip_length(goal - position, reach) / (reach * spec.speed_headroom), axis);
+}
+
+Vec2 world_action(const ObsSpec& spec, Vec2 output, Vec2 reference, Vec2 axis, Vec2* applied) {
+  const Vec2 total = clip_length(spec.residual ? reference + output : output, 1.0);
+  if (applied) *applied = spec.residual ? total - reference : total;
+  return from_frame(total, axis);
 }
 
 double time_to_contact(Vec2 rel_position, Vec2 rel_velocity, double contact_distance) {

@@ -57,6 +57,12 @@ struct ObsSpec {
   /// their observed speed 37 % of the time (docs/learning.md, "Room to speed up").
   double speed_headroom = 1.0;
   bool own_speed = false;  ///< the state also holds the agent's v_pref, m/s (see above).
+  /// The network's output is a correction to the straight line at v_pref (residual_reference):
+  /// the action applied is clip(reference + output) in the unit disc, so an output of 0, where
+  /// a fresh network's mean starts, walks exactly as the straight-line baseline does, and the
+  /// demonstrations' actions are stored as (expert action - reference). False: the output is
+  /// the action (the paper's).
+  bool residual = false;
   static constexpr double kMaxSpeedHeadroom = 4.0;  ///< the largest speed_headroom accepted.
 
   static constexpr int kTuple = 5;  ///< numbers per tuple.
@@ -72,8 +78,8 @@ struct ObsSpec {
   /// Length of the flat observation vector.
   int dim() const { return state_dim() + window_len() * kTuple; }
   /// e.g. "stage=2 window=5 neighbours=4 goal_relative=0 recurrent=1 time=1 goal_frame=0
-  /// neighbour_velocity=0" (and " neighbour_ttc=1" / " own_speed=1" when set, " speed_headroom=H"
-  /// when not 1).
+  /// neighbour_velocity=0" (and " neighbour_ttc=1" / " own_speed=1" / " residual=1" when set,
+  /// " speed_headroom=H" when not 1).
   std::string describe() const;
 };
 
@@ -92,6 +98,20 @@ Vec2 frame_axis(const ObsSpec& spec, Vec2 position, Vec2 goal);
 /// World vector -> frame with x-axis `axis` (unit), and back.
 inline Vec2 to_frame(Vec2 v, Vec2 axis) { return {v.x * axis.x + v.y * axis.y, -v.x * axis.y + v.y * axis.x}; }
 inline Vec2 from_frame(Vec2 v, Vec2 axis) { return {v.x * axis.x - v.y * axis.y, v.x * axis.y + v.y * axis.x}; }
+
+/// The straight-line reference of a residual policy (spec.residual), in the policy's frame
+/// with x-axis `axis`: the action, in units of speed_headroom x v_pref, that walks straight
+/// at `goal` at v_pref (m/s) and stops on it within one step of dt (s),
+/// clip(goal - position, v_pref dt) / (speed_headroom v_pref dt) (StraightLineController's
+/// rule, sim/eval/baselines.h). (0, 0) without spec.residual or with v_pref dt = 0.
+Vec2 residual_reference(const ObsSpec& spec, Vec2 position, Vec2 goal, double v_pref, double dt, Vec2 axis);
+
+/// The World's action (unit: the body's top speed, world frame) for the network's output
+/// `output` (policy frame) given its `reference` (residual_reference): clip(reference +
+/// output, 1) turned out of the frame with x-axis `axis`. `applied`, when given, receives the
+/// output as the World applies it, clip(reference + output, 1) - reference: what the
+/// discriminator compares with the demonstrations' actions.
+Vec2 world_action(const ObsSpec& spec, Vec2 output, Vec2 reference, Vec2 axis, Vec2* applied = nullptr);
 
 /// The observation of the mirrored world, in place (obs: spec.dim() numbers): every y
 /// component (relative and goal vectors, neighbour positions and velocities) changes sign,

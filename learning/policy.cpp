@@ -82,6 +82,7 @@ void NavPolicy::save(nn::Checkpoint& ckpt) const {
   ckpt.set("obs.neighbour_velocity", spec_.neighbour_velocity ? "1" : "0");
   if (spec_.neighbour_ttc) ckpt.set("obs.neighbour_ttc", "1");  // absent = 0: earlier files read the same
   if (spec_.own_speed) ckpt.set("obs.own_speed", "1");  // absent = 0
+  if (spec_.residual) ckpt.set("obs.residual", "1");    // absent = 0
   if (spec_.speed_headroom != 1.0) ckpt.set("obs.speed_headroom", shortest_text(spec_.speed_headroom));  // absent = 1
   for (const auto& [k, v] : net_.describe()) ckpt.set("net." + k, v);
   ckpt.put<float>("policy.params", net_.params());
@@ -172,6 +173,7 @@ NavPolicy NavPolicy::load(const std::string& path) {
       ckpt.find("obs.neighbour_velocity") && header_int(ckpt, "obs.neighbour_velocity", 0, 1, path) == 1;
   spec.neighbour_ttc = ckpt.find("obs.neighbour_ttc") && header_int(ckpt, "obs.neighbour_ttc", 0, 1, path) == 1;
   spec.own_speed = ckpt.find("obs.own_speed") && header_int(ckpt, "obs.own_speed", 0, 1, path) == 1;
+  spec.residual = ckpt.find("obs.residual") && header_int(ckpt, "obs.residual", 0, 1, path) == 1;
   if (const std::string* h = ckpt.find("obs.speed_headroom")) {
     double x = 0.0;
     const auto r = std::from_chars(h->data(), h->data() + h->size(), x);

@@ -61,13 +61,13 @@ double same_direction_weight(Vec2 a, Vec2 b, double k) {
   return n > 0.0 ? 1.0 + k * std::max(0.0, dot(a, b) / n) : 1.0;
 }
 
-static_assert(sizeof(LearnedPath) == 264 && sizeof(TaskResult) == 104,
+static_assert(sizeof(LearnedPath) == 288 && sizeof(TaskResult) == 104,
               "a rollout result struct changed: update its fields() in learning/rollout.cpp");
 
 /// What of a task's result travels between the ranks of an MPI job (sim/util/wire.h).
 template <class Archive>
 void fields(Archive& a, LearnedPath& p) {
-  a(p.episode, p.agent, p.steps, p.obs, p.actions, p.logp, p.values, p.penalty, p.final_obs, p.cuts, p.end,
+  a(p.episode, p.agent, p.steps, p.obs, p.actions, p.applied, p.logp, p.values, p.penalty, p.final_obs, p.cuts, p.end,
     p.reached, p.collided, p.time_to_goal, p.path);
 }
 template <class Archive>
@@ -274,8 +274,18 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     std::fill(actions.begin(), actions.end(), Vec2{});
     for (Eigen::Index b = 0; b < B; ++b) {
       const Learner& l = learners[static_cast<size_t>(live[static_cast<size_t>(b)])];
-      const Vec2 axis = frame_axis(spec, l.history.back().position, defs[static_cast<size_t>(l.agent)].goal);
-      actions[static_cast<size_t>(l.agent)] = from_frame(clip_length({act(0, b), act(1, b)}, 1.0), axis);
+      const AgentDef& d = defs[static_cast<size_t>(l.agent)];
+      const Vec2 here = l.history.back().position;
+      const Vec2 axis = frame_axis(spec, here, d.goal);
+      // The body's v_pref is the top speed (v_pref x headroom); the reference walks at v_pref.
+      const Vec2 ref = residual_reference(spec, here, d.goal, d.v_pref / spec.speed_headroom, dt, axis);
+      Vec2 applied;
+      actions[static_cast<size_t>(l.agent)] = world_action(spec, {act(0, b), act(1, b)}, ref, axis, &applied);
+      if (opt.record_training) {
+        LearnedPath& p = result.paths[static_cast<size_t>(live[static_cast<size_t>(b)])];
+        p.applied.push_back(static_cast<float>(applied.x));
+        p.applied.push_back(static_cast<float>(applied.y));
+      }
     }
     // Integrate (the second half).
     replay.before_step(world, replay_ids);

@@ -53,6 +53,9 @@ struct LearnedPath {
   int episode = 0, agent = 0, steps = 0;
   std::vector<float> obs;        ///< dim x T, raw (unnormalised) observations, column-major.
   std::vector<float> actions;    ///< 2 x T, actions as sampled (before unit-disc clipping).
+  /// 2 x T (training mode): the actions as the World applied them, in the network's units
+  /// (world_action's `applied`: clipped to the unit disc, minus a residual policy's reference).
+  std::vector<float> applied;
   std::vector<float> logp;       ///< T: log pi(a|s) at sampling time (training mode).
   std::vector<float> values;     ///< T: V(s) at sampling time (training mode).
   std::vector<float> penalty;    ///< T: comfort + collision penalty of the step (>= 0).

@@ -347,3 +347,64 @@ TEST_CASE("training among recorded people: per-pedestrian rollouts, the same mod
   CHECK((a.net().params().array() == b.net().params().array()).all());
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("residual actions: a zero output walks the straight line, the demos hold the expert's correction") {
+  // Agent 0 walks 0.5 m/s (its v_pref) for 3.2 s, then 0.25 m/s; its goal is its last point.
+  TrajectorySet demos;
+  AgentTrajectory t = walker(0, 0, 7, {0, 0}, {0.5, 0});
+  for (int k = 8; k <= 30; ++k) t.points.push_back({k, k * kDt, {2.8 * 0.5 + (k - 7) * kDt * 0.25, 0}, {0.25, 0}});
+  t.goal = t.points.back().position;  // 7.15 m from the start
+  demos.trajectories.push_back(t);
+  demos.trajectories.push_back(walker(1, 0, 30, {0, 9}, {1.0, 0}));  // far away
+  const cg::learn::DemoAgentLookup info = cg::learn::demo_agent_lookup(eth_ucy_scene(), demos);
+  cg::learn::ObsSpec spec;
+  spec.goal_relative = spec.goal_frame = true;
+  spec.residual = true;
+  const cg::learn::SequentialDemoBuffer buffer(demos, spec, info);
+  CHECK(buffer.actions()(0, 0) == doctest::Approx(0.0));    // at v_pref toward the goal: nothing to correct
+  CHECK(buffer.actions()(0, 10) == doctest::Approx(-0.5));  // at half of it: half the reference taken off
+  CHECK(buffer.actions()(1, 10) == doctest::Approx(0.0));
+  // The reference slows to stop on the goal: 0.1 m short of it at v_pref 0.5 m/s, dt 0.4 s.
+  const Vec2 ref = cg::learn::residual_reference(spec, {1.9, 0}, {2.0, 0}, 0.5, kDt, {1, 0});
+  CHECK(ref.x == doctest::Approx(0.5));
+  spec.speed_headroom = 2.0;  // in units of the top speed
+  CHECK(cg::learn::residual_reference(spec, {0, 0}, {2.0, 0}, 0.5, kDt, {1, 0}).x == doctest::Approx(0.5));
+  spec.residual = false;
+  CHECK(cg::learn::residual_reference(spec, {0, 0}, {2.0, 0}, 0.5, kDt, {1, 0}).x == 0.0);
+
+  // A network whose every parameter is 0 (mean output 0) walks at v_pref straight to its goal
+  // and stops on it with the residual; without it, it stands still.
+  const cg::Scene scene = open_scene("open", 12.0);
+  auto walk = [&](bool residual) {
+    cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::GailPpo);
+    cfg.residual = residual;
+    cg::learn::NavPolicy policy(cfg);
+    policy.net().params().setZero();
+    cg::learn::RolloutTask task;
+    task.learned = {0};
+    task.v_pref = {0.5};
+    cg::learn::RolloutOptions ro;
+    ro.mode = cg::learn::RolloutOptions::Mode::Mean;
+    cg::nn::Rng rng(1);
+    return cg::learn::run_task(scene, demos, task, policy, ro, rng).paths.at(0);
+  };
+  const cg::learn::LearnedPath straight = walk(true);
+  CHECK(straight.reached);
+  REQUIRE(straight.path.points.size() >= 3);
+  CHECK(straight.path.points[1].position.x == doctest::Approx(0.5 * kDt).epsilon(1e-6));
+  CHECK(straight.path.points[2].position.x == doctest::Approx(2 * 0.5 * kDt).epsilon(1e-6));
+  CHECK(std::abs(straight.path.points.back().position.x - t.goal.x) < 0.3);
+  const cg::learn::LearnedPath still = walk(false);
+  CHECK_FALSE(still.reached);
+  CHECK(cg::norm(still.path.points.back().position) < 1e-9);
+
+  // The key and the checkpoint keep it (absent when off).
+  const std::filesystem::path dir = cg::test::fresh_dir("people_residual");
+  cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::MemoryGail);
+  CHECK(cg::learn::to_toml(cfg).find("residual") == std::string::npos);
+  cfg.residual = true;
+  CHECK(cg::learn::to_toml(cfg).find("residual = true") != std::string::npos);
+  cg::learn::NavPolicy(cfg).save((dir / "m.ckpt").string());
+  CHECK(cg::learn::NavPolicy::load((dir / "m.ckpt").string()).spec().residual);
+  std::filesystem::remove_all(dir);
+}

@@ -14,7 +14,7 @@ struct Batch {
   Eigen::MatrixXf raw;                            ///< dim x N, observations as observed.
   Eigen::MatrixXf obs;                            ///< dim x N, normalised by the policy's running normaliser.
   Eigen::MatrixXf act;                            ///< 2 x N, actions as sampled (what log pi was taken of).
-  Eigen::MatrixXf env_act;                        ///< 2 x N, the actions clipped to the unit disc (what the World did).
+  Eigen::MatrixXf env_act;                        ///< 2 x N, the actions as the World applied them (LearnedPath::applied).
   Eigen::MatrixXf finals;                         ///< dim x P, normalised observation after each path's last step.
   Eigen::MatrixXf mirrored;                       ///< dim x N, normalised mirror of raw (only when mirror_coef > 0).
   Eigen::RowVectorXf logp, values, penalty;       ///< N: log pi(a|s), V(s) at sampling time; social penalty (>= 0).

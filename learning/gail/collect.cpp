@@ -41,7 +41,7 @@ void add_scene_episodes(const Scene& scene, int count, std::uint64_t pass_seed, 
 }
 
 void append_results(const std::vector<TaskResult>& results, int dim, std::vector<float>& raw, std::vector<float>& act,
-                    std::vector<float>& logp, std::vector<float>& values, std::vector<float>& penalty,
+                    std::vector<float>& applied, std::vector<float>& logp, std::vector<float>& values, std::vector<float>& penalty,
                     std::vector<float>& finals, Batch& b) {
   for (const TaskResult& r : results) {
     for (const LearnedPath& p : r.paths) {
@@ -50,6 +50,7 @@ void append_results(const std::vector<TaskResult>& results, int dim, std::vector
       append_path_spans(static_cast<Eigen::Index>(logp.size()), p.steps, p.cuts, p.end, b.paths);
       raw.insert(raw.end(), p.obs.begin(), p.obs.end());
       act.insert(act.end(), p.actions.begin(), p.actions.end());
+      applied.insert(applied.end(), p.applied.begin(), p.applied.end());
       logp.insert(logp.end(), p.logp.begin(), p.logp.end());
       values.insert(values.end(), p.values.begin(), p.values.end());
       penalty.insert(penalty.end(), p.penalty.begin(), p.penalty.end());
@@ -82,14 +83,14 @@ Batch collect_rollouts(const Scene& scene, const TrajectorySet& demos, std::span
   const int dim = cfg.obs_spec().dim();
   const RolloutOptions ro = training_rollouts(cfg);
   Batch b;
-  std::vector<float> raw, act, logp, values, penalty, finals;
+  std::vector<float> raw, act, applied, logp, values, penalty, finals;
   for (int pass = 0; static_cast<long>(logp.size()) < cfg.steps_per_iter; ++pass) {
     const std::uint64_t seed = task_seed(cfg.seed, static_cast<std::uint64_t>(iteration) * 1000 + pass);
     std::vector<RolloutTask> pass_tasks(demo_tasks.begin(), demo_tasks.end());
     add_scene_episodes(scene, cfg.scene_episodes, seed, pass_tasks);
     const auto results = run_tasks(scene, demos, pass_tasks, policy, ro, seed, threads);
     const size_t before = logp.size();
-    append_results(results, dim, raw, act, logp, values, penalty, finals, b);
+    append_results(results, dim, raw, act, applied, logp, values, penalty, finals, b);
     if (logp.size() == before) break;  // nothing to learn from (every task ends at once)
   }
   const auto N = static_cast<Eigen::Index>(logp.size());
@@ -104,12 +105,7 @@ Batch collect_rollouts(const Scene& scene, const TrajectorySet& demos, std::span
   policy.normalize(b.raw, b.obs);
   policy.normalize(finals_raw, b.finals);
   if (cfg.mirror_coef > 0) normalised_mirror(policy, b.raw, b.mirrored);
-  b.env_act.resize(2, N);
-  for (Eigen::Index k = 0; k < N; ++k) {
-    const Vec2 a = clip_length({b.act(0, k), b.act(1, k)}, 1.0);
-    b.env_act(0, k) = static_cast<float>(a.x);
-    b.env_act(1, k) = static_cast<float>(a.y);
-  }
+  b.env_act = Eigen::Map<Mat>(applied.data(), 2, N);
   return b;
 }
 

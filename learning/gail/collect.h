@@ -15,7 +15,7 @@ namespace cg::learn {
 /// Runs `demo_tasks` (plus cfg.scene_episodes generated episodes per pass) with `policy`
 /// in passes until at least cfg.steps_per_iter samples are in; pass k of `iteration` draws
 /// from task_seed(cfg.seed, iteration * 1000 + k). Fills every field up to `penalty`, the
-/// normalised `obs`, `finals` and `mirrored`, and the clipped `env_act`. Thread-independent.
+/// normalised `obs`, `finals` and `mirrored`, and the applied `env_act`. Thread-independent.
 Batch collect_rollouts(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> demo_tasks,
                        const TrainConfig& cfg, const NavPolicy& policy, int iteration, int threads);
 
