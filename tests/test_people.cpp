@@ -398,6 +398,32 @@ TEST_CASE("residual actions: a zero output walks the straight line, the demos ho
   CHECK_FALSE(still.reached);
   CHECK(cg::norm(still.path.points.back().position) < 1e-9);
 
+  // In training the discriminator reads the correction as applied: clip(reference + a, 1) - reference.
+  {
+    cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::GailPpo);
+    cfg.residual = true;
+    cg::learn::NavPolicy policy(cfg);
+    policy.net().params().setZero();
+    policy.net().log_std().setConstant(-1.0f);
+    cg::learn::RolloutTask task;
+    task.learned = {0};
+    task.v_pref = {0.5};
+    cg::learn::RolloutOptions ro;  // Sample, record_training
+    cg::nn::Rng rng(5);
+    const cg::learn::LearnedPath p = cg::learn::run_task(scene, demos, task, policy, ro, rng).paths.at(0);
+    REQUIRE(p.applied.size() == p.actions.size());
+    REQUIRE(p.steps >= 4);
+    int clipped = 0;
+    for (int k = 0; k < 4; ++k) {  // > 0.2 m from the goal: the reference is (1, 0)
+      const Vec2 a{p.actions[2 * k], p.actions[2 * k + 1]};
+      const Vec2 want = cg::clip_length(a + Vec2{1, 0}, 1.0) - Vec2{1, 0};
+      CHECK(p.applied[2 * k] == doctest::Approx(want.x).epsilon(1e-6));
+      CHECK(p.applied[2 * k + 1] == doctest::Approx(want.y).epsilon(1e-6));
+      if (cg::norm(want - a) > 1e-3) ++clipped;
+    }
+    CHECK(clipped > 0);  // the unit disc cut some sampled corrections
+  }
+
   // The key and the checkpoint keep it (absent when off).
   const std::filesystem::path dir = cg::test::fresh_dir("people_residual");
   cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::MemoryGail);
