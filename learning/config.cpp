@@ -170,6 +170,7 @@ std::vector<Field> fields(TrainConfig& c) {
                    1.0),
       unless_usual(boolean("obs", "own_speed", &c.own_speed), &c.own_speed, false),
       unless_usual(boolean("obs", "residual", &c.residual), &c.residual, false),
+      unless_usual(boolean("obs", "residual_steer", &c.residual_steer), &c.residual_steer, false),
       sizes("network", "policy_hidden", &c.policy_hidden),
       integer("network", "lstm_hidden", &c.lstm_hidden, 1, 1024),
       sizes("network", "disc_hidden", &c.disc_hidden),
@@ -238,6 +239,10 @@ std::optional<Conflict> first_conflict(const TrainConfig& c) {
     return Conflict{std::string("[episode] scene_episodes needs a joint algorithm (crowdgail): ") + to_string(c.algo) +
                         " replays the other agents from recordings that generated episodes lack",
                     {"episode.scene_episodes", "train.algo"}};
+  if (c.residual_steer && !(c.residual && c.goal_frame))
+    return Conflict{"[obs] residual_steer = true needs residual = true and goal_frame = true (it steers the "
+                    "straight-line reference, whose direction is the goal frame's x)",
+                    {"obs.residual", "obs.goal_frame", "obs.residual_steer"}};
   if (c.collision_continues && !c.collision_terminal)
     return Conflict{"[episode] collision_continues = true needs collision_terminal = true (without it a contact "
                     "ends neither the walk nor the return)",
@@ -287,6 +292,7 @@ ObsSpec TrainConfig::obs_spec() const {
   s.speed_headroom = speed_headroom;
   s.own_speed = own_speed;
   s.residual = residual;
+  s.residual_steer = residual_steer;
   switch (algo) {
     case Algo::GailTrpo:
     case Algo::GailPpo: s.stage = 1; break;

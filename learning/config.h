@@ -62,6 +62,8 @@ struct TrainConfig {
   /// The policy outputs a correction to the straight line at v_pref (ObsSpec::residual):
   /// a fresh network walks as the straight-line baseline does. Off by default.
   bool residual = false;
+  /// With residual: the correction only steers (ObsSpec::residual_steer). Off by default.
+  bool residual_steer = false;
 
   // Networks.
   std::vector<int> policy_hidden{64, 64};

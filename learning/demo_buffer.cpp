@@ -94,8 +94,9 @@ SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const Obs
         // In the policy's frame (the goal frame turns it like the observation); a residual
         // policy's target is the correction to its straight-line reference.
         const Vec2 axis = frame_axis(spec, pts[k].position, tr->goal);
-        const Vec2 clipped = to_frame(clip_length(a, 1.0), axis) -
-                             residual_reference(spec, pts[k].position, tr->goal, v_pref, dt, axis);
+        const Vec2 ref = residual_reference(spec, pts[k].position, tr->goal, v_pref, dt, axis);
+        Vec2 clipped = to_frame(clip_length(a, 1.0), axis) - ref;
+        if (spec.residual_steer) world_action(spec, clipped, ref, axis, &clipped);  // the part the policy can apply
         actions_(0, col) = static_cast<float>(clipped.x);
         actions_(1, col) = static_cast<float>(clipped.y);
         ++col;

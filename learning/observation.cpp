@@ -21,7 +21,7 @@ std::string ObsSpec::describe() const {
          " recurrent=" + std::to_string(recurrent ? 1 : 0) + " time=" + std::to_string(time ? 1 : 0) +
          " goal_frame=" + std::to_string(goal_frame ? 1 : 0) +
          " neighbour_velocity=" + std::to_string(neighbour_velocity ? 1 : 0) + (neighbour_ttc ? " neighbour_ttc=1" : "") + (own_speed ? " own_speed=1" : "") +
-         (residual ? " residual=1" : "") +
+         (residual ? " residual=1" : "") + (residual_steer ? " residual_steer=1" : "") +
          (speed_headroom != 1.0 ? " speed_headroom=" + shortest_text(speed_headroom) : "");
 }
 
@@ -32,7 +32,9 @@ Vec2 residual_reference(const ObsSpec& spec, Vec2 position, Vec2 goal, double v_
 }
 
 Vec2 world_action(const ObsSpec& spec, Vec2 output, Vec2 reference, Vec2 axis, Vec2* applied) {
-  const Vec2 total = clip_length(spec.residual ? reference + output : output, 1.0);
+  // Steering only: the goal frame's x is the direction of the reference.
+  const Vec2 correction = spec.residual_steer ? Vec2{0.0, output.y} : output;
+  const Vec2 total = clip_length(spec.residual ? reference + correction : output, 1.0);
   if (applied) *applied = spec.residual ? total - reference : total;
   return from_frame(total, axis);
 }

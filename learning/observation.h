@@ -63,6 +63,10 @@ struct ObsSpec {
   /// demonstrations' actions are stored as (expert action - reference). False: the output is
   /// the action (the paper's).
   bool residual = false;
+  /// With residual (and the goal frame): the correction only steers, its component along the
+  /// goal direction (x) is dropped, so the walk keeps the reference's speed of v_pref; the
+  /// demonstrations' corrections are stored as applied (world_action). False: both components.
+  bool residual_steer = false;
   static constexpr double kMaxSpeedHeadroom = 4.0;  ///< the largest speed_headroom accepted.
 
   static constexpr int kTuple = 5;  ///< numbers per tuple.

@@ -83,6 +83,7 @@ void NavPolicy::save(nn::Checkpoint& ckpt) const {
   if (spec_.neighbour_ttc) ckpt.set("obs.neighbour_ttc", "1");  // absent = 0: earlier files read the same
   if (spec_.own_speed) ckpt.set("obs.own_speed", "1");  // absent = 0
   if (spec_.residual) ckpt.set("obs.residual", "1");    // absent = 0
+  if (spec_.residual_steer) ckpt.set("obs.residual_steer", "1");  // absent = 0
   if (spec_.speed_headroom != 1.0) ckpt.set("obs.speed_headroom", shortest_text(spec_.speed_headroom));  // absent = 1
   for (const auto& [k, v] : net_.describe()) ckpt.set("net." + k, v);
   ckpt.put<float>("policy.params", net_.params());
@@ -174,6 +175,8 @@ NavPolicy NavPolicy::load(const std::string& path) {
   spec.neighbour_ttc = ckpt.find("obs.neighbour_ttc") && header_int(ckpt, "obs.neighbour_ttc", 0, 1, path) == 1;
   spec.own_speed = ckpt.find("obs.own_speed") && header_int(ckpt, "obs.own_speed", 0, 1, path) == 1;
   spec.residual = ckpt.find("obs.residual") && header_int(ckpt, "obs.residual", 0, 1, path) == 1;
+  spec.residual_steer =
+      ckpt.find("obs.residual_steer") && header_int(ckpt, "obs.residual_steer", 0, 1, path) == 1;
   if (const std::string* h = ckpt.find("obs.speed_headroom")) {
     double x = 0.0;
     const auto r = std::from_chars(h->data(), h->data() + h->size(), x);
@@ -184,6 +187,8 @@ NavPolicy NavPolicy::load(const std::string& path) {
   }
   if (spec.goal_frame && !spec.goal_relative)
     throw InputError({path, 0, 0}, "header obs.goal_frame = 1 needs obs.goal_relative = 1");
+  if (spec.residual_steer && !(spec.residual && spec.goal_frame))
+    throw InputError({path, 0, 0}, "header obs.residual_steer = 1 needs obs.residual = 1 and obs.goal_frame = 1");
   nn::ActorCriticDef def;
   def.obs = network_obs(spec);
   def.action_dim = header_int(ckpt, "net.action_dim", 1, 16, path);

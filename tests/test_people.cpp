@@ -434,3 +434,37 @@ TEST_CASE("residual actions: a zero output walks the straight line, the demos ho
   CHECK(cg::learn::NavPolicy::load((dir / "m.ckpt").string()).spec().residual);
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("residual steering: the correction's part along the goal direction is dropped, in the demos too") {
+  cg::learn::ObsSpec spec;
+  spec.goal_relative = spec.goal_frame = spec.residual = true;
+  spec.residual_steer = true;
+  Vec2 applied;
+  const Vec2 v = cg::learn::world_action(spec, {-0.5, 0.3}, {1.0, 0.0}, {0.0, 1.0}, &applied);
+  const Vec2 total = cg::clip_length({1.0, 0.3}, 1.0);  // the reference at full speed, turned
+  CHECK(applied.x == doctest::Approx(total.x - 1.0));
+  CHECK(applied.y == doctest::Approx(total.y));
+  CHECK(v.x == doctest::Approx(-total.y));  // out of the frame whose x-axis is (0, 1)
+  CHECK(v.y == doctest::Approx(total.x));
+  spec.residual_steer = false;
+  cg::learn::world_action(spec, {-0.5, 0.3}, {1.0, 0.0}, {1.0, 0.0}, &applied);
+  CHECK(applied.x == doctest::Approx(-0.5));  // both components
+
+  // A demo that walks at half its v_pref keeps no slowing-down in its stored correction.
+  TrajectorySet demos;
+  AgentTrajectory t = walker(0, 0, 7, {0, 0}, {0.5, 0});
+  for (int k = 8; k <= 30; ++k) t.points.push_back({k, k * kDt, {2.8 * 0.5 + (k - 7) * kDt * 0.25, 0}, {0.25, 0}});
+  t.goal = t.points.back().position;
+  demos.trajectories.push_back(t);
+  demos.trajectories.push_back(walker(1, 0, 30, {0, 9}, {1.0, 0}));
+  const cg::learn::DemoAgentLookup info = cg::learn::demo_agent_lookup(eth_ucy_scene(), demos);
+  spec.residual_steer = true;
+  const cg::learn::SequentialDemoBuffer buffer(demos, spec, info);
+  CHECK(buffer.actions()(0, 10) == doctest::Approx(0.0));
+
+  // The key needs residual and the goal frame.
+  cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::GailPpo);
+  CHECK_THROWS_AS(cg::learn::apply_config_text("[obs]\nresidual_steer = true\n", "c.toml", cfg), cg::InputError);
+  cg::learn::apply_config_text("[obs]\nresidual = true\nresidual_steer = true\n", "c.toml", cfg);
+  CHECK(cfg.obs_spec().residual_steer);
+}
