@@ -56,6 +56,30 @@ cg::Scene open_scene(const char* name, double time_limit) {
   return scene;
 }
 
+/// Runs agent 0 of `demos` at v_pref 0.5 m/s with `policy`: its learned path.
+cg::learn::LearnedPath run_agent0(const cg::Scene& scene, const TrajectorySet& demos, cg::learn::NavPolicy& policy,
+                                  cg::learn::RolloutOptions::Mode mode, std::uint64_t seed) {
+  cg::learn::RolloutTask task;
+  task.learned = {0};
+  task.v_pref = {0.5};
+  cg::learn::RolloutOptions ro;
+  ro.mode = mode;
+  cg::nn::Rng rng(seed);
+  return cg::learn::run_task(scene, demos, task, policy, ro, rng).paths.at(0);
+}
+
+/// Agent 0 walks 0.5 m/s (its v_pref) for 3.2 s, then 0.25 m/s, its goal its last point
+/// (7.15 m from the start); agent 1 walks far away.
+TrajectorySet slowing_walker() {
+  TrajectorySet demos;
+  AgentTrajectory t = walker(0, 0, 7, {0, 0}, {0.5, 0});
+  for (int k = 8; k <= 30; ++k) t.points.push_back({k, k * kDt, {2.8 * 0.5 + (k - 7) * kDt * 0.25, 0}, {0.25, 0}});
+  t.goal = t.points.back().position;
+  demos.trajectories.push_back(t);
+  demos.trajectories.push_back(walker(1, 0, 30, {0, 9}, {1.0, 0}));
+  return demos;
+}
+
 }  // namespace
 
 TEST_CASE("the DemoBuffer's clock starts at each trajectory's first row, not at the file's") {
@@ -147,15 +171,9 @@ TEST_CASE("own speed: the state holds v_pref after the current tuple, in the dem
   cfg.own_speed = true;
   cfg.speed_headroom = 1.5;
   cg::learn::NavPolicy policy(cfg);
-  cg::learn::RolloutTask task;
-  task.learned = {0};
-  task.v_pref = {0.5};
-  cg::learn::RolloutOptions ro;
-  ro.mode = cg::learn::RolloutOptions::Mode::Mean;
-  cg::nn::Rng rng(1);
-  const cg::learn::TaskResult r = cg::learn::run_task(scene, demos, task, policy, ro, rng);
-  REQUIRE(r.paths.at(0).steps >= 1);
-  CHECK(r.paths.at(0).obs[5] == doctest::Approx(0.5));  // the body's top speed is 0.75; it sees its v_pref
+  const cg::learn::LearnedPath p = run_agent0(scene, demos, policy, cg::learn::RolloutOptions::Mode::Mean, 1);
+  REQUIRE(p.steps >= 1);
+  CHECK(p.obs[5] == doctest::Approx(0.5));  // the body's top speed is 0.75; it sees its v_pref
 }
 
 TEST_CASE("speed headroom: the learned body's top speed is headroom x v_pref, and the model keeps it") {
@@ -349,13 +367,8 @@ TEST_CASE("training among recorded people: per-pedestrian rollouts, the same mod
 }
 
 TEST_CASE("residual actions: a zero output walks the straight line, the demos hold the expert's correction") {
-  // Agent 0 walks 0.5 m/s (its v_pref) for 3.2 s, then 0.25 m/s; its goal is its last point.
-  TrajectorySet demos;
-  AgentTrajectory t = walker(0, 0, 7, {0, 0}, {0.5, 0});
-  for (int k = 8; k <= 30; ++k) t.points.push_back({k, k * kDt, {2.8 * 0.5 + (k - 7) * kDt * 0.25, 0}, {0.25, 0}});
-  t.goal = t.points.back().position;  // 7.15 m from the start
-  demos.trajectories.push_back(t);
-  demos.trajectories.push_back(walker(1, 0, 30, {0, 9}, {1.0, 0}));  // far away
+  const TrajectorySet demos = slowing_walker();
+  const Vec2 goal = demos.trajectories[0].goal;
   const cg::learn::DemoAgentLookup info = cg::learn::demo_agent_lookup(eth_ucy_scene(), demos);
   cg::learn::ObsSpec spec;
   spec.goal_relative = spec.goal_frame = true;
@@ -380,20 +393,14 @@ TEST_CASE("residual actions: a zero output walks the straight line, the demos ho
     cfg.residual = residual;
     cg::learn::NavPolicy policy(cfg);
     policy.net().params().setZero();
-    cg::learn::RolloutTask task;
-    task.learned = {0};
-    task.v_pref = {0.5};
-    cg::learn::RolloutOptions ro;
-    ro.mode = cg::learn::RolloutOptions::Mode::Mean;
-    cg::nn::Rng rng(1);
-    return cg::learn::run_task(scene, demos, task, policy, ro, rng).paths.at(0);
+    return run_agent0(scene, demos, policy, cg::learn::RolloutOptions::Mode::Mean, 1);
   };
   const cg::learn::LearnedPath straight = walk(true);
   CHECK(straight.reached);
   REQUIRE(straight.path.points.size() >= 3);
   CHECK(straight.path.points[1].position.x == doctest::Approx(0.5 * kDt).epsilon(1e-6));
   CHECK(straight.path.points[2].position.x == doctest::Approx(2 * 0.5 * kDt).epsilon(1e-6));
-  CHECK(std::abs(straight.path.points.back().position.x - t.goal.x) < 0.3);
+  CHECK(std::abs(straight.path.points.back().position.x - goal.x) < 0.3);
   const cg::learn::LearnedPath still = walk(false);
   CHECK_FALSE(still.reached);
   CHECK(cg::norm(still.path.points.back().position) < 1e-9);
@@ -405,12 +412,8 @@ TEST_CASE("residual actions: a zero output walks the straight line, the demos ho
     cg::learn::NavPolicy policy(cfg);
     policy.net().params().setZero();
     policy.net().log_std().setConstant(-1.0f);
-    cg::learn::RolloutTask task;
-    task.learned = {0};
-    task.v_pref = {0.5};
-    cg::learn::RolloutOptions ro;  // Sample, record_training
-    cg::nn::Rng rng(5);
-    const cg::learn::LearnedPath p = cg::learn::run_task(scene, demos, task, policy, ro, rng).paths.at(0);
+    const cg::learn::LearnedPath p =  // sampled, recorded for training
+        run_agent0(scene, demos, policy, cg::learn::RolloutOptions::Mode::Sample, 5);
     REQUIRE(p.applied.size() == p.actions.size());
     REQUIRE(p.steps >= 4);
     int clipped = 0;
@@ -451,12 +454,7 @@ TEST_CASE("residual steering: the correction's part along the goal direction is 
   CHECK(applied.x == doctest::Approx(-0.5));  // both components
 
   // A demo that walks at half its v_pref keeps no slowing-down in its stored correction.
-  TrajectorySet demos;
-  AgentTrajectory t = walker(0, 0, 7, {0, 0}, {0.5, 0});
-  for (int k = 8; k <= 30; ++k) t.points.push_back({k, k * kDt, {2.8 * 0.5 + (k - 7) * kDt * 0.25, 0}, {0.25, 0}});
-  t.goal = t.points.back().position;
-  demos.trajectories.push_back(t);
-  demos.trajectories.push_back(walker(1, 0, 30, {0, 9}, {1.0, 0}));
+  const TrajectorySet demos = slowing_walker();
   const cg::learn::DemoAgentLookup info = cg::learn::demo_agent_lookup(eth_ucy_scene(), demos);
   spec.residual_steer = true;
   const cg::learn::SequentialDemoBuffer buffer(demos, spec, info);
