@@ -169,6 +169,8 @@ std::vector<Field> fields(TrainConfig& c) {
       unless_usual(real("obs", "speed_headroom", &c.speed_headroom, 1, ObsSpec::kMaxSpeedHeadroom), &c.speed_headroom,
                    1.0),
       unless_usual(boolean("obs", "own_speed", &c.own_speed), &c.own_speed, false),
+      unless_usual(boolean("obs", "residual", &c.residual), &c.residual, false),
+      unless_usual(boolean("obs", "residual_steer", &c.residual_steer), &c.residual_steer, false),
       sizes("network", "policy_hidden", &c.policy_hidden),
       integer("network", "lstm_hidden", &c.lstm_hidden, 1, 1024),
       sizes("network", "disc_hidden", &c.disc_hidden),
@@ -239,6 +241,10 @@ std::optional<Conflict> first_conflict(const TrainConfig& c) {
     return Conflict{std::string("[episode] scene_episodes needs a joint algorithm (crowdgail): ") + to_string(c.algo) +
                         " replays the other agents from recordings that generated episodes lack",
                     {"episode.scene_episodes", "train.algo"}};
+  if (c.residual_steer && !(c.residual && c.goal_frame))
+    return Conflict{"[obs] residual_steer = true needs residual = true and goal_frame = true (it steers the "
+                    "straight-line reference, whose direction is the goal frame's x)",
+                    {"obs.residual", "obs.goal_frame", "obs.residual_steer"}};
   if (c.collision_continues && !c.collision_terminal)
     return Conflict{"[episode] collision_continues = true needs collision_terminal = true (without it a contact "
                     "ends neither the walk nor the return)",
@@ -247,6 +253,10 @@ std::optional<Conflict> first_conflict(const TrainConfig& c) {
     return Conflict{std::string("[bc] dagger_coef > 0 needs a PPO variant (its term is added to PPO's minibatches): ") +
                         to_string(c.algo) + " has none",
                     {"bc.dagger_coef", "train.algo"}};
+  if (c.dagger_coef > 0 && (c.residual || c.speed_headroom != 1.0))
+    return Conflict{"[bc] dagger_coef > 0 labels actions in units of v_pref on the unit disc; [obs] residual = true "
+                    "and speed_headroom != 1 change the action's unit: use dagger_coef with neither",
+                    {"bc.dagger_coef", "obs.residual", "obs.speed_headroom"}};
   return std::nullopt;
 }
 
@@ -291,6 +301,8 @@ ObsSpec TrainConfig::obs_spec() const {
   s.neighbour_ttc = neighbour_ttc;
   s.speed_headroom = speed_headroom;
   s.own_speed = own_speed;
+  s.residual = residual;
+  s.residual_steer = residual_steer;
   switch (algo) {
     case Algo::GailTrpo:
     case Algo::GailPpo: s.stage = 1; break;

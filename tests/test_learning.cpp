@@ -886,6 +886,13 @@ TEST_CASE("dagger_coef: every decision labelled with ORCA's action at its state,
   TrainConfig trpo = default_config(Algo::GailTrpo);
   CHECK_THROWS_WITH_AS(apply_config_text("[bc]\ndagger_coef = 1\n", "cfg.toml", trpo),
                        doctest::Contains("cfg.toml:2:15: [bc] dagger_coef > 0 needs a PPO variant"), InputError);
+  // The labels are in v_pref units on the unit disc: a residual or a headroom action is refused.
+  TrainConfig residual = default_config(Algo::MemoryGail);
+  CHECK_THROWS_WITH_AS(apply_config_text("[obs]\nresidual = true\n[bc]\ndagger_coef = 1\n", "cfg.toml", residual),
+                       doctest::Contains("labels actions in units of v_pref"), InputError);
+  TrainConfig headroom = default_config(Algo::MemoryGail);
+  CHECK_THROWS_WITH_AS(apply_config_text("[obs]\nspeed_headroom = 1.5\n[bc]\ndagger_coef = 1\n", "cfg.toml", headroom),
+                       doctest::Contains("labels actions in units of v_pref"), InputError);
 }
 
 TEST_CASE("same_direction_coef: a pair's comfort and ttc terms weighted by how alike their headings are") {

@@ -56,6 +56,30 @@ cg::Scene open_scene(const char* name, double time_limit) {
   return scene;
 }
 
+/// Runs agent 0 of `demos` at v_pref 0.5 m/s with `policy`: its learned path.
+cg::learn::LearnedPath run_agent0(const cg::Scene& scene, const TrajectorySet& demos, cg::learn::NavPolicy& policy,
+                                  cg::learn::RolloutOptions::Mode mode, std::uint64_t seed) {
+  cg::learn::RolloutTask task;
+  task.learned = {0};
+  task.v_pref = {0.5};
+  cg::learn::RolloutOptions ro;
+  ro.mode = mode;
+  cg::nn::Rng rng(seed);
+  return cg::learn::run_task(scene, demos, task, policy, ro, rng).paths.at(0);
+}
+
+/// Agent 0 walks 0.5 m/s (its v_pref) for 3.2 s, then 0.25 m/s, its goal its last point
+/// (7.15 m from the start); agent 1 walks far away.
+TrajectorySet slowing_walker() {
+  TrajectorySet demos;
+  AgentTrajectory t = walker(0, 0, 7, {0, 0}, {0.5, 0});
+  for (int k = 8; k <= 30; ++k) t.points.push_back({k, k * kDt, {2.8 * 0.5 + (k - 7) * kDt * 0.25, 0}, {0.25, 0}});
+  t.goal = t.points.back().position;
+  demos.trajectories.push_back(t);
+  demos.trajectories.push_back(walker(1, 0, 30, {0, 9}, {1.0, 0}));
+  return demos;
+}
+
 }  // namespace
 
 TEST_CASE("the DemoBuffer's clock starts at each trajectory's first row, not at the file's") {
@@ -147,15 +171,9 @@ TEST_CASE("own speed: the state holds v_pref after the current tuple, in the dem
   cfg.own_speed = true;
   cfg.speed_headroom = 1.5;
   cg::learn::NavPolicy policy(cfg);
-  cg::learn::RolloutTask task;
-  task.learned = {0};
-  task.v_pref = {0.5};
-  cg::learn::RolloutOptions ro;
-  ro.mode = cg::learn::RolloutOptions::Mode::Mean;
-  cg::nn::Rng rng(1);
-  const cg::learn::TaskResult r = cg::learn::run_task(scene, demos, task, policy, ro, rng);
-  REQUIRE(r.paths.at(0).steps >= 1);
-  CHECK(r.paths.at(0).obs[5] == doctest::Approx(0.5));  // the body's top speed is 0.75; it sees its v_pref
+  const cg::learn::LearnedPath p = run_agent0(scene, demos, policy, cg::learn::RolloutOptions::Mode::Mean, 1);
+  REQUIRE(p.steps >= 1);
+  CHECK(p.obs[5] == doctest::Approx(0.5));  // the body's top speed is 0.75; it sees its v_pref
 }
 
 TEST_CASE("speed headroom: the learned body's top speed is headroom x v_pref, and the model keeps it") {
@@ -346,4 +364,105 @@ TEST_CASE("training among recorded people: per-pedestrian rollouts, the same mod
   const cg::learn::NavPolicy b = run(2);
   CHECK((a.net().params().array() == b.net().params().array()).all());
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("residual actions: a zero output walks the straight line, the demos hold the expert's correction") {
+  const TrajectorySet demos = slowing_walker();
+  const Vec2 goal = demos.trajectories[0].goal;
+  const cg::learn::DemoAgentLookup info = cg::learn::demo_agent_lookup(eth_ucy_scene(), demos);
+  cg::learn::ObsSpec spec;
+  spec.goal_relative = spec.goal_frame = true;
+  spec.residual = true;
+  const cg::learn::SequentialDemoBuffer buffer(demos, spec, info);
+  CHECK(buffer.actions()(0, 0) == doctest::Approx(0.0));    // at v_pref toward the goal: nothing to correct
+  CHECK(buffer.actions()(0, 10) == doctest::Approx(-0.5));  // at half of it: half the reference taken off
+  CHECK(buffer.actions()(1, 10) == doctest::Approx(0.0));
+  // The reference slows to stop on the goal: 0.1 m short of it at v_pref 0.5 m/s, dt 0.4 s.
+  const Vec2 ref = cg::learn::residual_reference(spec, {1.9, 0}, {2.0, 0}, 0.5, kDt, {1, 0});
+  CHECK(ref.x == doctest::Approx(0.5));
+  spec.speed_headroom = 2.0;  // in units of the top speed
+  CHECK(cg::learn::residual_reference(spec, {0, 0}, {2.0, 0}, 0.5, kDt, {1, 0}).x == doctest::Approx(0.5));
+  spec.residual = false;
+  CHECK(cg::learn::residual_reference(spec, {0, 0}, {2.0, 0}, 0.5, kDt, {1, 0}).x == 0.0);
+
+  // A network whose every parameter is 0 (mean output 0) walks at v_pref straight to its goal
+  // and stops on it with the residual; without it, it stands still.
+  const cg::Scene scene = open_scene("open", 12.0);
+  auto walk = [&](bool residual) {
+    cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::GailPpo);
+    cfg.residual = residual;
+    cg::learn::NavPolicy policy(cfg);
+    policy.net().params().setZero();
+    return run_agent0(scene, demos, policy, cg::learn::RolloutOptions::Mode::Mean, 1);
+  };
+  const cg::learn::LearnedPath straight = walk(true);
+  CHECK(straight.reached);
+  REQUIRE(straight.path.points.size() >= 3);
+  CHECK(straight.path.points[1].position.x == doctest::Approx(0.5 * kDt).epsilon(1e-6));
+  CHECK(straight.path.points[2].position.x == doctest::Approx(2 * 0.5 * kDt).epsilon(1e-6));
+  CHECK(std::abs(straight.path.points.back().position.x - goal.x) < 0.3);
+  const cg::learn::LearnedPath still = walk(false);
+  CHECK_FALSE(still.reached);
+  CHECK(cg::norm(still.path.points.back().position) < 1e-9);
+
+  // In training the discriminator reads the correction as applied: clip(reference + a, 1) - reference.
+  {
+    cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::GailPpo);
+    cfg.residual = true;
+    cg::learn::NavPolicy policy(cfg);
+    policy.net().params().setZero();
+    policy.net().log_std().setConstant(-1.0f);
+    const cg::learn::LearnedPath p =  // sampled, recorded for training
+        run_agent0(scene, demos, policy, cg::learn::RolloutOptions::Mode::Sample, 5);
+    REQUIRE(p.applied.size() == p.actions.size());
+    REQUIRE(p.steps >= 4);
+    int clipped = 0;
+    for (int k = 0; k < 4; ++k) {  // > 0.2 m from the goal: the reference is (1, 0)
+      const Vec2 a{p.actions[2 * k], p.actions[2 * k + 1]};
+      const Vec2 want = cg::clip_length(a + Vec2{1, 0}, 1.0) - Vec2{1, 0};
+      CHECK(p.applied[2 * k] == doctest::Approx(want.x).epsilon(1e-6));
+      CHECK(p.applied[2 * k + 1] == doctest::Approx(want.y).epsilon(1e-6));
+      if (cg::norm(want - a) > 1e-3) ++clipped;
+    }
+    CHECK(clipped > 0);  // the unit disc cut some sampled corrections
+  }
+
+  // The key and the checkpoint keep it (absent when off).
+  const std::filesystem::path dir = cg::test::fresh_dir("people_residual");
+  cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::MemoryGail);
+  CHECK(cg::learn::to_toml(cfg).find("residual") == std::string::npos);
+  cfg.residual = true;
+  CHECK(cg::learn::to_toml(cfg).find("residual = true") != std::string::npos);
+  cg::learn::NavPolicy(cfg).save((dir / "m.ckpt").string());
+  CHECK(cg::learn::NavPolicy::load((dir / "m.ckpt").string()).spec().residual);
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("residual steering: the correction's part along the goal direction is dropped, in the demos too") {
+  cg::learn::ObsSpec spec;
+  spec.goal_relative = spec.goal_frame = spec.residual = true;
+  spec.residual_steer = true;
+  Vec2 applied;
+  const Vec2 v = cg::learn::world_action(spec, {-0.5, 0.3}, {1.0, 0.0}, {0.0, 1.0}, &applied);
+  const Vec2 total = cg::clip_length({1.0, 0.3}, 1.0);  // the reference at full speed, turned
+  CHECK(applied.x == doctest::Approx(total.x - 1.0));
+  CHECK(applied.y == doctest::Approx(total.y));
+  CHECK(v.x == doctest::Approx(-total.y));  // out of the frame whose x-axis is (0, 1)
+  CHECK(v.y == doctest::Approx(total.x));
+  spec.residual_steer = false;
+  cg::learn::world_action(spec, {-0.5, 0.3}, {1.0, 0.0}, {1.0, 0.0}, &applied);
+  CHECK(applied.x == doctest::Approx(-0.5));  // both components
+
+  // A demo that walks at half its v_pref keeps no slowing-down in its stored correction.
+  const TrajectorySet demos = slowing_walker();
+  const cg::learn::DemoAgentLookup info = cg::learn::demo_agent_lookup(eth_ucy_scene(), demos);
+  spec.residual_steer = true;
+  const cg::learn::SequentialDemoBuffer buffer(demos, spec, info);
+  CHECK(buffer.actions()(0, 10) == doctest::Approx(0.0));
+
+  // The key needs residual and the goal frame.
+  cg::learn::TrainConfig cfg = cg::learn::default_config(cg::learn::Algo::GailPpo);
+  CHECK_THROWS_AS(cg::learn::apply_config_text("[obs]\nresidual_steer = true\n", "c.toml", cfg), cg::InputError);
+  cg::learn::apply_config_text("[obs]\nresidual = true\nresidual_steer = true\n", "c.toml", cfg);
+  CHECK(cfg.obs_spec().residual_steer);
 }
