@@ -14,6 +14,7 @@
 #include "learning/nn/checkpoint.h"
 #include "learning/sgan/evaluate.h"
 #include "learning/sgan/layers.h"
+#include "learning/sgan/lstm_step.h"
 #include "learning/sgan/model.h"
 #include "learning/sgan/navigate.h"
 #include "learning/sgan/train.h"
@@ -110,6 +111,56 @@ TEST_CASE("LstmSteps: BPTT from every step's output matches central differences 
   CHECK(g.head(2).isZero());
   CHECK(rel_error(flat(dX), numeric_grad(X.data(), X.size(), loss)) < kTol);
   CHECK(rel_error(flat(dh0), numeric_grad(h0.data(), h0.size(), loss)) < kTol);
+}
+
+namespace {
+
+/// lstm_step against Eigen's product and nn::lstm_cell_forward column by column, for H units,
+/// K inputs, B columns (B % 4 != 0: the short last block); in place (x = h) when K = H.
+template <class S>
+void check_lstm_step(Index H, Index K, Index B, double tol) {
+  CAPTURE(H);
+  CAPTURE(K);
+  CAPTURE(B);
+  using M = Mat<S>;
+  const M W = M::Random(4 * H, K), in = M::Random(4 * H, B) * S(2), x = M::Random(K, B) * S(2), cp = M::Random(H, B);
+  const Vec<S> b = Vec<S>::Random(4 * H);
+  M ref = in, rc(H, B), rtc(H, B), rh(H, B);
+  ref.noalias() += W * x;
+  for (Index j = 0; j < B; ++j) cg::nn::lstm_cell_forward<S>(H, b.data(), &ref(0, j), &cp(0, j), &rc(0, j), &rtc(0, j), &rh(0, j));
+  M gates(4 * H, B), c(H, B), tc(H, B), h(H, B);
+  lstm_step<S>(H, B, W.data(), K, x.data(), K, in.data(), b.data(), gates.data(), cp.data(), c.data(), tc.data(),
+               h.data(), H);
+  CHECK((gates - ref).cwiseAbs().maxCoeff() < tol);
+  CHECK((c - rc).cwiseAbs().maxCoeff() < tol);
+  CHECK((tc - rtc).cwiseAbs().maxCoeff() < tol);
+  CHECK((h - rh).cwiseAbs().maxCoeff() < tol);
+  M y(4 * H, B);
+  columns_product<S>(4 * H, K, B, W.data(), x.data(), K, in.data(), y.data());
+  const M ry = in + W * x;
+  CHECK((y - ry).cwiseAbs().maxCoeff() < tol * (1 + ry.cwiseAbs().maxCoeff()));
+  if (K == H) {  // in place, c' = c, no input part, tc not kept: the sampler's use
+    M hh = x, cc = cp, g2(4 * H, B), r2 = W * x;
+    for (Index j = 0; j < B; ++j) cg::nn::lstm_cell_forward<S>(H, b.data(), &r2(0, j), &cp(0, j), &rc(0, j), &rtc(0, j), &rh(0, j));
+    lstm_step<S>(H, B, W.data(), K, hh.data(), H, nullptr, b.data(), g2.data(), cc.data(), cc.data(), nullptr,
+                 hh.data(), H);
+    CHECK((hh - rh).cwiseAbs().maxCoeff() < tol);
+    CHECK((cc - rc).cwiseAbs().maxCoeff() < tol);
+  }
+}
+
+}  // namespace
+
+TEST_CASE("lstm_step (fused product and cell) and columns_product equal Eigen's product and nn's cell") {
+  // The released sizes in float (decoder 32 on [x; h] of 48, discriminator 48, the sampler in
+  // place), the backward's transposed shapes, and sizes whose rows leave every panel width
+  // and a scalar tail (double).
+  check_lstm_step<float>(32, 48, 37, 2e-5);
+  check_lstm_step<float>(48, 48, 41, 2e-5);
+  check_lstm_step<float>(32, 32, 9, 2e-5);
+  check_lstm_step<float>(12, 128, 6, 1e-4);
+  for (Index H : {1, 3, 4, 5, 7, 16})
+    for (Index K : {Index(0), Index(1), Index(7), H}) check_lstm_step<double>(H, K, 11, 1e-12);
 }
 
 TEST_CASE("DisplacementEncoder equals Linear then nn::Lstm, and its gradients match central differences") {

@@ -7,6 +7,8 @@
 #include <cassert>
 #include <limits>
 
+#include "learning/sgan/lstm_step.h"
+
 namespace cg::sgan {
 
 // ---------------------------------------------------------------- LstmSteps
@@ -40,14 +42,9 @@ Eigen::Block<Mat<S>, Eigen::Dynamic, Eigen::Dynamic, true> LstmSteps<S>::step(co
   const Index I = in_, H = hid_, B = batch_, t = steps_;
   assert(x.rows() == I && x.cols() == B && (t + 1) * B <= xh_.cols());
   xh_.block(0, t * B, I, B) = x;
-  auto G = gates_.middleCols(t * B, B);
-  G.noalias() = W() * xh_.middleCols(t * B, B);
-  // Bias, gates, c, tanh(c) and h of one column at a time, so a column's 7H values stay in L1.
-  for (Index j = 0; j < B; ++j) {
-    const Index col = t * B + j;
-    nn::lstm_cell_forward<S>(H, b().data(), &gates_(0, col), t > 0 ? &c_(0, col - B) : nullptr, &c_(0, col),
-                             &tc_(0, col), &h_(0, col));
-  }
+  // One product of W = [W_x | W_h] with the stacked [x_t; h_{t-1}], the cell on the same columns.
+  lstm_step<S>(H, B, w_, I + H, &xh_(0, t * B), I + H, nullptr, b().data(), &gates_(0, t * B),
+               t > 0 ? &c_(0, (t - 1) * B) : nullptr, &c_(0, t * B), &tc_(0, t * B), &h_(0, t * B), H);
   auto h = h_.middleCols(t * B, B);
   if ((t + 2) * B <= xh_.cols()) xh_.block(I, (t + 1) * B, H, B) = h;
   back_ = ++steps_;
@@ -68,6 +65,8 @@ void LstmSteps<S>::backward_step(const MatRef<S>& dh, Mat<S>& dx) {
     dh_carry_.setZero(H, B);
     dc_.setZero(H, B);
     dgates_.resize(4 * H, steps_ * B);
+    Wt_ = W().transpose();  // (I+H) x 4H, for columns_product
+    dxh_.resize(I + H, B);
   }
   dh_carry_ += dh;  // now dL/dh_t
   const auto G = gates_.middleCols(t * B, B);
@@ -85,7 +84,7 @@ void LstmSteps<S>::backward_step(const MatRef<S>& dh, Mat<S>& dx) {
   }
   dG.middleRows(2 * H, H).array() = dc_.array() * i * (S(1) - g.square());
   dc_.array() *= f;
-  dxh_.noalias() = W().transpose() * dG;
+  columns_product<S>(I + H, 4 * H, B, Wt_.data(), dG.data(), 4 * H, nullptr, dxh_.data());  // Wᵀ dG_t
   dx = dxh_.topRows(I);
   dh_carry_ = dxh_.bottomRows(H);
 }
@@ -272,14 +271,12 @@ const Mat<S>& DisplacementEncoder<S>::forward(const MatRef<S>& X) {
   reserve_cols(c_, H, T * N);
   reserve_cols(tc_, H, T * N);
   hT_.resize(H, N);
+  // Step t: gates_ block t (the input side) += W_h h_{t-1}, then the cell, in one pass (h_0 = 0: no product).
   for (Index t = 0; t < T; ++t) {
-    if (t > 0) gates_.middleCols(t * N, N).noalias() += W.rightCols(H) * hprev_.middleCols(t * N, N);
-    for (Index j = 0; j < N; ++j) {
-      const Index col = t * N + j;
-      S* h = t + 1 < T ? &hprev_(0, col + N) : &hT_(0, j);
-      nn::lstm_cell_forward<S>(H, bias_.data(), &gates_(0, col), t > 0 ? &c_(0, col - N) : nullptr, &c_(0, col),
-                               &tc_(0, col), h);
-    }
+    S* G = &gates_(0, t * N);
+    lstm_step<S>(H, N, W.rightCols(H).data(), t > 0 ? H : 0, &hprev_(0, t * N), H, G, bias_.data(), G,
+                 t > 0 ? &c_(0, (t - 1) * N) : nullptr, &c_(0, t * N), &tc_(0, t * N),
+                 t + 1 < T ? &hprev_(0, (t + 1) * N) : hT_.data(), H);
   }
   return hT_;
 }
@@ -288,7 +285,7 @@ template <class S>
 void DisplacementEncoder<S>::backward_steps(const MatRef<S>& dh, Index first) {
   const Index H = hid_, N = batch_, T = steps_;
   assert(dh.rows() == H && dh.cols() == N && first >= 0 && first < T);
-  const auto W = this->W();
+  Wt_ = W().rightCols(H).transpose();  // H x 4H, for columns_product
   reserve_cols(dgates_, 4 * H, T * N);
   dh_ = dh;
   dc_.setZero(H, N);
@@ -298,7 +295,7 @@ void DisplacementEncoder<S>::backward_steps(const MatRef<S>& dh, Index first) {
       cell_backward_column<S>(H, &gates_(0, col), t > 0 ? &c_(0, col - N) : nullptr, &tc_(0, col), &dh_(0, j),
                               &dc_(0, j), &dgates_(0, col));
     }
-    if (t > first) dh_.noalias() = W.rightCols(H).transpose() * dgates_.middleCols(t * N, N);  // dL/dh_{t-1}
+    if (t > first) columns_product<S>(H, 4 * H, N, Wt_.data(), &dgates_(0, t * N), 4 * H, nullptr, dh_.data());  // dL/dh_{t-1} = W_hᵀ dG_t
   }
 }
 

@@ -64,6 +64,7 @@ class LstmSteps {
   Mat<S> h_;      // H x (T*B): h_t
   Mat<S> dgates_;           // 4H x (T*B): dL/d(pre-activation)
   Mat<S> dh_carry_, dc_, dxh_;  // recurrence carries: dL/dh_{t-1} (through W_h), dL/dc_{t-1}
+  Mat<S> Wt_;               // (I+H) x 4H: Wᵀ during backward
 };
 
 /// The authors' Encoder: a spatial embedding e_t = W_e x_t + b_e (Linear 2 -> E) of every
@@ -112,6 +113,7 @@ class DisplacementEncoder {
   Mat<S> c_, tc_; // H x (T*N): c_t, tanh(c_t)
   Mat<S> hT_;     // H x N
   Mat<S> dgates_, dh_, dc_, dx_, Q_;
+  Mat<S> Wt_;     // H x 4H: W_hᵀ during backward
 };
 
 /// Social-GAN's pooling module for every pedestrian i of a scene over all pedestrians j of the

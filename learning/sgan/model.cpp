@@ -4,6 +4,8 @@
 #include <cassert>
 #include <cmath>
 
+#include "learning/sgan/lstm_step.h"
+
 namespace cg::sgan {
 
 std::vector<std::pair<std::string, std::string>> SganDef::describe() const {
@@ -186,18 +188,18 @@ void Generator<S>::sample(const MatRef<S>& h0, const MatRef<S>& last_rel, Index 
   const Mat<S> A = W.rightCols(H) + WxE * to_rel_.W();     // 4H x H: W_h + W_x W_de W_r
   const Vec<S> b0 = decoder_.b() + W.leftCols(E) * dec_embed_.b();  // step 0: input W_de last_rel + b_de
   const Vec<S> b1 = b0 + WxE * to_rel_.b();                         // later: input from h_{t-1}
-  Mat<S> G(4 * H, B), c(H, B), tc(H, B), h = h0;
+  Mat<S> G(4 * H, B), c(H, B), h = h0;
   pred.resize(2 * steps, B);
   for (Index t = 0; t < steps; ++t) {
+    // h and c are overwritten in place (a column's h_{t-1} is read before its h_t is written).
     if (t == 0) {
       G.noalias() = WxE * last_rel;
-      G.noalias() += W.rightCols(H) * h;
+      lstm_step<S>(H, B, W.rightCols(H).data(), H, h.data(), H, G.data(), b0.data(), G.data(), nullptr, c.data(),
+                   nullptr, h.data(), H);
     } else {
-      G.noalias() = A * h;
+      lstm_step<S>(H, B, A.data(), H, h.data(), H, nullptr, b1.data(), G.data(), c.data(), c.data(), nullptr,
+                   h.data(), H);
     }
-    const S* bias = (t == 0 ? b0 : b1).data();
-    for (Index j = 0; j < B; ++j)  // h is overwritten in place: G already holds what it was needed for
-      nn::lstm_cell_forward<S>(H, bias, &G(0, j), t > 0 ? &c(0, j) : nullptr, &c(0, j), &tc(0, j), &h(0, j));
     auto rel = pred.middleRows(2 * t, 2);
     rel.noalias() = to_rel_.W() * h;
     rel.colwise() += to_rel_.b();
