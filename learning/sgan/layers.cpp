@@ -13,6 +13,27 @@ namespace cg::sgan {
 
 // ---------------------------------------------------------------- LstmSteps
 
+namespace {
+
+// Backward of nn::lstm_cell_forward for one column (H units), the equations of LstmSteps'
+// backward_step: in dh = dL/dh_t, dc = dL/dc_t through c_{t+1}; out dG = dL/d(pre-activation)
+// (4H) and dc <- dL/dc_{t-1} in place. cprev null: c_{t-1} = 0.
+template <class S>
+void cell_backward_column(Index H, const S* gates, const S* cprev, const S* tc, const S* dh, S* dc, S* dG) {
+  using A = Eigen::Array<S, Eigen::Dynamic, 1>;
+  Eigen::Map<const A> i(gates, H), f(gates + H, H), g(gates + 2 * H, H), o(gates + 3 * H, H), tcm(tc, H), dhm(dh, H);
+  Eigen::Map<A> dcm(dc, H), di(dG, H), df(dG + H, H), dg(dG + 2 * H, H), dO(dG + 3 * H, H);
+  dO = dhm * tcm * o * (S(1) - o);
+  dcm += dhm * o * (S(1) - tcm.square());
+  di = dcm * g * i * (S(1) - i);
+  if (cprev) df = dcm * Eigen::Map<const A>(cprev, H) * f * (S(1) - f);
+  else df.setZero();
+  dg = dcm * i * (S(1) - g.square());
+  dcm *= f;
+}
+
+}  // namespace
+
 template <class S>
 LstmSteps<S>::LstmSteps(Index input, Index hidden, ParamLayout& layout)
     : in_(input), hid_(hidden), offset_(layout.take(4 * hidden * (input + hidden + 1))) {}
@@ -69,21 +90,12 @@ void LstmSteps<S>::backward_step(const MatRef<S>& dh, Mat<S>& dx) {
     dxh_.resize(I + H, B);
   }
   dh_carry_ += dh;  // now dL/dh_t
-  const auto G = gates_.middleCols(t * B, B);
-  const auto i = G.topRows(H).array(), f = G.middleRows(H, H).array(), g = G.middleRows(2 * H, H).array(),
-             o = G.bottomRows(H).array();
-  const auto tc = tc_.middleCols(t * B, B).array();
-  auto dG = dgates_.middleCols(t * B, B);
-  dG.bottomRows(H).array() = dh_carry_.array() * tc * o * (S(1) - o);
-  dc_.array() += dh_carry_.array() * o * (S(1) - tc.square());
-  dG.topRows(H).array() = dc_.array() * g * i * (S(1) - i);
-  if (t > 0) {
-    dG.middleRows(H, H).array() = dc_.array() * c_.middleCols((t - 1) * B, B).array() * f * (S(1) - f);
-  } else {
-    dG.middleRows(H, H).setZero();  // c_0 = 0
+  for (Index j = 0; j < B; ++j) {  // column by column: a column's gates, c and dG are contiguous
+    const Index col = t * B + j;
+    cell_backward_column<S>(H, &gates_(0, col), t > 0 ? &c_(0, col - B) : nullptr, &tc_(0, col), &dh_carry_(0, j),
+                            &dc_(0, j), &dgates_(0, col));
   }
-  dG.middleRows(2 * H, H).array() = dc_.array() * i * (S(1) - g.square());
-  dc_.array() *= f;
+  const auto dG = dgates_.middleCols(t * B, B);
   columns_product<S>(I + H, 4 * H, B, Wt_.data(), dG.data(), 4 * H, nullptr, dxh_.data());  // Wᵀ dG_t
   dx = dxh_.topRows(I);
   dh_carry_ = dxh_.bottomRows(H);
@@ -103,23 +115,6 @@ void LstmSteps<S>::finish_backward(Mat<S>& dh0) {
 // ---------------------------------------------------------------- DisplacementEncoder
 
 namespace {
-
-// Backward of nn::lstm_cell_forward for one column (H units), the equations of LstmSteps'
-// backward_step: in dh = dL/dh_t, dc = dL/dc_t through c_{t+1}; out dG = dL/d(pre-activation)
-// (4H) and dc <- dL/dc_{t-1} in place. cprev null: c_{t-1} = 0.
-template <class S>
-void cell_backward_column(Index H, const S* gates, const S* cprev, const S* tc, const S* dh, S* dc, S* dG) {
-  using A = Eigen::Array<S, Eigen::Dynamic, 1>;
-  Eigen::Map<const A> i(gates, H), f(gates + H, H), g(gates + 2 * H, H), o(gates + 3 * H, H), tcm(tc, H), dhm(dh, H);
-  Eigen::Map<A> dcm(dc, H), di(dG, H), df(dG + H, H), dg(dG + 2 * H, H), dO(dG + 3 * H, H);
-  dO = dhm * tcm * o * (S(1) - o);
-  dcm += dhm * o * (S(1) - tcm.square());
-  di = dcm * g * i * (S(1) - i);
-  if (cprev) df = dcm * Eigen::Map<const A>(cprev, H) * f * (S(1) - f);
-  else df.setZero();
-  dg = dcm * i * (S(1) - g.square());
-  dcm *= f;
-}
 
 /// Makes m rows x (at least) cols, keeping its memory when it is already large enough: the
 /// scratch of a layer whose batch size changes from call to call is allocated (and its pages
