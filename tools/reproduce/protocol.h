@@ -88,11 +88,11 @@ extern const std::vector<SganReference> kSganReference;
 /// Pedestrian-trajectories per second of wall time of one training (the D and G batches of an
 /// iteration, validations included), one thread, on the 2 shared cores at load average 10-20
 /// (docs/social_gan.md, session 10): ETH's full SGAN-20VP-20 schedule (8,703 iterations x 1,370
-/// in 3,028 s: 3,937/s, 6b4aace's build) and ETH SGAN-20V-20's first 900 iterations (257.5 s:
-/// 4,788/s, 0a3fdb9's). Session 6-8's figures at load ~10 were 1,800 and 1,300, by builds 1.4-2x
+/// in 3,028 s: 3,937/s, 6b4aace's build) and SGAN-20V-20's (8,703 x 1,370 in 1,932 s: 6,172/s,
+/// 0a3fdb9's). Session 6-8's figures at load ~10 were 1,800 and 1,300, by builds 1.4-2x
 /// slower per CPU-second. The stage prints iterations x trajectories per iteration / rate as each
 /// training's expected wall time.
-inline constexpr double kSganTrajPerSecond = 4700, kSganPoolTrajPerSecond = 3900;
+inline constexpr double kSganTrajPerSecond = 6100, kSganPoolTrajPerSecond = 3900;
 
 /// The tables' name of a baseline ("Straight line" for straight_line, ...).
 std::string label_of_baseline(const std::string& name);
