@@ -7,9 +7,32 @@
 #include <cassert>
 #include <limits>
 
+#include "learning/sgan/lstm_step.h"
+
 namespace cg::sgan {
 
 // ---------------------------------------------------------------- LstmSteps
+
+namespace {
+
+// Backward of nn::lstm_cell_forward for one column (H units), the equations of LstmSteps'
+// backward_step: in dh = dL/dh_t, dc = dL/dc_t through c_{t+1}; out dG = dL/d(pre-activation)
+// (4H) and dc <- dL/dc_{t-1} in place. cprev null: c_{t-1} = 0.
+template <class S>
+void cell_backward_column(Index H, const S* gates, const S* cprev, const S* tc, const S* dh, S* dc, S* dG) {
+  using A = Eigen::Array<S, Eigen::Dynamic, 1>;
+  Eigen::Map<const A> i(gates, H), f(gates + H, H), g(gates + 2 * H, H), o(gates + 3 * H, H), tcm(tc, H), dhm(dh, H);
+  Eigen::Map<A> dcm(dc, H), di(dG, H), df(dG + H, H), dg(dG + 2 * H, H), dO(dG + 3 * H, H);
+  dO = dhm * tcm * o * (S(1) - o);
+  dcm += dhm * o * (S(1) - tcm.square());
+  di = dcm * g * i * (S(1) - i);
+  if (cprev) df = dcm * Eigen::Map<const A>(cprev, H) * f * (S(1) - f);
+  else df.setZero();
+  dg = dcm * i * (S(1) - g.square());
+  dcm *= f;
+}
+
+}  // namespace
 
 template <class S>
 LstmSteps<S>::LstmSteps(Index input, Index hidden, ParamLayout& layout)
@@ -40,14 +63,9 @@ Eigen::Block<Mat<S>, Eigen::Dynamic, Eigen::Dynamic, true> LstmSteps<S>::step(co
   const Index I = in_, H = hid_, B = batch_, t = steps_;
   assert(x.rows() == I && x.cols() == B && (t + 1) * B <= xh_.cols());
   xh_.block(0, t * B, I, B) = x;
-  auto G = gates_.middleCols(t * B, B);
-  G.noalias() = W() * xh_.middleCols(t * B, B);
-  // Bias, gates, c, tanh(c) and h of one column at a time, so a column's 7H values stay in L1.
-  for (Index j = 0; j < B; ++j) {
-    const Index col = t * B + j;
-    nn::lstm_cell_forward<S>(H, b().data(), &gates_(0, col), t > 0 ? &c_(0, col - B) : nullptr, &c_(0, col),
-                             &tc_(0, col), &h_(0, col));
-  }
+  // One product of W = [W_x | W_h] with the stacked [x_t; h_{t-1}], the cell on the same columns.
+  lstm_step<S>(H, B, w_, I + H, &xh_(0, t * B), I + H, nullptr, b().data(), &gates_(0, t * B),
+               t > 0 ? &c_(0, (t - 1) * B) : nullptr, &c_(0, t * B), &tc_(0, t * B), &h_(0, t * B), H);
   auto h = h_.middleCols(t * B, B);
   if ((t + 2) * B <= xh_.cols()) xh_.block(I, (t + 1) * B, H, B) = h;
   back_ = ++steps_;
@@ -68,24 +86,17 @@ void LstmSteps<S>::backward_step(const MatRef<S>& dh, Mat<S>& dx) {
     dh_carry_.setZero(H, B);
     dc_.setZero(H, B);
     dgates_.resize(4 * H, steps_ * B);
+    Wt_ = W().transpose();  // (I+H) x 4H, for columns_product
+    dxh_.resize(I + H, B);
   }
   dh_carry_ += dh;  // now dL/dh_t
-  const auto G = gates_.middleCols(t * B, B);
-  const auto i = G.topRows(H).array(), f = G.middleRows(H, H).array(), g = G.middleRows(2 * H, H).array(),
-             o = G.bottomRows(H).array();
-  const auto tc = tc_.middleCols(t * B, B).array();
-  auto dG = dgates_.middleCols(t * B, B);
-  dG.bottomRows(H).array() = dh_carry_.array() * tc * o * (S(1) - o);
-  dc_.array() += dh_carry_.array() * o * (S(1) - tc.square());
-  dG.topRows(H).array() = dc_.array() * g * i * (S(1) - i);
-  if (t > 0) {
-    dG.middleRows(H, H).array() = dc_.array() * c_.middleCols((t - 1) * B, B).array() * f * (S(1) - f);
-  } else {
-    dG.middleRows(H, H).setZero();  // c_0 = 0
+  for (Index j = 0; j < B; ++j) {  // column by column: a column's gates, c and dG are contiguous
+    const Index col = t * B + j;
+    cell_backward_column<S>(H, &gates_(0, col), t > 0 ? &c_(0, col - B) : nullptr, &tc_(0, col), &dh_carry_(0, j),
+                            &dc_(0, j), &dgates_(0, col));
   }
-  dG.middleRows(2 * H, H).array() = dc_.array() * i * (S(1) - g.square());
-  dc_.array() *= f;
-  dxh_.noalias() = W().transpose() * dG;
+  const auto dG = dgates_.middleCols(t * B, B);
+  columns_product<S>(I + H, 4 * H, B, Wt_.data(), dG.data(), 4 * H, nullptr, dxh_.data());  // Wᵀ dG_t
   dx = dxh_.topRows(I);
   dh_carry_ = dxh_.bottomRows(H);
 }
@@ -104,23 +115,6 @@ void LstmSteps<S>::finish_backward(Mat<S>& dh0) {
 // ---------------------------------------------------------------- DisplacementEncoder
 
 namespace {
-
-// Backward of nn::lstm_cell_forward for one column (H units), the equations of LstmSteps'
-// backward_step: in dh = dL/dh_t, dc = dL/dc_t through c_{t+1}; out dG = dL/d(pre-activation)
-// (4H) and dc <- dL/dc_{t-1} in place. cprev null: c_{t-1} = 0.
-template <class S>
-void cell_backward_column(Index H, const S* gates, const S* cprev, const S* tc, const S* dh, S* dc, S* dG) {
-  using A = Eigen::Array<S, Eigen::Dynamic, 1>;
-  Eigen::Map<const A> i(gates, H), f(gates + H, H), g(gates + 2 * H, H), o(gates + 3 * H, H), tcm(tc, H), dhm(dh, H);
-  Eigen::Map<A> dcm(dc, H), di(dG, H), df(dG + H, H), dg(dG + 2 * H, H), dO(dG + 3 * H, H);
-  dO = dhm * tcm * o * (S(1) - o);
-  dcm += dhm * o * (S(1) - tcm.square());
-  di = dcm * g * i * (S(1) - i);
-  if (cprev) df = dcm * Eigen::Map<const A>(cprev, H) * f * (S(1) - f);
-  else df.setZero();
-  dg = dcm * i * (S(1) - g.square());
-  dcm *= f;
-}
 
 /// Makes m rows x (at least) cols, keeping its memory when it is already large enough: the
 /// scratch of a layer whose batch size changes from call to call is allocated (and its pages
@@ -272,14 +266,12 @@ const Mat<S>& DisplacementEncoder<S>::forward(const MatRef<S>& X) {
   reserve_cols(c_, H, T * N);
   reserve_cols(tc_, H, T * N);
   hT_.resize(H, N);
+  // Step t: gates_ block t (the input side) += W_h h_{t-1}, then the cell, in one pass (h_0 = 0: no product).
   for (Index t = 0; t < T; ++t) {
-    if (t > 0) gates_.middleCols(t * N, N).noalias() += W.rightCols(H) * hprev_.middleCols(t * N, N);
-    for (Index j = 0; j < N; ++j) {
-      const Index col = t * N + j;
-      S* h = t + 1 < T ? &hprev_(0, col + N) : &hT_(0, j);
-      nn::lstm_cell_forward<S>(H, bias_.data(), &gates_(0, col), t > 0 ? &c_(0, col - N) : nullptr, &c_(0, col),
-                               &tc_(0, col), h);
-    }
+    S* G = &gates_(0, t * N);
+    lstm_step<S>(H, N, W.rightCols(H).data(), t > 0 ? H : 0, &hprev_(0, t * N), H, G, bias_.data(), G,
+                 t > 0 ? &c_(0, (t - 1) * N) : nullptr, &c_(0, t * N), &tc_(0, t * N),
+                 t + 1 < T ? &hprev_(0, (t + 1) * N) : hT_.data(), H);
   }
   return hT_;
 }
@@ -288,7 +280,7 @@ template <class S>
 void DisplacementEncoder<S>::backward_steps(const MatRef<S>& dh, Index first) {
   const Index H = hid_, N = batch_, T = steps_;
   assert(dh.rows() == H && dh.cols() == N && first >= 0 && first < T);
-  const auto W = this->W();
+  Wt_ = W().rightCols(H).transpose();  // H x 4H, for columns_product
   reserve_cols(dgates_, 4 * H, T * N);
   dh_ = dh;
   dc_.setZero(H, N);
@@ -298,7 +290,7 @@ void DisplacementEncoder<S>::backward_steps(const MatRef<S>& dh, Index first) {
       cell_backward_column<S>(H, &gates_(0, col), t > 0 ? &c_(0, col - N) : nullptr, &tc_(0, col), &dh_(0, j),
                               &dc_(0, j), &dgates_(0, col));
     }
-    if (t > first) dh_.noalias() = W.rightCols(H).transpose() * dgates_.middleCols(t * N, N);  // dL/dh_{t-1}
+    if (t > first) columns_product<S>(H, 4 * H, N, Wt_.data(), &dgates_(0, t * N), 4 * H, nullptr, dh_.data());  // dL/dh_{t-1} = W_hᵀ dG_t
   }
 }
 
