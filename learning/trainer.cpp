@@ -240,6 +240,14 @@ void save_state(const std::string& dir, const State& s) {
   s.policy.save(dir + "/model.ckpt");
 }
 
+/// The log first, then the checkpoint: killed between the two, a run's log holds rows the
+/// checkpoint has not reached (a resumed run drops them and runs those iterations again),
+/// never a checkpoint whose rows are missing from the log.
+void save_checkpoint_and_log(const std::string& dir, const State& s, const std::vector<LogRow>& log) {
+  write_file_atomic(dir + "/train_log.csv", log_csv(log));
+  save_state(dir, s);
+}
+
 long header_long(const nn::Checkpoint& c, const std::string& key, const std::string& path) {
   const std::string* v = c.find(key);
   try {
@@ -387,7 +395,11 @@ TrainSummary train(const TrainRequest& req) {
   if (in.saved_state) restore_state(*in.saved_state, state_path(req.out_dir), s);
   const bool people = recorded_people(in.scene, in.demos);
   const SequentialDemoBuffer buffer = demo_buffer(in, req.demos_path);
-  std::vector<LogRow> log = in.log;
+  // A run killed after writing its log but before its checkpoint logged iterations the
+  // checkpoint does not hold: they are run again, so their rows go.
+  std::vector<LogRow> log;
+  for (const LogRow& r : in.log)
+    if (r.iteration <= s.iteration) log.push_back(r);
 
   // Under MPI every rank runs this loop on the same data (run_tasks shares the rollouts
   // out and gathers them back); rank 0 alone writes.
@@ -487,16 +499,14 @@ TrainSummary train(const TrainRequest& req) {
     }
     if (s.iteration % cfg.checkpoint_every == 0 && writes) {
       s.wall_seconds = total_wall;
-      save_state(req.out_dir, s);
-      write_file_atomic(req.out_dir + "/train_log.csv", log_csv(log));
+      save_checkpoint_and_log(req.out_dir, s, log);
     }
   }
   if (req.progress && tty && gail) std::fprintf(stderr, "\n");
   summary.interrupted = interrupt_flag().load();
   s.wall_seconds = wall();
   if (writes) {
-    save_state(req.out_dir, s);
-    write_file_atomic(req.out_dir + "/train_log.csv", log_csv(log));
+    save_checkpoint_and_log(req.out_dir, s, log);
   }
   summary.iterations = s.iteration;
   summary.env_steps = s.env_steps;

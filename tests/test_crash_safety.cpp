@@ -221,6 +221,23 @@ TEST_CASE("--resume on a folder with no checkpoint trains from the start and say
   fs::remove_all(dir);
 }
 
+TEST_CASE("a log ahead of its checkpoint (killed between the two writes): --resume drops those rows and reruns them") {
+  const fs::path dir = fresh_dir("log_ahead");
+  const std::string whole_args = train_args(dir, dir / "whole");
+  REQUIRE(run_cli(whole_args) == 0);  // 12 iterations
+  // The checkpoint of iteration 6 beside the log of all 12, as a kill after the log's write
+  // and before the checkpoint's leaves them.
+  std::string half_args = train_args(dir, dir / "ahead");
+  half_args.replace(half_args.find("--steps 1536"), 12, "--steps 768 ");
+  REQUIRE(run_cli(half_args) == 0);
+  fs::copy_file(dir / "whole" / "train_log.csv", dir / "ahead" / "train_log.csv", fs::copy_options::overwrite_existing);
+  REQUIRE(run_cli(train_args(dir, dir / "ahead") + " --resume") == 0);
+  CHECK(slurp(dir / "ahead" / "model.ckpt") == slurp(dir / "whole" / "model.ckpt"));
+  const auto log = [&](const char* run) { return outputs_without_times(dir / run).at("train_log.csv"); };
+  CHECK(log("ahead") == log("whole"));  // 12 rows, iterations 7-12 once
+  fs::remove_all(dir);
+}
+
 TEST_CASE("train killed with SIGKILL at random moments resumes to the uninterrupted model, byte for byte") {
   const fs::path dir = fresh_dir("sigkill");
   const auto t0 = std::chrono::steady_clock::now();

@@ -344,11 +344,13 @@ SganTrainSummary train_sgan(const std::vector<SganWindow>& train, const std::vec
   SganStepStats sum;
   long peds = 0, steps = 0;
   auto interval_start = Clock::now();
+  // The log first: killed before the state, the log holds rows the state has not reached
+  // (resumed_log drops them), never a state whose rows are missing.
   auto checkpoint = [&] {
     c.wall_seconds = wall();
+    write_file_atomic(log_path, log);
     save_state(req.out_dir, learner, req.pooling, seed, best, c);
     save_model(req.out_dir + "/model.ckpt", def, req.pooling, best, c);
-    write_file_atomic(log_path, log);
   };
   while (c.iteration < total && !learn::interrupt_flag().load()) {
     SganStepStats st;
