@@ -104,7 +104,8 @@ TEST_CASE("PPO with dagger_coef: the mean moves to ORCA's labels; without it, ze
   };
   const auto [off_before, off_after] = run(0.0);
   CHECK(off_after == doctest::Approx(off_before).epsilon(1e-6));
-  const auto [on_before, on_after] = run(1.0);
+  const auto on = run(1.0);  // not a structured binding: CAPTURE's lambda cannot name one in clang 14
+  const double on_before = on.first, on_after = on.second;
   CAPTURE(on_before);
   CAPTURE(on_after);
   CHECK(on_after < 0.5 * on_before);
