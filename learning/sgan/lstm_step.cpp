@@ -36,8 +36,8 @@ void gate_panel(const S* W, Index R, Index r0, Index K, const S* x, Index ldx, c
   for (int c = 0; c < Cn; ++c)
     for (int r = 0; r < Rp; ++r)
       acc[r][c] = in ? ei::ploadu<P>(in + c * R + r0 + r * L) : ei::pset1<P>(S(0));
-  const S* Wk = W + r0;
-  for (Index k = 0; k < K; ++k, Wk += R) {
+  for (Index k = 0; k < K; ++k) {
+    const S* Wk = W + k * R + r0;  // never formed for K = 0, where W may be null (an empty matrix's data)
     P w[Rp];
     for (int r = 0; r < Rp; ++r) w[r] = ei::ploadu<P>(Wk + r * L);
     for (int c = 0; c < Cn; ++c) {
