@@ -110,12 +110,11 @@ std::optional<json> train_model(Run& run, learn::TrainRequest r, const std::stri
       [&] {
         const auto j = read_done(done);
         if (!j || j->value("steps_budget", -2L) != r.steps_override) return false;
-        // A field missing from an older done.json was the configuration's default then.
+        // A field missing from an older done.json was the configuration's default then
+        // (parse_done already refuses one without bc_epochs).
         const learn::TrainConfig base = learn::default_config(r.config.algo);
-        for (const ScaledCount& k : kScaledCounts) {
-          const int missing = k.count == &learn::TrainConfig::bc_epochs ? -2 : base.*k.count;  // bc_epochs is required
-          if (j->value(k.done_key, missing) != r.config.*k.count) return false;
-        }
+        for (const ScaledCount& k : kScaledCounts)
+          if (j->value(k.done_key, base.*k.count) != r.config.*k.count) return false;
         try {
           return learn::NavPolicy::load(out + "/model.ckpt").algo() == r.config.algo;
         } catch (const std::exception&) {
