@@ -16,7 +16,7 @@
 // wall-clock seconds beside CrowdNav's 2.24 s for those 500 cases (process start excluded);
 // cli_process_500 = that command run as the user runs it, the built program in a process of its
 // own (process start, loading its shared libraries, exit included): wall and CPU time, median of 10.
-// threads_2 = 1000 episodes of CrowdNav's scene (on Box2D, and as shipped) on 1 and on 2
+// threads_2 = 1000 episodes of CrowdNav's scene on Box2D, and 5000 as shipped, on 1 and on 2
 // threads, wall clock and process CPU time, best of 5 each; the speed-up's line also gives the
 // machine's 1-minute load average before and after (a second core is only there when it is free).
 // Usage: sim [--quick] [--case NAME] (--quick: fewer repetitions, for smoke tests; --case:
@@ -277,7 +277,11 @@ int main(int argc, char** argv) {
         scene.episode_end = cg::EpisodeEnd::AllAgents;
         scene.orca.float_arithmetic = false;
       }
-      const int count = quick ? 40 : 1000;
+      // As shipped an episode costs a fifth of one on Box2D (0.07 against 0.37 s per 1,000), so
+      // that batch is 5,000 episodes long: a time slice lost to another process or a thread's
+      // wake-up then weighs on both cases alike.
+      const bool box2d = std::strcmp(name, "orca_6") == 0;
+      const int count = quick ? 40 : (box2d ? 1000 : 5000);
       const double load_before = load_average();
       double best1 = 1e300, best2 = 1e300, cpu1 = 1e300, cpu2 = 1e300;
       for (int r = 0; r < (quick ? 1 : 5); ++r) {
