@@ -238,12 +238,18 @@ void check_lstm_b1_bits(Index H, Rng& rng) {
   lstm.bind(p.data(), g.data());
   lstm.init(rng);
   p += (0.3 * random_mat(p.size(), 1, rng)).template cast<S>();
-  for (double scale : {0.5, 3.0, 20.0}) {  // 20: pre-activations below -9 (the logistic's exp branch) and saturated
-    const Mat<S> X = (scale * random_mat(T * I, 1, rng)).template cast<S>();
-    const Mat<S> ref = lstm_general_path<S>(p.data(), I, H, X);
-    const Mat<S> got = lstm.forward(X);
-    REQUIRE(got.size() == ref.size());
-    CHECK(std::memcmp(got.data(), ref.data(), sizeof(S) * static_cast<std::size_t>(H)) == 0);
+  // Consecutive windows start their sweeps over the packed W_h in alternating directions (7
+  // steps read W_h per window), and new weights are packed again after weights_changed().
+  for (int round = 0; round < 2; ++round) {
+    for (double scale : {0.5, 3.0, 20.0}) {  // 20: pre-activations below -9 (the logistic's exp branch) and saturated
+      const Mat<S> X = (scale * random_mat(T * I, 1, rng)).template cast<S>();
+      const Mat<S> ref = lstm_general_path<S>(p.data(), I, H, X);
+      const Mat<S> got = lstm.forward(X);
+      REQUIRE(got.size() == ref.size());
+      CHECK(std::memcmp(got.data(), ref.data(), sizeof(S) * static_cast<std::size_t>(H)) == 0);
+    }
+    p += (0.3 * random_mat(p.size(), 1, rng)).template cast<S>();
+    lstm.weights_changed();
   }
 }
 }  // namespace
@@ -257,6 +263,34 @@ TEST_CASE("LSTM forward at batch 1 (the fused step) gives the general path's bit
     CAPTURE(H);
     check_lstm_b1_bits<float>(H, rng);
     check_lstm_b1_bits<double>(H, rng);
+  }
+}
+
+TEST_CASE("batch-1 inference after a parameter update uses the new LSTM weights") {
+  // The batch-1 LSTM reads a packed copy of W_h; writing through the models' params() (as
+  // Adam, TRPO's line search and checkpoint loading do) must make the next call repack it.
+  // A copy of the model has never packed anything, so its result is the reference.
+  Rng rng(34);
+  ActorCriticDef def;
+  def.obs = {5, 8, 5};
+  def.lstm_hidden = 64;
+  def.critic = CriticInput::OwnLstm;
+  ActorCritic<float> ac(def, 9);
+  DiscriminatorDef ddef;
+  ddef.obs = def.obs;
+  ddef.lstm_hidden = 64;
+  Discriminator<float> disc(ddef, 10);
+  const Mat<float> obs = random_mat(def.obs.rows(), 1, rng).cast<float>();
+  const Mat<float> x = random_mat(disc.input_rows(), 1, rng).cast<float>();
+  for (int update = 0; update < 3; ++update) {
+    CAPTURE(update);
+    const Mat<float> m = ac.mean(obs);
+    const Mat<float> m_ref = ActorCritic<float>(ac).mean(obs);
+    CHECK(std::memcmp(m.data(), m_ref.data(), sizeof(float) * static_cast<std::size_t>(m.size())) == 0);
+    const float d = disc.logits(x)(0, 0);
+    CHECK(std::memcmp(&d, &Discriminator<float>(disc).logits(x)(0, 0), sizeof(float)) == 0);
+    ac.params() += (0.05 * random_mat(ac.size(), 1, rng)).cast<float>();
+    disc.params() += (0.05 * random_mat(disc.size(), 1, rng)).cast<float>();
   }
 }
 

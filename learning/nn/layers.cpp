@@ -5,6 +5,7 @@
 #include <cassert>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 
 #include <Eigen/QR>  // orthogonal_init
 
@@ -282,10 +283,12 @@ template <class S>
 void Lstm<S>::bind(S* params, S* grads) {
   w_ = params + offset_;
   g_ = grads + offset_;
+  packed_valid_ = false;
 }
 
 template <class S>
 void Lstm<S>::init(Rng& rng) {
+  packed_valid_ = false;
   const Index H = hid_, I = in_;
   MatMap<S> W(w_, 4 * H, I + H);
   VecMap<S> b(w_ + 4 * H * (I + H), 4 * H);
@@ -364,11 +367,14 @@ void cell_backward(Index H, const S* gates, const S* cprev, const S* tc, const S
 // What differs is the schedule: a block's 8 gate rows are summed in 8 independent FMA chains
 // and its units activated while the sums are still in registers, so no pass of its own goes
 // over W_x, the gates or c (docs/nn.md, session 10: ~8% less CPU per window at H = 64).
+// W_h is read from Whp, its copy packed by pack_recurrent_weights: `reverse` visits the
+// block's rows in the opposite order within each column (the chains are independent, so the
+// order across rows changes no value; each row's chain stays in column order).
 // W: 4H x (I+H) column-major; x: I; hprev, cprev: H (null at t = 0: h_0 = c_0 = 0); bias: 4H;
 // out: gates (4H, activated [i f g o]), c, tc = tanh(c), h (H each).
 template <class S, int NP>
-void lstm_step_b1(Index H, Index I, const S* W, const S* bias, const S* x, const S* hprev, const S* cprev, Index u0,
-                  S* gates, S* c, S* tc, S* h) {
+void lstm_step_b1(Index H, Index I, const S* W, const S* Whp, const S* bias, const S* x, const S* hprev,
+                  const S* cprev, Index u0, bool reverse, S* gates, S* c, S* tc, S* h) {
   namespace ei = Eigen::internal;
   using P = typename ei::packet_traits<S>::type;
   constexpr Index PS = ei::packet_traits<S>::size;
@@ -385,11 +391,19 @@ void lstm_step_b1(Index H, Index I, const S* W, const S* bias, const S* x, const
     P a[4][NP];
     for (int q = 0; q < 4; ++q)
       for (int n = 0; n < NP; ++n) a[q][n] = ei::pset1<P>(S(0));
-    const S* Wh = W + I * ld;
-    for (Index j = 0; j < H; ++j) {
-      const P hj = ei::pset1<P>(hprev[j]);
-      for (int q = 0; q < 4; ++q)
-        for (int n = 0; n < NP; ++n) a[q][n] = ei::pmadd(ei::ploadu<P>(Wh + j * ld + q * H + u0 + n * PS), hj, a[q][n]);
+    const S* rows = Whp + (u0 / PS) * 4 * H * PS;  // row packet (q, n) at rows + ((n * 4 + q) * H + j) * PS
+    if (!reverse) {
+      for (Index j = 0; j < H; ++j) {
+        const P hj = ei::pset1<P>(hprev[j]);
+        for (int n = 0; n < NP; ++n)
+          for (int q = 0; q < 4; ++q) a[q][n] = ei::pmadd(ei::pload<P>(rows + ((n * 4 + q) * H + j) * PS), hj, a[q][n]);
+      }
+    } else {
+      for (Index j = 0; j < H; ++j) {
+        const P hj = ei::pset1<P>(hprev[j]);
+        for (int n = NP - 1; n >= 0; --n)
+          for (int q = 3; q >= 0; --q) a[q][n] = ei::pmadd(ei::pload<P>(rows + ((n * 4 + q) * H + j) * PS), hj, a[q][n]);
+      }
     }
     const P one = ei::pset1<P>(S(1));
     for (int q = 0; q < 4; ++q)
@@ -416,6 +430,37 @@ void lstm_step_b1(Index H, Index I, const S* W, const S* bias, const S* x, const
   }
 }
 
+// W_h (4H x H, column stride 4H, inside W: 4H x (I+H)) copied so that each row packet (PS
+// rows of one gate q for the units of packet p) is contiguous over the columns j:
+//   Whp[((p * 4 + q) * H + j) * PS + lane] = W(q * H + p * PS + lane, I + j).
+// Why: in W itself the column stride is 4H values (1 KiB at H = 64), so each L1 set receives
+// the same row's lines from H / 4 columns, always in column order; a 64 KiB W_h then misses L1
+// on every line of every step (48 KiB, 12 ways, LRU: a cyclic sweep of 16 lines per set never
+// hits). Packed, the lines of one column of all row packets share a set, and the order across
+// row packets is free: visiting them backwards on alternate steps keeps ~3/4 of W_h in L1
+// from one step to the next (docs/nn.md, session 11).
+template <class S>
+void pack_recurrent_weights(Index H, Index I, const S* W, S* Whp) {
+  constexpr Index PS = Eigen::internal::packet_traits<S>::size;
+  const S* Wh = W + I * 4 * H;
+  for (Index p = 0; p < H / PS; ++p)
+    for (Index q = 0; q < 4; ++q)
+      for (Index j = 0; j < H; ++j)
+        std::memcpy(Whp + ((p * 4 + q) * H + j) * PS, Wh + j * 4 * H + q * H + p * PS, sizeof(S) * PS);
+}
+
+template <class S>
+bool packed_recurrent_weights_match(Index H, Index I, const S* W, const S* Whp) {
+  constexpr Index PS = Eigen::internal::packet_traits<S>::size;
+  const S* Wh = W + I * 4 * H;
+  for (Index p = 0; p < H / PS; ++p)
+    for (Index q = 0; q < 4; ++q)
+      for (Index j = 0; j < H; ++j)
+        if (std::memcmp(Whp + ((p * 4 + q) * H + j) * PS, Wh + j * 4 * H + q * H + p * PS, sizeof(S) * PS) != 0)
+          return false;
+  return true;
+}
+
 // lstm_step_b1 gives the general path's bits only where Eigen evaluates the general path's
 // logistic and tanh with its packet functions for every value: they must have packet
 // versions for S (float: yes; double: no tanh), H must be a whole number of packets and the
@@ -437,19 +482,32 @@ bool lstm_step_b1_exact(Index H, const S* gates, const S* tc) {
 
 // Lstm::forward's recurrence at batch 1 by lstm_step_b1 (where lstm_step_b1_exact holds):
 // xh (I+H) x T holds the window and receives h_1 .. h_{T-1}; gates, c, tc as in Lstm; hT: H.
+// Whp: W_h packed (pack_recurrent_weights); `reverse` (the direction of the next step that
+// reads W_h) flips at each such step, across windows too.
 template <class S>
-void lstm_forward_b1(Index I, Index H, const S* w, Mat<S>& xh, Mat<S>& gates, Mat<S>& c, Mat<S>& tc, Mat<S>& hT) {
+void lstm_forward_b1(Index I, Index H, const S* w, const S* Whp, bool& reverse, Mat<S>& xh, Mat<S>& gates, Mat<S>& c,
+                     Mat<S>& tc, Mat<S>& hT) {
   constexpr Index PS = Eigen::internal::packet_traits<S>::size;
   const S* bias = w + 4 * H * (I + H);
   const Index T = xh.cols();
+  // Blocks of two packets of units (8 independent FMA chains); with H an odd number of
+  // packets the last block has one. Backward steps take the blocks last to first.
+  const Index blocks = (H / PS + 1) / 2;
   for (Index t = 0; t < T; ++t) {
     const S* hprev = t > 0 ? &xh(I, t) : nullptr;
     const S* cprev = t > 0 ? &c(0, t - 1) : nullptr;
     S* h = t + 1 < T ? &xh(I, t + 1) : hT.data();
-    Index u0 = 0;  // blocks of two packets of units: 8 independent FMA chains
-    for (; u0 + 2 * PS <= H; u0 += 2 * PS)
-      lstm_step_b1<S, 2>(H, I, w, bias, &xh(0, t), hprev, cprev, u0, &gates(0, t), &c(0, t), &tc(0, t), h);
-    if (u0 < H) lstm_step_b1<S, 1>(H, I, w, bias, &xh(0, t), hprev, cprev, u0, &gates(0, t), &c(0, t), &tc(0, t), h);
+    const bool back = hprev && reverse;
+    for (Index k = 0; k < blocks; ++k) {
+      const Index b = back ? blocks - 1 - k : k;
+      const Index u0 = b * 2 * PS;
+      if (u0 + 2 * PS <= H) {
+        lstm_step_b1<S, 2>(H, I, w, Whp, bias, &xh(0, t), hprev, cprev, u0, back, &gates(0, t), &c(0, t), &tc(0, t), h);
+      } else {
+        lstm_step_b1<S, 1>(H, I, w, Whp, bias, &xh(0, t), hprev, cprev, u0, back, &gates(0, t), &c(0, t), &tc(0, t), h);
+      }
+    }
+    if (hprev) reverse = !reverse;
   }
 }
 
@@ -475,7 +533,14 @@ const Mat<S>& Lstm<S>::forward(const MatRef<S>& X) {
   // Batch 1 (inference): the fused step, same bits (lstm_step_b1).
   if constexpr (kLstmStepB1<S>) {
     if (B == 1 && lstm_step_b1_exact<S>(H, gates_.data(), tc_.data())) {
-      lstm_forward_b1<S>(I, H, w_, xh_, gates_, c_, tc_, hT_);
+      if (!packed_valid_) {
+        packed_wh_.resize(4 * H * H);
+        pack_recurrent_weights<S>(H, I, w_, packed_wh_.data());
+        packed_valid_ = true;
+      }
+      // weights_changed() not called after a write to the weights: the copy is stale.
+      assert(packed_recurrent_weights_match<S>(H, I, w_, packed_wh_.data()));
+      lstm_forward_b1<S>(I, H, w_, packed_wh_.data(), reverse_, xh_, gates_, c_, tc_, hT_);
       return hT_;
     }
   }

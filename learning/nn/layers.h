@@ -137,7 +137,12 @@ class Lstm {
   Index size() const { return 4 * hid_ * (in_ + hid_ + 1); }
 
   /// X: (T*I) x B -> h_T: H x B (valid until the next forward). T = X.rows() / I.
+  /// At B = 1 it reads W_h from a packed copy made on the first such call after bind(),
+  /// init() or weights_changed() (same bits as the general path).
   const Mat<S>& forward(const MatRef<S>& X);
+  /// Call after writing this layer's weights other than by init(): the next batch-1 forward
+  /// repacks W_h. The models call it from their non-const params().
+  void weights_changed() { packed_valid_ = false; }
   /// BPTT over the whole window from dh = dL/dh_T (H x B); accumulates dW, db and writes
   /// dX = dL/dX ((T*I) x B) when not null.
   void backward(const MatRef<S>& dh, Mat<S>* dX);
@@ -154,6 +159,9 @@ class Lstm {
   Mat<S> c_;      // H x (T*B): c_1 .. c_T
   Mat<S> tc_;     // H x (T*B): tanh(c_t)
   Mat<S> hT_;     // H x B
+  Vec<S> packed_wh_;           // W_h, 4H x H, packed per row packet for the batch-1 forward
+  bool packed_valid_ = false;  // packed_wh_ holds the current W_h
+  bool reverse_ = false;       // direction of the next batch-1 step over packed_wh_
   Mat<S> dgates_, dh_, dc_, dxt_, tmp_;
 };
 

@@ -70,8 +70,14 @@ class ActorCritic {
   Description describe() const;
   /// All parameters: [LSTM | policy MLP | log-std | critic LSTM (CriticInput::OwnLstm) |
   /// value MLP]. The policy's parameters (those the action distribution depends on) are the
-  /// prefix of length policy_size(); the value loss's gradient lies in the rest.
-  Vec<S>& params() { return params_; }
+  /// prefix of length policy_size(); the value loss's gradient lies in the rest. The
+  /// non-const overload tells the LSTMs that their weights may change (Lstm::weights_changed):
+  /// call it again for writes after a batch-1 inference, do not keep the reference across one.
+  Vec<S>& params() {
+    lstm_.weights_changed();
+    critic_lstm_.weights_changed();
+    return params_;
+  }
   const Vec<S>& params() const { return params_; }
   Vec<S>& grads() { return grads_; }
   void zero_grad() { grads_.setZero(); }
@@ -162,7 +168,11 @@ class Discriminator {
   const DiscriminatorDef& def() const { return def_; }
   Description describe() const;
   Index input_rows() const { return def_.obs.rows() + def_.action_dim; }
-  Vec<S>& params() { return params_; }
+  /// As ActorCritic::params(): the non-const overload marks the LSTM's weights changed.
+  Vec<S>& params() {
+    lstm_.weights_changed();
+    return params_;
+  }
   const Vec<S>& params() const { return params_; }
   Vec<S>& grads() { return grads_; }
   void zero_grad() { grads_.setZero(); }
