@@ -288,12 +288,13 @@ void TrajectoryDiscriminator<S>::backward(const MatRef<S>& dscores, Mat<S>* dtra
 }
 
 template <class S>
-void TrajectoryDiscriminator<S>::predicted_backward(const MatRef<S>& dscores, Mat<S>& dtraj_rel) {
+bool TrajectoryDiscriminator<S>::predicted_backward(const MatRef<S>& dscores, Mat<S>& dtraj_rel) {
   if (feature_backward(dscores)) {
     encoder_.input_backward(dh_, def_.obs_len, dtraj_rel);
-  } else {
-    dtraj_rel.setZero(rows_, scores_.cols());
+    return true;
   }
+  dtraj_rel.setZero(rows_, scores_.cols());
+  return false;
 }
 
 template void init_linear<float>(nn::Linear<float>&, nn::Rng&);

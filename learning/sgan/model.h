@@ -153,7 +153,9 @@ class TrajectoryDiscriminator : public FlatParams<S> {
   /// backward()'s dtraj_rel for steps obs_len .. (the predicted part) only, earlier rows zero,
   /// by BPTT down to step obs_len: the generator's step needs no more. D's parameter gradients
   /// are left partly accumulated (the classifier's, the pooling's): zero them before D's own step.
-  void predicted_backward(const MatRef<S>& dscores, Mat<S>& dtraj_rel);
+  /// Returns false when no score passes a gradient (every one ReLU'd to 0): dtraj_rel is then
+  /// all zero and the caller may skip its own backward.
+  bool predicted_backward(const MatRef<S>& dscores, Mat<S>& dtraj_rel);
 
  private:
   struct NoInit {};

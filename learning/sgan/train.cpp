@@ -140,6 +140,7 @@ void SganLearner::generator_step(const SganBatch& b, nn::Rng& rng, SganStepStats
   for (Index s = 0; s < S; ++s) z_best.col(s) = z[static_cast<size_t>(best[static_cast<size_t>(s)])].col(s);
   helper_gen_.params() = gen.params();
   MatF dh0_best, dh0_last;
+  bool adversarial = false;
   both(
       threads_ > 1,
       [&] {
@@ -159,13 +160,17 @@ void SganLearner::generator_step(const SganBatch& b, nn::Rng& rng, SganStepStats
         nn::Row<float> dscores;
         st.g_adv = bce(scores, label, dscores);
         MatF dfake;
-        disc.predicted_backward(dscores, dfake);  // D's own gradients are discarded: its step zeroes them first
+        // D's own gradients are discarded: its step zeroes them first. When no score passes a
+        // gradient (a discriminator whose ReLU'd scores are all 0, SGAN-20VP-20's usual state),
+        // the adversarial term sends nothing into the generator: its backward would add zeros.
+        adversarial = disc.predicted_backward(dscores, dfake);
         gen.zero_grad();
-        gen.decode_backward(dfake.bottomRows(T2), dh0_last);
+        if (adversarial) gen.decode_backward(dfake.bottomRows(T2), dh0_last);
       });
   gen.grads() += helper_gen_.grads();
   const Index C = gen.context_size();
-  gen.encode_backward(dh0_best.topRows(C) + dh0_last.topRows(C));
+  if (adversarial) gen.encode_backward(dh0_best.topRows(C) + dh0_last.topRows(C));
+  else gen.encode_backward(dh0_best.topRows(C));
   if (hyper.g_clip > 0) nn::clip_grad_norm<float>(gen.grads(), hyper.g_clip);
   gen_adam.step(gen.params(), gen.grads());
 }
