@@ -256,22 +256,25 @@ const Mat<S>& DisplacementEncoder<S>::forward(const MatRef<S>& X) {
   P_.noalias() = W.leftCols(E) * embed_.W();
   bias_ = b();
   bias_.noalias() += W.leftCols(E) * embed_.b();
-  reserve_cols(x_, 2, T * N);  // x_, gates_, hprev_, c_, tc_, dgates_: their first T N columns are used
-  for (Index t = 0; t < T; ++t) x_.middleCols(t * N, N) = X.middleRows(2 * t, 2);
-  // Input side of all steps at once: 4H x 2 times 2 x (T N), two multiply-adds per entry.
+  // Step t's pre-activation is one chain of multiply-adds per entry over [x_t; h_{t-1}] with
+  // [P | W_h], from zero: the input side's two terms first, then W_h h_{t-1}, the order of
+  // Eigen's coefficient-based P x continued by W_h h, without a pass that writes the input side
+  // of all steps (4H x T N) and reads it back. h_0 = 0: step 0 stops after the input side.
+  Wxh_.resize(4 * H, 2 + H);
+  Wxh_.leftCols(2) = P_;
+  Wxh_.rightCols(H) = W.rightCols(H);
+  const Index K = 2 + H;
+  reserve_cols(xh_, K, T * N);  // xh_, gates_, c_, tc_, dgates_: their first T N columns are used
+  for (Index t = 0; t < T; ++t) xh_.block(0, t * N, 2, N) = X.middleRows(2 * t, 2);
   reserve_cols(gates_, 4 * H, T * N);
-  gates_.leftCols(T * N).noalias() = P_.lazyProduct(x_.leftCols(T * N));
-  reserve_cols(hprev_, H, T * N);
-  hprev_.leftCols(N).setZero();
   reserve_cols(c_, H, T * N);
   reserve_cols(tc_, H, T * N);
   hT_.resize(H, N);
-  // Step t: gates_ block t (the input side) += W_h h_{t-1}, then the cell, in one pass (h_0 = 0: no product).
   for (Index t = 0; t < T; ++t) {
-    S* G = &gates_(0, t * N);
-    lstm_step<S>(H, N, W.rightCols(H).data(), t > 0 ? H : 0, &hprev_(0, t * N), H, G, bias_.data(), G,
+    const bool last = t + 1 == T;
+    lstm_step<S>(H, N, Wxh_.data(), t > 0 ? K : 2, &xh_(0, t * N), K, nullptr, bias_.data(), &gates_(0, t * N),
                  t > 0 ? &c_(0, (t - 1) * N) : nullptr, &c_(0, t * N), &tc_(0, t * N),
-                 t + 1 < T ? &hprev_(0, (t + 1) * N) : hT_.data(), H);
+                 last ? hT_.data() : &xh_(2, (t + 1) * N), last ? H : K);
   }
   return hT_;
 }
@@ -314,9 +317,9 @@ void DisplacementEncoder<S>::backward(const MatRef<S>& dh, Mat<S>* dX) {
   MatMap<S> gW(g_, 4 * H, E + H);
   nn::VecMap<S> gb(g_ + 4 * H * (E + H), 4 * H);
   const auto dG = dgates_.leftCols(T * N);
-  if (T > 1) gW.rightCols(H).noalias() += dG.rightCols((T - 1) * N) * hprev_.middleCols(N, (T - 1) * N).transpose();
+  if (T > 1) gW.rightCols(H).noalias() += dG.rightCols((T - 1) * N) * xh_.block(2, N, H, (T - 1) * N).transpose();
   const Vec<S> gsum = dG.rowwise().sum();
-  Q_.noalias() = dG * x_.leftCols(T * N).transpose();
+  Q_.noalias() = dG * xh_.topLeftCorner(2, T * N).transpose();
   gb += gsum;
   gW.leftCols(E).noalias() += Q_ * embed_.W().transpose();
   gW.leftCols(E).noalias() += gsum * embed_.b().transpose();

@@ -107,8 +107,8 @@ class DisplacementEncoder {
   S* g_ = nullptr;
   Mat<S> P_;      // 4H x 2: W_x W_e
   Vec<S> bias_;   // 4H: b + W_x b_e
-  Mat<S> x_;      // 2 x (T*N): column t*N + i = x_t of pedestrian i (time-major)
-  Mat<S> hprev_;  // H x (T*N): block t = h_{t-1} (block 0: h_0 = 0)
+  Mat<S> Wxh_;    // 4H x (2+H): [P | W_h]
+  Mat<S> xh_;     // (2+H) x (T*N): column t*N + i = [x_t; h_{t-1}] of pedestrian i (time-major; h_0 unused)
   Mat<S> gates_;  // 4H x (T*N): activated gates [i f g o]
   Mat<S> c_, tc_; // H x (T*N): c_t, tanh(c_t)
   Mat<S> hT_;     // H x N
