@@ -15,6 +15,17 @@ namespace cg::sgan {
 
 namespace {
 
+/// Makes m rows x (at least) cols, keeping its memory when it is already large enough: the
+/// scratch of a layer whose batch size changes from call to call is allocated (and its pages
+/// faulted in) once for the largest batch, not at every call; a quarter more than asked when it
+/// grows, so that a size creeping up (pedestrians per batch, maximising pairs) reallocates
+/// rarely. Callers use m.leftCols(cols).
+template <class S>
+void reserve_cols(Mat<S>& m, Index rows, Index cols) {
+  if (m.rows() != rows) m.resize(rows, cols);
+  else if (m.cols() < cols) m.resize(rows, cols + cols / 4);
+}
+
 // Backward of nn::lstm_cell_forward for one column (H units), the equations of LstmSteps'
 // backward_step: in dh = dL/dh_t, dc = dL/dc_t through c_{t+1}; out dG = dL/d(pre-activation)
 // (4H) and dc <- dL/dc_{t-1} in place. cprev null: c_{t-1} = 0.
@@ -50,24 +61,25 @@ void LstmSteps<S>::start(const MatRef<S>& h0, Index steps) {
   assert(h0.rows() == H && steps >= 1);
   batch_ = B;
   steps_ = back_ = 0;
-  xh_.resize(I + H, steps * B);
-  gates_.resize(4 * H, steps * B);
-  c_.resize(H, steps * B);
-  tc_.resize(H, steps * B);
-  h_.resize(H, steps * B);
+  reserve_cols(xh_, I + H, steps * B);  // xh_, gates_, c_, tc_, h_, dgates_: their first steps B columns are used
+  reserve_cols(gates_, 4 * H, steps * B);
+  reserve_cols(c_, H, steps * B);
+  reserve_cols(tc_, H, steps * B);
+  reserve_cols(h_, H, steps * B);
+  capacity_ = steps;
   xh_.block(I, 0, H, B) = h0;
 }
 
 template <class S>
 Eigen::Block<Mat<S>, Eigen::Dynamic, Eigen::Dynamic, true> LstmSteps<S>::step(const MatRef<S>& x) {
   const Index I = in_, H = hid_, B = batch_, t = steps_;
-  assert(x.rows() == I && x.cols() == B && (t + 1) * B <= xh_.cols());
+  assert(x.rows() == I && x.cols() == B && t < capacity_);
   xh_.block(0, t * B, I, B) = x;
   // One product of W = [W_x | W_h] with the stacked [x_t; h_{t-1}], the cell on the same columns.
   lstm_step<S>(H, B, w_, I + H, &xh_(0, t * B), I + H, nullptr, b().data(), &gates_(0, t * B),
                t > 0 ? &c_(0, (t - 1) * B) : nullptr, &c_(0, t * B), &tc_(0, t * B), &h_(0, t * B), H);
   auto h = h_.middleCols(t * B, B);
-  if ((t + 2) * B <= xh_.cols()) xh_.block(I, (t + 1) * B, H, B) = h;
+  if (t + 1 < capacity_) xh_.block(I, (t + 1) * B, H, B) = h;
   back_ = ++steps_;
   return h;
 }
@@ -85,7 +97,7 @@ void LstmSteps<S>::backward_step(const MatRef<S>& dh, Mat<S>& dx) {
   if (t + 1 == steps_) {
     dh_carry_.setZero(H, B);
     dc_.setZero(H, B);
-    dgates_.resize(4 * H, steps_ * B);
+    reserve_cols(dgates_, 4 * H, steps_ * B);
     Wt_ = W().transpose();  // (I+H) x 4H, for columns_product
     dxh_.resize(I + H, B);
   }
@@ -115,14 +127,6 @@ void LstmSteps<S>::finish_backward(Mat<S>& dh0) {
 // ---------------------------------------------------------------- DisplacementEncoder
 
 namespace {
-
-/// Makes m rows x (at least) cols, keeping its memory when it is already large enough: the
-/// scratch of a layer whose batch size changes from call to call is allocated (and its pages
-/// faulted in) once for the largest batch, not at every call. Callers use m.leftCols(cols).
-template <class S>
-void reserve_cols(Mat<S>& m, Index rows, Index cols) {
-  if (m.rows() != rows || m.cols() < cols) m.resize(rows, cols);
-}
 
 // The pooling's second layer over a scene's pairs, v = W z (W: R x M, z: one column per pair),
 // without forming the M x n² matrix z: the caller builds z one block of depth x 8 pairs at a

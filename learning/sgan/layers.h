@@ -54,7 +54,7 @@ class LstmSteps {
   void finish_backward(Mat<S>& dh0);
 
  private:
-  Index in_ = 0, hid_ = 0, offset_ = 0, batch_ = 0, steps_ = 0, back_ = 0;
+  Index in_ = 0, hid_ = 0, offset_ = 0, batch_ = 0, steps_ = 0, back_ = 0, capacity_ = 0;  // capacity_: start()'s steps
   S* w_ = nullptr;
   S* g_ = nullptr;
   Mat<S> xh_;     // (I+H) x (T*B): step t's block [x_t; h_{t-1}]
