@@ -376,10 +376,20 @@ TEST_CASE("TrajectoryDiscriminator (local and global, ReLU on the score or not) 
       // The generator's step asks for the predicted rows only.
       loss();
       Md dpred;
-      disc.predicted_backward(R, dpred);
+      const bool passes = !relu || (disc.forward(traj, first, kScenes).array() > 0).any();
+      CHECK(disc.predicted_backward(R, dpred) == passes);  // whether some score passes a gradient
       const Index O2 = 2 * d.obs_len, P2 = 2 * d.pred_len;
       CHECK(dpred.topRows(O2).isZero(0));
       CHECK((dpred.bottomRows(P2) - dtraj.bottomRows(P2)).norm() < 1e-12);
+      if (relu) {
+        // A dead discriminator (every ReLU'd score 0): no gradient, and it says so (the generator
+        // step then skips its own backward of the adversarial term).
+        disc.params()(disc.size() - 1) = -1e3;  // the score's bias, the last parameter
+        loss();
+        CHECK_FALSE(disc.predicted_backward(R, dpred));
+        CHECK(dpred.rows() == traj.rows());
+        CHECK(dpred.isZero(0));
+      }
     }
 }
 
