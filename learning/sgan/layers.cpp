@@ -15,6 +15,17 @@ namespace cg::sgan {
 
 namespace {
 
+/// Makes m rows x (at least) cols, keeping its memory when it is already large enough: the
+/// scratch of a layer whose batch size changes from call to call is allocated (and its pages
+/// faulted in) once for the largest batch, not at every call; a quarter more than asked when it
+/// grows, so that a size creeping up (pedestrians per batch, maximising pairs) reallocates
+/// rarely. Callers use m.leftCols(cols).
+template <class S>
+void reserve_cols(Mat<S>& m, Index rows, Index cols) {
+  if (m.rows() != rows) m.resize(rows, cols);
+  else if (m.cols() < cols) m.resize(rows, cols + cols / 4);
+}
+
 // Backward of nn::lstm_cell_forward for one column (H units), the equations of LstmSteps'
 // backward_step: in dh = dL/dh_t, dc = dL/dc_t through c_{t+1}; out dG = dL/d(pre-activation)
 // (4H) and dc <- dL/dc_{t-1} in place. cprev null: c_{t-1} = 0.
@@ -50,24 +61,25 @@ void LstmSteps<S>::start(const MatRef<S>& h0, Index steps) {
   assert(h0.rows() == H && steps >= 1);
   batch_ = B;
   steps_ = back_ = 0;
-  xh_.resize(I + H, steps * B);
-  gates_.resize(4 * H, steps * B);
-  c_.resize(H, steps * B);
-  tc_.resize(H, steps * B);
-  h_.resize(H, steps * B);
+  reserve_cols(xh_, I + H, steps * B);  // xh_, gates_, c_, tc_, h_, dgates_: their first steps B columns are used
+  reserve_cols(gates_, 4 * H, steps * B);
+  reserve_cols(c_, H, steps * B);
+  reserve_cols(tc_, H, steps * B);
+  reserve_cols(h_, H, steps * B);
+  capacity_ = steps;
   xh_.block(I, 0, H, B) = h0;
 }
 
 template <class S>
 Eigen::Block<Mat<S>, Eigen::Dynamic, Eigen::Dynamic, true> LstmSteps<S>::step(const MatRef<S>& x) {
   const Index I = in_, H = hid_, B = batch_, t = steps_;
-  assert(x.rows() == I && x.cols() == B && (t + 1) * B <= xh_.cols());
+  assert(x.rows() == I && x.cols() == B && t < capacity_);
   xh_.block(0, t * B, I, B) = x;
   // One product of W = [W_x | W_h] with the stacked [x_t; h_{t-1}], the cell on the same columns.
   lstm_step<S>(H, B, w_, I + H, &xh_(0, t * B), I + H, nullptr, b().data(), &gates_(0, t * B),
                t > 0 ? &c_(0, (t - 1) * B) : nullptr, &c_(0, t * B), &tc_(0, t * B), &h_(0, t * B), H);
   auto h = h_.middleCols(t * B, B);
-  if ((t + 2) * B <= xh_.cols()) xh_.block(I, (t + 1) * B, H, B) = h;
+  if (t + 1 < capacity_) xh_.block(I, (t + 1) * B, H, B) = h;
   back_ = ++steps_;
   return h;
 }
@@ -85,7 +97,7 @@ void LstmSteps<S>::backward_step(const MatRef<S>& dh, Mat<S>& dx) {
   if (t + 1 == steps_) {
     dh_carry_.setZero(H, B);
     dc_.setZero(H, B);
-    dgates_.resize(4 * H, steps_ * B);
+    reserve_cols(dgates_, 4 * H, steps_ * B);
     Wt_ = W().transpose();  // (I+H) x 4H, for columns_product
     dxh_.resize(I + H, B);
   }
@@ -115,14 +127,6 @@ void LstmSteps<S>::finish_backward(Mat<S>& dh0) {
 // ---------------------------------------------------------------- DisplacementEncoder
 
 namespace {
-
-/// Makes m rows x (at least) cols, keeping its memory when it is already large enough: the
-/// scratch of a layer whose batch size changes from call to call is allocated (and its pages
-/// faulted in) once for the largest batch, not at every call. Callers use m.leftCols(cols).
-template <class S>
-void reserve_cols(Mat<S>& m, Index rows, Index cols) {
-  if (m.rows() != rows || m.cols() < cols) m.resize(rows, cols);
-}
 
 // The pooling's second layer over a scene's pairs, v = W z (W: R x M, z: one column per pair),
 // without forming the M x n² matrix z: the caller builds z one block of depth x 8 pairs at a
@@ -256,22 +260,25 @@ const Mat<S>& DisplacementEncoder<S>::forward(const MatRef<S>& X) {
   P_.noalias() = W.leftCols(E) * embed_.W();
   bias_ = b();
   bias_.noalias() += W.leftCols(E) * embed_.b();
-  reserve_cols(x_, 2, T * N);  // x_, gates_, hprev_, c_, tc_, dgates_: their first T N columns are used
-  for (Index t = 0; t < T; ++t) x_.middleCols(t * N, N) = X.middleRows(2 * t, 2);
-  // Input side of all steps at once: 4H x 2 times 2 x (T N), two multiply-adds per entry.
+  // Step t's pre-activation is one chain of multiply-adds per entry over [x_t; h_{t-1}] with
+  // [P | W_h], from zero: the input side's two terms first, then W_h h_{t-1}, the order of
+  // Eigen's coefficient-based P x continued by W_h h, without a pass that writes the input side
+  // of all steps (4H x T N) and reads it back. h_0 = 0: step 0 stops after the input side.
+  Wxh_.resize(4 * H, 2 + H);
+  Wxh_.leftCols(2) = P_;
+  Wxh_.rightCols(H) = W.rightCols(H);
+  const Index K = 2 + H;
+  reserve_cols(xh_, K, T * N);  // xh_, gates_, c_, tc_, dgates_: their first T N columns are used
+  for (Index t = 0; t < T; ++t) xh_.block(0, t * N, 2, N) = X.middleRows(2 * t, 2);
   reserve_cols(gates_, 4 * H, T * N);
-  gates_.leftCols(T * N).noalias() = P_.lazyProduct(x_.leftCols(T * N));
-  reserve_cols(hprev_, H, T * N);
-  hprev_.leftCols(N).setZero();
   reserve_cols(c_, H, T * N);
   reserve_cols(tc_, H, T * N);
   hT_.resize(H, N);
-  // Step t: gates_ block t (the input side) += W_h h_{t-1}, then the cell, in one pass (h_0 = 0: no product).
   for (Index t = 0; t < T; ++t) {
-    S* G = &gates_(0, t * N);
-    lstm_step<S>(H, N, W.rightCols(H).data(), t > 0 ? H : 0, &hprev_(0, t * N), H, G, bias_.data(), G,
+    const bool last = t + 1 == T;
+    lstm_step<S>(H, N, Wxh_.data(), t > 0 ? K : 2, &xh_(0, t * N), K, nullptr, bias_.data(), &gates_(0, t * N),
                  t > 0 ? &c_(0, (t - 1) * N) : nullptr, &c_(0, t * N), &tc_(0, t * N),
-                 t + 1 < T ? &hprev_(0, (t + 1) * N) : hT_.data(), H);
+                 last ? hT_.data() : &xh_(2, (t + 1) * N), last ? H : K);
   }
   return hT_;
 }
@@ -314,9 +321,9 @@ void DisplacementEncoder<S>::backward(const MatRef<S>& dh, Mat<S>* dX) {
   MatMap<S> gW(g_, 4 * H, E + H);
   nn::VecMap<S> gb(g_ + 4 * H * (E + H), 4 * H);
   const auto dG = dgates_.leftCols(T * N);
-  if (T > 1) gW.rightCols(H).noalias() += dG.rightCols((T - 1) * N) * hprev_.middleCols(N, (T - 1) * N).transpose();
+  if (T > 1) gW.rightCols(H).noalias() += dG.rightCols((T - 1) * N) * xh_.block(2, N, H, (T - 1) * N).transpose();
   const Vec<S> gsum = dG.rowwise().sum();
-  Q_.noalias() = dG * x_.leftCols(T * N).transpose();
+  Q_.noalias() = dG * xh_.topLeftCorner(2, T * N).transpose();
   gb += gsum;
   gW.leftCols(E).noalias() += Q_ * embed_.W().transpose();
   gW.leftCols(E).noalias() += gsum * embed_.b().transpose();
