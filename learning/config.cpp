@@ -219,6 +219,8 @@ std::vector<Field> fields(TrainConfig& c) {
       real("bc", "gail_coef", &c.bc_coef, 0, 1e6),
       unless_usual(real("bc", "dagger_coef", &c.dagger_coef, 0, 1e6), &c.dagger_coef, 0.0),
       unless_usual(real("bc", "dagger_margin", &c.dagger_margin, 0, 10), &c.dagger_margin, 0.0),
+      unless_usual(integer("bc", "dagger_rounds", &c.dagger_rounds, 0, 1000), &c.dagger_rounds, 0),
+      unless_usual(integer("bc", "dagger_epochs", &c.dagger_epochs, 1, 100000), &c.dagger_epochs, 20),
   };
 }
 
@@ -257,6 +259,15 @@ std::optional<Conflict> first_conflict(const TrainConfig& c) {
     return Conflict{"[bc] dagger_coef > 0 labels actions in units of v_pref on the unit disc; [obs] residual = true "
                     "and speed_headroom != 1 change the action's unit: use dagger_coef with neither",
                     {"bc.dagger_coef", "obs.residual", "obs.speed_headroom"}};
+  if (c.dagger_rounds > 0 && !c.joint())
+    return Conflict{std::string("[bc] dagger_rounds > 0 needs crowdgail, the joint variant (the labelling ORCA assumes "
+                                "every other agent avoids in turn, which replayed agents do not): ") +
+                        to_string(c.algo) + " is not",
+                    {"bc.dagger_rounds", "train.algo"}};
+  if (c.dagger_rounds > 0 && (c.residual || c.speed_headroom != 1.0))
+    return Conflict{"[bc] dagger_rounds > 0 labels actions in units of v_pref on the unit disc; [obs] residual = true "
+                    "and speed_headroom != 1 change the action's unit: use dagger_rounds with neither",
+                    {"bc.dagger_rounds", "obs.residual", "obs.speed_headroom"}};
   return std::nullopt;
 }
 

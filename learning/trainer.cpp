@@ -22,6 +22,7 @@
 #include "learning/demo_buffer.h"
 #include "learning/gail/batch.h"
 #include "learning/gail/collect.h"
+#include "learning/gail/dagger.h"
 #include "learning/gail/discriminator.h"
 #include "learning/gail/gae.h"
 #include "learning/gail/policy_update.h"
@@ -282,22 +283,63 @@ void restore_state(const nn::Checkpoint& ckpt, const std::string& path, State& s
 }
 
 // ------------------------------------------------------------------ steps outside the GAIL loop
+std::string dagger_log_csv(const std::vector<DaggerRoundStats>& rows) {
+  std::ostringstream o;
+  o << "round,decisions,aggregate,walks,collided,reached,label_mse,nll,fit_mse_demos,fit_mse_labels\n";
+  o.precision(6);
+  for (const DaggerRoundStats& r : rows)
+    o << r.round << ',' << r.decisions << ',' << r.aggregate << ',' << r.walks << ',' << r.collided << ','
+      << r.reached << ',' << r.label_mse << ',' << r.nll << ',' << r.fit_mse_demos << ',' << r.fit_mse_labels
+      << '\n';
+  return o.str();
+}
+
+/// cfg.dagger_rounds rounds of the DAgger warm start (learning/gail/dagger.h) on the
+/// demonstrations' episodes, continuing BC's optimiser and random stream. Each round's
+/// policy goes to MODEL_DIR/dagger/round_K/model.ckpt and its line to
+/// MODEL_DIR/dagger_log.csv (rank 0, `writes`).
+void dagger_warm_start(State& s, const TrainingSetup& in, const SequentialDemoBuffer& buffer, nn::Adam<float>& adam,
+                       nn::Rng& rng, const std::string& out_dir, bool writes, bool progress) {
+  const TrainConfig& cfg = s.cfg;
+  LabelledSet set{buffer.observations(), buffer.actions(), buffer.size()};
+  const std::vector<RolloutTask> tasks = make_tasks(in.demos, /*joint=*/true);
+  std::vector<DaggerRoundStats> rows;
+  for (int round = 1; round <= cfg.dagger_rounds && !interrupt_flag().load(); ++round) {
+    rows.push_back(dagger_round(in.scene, in.demos, tasks, cfg, s.policy, adam, set, round, rng));
+    const DaggerRoundStats& r = rows.back();
+    if (progress)
+      std::fprintf(stderr,
+                   "dagger round %d: %ld decisions (%d of %d walks touched), label MSE %.4f; aggregate %ld, NLL "
+                   "%.4f, MSE demos %.4f labels %.4f\n",
+                   round, static_cast<long>(r.decisions), r.collided, r.walks, r.label_mse,
+                   static_cast<long>(r.aggregate), r.nll, r.fit_mse_demos, r.fit_mse_labels);
+    if (!writes) continue;
+    const std::string dir = out_dir + "/dagger/round_" + std::to_string(round);
+    std::filesystem::create_directories(dir);
+    s.policy.save(dir + "/model.ckpt");
+    write_file_atomic(out_dir + "/dagger_log.csv", dagger_log_csv(rows));
+  }
+}
+
 /// The normaliser's first statistics, then (cfg.bc_epochs > 0) behaviour cloning: the whole
 /// of `bc`, a warm start for the GAIL variants, which then explore from the cloned mean with
-/// the configured action noise.
-void warm_start(State& s, const SequentialDemoBuffer& buffer, bool progress) {
+/// the configured action noise; then (cfg.dagger_rounds > 0) the DAgger rounds.
+void warm_start(State& s, const TrainingSetup& in, const SequentialDemoBuffer& buffer, const std::string& out_dir,
+                bool writes, bool progress) {
   const TrainConfig& cfg = s.cfg;
   s.policy.norm().update<float>(buffer.observations());
-  if (cfg.bc_epochs <= 0) return;
+  if (cfg.bc_epochs <= 0 && cfg.dagger_rounds <= 0) return;
   Mat demo_obs, demo_mirror;
   s.policy.normalize(buffer.observations(), demo_obs);
   if (cfg.mirror_coef > 0) normalised_mirror(s.policy, buffer.observations(), demo_mirror);
   nn::Adam<float> bc_adam(s.policy.net().size(), nn::AdamConfig{cfg.bc_lr});
   nn::Rng rng(task_seed(cfg.seed, 0xBC));
   double loss = 0;
-  for (int e = 0; e < cfg.bc_epochs; ++e) loss = bc_epoch(s.policy, bc_adam, cfg, buffer, demo_obs, demo_mirror, rng);
-  if (progress)
+  for (int e = 0; e < cfg.bc_epochs; ++e)
+    loss = bc_epoch(s.policy, bc_adam, cfg, demo_obs, buffer.actions(), demo_mirror, rng);
+  if (progress && cfg.bc_epochs > 0)
     std::fprintf(stderr, "bc: %d epochs over %d samples, final NLL %.4f\n", cfg.bc_epochs, buffer.size(), loss);
+  if (cfg.dagger_rounds > 0) dagger_warm_start(s, in, buffer, bc_adam, rng, out_dir, writes, progress);
   if (cfg.algo != Algo::Bc) s.policy.net().log_std().setConstant(static_cast<float>(cfg.init_log_std));
 }
 
@@ -394,6 +436,10 @@ TrainSummary train(const TrainRequest& req) {
   State s(cfg);
   if (in.saved_state) restore_state(*in.saved_state, state_path(req.out_dir), s);
   const bool people = recorded_people(in.scene, in.demos);
+  if (people && cfg.dagger_rounds > 0)
+    throw InputError({req.demos_path, 0, 0},
+                     "[bc] dagger_rounds > 0 needs scene agents to label (a joint rollout of the scene's episodes); "
+                     "these demonstrations are recorded people, each learned alone among replayed others");
   const SequentialDemoBuffer buffer = demo_buffer(in, req.demos_path);
   // A run killed after writing its log but before its checkpoint logged iterations the
   // checkpoint does not hold: they are run again, so their rows go.
@@ -416,7 +462,7 @@ TrainSummary train(const TrainRequest& req) {
   const double wall_before = s.wall_seconds;
   auto wall = [&] { return wall_before + std::chrono::duration<double>(Clock::now() - t0).count(); };
   const bool tty = ::isatty(STDERR_FILENO) != 0;
-  if (!req.resume) warm_start(s, buffer, req.progress);
+  if (!req.resume) warm_start(s, in, buffer, req.out_dir, writes, req.progress);
 
   const RolloutPlan plan = rollout_plan(in, people);
   TrainSummary summary;

@@ -8,10 +8,12 @@
 #include <fstream>
 #include <limits>
 #include <map>
+#include <sstream>
 
 #include "learning/config.h"
 #include "learning/demo_buffer.h"
 #include "learning/evaluate.h"
+#include "learning/gail/dagger.h"
 #include "learning/gail/discriminator.h"
 #include "learning/nn/checkpoint.h"
 #include "learning/observation.h"
@@ -893,6 +895,115 @@ TEST_CASE("dagger_coef: every decision labelled with ORCA's action at its state,
   TrainConfig headroom = default_config(Algo::MemoryGail);
   CHECK_THROWS_WITH_AS(apply_config_text("[obs]\nspeed_headroom = 1.5\n[bc]\ndagger_coef = 1\n", "cfg.toml", headroom),
                        doctest::Contains("labels actions in units of v_pref"), InputError);
+}
+
+TEST_CASE("dagger_rounds: each round's labelled decisions join the aggregate; the keys and their refusals") {
+  const fs::path dir = fresh_dir("dagger_rounds");
+  const std::string demos_path = make_demos(dir, 2, 0);
+  const Scene scene = load_scene(scene_path());
+  const TrajectorySet demos = read_trajectory_csv(demos_path);
+  TrainConfig cfg = tiny_config(Algo::CrowdGail);
+  cfg.scene_episodes = 0;
+  cfg.dagger_rounds = 1;
+  cfg.dagger_epochs = 2;
+  cfg.dagger_margin = 0.04;
+  NavPolicy policy(cfg);
+  SequentialDemoBuffer buffer(demos, cfg.obs_spec(), demo_agent_lookup(scene, demos));
+  buffer.add_mirrored();  // as the trainer's (mirror_demos)
+  policy.norm().update<float>(buffer.observations());
+  const std::vector<RolloutTask> tasks = make_tasks(demos, true);
+  // The decisions the round must label: the mean-action joint rollout of the policy as it is.
+  RolloutOptions eval;
+  eval.mode = RolloutOptions::Mode::Mean;
+  eval.record_training = false;
+  long decisions = 0;
+  for (const TaskResult& r : run_tasks(scene, demos, tasks, policy, eval, 1, 1))
+    for (const LearnedPath& p : r.paths) decisions += p.steps;
+  REQUIRE(decisions > 0);
+  const LabelledStates expected = collect_labelled_states(scene, demos, tasks, cfg, policy, 1, 1);
+  CHECK(expected.labels.cols() == decisions);
+  CHECK(expected.raw.cols() == decisions);
+
+  LabelledSet set{buffer.observations(), buffer.actions(), buffer.size()};
+  const Eigen::MatrixXf before = policy.net().mean([&] {
+    Eigen::MatrixXf o;
+    policy.normalize(expected.raw, o);
+    return o;
+  }());
+  nn::Adam<float> adam(policy.net().size(), nn::AdamConfig{cfg.bc_lr});
+  nn::Rng rng(9);
+  const DaggerRoundStats st = dagger_round(scene, demos, tasks, cfg, policy, adam, set, 1, rng);
+  CHECK(st.decisions == decisions);
+  // Mirrored (mirror_demos): twice the decisions, the labels first, then their mirror images.
+  CHECK(st.aggregate == buffer.size() + 2 * decisions);
+  CHECK(set.size() == st.aggregate);
+  CHECK(set.demos == buffer.size());
+  CHECK(set.act.middleCols(buffer.size(), decisions) == expected.labels);
+  CHECK(set.raw.middleCols(buffer.size(), decisions) == expected.raw);
+  CHECK(set.act.row(1).tail(decisions) == -expected.labels.row(1));
+  CHECK(st.walks == 10);
+  CHECK(st.label_mse == doctest::Approx((before - expected.labels).colwise().squaredNorm().mean()));
+  // The refit moved the policy.
+  CHECK(policy.net().mean([&] {
+    Eigen::MatrixXf o;
+    policy.normalize(expected.raw, o);
+    return o;
+  }()) != before);
+
+  // Through train(): one policy per round and the log; nothing of it with the keys off.
+  TrainRequest r = tiny_request(demos_path, dir / "m", Algo::CrowdGail);
+  r.config.total_steps = 0;
+  r.config.scene_episodes = 1;
+  r.config.dagger_rounds = 2;
+  r.config.dagger_epochs = 1;
+  train(r);
+  CHECK(fs::exists(dir / "m" / "dagger" / "round_1" / "model.ckpt"));
+  CHECK(fs::exists(dir / "m" / "dagger" / "round_2" / "model.ckpt"));
+  const std::string log = read_file((dir / "m" / "dagger_log.csv").string());
+  std::istringstream lines(log);
+  std::string line;
+  std::getline(lines, line);
+  CHECK(line.rfind("round,decisions,aggregate,", 0) == 0);
+  long prev = buffer.size();
+  for (int round = 1; round <= 2; ++round) {
+    REQUIRE(std::getline(lines, line));
+    long k = 0, n = 0, agg = 0;
+    char c1 = 0, c2 = 0;
+    std::istringstream f(line);
+    f >> k >> c1 >> n >> c2 >> agg;
+    CHECK(k == round);
+    CHECK(n > 0);
+    CHECK(agg == prev + 2 * n);
+    prev = agg;
+  }
+  CHECK(read_file((dir / "m" / "config.toml").string()).find("dagger_rounds = 2") != std::string::npos);
+  TrainRequest off = tiny_request(demos_path, dir / "off", Algo::CrowdGail);
+  off.config.total_steps = 0;
+  train(off);
+  CHECK_FALSE(fs::exists(dir / "off" / "dagger"));
+  CHECK_FALSE(fs::exists(dir / "off" / "dagger_log.csv"));
+  CHECK(read_file((dir / "off" / "config.toml").string()).find("dagger") == std::string::npos);
+  fs::remove_all(dir);
+
+  CHECK(check_optional_key("bc", "dagger_rounds", "3").dagger_rounds == 3);
+  CHECK(check_optional_key("bc", "dagger_epochs", "5").dagger_epochs == 5);
+  // Not joint: the replayed agents do not avoid in turn, as the labelling ORCA assumes.
+  for (Algo a : {Algo::MemoryGail, Algo::GailPpo, Algo::GailTrpo, Algo::Bc}) {
+    TrainConfig c = default_config(a);
+    CHECK_THROWS_WITH_AS(apply_config_text("[bc]\ndagger_rounds = 2\n", "cfg.toml", c),
+                         doctest::Contains("cfg.toml:2:17: [bc] dagger_rounds > 0 needs crowdgail"), InputError);
+  }
+  TrainConfig residual = default_config(Algo::CrowdGail);
+  CHECK_THROWS_WITH_AS(apply_config_text("[obs]\nresidual = true\n[bc]\ndagger_rounds = 1\n", "cfg.toml", residual),
+                       doctest::Contains("cfg.toml:4:17: [bc] dagger_rounds > 0 labels actions in units of v_pref"),
+                       InputError);
+  TrainConfig headroom = default_config(Algo::CrowdGail);
+  CHECK_THROWS_WITH_AS(
+      apply_config_text("[bc]\ndagger_rounds = 1\n[obs]\nspeed_headroom = 1.5\n", "cfg.toml", headroom),
+      doctest::Contains("cfg.toml:2:17: [bc] dagger_rounds > 0 labels actions in units of v_pref"), InputError);
+  TrainConfig epochs = default_config(Algo::CrowdGail);
+  CHECK_THROWS_WITH_AS(apply_config_text("[bc]\ndagger_epochs = 0\n", "cfg.toml", epochs),
+                       doctest::Contains("cfg.toml:2:17: dagger_epochs = 0 is out of range"), InputError);
 }
 
 TEST_CASE("same_direction_coef: a pair's comfort and ttc terms weighted by how alike their headings are") {

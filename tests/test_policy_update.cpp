@@ -111,6 +111,33 @@ TEST_CASE("PPO with dagger_coef: the mean moves to ORCA's labels; without it, ze
   CHECK(on_after < 0.5 * on_before);
 }
 
+TEST_CASE("bc_epoch on labelled samples: a refit moves the mean to the labels") {
+  TrainConfig cfg = default_config(Algo::CrowdGail);
+  cfg.policy_hidden = {16, 16};
+  cfg.lstm_hidden = 8;
+  cfg.minibatch = 64;
+  NavPolicy policy(cfg);
+  auto& net = policy.net();
+  const Eigen::Index N = 256;
+  const Eigen::MatrixXf obs = Eigen::MatrixXf::Random(policy.spec().dim(), N);
+  // A teacher's labels that depend on the state: (0.6, 0.3 sign(first input)).
+  Eigen::MatrixXf labels(2, N);
+  for (Eigen::Index k = 0; k < N; ++k) labels.col(k) << 0.6f, obs(0, k) > 0 ? 0.3f : -0.3f;
+  const double before = (net.mean(obs) - labels).squaredNorm() / N;
+  nn::Adam<float> adam(net.size(), nn::AdamConfig{1e-3});
+  nn::Rng rng(6);
+  double first = 0, last = 0;
+  for (int e = 0; e < 100; ++e) {
+    last = bc_epoch(policy, adam, cfg, obs, labels, Eigen::MatrixXf(), rng);
+    if (e == 0) first = last;
+  }
+  const double after = (net.mean(obs) - labels).squaredNorm() / N;
+  CAPTURE(before);
+  CAPTURE(after);
+  CHECK(after < 0.2 * before);
+  CHECK(last < first);  // the NLL falls
+}
+
 TEST_CASE("chunked gradients: the minibatch's gradient up to rounding, the same bytes on any thread count") {
   TrainConfig cfg = default_config(Algo::MemoryGail);
   cfg.policy_hidden = {16, 16};

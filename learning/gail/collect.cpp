@@ -81,6 +81,35 @@ void normalised_mirror(const NavPolicy& policy, const Mat& raw, Mat& out) {
   policy.normalize(m, out);
 }
 
+LabelledStates collect_labelled_states(const Scene& scene, const TrajectorySet& demos,
+                                       std::span<const RolloutTask> demo_tasks, const TrainConfig& cfg,
+                                       const NavPolicy& policy, int round, int threads) {
+  RolloutOptions ro;
+  ro.mode = RolloutOptions::Mode::Mean;
+  ro.record_training = true;
+  ro.expert_labels = true;
+  ro.expert_margin = cfg.dagger_margin;
+  const std::uint64_t seed = task_seed(cfg.seed ^ 0xDA66E5ull, static_cast<std::uint64_t>(round));
+  std::vector<RolloutTask> tasks(demo_tasks.begin(), demo_tasks.end());
+  add_scene_episodes(scene, cfg.scene_episodes, seed, tasks);
+  const auto results = run_tasks(scene, demos, tasks, policy, ro, seed, threads);
+  const int dim = cfg.obs_spec().dim();
+  std::vector<float> raw, labels;
+  LabelledStates out;
+  for (const TaskResult& r : results)
+    for (const LearnedPath& p : r.paths) {
+      raw.insert(raw.end(), p.obs.begin(), p.obs.end());
+      labels.insert(labels.end(), p.expert_actions.begin(), p.expert_actions.end());
+      ++out.walks;
+      out.collided += p.collided ? 1 : 0;
+      out.reached += p.reached ? 1 : 0;
+    }
+  const auto N = static_cast<Eigen::Index>(labels.size() / 2);
+  out.raw = Eigen::Map<Mat>(raw.data(), dim, N);
+  out.labels = Eigen::Map<Mat>(labels.data(), 2, N);
+  return out;
+}
+
 Batch collect_rollouts(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> demo_tasks,
                        const TrainConfig& cfg, const NavPolicy& policy, int iteration, int threads) {
   const int dim = cfg.obs_spec().dim();

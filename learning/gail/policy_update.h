@@ -41,11 +41,12 @@ UpdateStats trpo_update(NavPolicy& policy, const TrainConfig& cfg, const Batch& 
 double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConfig& cfg, const Batch& b, int epochs,
                  nn::Rng& rng);
 
-/// One behaviour-cloning pass over the demo buffer in random minibatches (maximum
-/// likelihood of the expert's actions, + the mirror loss when cfg.mirror_coef > 0).
-/// `demo_obs`: the buffer's observations, normalised; `demo_mirror`: their normalised
-/// mirror (used only when mirror_coef > 0). Returns the mean negative log-likelihood.
-double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const SequentialDemoBuffer& demos,
-                const Eigen::MatrixXf& demo_obs, const Eigen::MatrixXf& demo_mirror, nn::Rng& rng);
+/// One behaviour-cloning pass over labelled samples in random minibatches (maximum
+/// likelihood of `actions`, + the mirror loss when cfg.mirror_coef > 0): the demo buffer,
+/// or the DAgger aggregate. `obs`: dim x N observations, normalised; `actions`: 2 x N, the
+/// labels in the policy's frame and unit; `mirror`: the observations' normalised mirror
+/// (used only when mirror_coef > 0). Returns the mean negative log-likelihood.
+double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const Eigen::MatrixXf& obs,
+                const Eigen::MatrixXf& actions, const Eigen::MatrixXf& mirror, nn::Rng& rng);
 
 }  // namespace cg::learn

@@ -1,0 +1,56 @@
+#pragma once
+// The DAgger warm start (Ross, Gordon & Bagnell 2011, Algorithm 3.1), run after the BC
+// warm start when [bc] dagger_rounds > 0: each round rolls the current policy out, labels
+// every decision with a teacher's action (ORCA, the scene's [orca] with radius_margin +
+// dagger_margin), adds the pairs to an aggregate that starts as the demo buffer, and refits
+// the policy by behaviour cloning on the whole aggregate. The teacher is queried in the
+// policy's own states, which demonstrations alone (GAIL's setting, recorded people) do not
+// allow; docs/learning.md, "A DAgger warm start", measures it.
+#include <span>
+
+#include <Eigen/Core>
+
+#include "learning/config.h"
+#include "learning/gail/collect.h"
+#include "learning/nn/optim.h"
+#include "learning/policy.h"
+#include "learning/rollout.h"
+#include "sim/scene.h"
+#include "sim/trajectory.h"
+
+namespace cg::learn {
+
+/// Observations with their labels: the demo buffer's samples, then every round's.
+struct LabelledSet {
+  Eigen::MatrixXf raw;  ///< dim x N, unnormalised observations.
+  Eigen::MatrixXf act;  ///< 2 x N, labels in the policy's frame, units of v_pref.
+  Eigen::Index demos = 0;  ///< the first `demos` columns are the demonstrations'.
+  Eigen::Index size() const { return act.cols(); }
+};
+
+/// Appends `added` to `set`, and with `mirrored` also its left-right mirror
+/// (mirror_observation, label (a_x, -a_y)), as SequentialDemoBuffer::add_mirrored does for
+/// the demonstrations. Returns the number of columns appended.
+Eigen::Index aggregate(const ObsSpec& spec, const LabelledStates& added, bool mirrored, LabelledSet& set);
+
+/// What one round did, for MODEL_DIR/dagger_log.csv.
+struct DaggerRoundStats {
+  int round = 0;                       ///< 1-based.
+  Eigen::Index decisions = 0;          ///< labelled decisions of the round's rollouts.
+  Eigen::Index aggregate = 0;          ///< samples in the aggregate after the round.
+  int walks = 0, collided = 0, reached = 0;  ///< of the round's rollouts (before the refit).
+  double label_mse = 0;   ///< mean |mean action - label|^2 over the round's decisions, before the refit.
+  double nll = 0;         ///< BC negative log-likelihood of the last refit pass (the aggregate).
+  /// Mean |mean action - label|^2 after the refit, over the demonstrations' samples and
+  /// over the teacher's (every round's so far).
+  double fit_mse_demos = 0, fit_mse_labels = 0;
+};
+
+/// Round `round` (1-based): collect_labelled_states with `policy` on `tasks`, aggregate
+/// (mirrored when cfg.mirror_demos), then cfg.dagger_epochs bc_epoch passes with `adam`
+/// over the whole aggregate, normalised by the policy's normaliser as it stands.
+DaggerRoundStats dagger_round(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> tasks,
+                              const TrainConfig& cfg, NavPolicy& policy, nn::Adam<float>& adam, LabelledSet& set,
+                              int round, nn::Rng& rng);
+
+}  // namespace cg::learn
