@@ -255,19 +255,17 @@ std::optional<Conflict> first_conflict(const TrainConfig& c) {
     return Conflict{std::string("[bc] dagger_coef > 0 needs a PPO variant (its term is added to PPO's minibatches): ") +
                         to_string(c.algo) + " has none",
                     {"bc.dagger_coef", "train.algo"}};
-  if (c.dagger_coef > 0 && (c.residual || c.speed_headroom != 1.0))
-    return Conflict{"[bc] dagger_coef > 0 labels actions in units of v_pref on the unit disc; [obs] residual = true "
-                    "and speed_headroom != 1 change the action's unit: use dagger_coef with neither",
-                    {"bc.dagger_coef", "obs.residual", "obs.speed_headroom"}};
+  if ((c.dagger_coef > 0 || c.dagger_rounds > 0) && (c.residual || c.speed_headroom != 1.0)) {
+    const std::string key = c.dagger_coef > 0 ? "dagger_coef" : "dagger_rounds";
+    return Conflict{"[bc] " + key + " > 0 labels actions in units of v_pref on the unit disc; [obs] residual = true "
+                    "and speed_headroom != 1 change the action's unit: use " + key + " with neither",
+                    {c.dagger_coef > 0 ? "bc.dagger_coef" : "bc.dagger_rounds", "obs.residual", "obs.speed_headroom"}};
+  }
   if (c.dagger_rounds > 0 && !c.joint())
     return Conflict{std::string("[bc] dagger_rounds > 0 needs crowdgail, the joint variant (the labelling ORCA assumes "
                                 "every other agent avoids in turn, which replayed agents do not): ") +
                         to_string(c.algo) + " is not",
                     {"bc.dagger_rounds", "train.algo"}};
-  if (c.dagger_rounds > 0 && (c.residual || c.speed_headroom != 1.0))
-    return Conflict{"[bc] dagger_rounds > 0 labels actions in units of v_pref on the unit disc; [obs] residual = true "
-                    "and speed_headroom != 1 change the action's unit: use dagger_rounds with neither",
-                    {"bc.dagger_rounds", "obs.residual", "obs.speed_headroom"}};
   return std::nullopt;
 }
 
