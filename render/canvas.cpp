@@ -2,20 +2,19 @@
 
 #include "render/shaders.h"  // generated from assets/shaders/ (render/CMakeLists.txt)
 
+#include "sim/util/memory.h"
+
 #include <GL/gl.h>
 #include <GL/glext.h>
 #include <GL/osmesa.h>
 #include <ft2build.h>
 #include FT_FREETYPE_H
 
-#include <malloc.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <map>
-#include <mutex>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -82,16 +81,8 @@ int circle_segments(double r) {
 // llvmpipe allocates ~1 MB of binning data per frame and frees it after rasterising; with
 // glibc's default thresholds (128 KiB) that memory is returned to the kernel every frame
 // (heap trim, or munmap of big blocks) and faulted back in zeroed on the next: ~550 page
-// faults and ~0.5 ms of CPU per 800x800 frame, about a sixth of drawing it. Keeping freed
-// memory in the process (up to 64 MiB at the heap top, blocks below 32 MiB from the heap)
-// removes them. Process-wide, set once, only ever raised; it changes no result.
-void keep_freed_memory() {
-  static std::once_flag once;
-  std::call_once(once, [] {
-    mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's largest allowed value on 64-bit
-    mallopt(M_TRIM_THRESHOLD, 64 << 20);
-  });
-}
+// faults and ~0.5 ms of CPU per 800x800 frame, about a sixth of drawing it. Canvas therefore
+// sets cg::keep_freed_memory() (sim/util/memory.h) before its first frame.
 
 }  // namespace
 
@@ -437,7 +428,7 @@ struct Canvas::Impl {
 
 Canvas::Canvas(int width, int height) : impl_(std::make_unique<Impl>()) {
   if (width <= 0 || height <= 0) throw std::invalid_argument("Canvas: width and height must be positive");
-  keep_freed_memory();
+  cg::keep_freed_memory();
   impl_->init_gl();
   impl_->init_font();
   resize(width, height);

@@ -13,6 +13,7 @@
 
 #include "sim/experts/experts.h"
 #include "sim/util/errors.h"
+#include "sim/util/memory.h"
 #include "sim/util/parallel.h"
 
 namespace cg {
@@ -210,6 +211,12 @@ EpisodeResult run_episode(const Scene& scene, std::uint64_t seed, const EpisodeO
 std::vector<EpisodeResult> run_episodes(const Scene& scene, std::uint64_t first_seed, int count,
                                         const EpisodeOptions& options, int threads, const PolicyFactory& policy) {
   if (count < 0) throw std::invalid_argument("run_episodes: negative episode count");
+  // Each worker thread allocates from its own malloc arena, whose heap glibc grows by a few
+  // pages at a time (mprotect) and trims again: 32,718 mprotect and 111 madvise calls for
+  // CrowdNav's 5,000 episodes on 2 threads (`strace -c -f crowdgail expert ... --threads 2`),
+  // each taking the address-space lock the other thread's page faults wait on; 26 and 110
+  // with M_TOP_PAD at 64 MiB (1 thread: 1,200 brk calls). Same bytes either way.
+  keep_freed_memory();
   std::vector<EpisodeResult> results(count);
   threads = std::clamp(threads, 1, std::max(1, count));
   if (threads == 1) {
