@@ -39,6 +39,12 @@ Vec2 world_action(const ObsSpec& spec, Vec2 output, Vec2 reference, Vec2 axis, V
   return from_frame(total, axis);
 }
 
+Vec2 world_action_at(const ObsSpec& spec, Vec2 output, Vec2 position, Vec2 goal, double v_pref, double dt,
+                     Vec2* applied) {
+  const Vec2 axis = frame_axis(spec, position, goal);
+  return world_action(spec, output, residual_reference(spec, position, goal, v_pref, dt, axis), axis, applied);
+}
+
 double time_to_contact(Vec2 rel_position, Vec2 rel_velocity, double contact_distance) {
   // |p + t v|^2 = R^2:  (v.v) t^2 + 2 (p.v) t + (p.p - R^2) = 0, the smaller root.
   const double c = norm_sq(rel_position) - contact_distance * contact_distance;

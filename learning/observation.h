@@ -117,6 +117,12 @@ Vec2 residual_reference(const ObsSpec& spec, Vec2 position, Vec2 goal, double v_
 /// discriminator compares with the demonstrations' actions.
 Vec2 world_action(const ObsSpec& spec, Vec2 output, Vec2 reference, Vec2 axis, Vec2* applied = nullptr);
 
+/// world_action for an agent at `position` walking to `goal` at v_pref (m/s), time step dt
+/// (s): its frame_axis and residual_reference taken there. The one conversion from the
+/// network's output to the World's action (rollouts, PolicyController, the Python env).
+Vec2 world_action_at(const ObsSpec& spec, Vec2 output, Vec2 position, Vec2 goal, double v_pref, double dt,
+                     Vec2* applied = nullptr);
+
 /// The observation of the mirrored world, in place (obs: spec.dim() numbers): every y
 /// component (relative and goal vectors, neighbour positions and velocities) changes sign,
 /// t and the x components stay. In the goal frame this is the agent's left-right mirror,

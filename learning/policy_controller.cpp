@@ -50,10 +50,9 @@ void PolicyController::act(const World& world, std::span<const int> ids, std::sp
   for (Eigen::Index b = 0; b < B; ++b) {
     const int a = ids[static_cast<size_t>(b)];
     const AgentDef& d = world.agents()[static_cast<size_t>(a)];
-    const Vec2 here = history_[static_cast<size_t>(a)].back().position;
-    const Vec2 axis = frame_axis(policy_.spec(), here, d.goal);
-    const Vec2 ref = residual_reference(policy_.spec(), here, d.goal, d.v_pref, world.scene().time_step, axis);
-    actions[static_cast<size_t>(b)] = world_action(policy_.spec(), {act_(0, b), act_(1, b)}, ref, axis);
+    actions[static_cast<size_t>(b)] = world_action_at(policy_.spec(), {act_(0, b), act_(1, b)},
+                                                      history_[static_cast<size_t>(a)].back().position, d.goal,
+                                                      d.v_pref, world.scene().time_step);
   }
 }
 

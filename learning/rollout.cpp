@@ -294,12 +294,10 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
     for (Eigen::Index b = 0; b < B; ++b) {
       const Learner& l = learners[static_cast<size_t>(live[static_cast<size_t>(b)])];
       const AgentDef& d = defs[static_cast<size_t>(l.agent)];
-      const Vec2 here = l.history.back().position;
-      const Vec2 axis = frame_axis(spec, here, d.goal);
       // The body's v_pref is the top speed (v_pref x headroom); the reference walks at v_pref.
-      const Vec2 ref = residual_reference(spec, here, d.goal, d.v_pref / spec.speed_headroom, dt, axis);
       Vec2 applied;
-      actions[static_cast<size_t>(l.agent)] = world_action(spec, {act(0, b), act(1, b)}, ref, axis, &applied);
+      actions[static_cast<size_t>(l.agent)] = world_action_at(spec, {act(0, b), act(1, b)}, l.history.back().position,
+                                                              d.goal, d.v_pref / spec.speed_headroom, dt, &applied);
       if (opt.record_training) {
         LearnedPath& p = result.paths[static_cast<size_t>(live[static_cast<size_t>(b)])];
         p.applied.push_back(static_cast<float>(applied.x));

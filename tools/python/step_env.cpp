@@ -229,11 +229,8 @@ void StepEnv::step(std::span<const Vec2> actions, StepOutcome& out) {
   for (int k = 0; k < c; ++k) {
     const int a = controlled[k];
     if (config_.layout == ObsLayout::Learner) {
-      const Vec2 here = m.history[k].back().position, goal = world.agents()[a].goal;
-      const Vec2 axis = learn::frame_axis(config_.spec, here, goal);
-      const Vec2 ref = learn::residual_reference(config_.spec, here, goal, world.agents()[a].v_pref,
-                                                 world.scene().time_step, axis);
-      m.actions[a] = learn::world_action(config_.spec, actions[k], ref, axis);
+      m.actions[a] = learn::world_action_at(config_.spec, actions[k], m.history[k].back().position,
+                                            world.agents()[a].goal, world.agents()[a].v_pref, world.scene().time_step);
     } else {
       m.actions[a] = actions[k];
     }
