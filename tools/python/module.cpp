@@ -91,6 +91,14 @@ EnvConfig layout_config(const py::object& observation) {
     c.spec = learn::default_config(algo).obs_spec();
   } else if (py::isinstance<PyPolicy>(observation)) {
     const learn::NavPolicy& policy = observation.cast<const PyPolicy&>().policy();
+    // The env scales actions by the scene agents' own v_pref, as PolicyController does, and
+    // refuses what PolicyController refuses: a policy whose action unit is v_pref x headroom.
+    if (policy.spec().speed_headroom != 1.0)
+      throw std::invalid_argument("observation: this policy has speed_headroom " +
+                                  learn::shortest_text(policy.spec().speed_headroom) +
+                                  " (its actions' unit is that many times v_pref); the env applies actions in units "
+                                  "of the scene's v_pref, so only policies with speed_headroom 1 are allowed; run it "
+                                  "with `crowdgail rollout` or `crowdgail eval`");
     algo = policy.algo();
     c.spec = policy.spec();
   } else {

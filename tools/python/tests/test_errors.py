@@ -105,6 +105,19 @@ def test_policy_errors(tmp_path):
     assert policy.act(np.zeros((0, 30), np.float32)).shape == (0, 2)
 
 
+def test_env_refuses_a_policy_with_speed_headroom(cli, tmp_path):
+    # The env applies actions in the scene's v_pref unit; a headroom policy's unit is larger (PolicyController refuses it too).
+    demos, config = tmp_path / "train.csv", tmp_path / "headroom.toml"
+    cli("expert", "--scene", CIRCLE, "--episodes", 2, "--seed", 0, "--out", demos)
+    config.write_text("[obs]\nspeed_headroom = 1.5\n")
+    cli("train", "--algo", "memorygail", "--scene", CIRCLE, "--demos", demos, "--out", tmp_path / "m", "--steps", 200,
+        "--seed", 1, "--threads", 1, "--config", config)
+    policy = crowdgail.load_policy(tmp_path / "m")
+    with pytest.raises(ValueError, match="speed_headroom 1.5"):
+        crowdgail.Env(CIRCLE, controlled=(0,), observation=policy)
+    crowdgail.Env(CIRCLE, controlled=(0,), observation=crowdgail.load_policy(MODELS / "memorygail"))
+
+
 @pytest.mark.parametrize("positions,radii,obstacles", [
     (np.zeros((3, 2)), np.ones(2), None),                       # no agents axis
     (np.zeros((3, 2, 3)), np.ones(2), None),                    # 3 coordinates
