@@ -402,6 +402,29 @@ TEST_CASE("reproduce library: a Social-GAN done.json is read only with its field
   CHECK_FALSE(parse_sgan_done("{").has_value());
 }
 
+TEST_CASE("reproduce library: a model's done.json is read only with its fields' types") {
+  using cg::reproduce::parse_done;
+  const std::string base = R"("algo": "gail_ppo", "seed": 1, "steps_budget": 400, "iterations": 2, "env_steps": 410,
+                               "wall_seconds": 1.5, "last_success_rate": 0.5, "resumed": false)";
+  const auto with = [&](const std::string& extra) { return parse_done("{" + base + extra + "}"); };
+  // bc_epochs is in every done.json; the other scaled counts may be absent (older folders).
+  CHECK_FALSE(with("").has_value());
+  REQUIRE(with(R"(, "bc_epochs": 3)").has_value());
+  CHECK(with(R"(, "bc_epochs": 3, "scene_episodes": 2, "ppo_epochs": 1, "value_epochs": 1, "disc_updates": 1)"));
+  // Each scaled count: an integer that fits an int when present.
+  for (const char* key : cg::reproduce::kScaledCountKeys) {
+    const std::string k = std::string(", \"") + key + "\": ";
+    const std::string bc = std::string(key) == "bc_epochs" ? "" : R"(, "bc_epochs": 3)";
+    CAPTURE(key);
+    CHECK(with(bc + k + "7").has_value());
+    CHECK_FALSE(with(bc + k + "7.5").has_value());
+    CHECK_FALSE(with(bc + k + "\"7\"").has_value());
+    CHECK_FALSE(with(bc + k + "4294967296").has_value());
+    CHECK_FALSE(with(bc + k + "-4294967296").has_value());
+  }
+  CHECK_FALSE(parse_done("[1]").has_value());
+}
+
 TEST_CASE("reproduce library: the recorded command line keeps every flag that changes the run") {
   cg::reproduce::Options o;
   o.out = "out/my run";

@@ -43,18 +43,20 @@ std::optional<json> parse_done(std::string_view text) {
   for (const char* key : {"wall_seconds", "last_success_rate"})
     if (!has(key, &json::is_number)) return std::nullopt;
   if (!has("algo", &json::is_string) || !has("resumed", &json::is_boolean)) return std::nullopt;
-  // Optional (written since scene episodes scale with --budget-scale): an integer when present.
-  // So are the update passes, written since they scale too.
-  for (const char* key : {"scene_episodes", "ppo_epochs", "value_epochs", "disc_updates"})
+  // The scaled counts other than bc_epochs (required above) are optional: integers when present.
+  for (const char* key : kScaledCountKeys)
     if (j.contains(key) && !has(key, &json::is_number_integer)) return std::nullopt;
   // int fields must fit the int they are read into.
-  for (const char* key : {"seed", "bc_epochs", "iterations", "scene_episodes", "ppo_epochs", "value_epochs", "disc_updates"}) {
-    if (!j.contains(key)) continue;
+  const auto fits_int = [&](const char* key) {
+    if (!j.contains(key)) return true;
     const json& v = j[key];
-    if (v.is_number_unsigned() ? v.get<std::uint64_t>() > INT32_MAX
-                               : (v.get<std::int64_t>() < INT32_MIN || v.get<std::int64_t>() > INT32_MAX))
-      return std::nullopt;
-  }
+    return v.is_number_unsigned() ? v.get<std::uint64_t>() <= INT32_MAX
+                                  : (v.get<std::int64_t>() >= INT32_MIN && v.get<std::int64_t>() <= INT32_MAX);
+  };
+  for (const char* key : {"seed", "iterations"})
+    if (!fits_int(key)) return std::nullopt;
+  for (const char* key : kScaledCountKeys)
+    if (!fits_int(key)) return std::nullopt;
   return j;
 }
 

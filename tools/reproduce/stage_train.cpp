@@ -33,13 +33,14 @@ bool always(const learn::TrainConfig&) { return true; }
 bool ppo(const learn::TrainConfig& c) { return !c.uses_trpo(); }
 bool trpo(const learn::TrainConfig& c) { return c.uses_trpo(); }
 
-constexpr ScaledCount kScaledCounts[] = {
-    {"bc_epochs", "bc.epochs", &learn::TrainConfig::bc_epochs, always},
-    {"scene_episodes", "episode.scene_episodes", &learn::TrainConfig::scene_episodes, always},
-    {"ppo_epochs", "ppo.epochs", &learn::TrainConfig::epochs, ppo},
-    {"value_epochs", "trpo.value_epochs", &learn::TrainConfig::value_epochs, trpo},
-    {"disc_updates", "disc.updates", &learn::TrainConfig::disc_updates, always},
+constexpr ScaledCount kScaledCounts[] = {  // done.json keys: folder_state.h's kScaledCountKeys
+    {kScaledCountKeys[0], "bc.epochs", &learn::TrainConfig::bc_epochs, always},
+    {kScaledCountKeys[1], "episode.scene_episodes", &learn::TrainConfig::scene_episodes, always},
+    {kScaledCountKeys[2], "ppo.epochs", &learn::TrainConfig::epochs, ppo},
+    {kScaledCountKeys[3], "trpo.value_epochs", &learn::TrainConfig::value_epochs, trpo},
+    {kScaledCountKeys[4], "disc.updates", &learn::TrainConfig::disc_updates, always},
 };
+static_assert(std::size(kScaledCounts) == std::size(kScaledCountKeys), "one done.json key per scaled count");
 
 }  // namespace
 
