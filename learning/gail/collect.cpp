@@ -42,6 +42,16 @@ void add_scene_episodes(const Scene& scene, int count, std::uint64_t pass_seed, 
   }
 }
 
+/// One pass of rollouts: the demo tasks plus `scene_episodes` scene episodes drawn from
+/// `seed` (add_scene_episodes), run with `ro` on `threads` threads; results by task.
+std::vector<TaskResult> run_pass(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> demo_tasks,
+                                 int scene_episodes, const NavPolicy& policy, const RolloutOptions& ro,
+                                 std::uint64_t seed, int threads) {
+  std::vector<RolloutTask> tasks(demo_tasks.begin(), demo_tasks.end());
+  add_scene_episodes(scene, scene_episodes, seed, tasks);
+  return run_tasks(scene, demos, tasks, policy, ro, seed, threads);
+}
+
 void append_results(const std::vector<TaskResult>& results, int dim, std::vector<float>& raw, std::vector<float>& act,
                     std::vector<float>& applied, std::vector<float>& logp, std::vector<float>& values,
                     std::vector<float>& penalty, std::vector<float>& expert, std::vector<float>& finals, Batch& b) {
@@ -90,9 +100,7 @@ LabelledStates collect_labelled_states(const Scene& scene, const TrajectorySet& 
   ro.expert_labels = true;
   ro.expert_margin = cfg.dagger_margin;
   const std::uint64_t seed = task_seed(cfg.seed ^ 0xDA66E5ull, static_cast<std::uint64_t>(round));
-  std::vector<RolloutTask> tasks(demo_tasks.begin(), demo_tasks.end());
-  add_scene_episodes(scene, cfg.scene_episodes, seed, tasks);
-  const auto results = run_tasks(scene, demos, tasks, policy, ro, seed, threads);
+  const auto results = run_pass(scene, demos, demo_tasks, cfg.scene_episodes, policy, ro, seed, threads);
   const int dim = cfg.obs_spec().dim();
   std::vector<float> raw, labels;
   LabelledStates out;
@@ -118,9 +126,7 @@ Batch collect_rollouts(const Scene& scene, const TrajectorySet& demos, std::span
   std::vector<float> raw, act, applied, logp, values, penalty, expert, finals;
   for (int pass = 0; static_cast<long>(logp.size()) < cfg.steps_per_iter; ++pass) {
     const std::uint64_t seed = task_seed(cfg.seed, static_cast<std::uint64_t>(iteration) * 1000 + pass);
-    std::vector<RolloutTask> pass_tasks(demo_tasks.begin(), demo_tasks.end());
-    add_scene_episodes(scene, cfg.scene_episodes, seed, pass_tasks);
-    const auto results = run_tasks(scene, demos, pass_tasks, policy, ro, seed, threads);
+    const auto results = run_pass(scene, demos, demo_tasks, cfg.scene_episodes, policy, ro, seed, threads);
     const size_t before = logp.size();
     append_results(results, dim, raw, act, applied, logp, values, penalty, expert, finals, b);
     if (logp.size() == before) break;  // nothing to learn from (every task ends at once)
