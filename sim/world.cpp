@@ -330,6 +330,10 @@ void World::Impl::build_box2d() {
   // Controllers command velocities every substep; sleeping would freeze slow agents.
   m.world->SetAllowSleeping(false);
   m.world->SetContinuousPhysics(true);
+  // Nothing applies a force or torque (agents are driven by velocity), so every body's force
+  // stays zero and Box2D's walk over all bodies after each Step to zero it again
+  // (b2World::ClearForces) only costs a cache miss per body in a large crowd.
+  m.world->SetAutoClearForces(false);
 
   if (!scene.obstacles.empty()) {
     b2BodyDef bd;

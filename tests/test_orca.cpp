@@ -374,6 +374,55 @@ TEST_CASE("k-d tree neighbours equal brute-force nearest neighbours") {
   CHECK(mismatches == 0);
 }
 
+TEST_CASE("k-d tree neighbours on a lattice with ties and coincident agents equal brute force") {
+  // The search starts at each agent's own leaf and climbs while its ball leaves the cell
+  // searched so far. A lattice puts agents on the split lines and at equal distances (ties
+  // broken by index), and a stack of coincident agents makes the tree split by count, where
+  // cells say nothing: every velocity must still be the one from the brute-force neighbours.
+  // 49 x 41 points 0.75 m apart: the root splits at x = 18 m, a lattice line, and so do
+  // others. Indices fall with x and y, so an agent on a split line, at exactly the distance
+  // of another's nearest neighbours, wins that tie against the agents inside the cell.
+  std::vector<OrcaAgent> agents;
+  for (int y = 40; y >= 0; --y)
+    for (int x = 48; x >= 0; --x) agents.push_back(make_agent({0.75 * x, 0.75 * y}, 0.2));
+  for (int k = 0; k < 25; ++k) agents.push_back(make_agent({9.0, 9.0}, 0.2));
+  for (std::size_t i = 0; i < agents.size(); ++i) {
+    agents[i].velocity = {0.1 * static_cast<double>(i % 7) - 0.3, 0.05 * static_cast<double>(i % 5)};
+    agents[i].pref_velocity = {0.0, 1.0};
+  }
+  auto mismatches = [&](const OrcaParams& p) {
+    const OrcaSolver solver(p, {});
+    std::vector<Vec2> full(agents.size());
+    solver.compute(agents, all_ids(agents.size()), kDt, full);
+    int count = 0;
+    for (std::size_t i = 0; i < agents.size(); ++i) {
+      std::vector<std::pair<double, int>> cand;
+      for (std::size_t j = 0; j < agents.size(); ++j) {
+        const double d2 = cg::norm_sq(agents[j].position - agents[i].position);
+        if (j != i && d2 < p.neighbor_dist * p.neighbor_dist) cand.emplace_back(d2, static_cast<int>(j));
+      }
+      std::sort(cand.begin(), cand.end());
+      cand.resize(static_cast<std::size_t>(p.max_neighbors));
+      // The sub-problem keeps the agents in index order, so its ties break as the full one's.
+      std::vector<int> keep{static_cast<int>(i)};
+      for (const auto& c : cand) keep.push_back(c.second);
+      std::sort(keep.begin(), keep.end());
+      std::vector<OrcaAgent> sub;
+      for (int j : keep) sub.push_back(agents[j]);
+      const int self = static_cast<int>(std::find(keep.begin(), keep.end(), static_cast<int>(i)) - keep.begin());
+      Vec2 v;
+      solver.compute(sub, std::vector<int>{self}, kDt, std::span<Vec2>(&v, 1));
+      if (!(v == full[i])) ++count;
+    }
+    return count;
+  };
+  OrcaParams crowdnav;  // 10 neighbours within 10 m
+  CHECK(mismatches(crowdnav) == 0);
+  OrcaParams nearest;  // the one nearest: four lattice neighbours tie, the lowest index wins
+  nearest.max_neighbors = 1;
+  CHECK(mismatches(nearest) == 0);
+}
+
 TEST_CASE("obstacle grid finds exactly the obstacles in range") {
   // Many small boxes: solving with all of them must equal solving with only those within
   // the query range (brute force), for agents spread among them.

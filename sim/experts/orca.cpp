@@ -236,36 +236,86 @@ class AgentTree {
     order_.clear();
     pos_.clear();
     nodes_.clear();
+    cells_.clear();
     for (int i = 0; i < static_cast<int>(agents.size()); ++i) {
       if (agents[i].visible) {
         order_.push_back(i);
         pos_.push_back(agents[i].position);
       }
     }
-    if (!order_.empty()) build_node(0, static_cast<int>(order_.size()));
+    leaf_of_.resize(order_.size());
+    if (!order_.empty()) build_node(0, static_cast<int>(order_.size()), -1, kWholePlane);
   }
 
   /// Visible agents in tree (spatial) order.
   const std::vector<int>& order() const { return order_; }
 
-  /// Fills `list` with the nearest visible agents to agent `self` (excluded).
-  void query(int self, Vec2 p_self, NeighborList& list) const {
-    if (!nodes_.empty() && list.capacity > 0) query_node(0, self, p_self, list);
+  /// Fills `list` with the nearest visible agents to agent `self` (excluded), which sits at
+  /// p_self; `slot` is self's index in order(), or -1 when self is not in the tree (invisible).
+  /// The list keeps the nearest by (distance^2, index) whatever the order the tree is walked
+  /// in, so a visible agent's search starts at its own leaf and climbs: at 5,000 agents the
+  /// descent from the root (about 9 levels) was most of a query's node visits, and the
+  /// nearest neighbours are in the leaf and its siblings.
+  void query(int self, int slot, Vec2 p_self, NeighborList& list) const {
+    if (nodes_.empty() || list.capacity == 0) return;
+    if (slot < 0) {
+      query_node(0, self, p_self, list);
+      return;
+    }
+    int id = leaf_of_[slot];
+    query_node(id, self, p_self, list);
+    // Climb until the search ball lies inside the cell of the subtree searched so far:
+    // every agent outside that subtree is then farther than the list's range.
+    while (id != 0 && !ball_inside_cell(cells_[id], p_self, list.range_sq)) {
+      const Node& parent = nodes_[nodes_[id].parent];
+      const int sibling = parent.left == id ? parent.right : parent.left;
+      if (reachable(box_dist_sq(nodes_[sibling], p_self), list)) query_node(sibling, self, p_self, list);
+      id = nodes_[id].parent;
+    }
   }
 
  private:
   struct Node {
     int begin = 0, end = 0;  // range in order_
     int left = -1, right = -1;
-    double min_x = 0, max_x = 0, min_y = 0, max_y = 0;  // m
+    int parent = -1;
+    double min_x = 0, max_x = 0, min_y = 0, max_y = 0;  // m: bounding box of the node's agents
   };
+  /// The part of the plane a node owns (m): its agents, and no agent outside its subtree,
+  /// lie in [min_x, max_x] x [min_y, max_y]; the split puts an agent at the split line in
+  /// the right child, so a point outside the cell but on its boundary can be on either side.
+  struct Cell {
+    double min_x, max_x, min_y, max_y;
+  };
+  static constexpr Cell kWholePlane{-kInf, kInf, -kInf, kInf};
+  /// A cell that excludes nothing: children split by count (agents on one coordinate)
+  /// share their parent's region, so no agent is known to lie outside either.
+  static constexpr Cell kNoCell{kInf, -kInf, kInf, -kInf};
 
-  int build_node(int begin, int end) {
+  /// Whether every point outside `c` is farther than range_sq (m^2) from p, which lies in
+  /// c. Strict: an agent at exactly the range could still enter a full list by its index.
+  /// The rounded distances keep the order of the exact ones (subtraction, squaring and
+  /// adding a non-negative term round monotonically), so an agent beyond the boundary gets
+  /// a computed distance at least the computed boundary distance.
+  static bool ball_inside_cell(const Cell& c, Vec2 p, double range_sq) {
+    const double d = std::min({p.x - c.min_x, c.max_x - p.x, p.y - c.min_y, c.max_y - p.y});
+    return d > 0.0 && sqr(d) > range_sq;
+  }
+
+  /// An agent inside a node's box at box distance d (m^2) could enter the list.
+  /// <= when full: an equidistant agent with a smaller index can still get in.
+  static bool reachable(double d, const NeighborList& list) {
+    return d < list.range_sq || (list.full() && d == list.range_sq);
+  }
+
+  int build_node(int begin, int end, int parent, Cell cell) {
     const int id = static_cast<int>(nodes_.size());
     nodes_.push_back({});
+    cells_.push_back(cell);
     Node node;
     node.begin = begin;
     node.end = end;
+    node.parent = parent;
     const Vec2 p0 = pos_[begin];
     node.min_x = node.max_x = p0.x;
     node.min_y = node.max_y = p0.y;
@@ -292,10 +342,18 @@ class AgentTree {
           --right;
         }
       }
+      Cell left_cell = cell, right_cell = cell;
+      (vertical ? left_cell.max_x : left_cell.max_y) = split;
+      (vertical ? right_cell.min_x : right_cell.min_y) = split;
       // All agents at one coordinate: split by count so the recursion ends.
-      if (left == begin || left == end) left = begin + (end - begin) / 2;
-      node.left = build_node(begin, left);
-      node.right = build_node(left, end);
+      if (left == begin || left == end) {
+        left = begin + (end - begin) / 2;
+        left_cell = right_cell = kNoCell;
+      }
+      node.left = build_node(begin, left, id, left_cell);
+      node.right = build_node(left, end, id, right_cell);
+    } else {
+      for (int k = begin; k < end; ++k) leaf_of_[k] = id;
     }
     nodes_[id] = node;
     return id;
@@ -319,15 +377,15 @@ class AgentTree {
     const double d_right = box_dist_sq(nodes_[node.right], p);
     const int first = d_left < d_right ? node.left : node.right;
     const int second = d_left < d_right ? node.right : node.left;
-    // <= when full: an equidistant agent with a smaller index can still get in.
-    auto reachable = [&](double d) { return d < list.range_sq || (list.full() && d == list.range_sq); };
-    if (reachable(std::min(d_left, d_right))) query_node(first, self, p, list);
-    if (reachable(std::max(d_left, d_right))) query_node(second, self, p, list);
+    if (reachable(std::min(d_left, d_right), list)) query_node(first, self, p, list);
+    if (reachable(std::max(d_left, d_right), list)) query_node(second, self, p, list);
   }
 
-  std::vector<int> order_;  // agent index, in tree order
-  std::vector<Vec2> pos_;   // m: positions, in tree order (contiguous leaf scans)
-  std::vector<Node> nodes_;
+  std::vector<int> order_;    // agent index, in tree order
+  std::vector<Vec2> pos_;     // m: positions, in tree order (contiguous leaf scans)
+  std::vector<Node> nodes_;   // nodes_[0] is the root
+  std::vector<Cell> cells_;   // per node
+  std::vector<int> leaf_of_;  // per position in order_: the leaf holding it
 };
 
 /// Uniform grid over obstacle edges: an edge is listed in every cell whose centre lies within
@@ -803,7 +861,7 @@ void OrcaSolver::compute(std::span<const OrcaAgent> agents, std::span<const int>
     const std::size_t num_obst_lines = s.lines.size();
 
     s.neighbors.reset(static_cast<std::size_t>(m.params.max_neighbors), neighbor_dist_sq);
-    tree.query(id, a.position, s.neighbors);
+    tree.query(id, rank[id] < static_cast<int>(tree.order().size()) ? rank[id] : -1, a.position, s.neighbors);
     if (m.params.float_arithmetic) {
       out[k] = m.solve_float(agents, id, time_step, num_obst_lines, s);
       continue;
