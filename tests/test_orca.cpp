@@ -107,6 +107,37 @@ Obstacle box(Vec2 lo, Vec2 hi) {
   return o;
 }
 
+/// Agents whose velocity from solving everyone together differs from solving each alone
+/// with its brute-force neighbours: the max_neighbors nearest visible agents within
+/// neighbor_dist by (distance^2, index). The sub-problem keeps the agents in index order, so
+/// its ties break as the full one's.
+int brute_force_mismatches(const std::vector<OrcaAgent>& agents, const OrcaParams& p) {
+  const OrcaSolver solver(p, {});
+  std::vector<Vec2> full(agents.size());
+  solver.compute(agents, all_ids(agents.size()), kDt, full);
+  int count = 0;
+  for (std::size_t i = 0; i < agents.size(); ++i) {
+    std::vector<std::pair<double, int>> cand;
+    for (std::size_t j = 0; j < agents.size(); ++j) {
+      const double d2 = cg::norm_sq(agents[j].position - agents[i].position);
+      if (j != i && agents[j].visible && d2 < p.neighbor_dist * p.neighbor_dist)
+        cand.emplace_back(d2, static_cast<int>(j));
+    }
+    std::sort(cand.begin(), cand.end());
+    cand.resize(std::min(cand.size(), static_cast<std::size_t>(p.max_neighbors)));
+    std::vector<int> keep{static_cast<int>(i)};
+    for (const auto& c : cand) keep.push_back(c.second);
+    std::sort(keep.begin(), keep.end());
+    std::vector<OrcaAgent> sub;
+    for (int j : keep) sub.push_back(agents[j]);
+    const int self = static_cast<int>(std::find(keep.begin(), keep.end(), static_cast<int>(i)) - keep.begin());
+    Vec2 v;
+    solver.compute(sub, std::vector<int>{self}, kDt, std::span<Vec2>(&v, 1));
+    if (!(v == full[i])) ++count;
+  }
+  return count;
+}
+
 }  // namespace
 
 TEST_CASE("orca_pref_velocity is goal - position clipped to 1 m/s (CrowdNav)") {
@@ -353,25 +384,7 @@ TEST_CASE("k-d tree neighbours equal brute-force nearest neighbours") {
   OrcaParams p;
   p.neighbor_dist = 3.0;
   p.max_neighbors = 6;
-  const OrcaSolver solver(p, {});
-  std::vector<Vec2> full(agents.size());
-  solver.compute(agents, all_ids(agents.size()), kDt, full);
-  int mismatches = 0;
-  for (std::size_t i = 0; i < agents.size(); ++i) {
-    std::vector<std::pair<double, int>> cand;
-    for (std::size_t j = 0; j < agents.size(); ++j) {
-      const double d2 = cg::norm_sq(agents[j].position - agents[i].position);
-      if (j != i && agents[j].visible && d2 < 9.0) cand.emplace_back(d2, static_cast<int>(j));
-    }
-    std::sort(cand.begin(), cand.end());
-    if (cand.size() > 6) cand.resize(6);
-    std::vector<OrcaAgent> sub{agents[i]};
-    for (const auto& c : cand) sub.push_back(agents[c.second]);
-    Vec2 v;
-    solver.compute(sub, std::vector<int>{0}, kDt, std::span<Vec2>(&v, 1));
-    if (!(v == full[i])) ++mismatches;
-  }
-  CHECK(mismatches == 0);
+  CHECK(brute_force_mismatches(agents, p) == 0);
 }
 
 TEST_CASE("k-d tree neighbours on a lattice with ties and coincident agents equal brute force") {
@@ -390,37 +403,11 @@ TEST_CASE("k-d tree neighbours on a lattice with ties and coincident agents equa
     agents[i].velocity = {0.1 * static_cast<double>(i % 7) - 0.3, 0.05 * static_cast<double>(i % 5)};
     agents[i].pref_velocity = {0.0, 1.0};
   }
-  auto mismatches = [&](const OrcaParams& p) {
-    const OrcaSolver solver(p, {});
-    std::vector<Vec2> full(agents.size());
-    solver.compute(agents, all_ids(agents.size()), kDt, full);
-    int count = 0;
-    for (std::size_t i = 0; i < agents.size(); ++i) {
-      std::vector<std::pair<double, int>> cand;
-      for (std::size_t j = 0; j < agents.size(); ++j) {
-        const double d2 = cg::norm_sq(agents[j].position - agents[i].position);
-        if (j != i && d2 < p.neighbor_dist * p.neighbor_dist) cand.emplace_back(d2, static_cast<int>(j));
-      }
-      std::sort(cand.begin(), cand.end());
-      cand.resize(static_cast<std::size_t>(p.max_neighbors));
-      // The sub-problem keeps the agents in index order, so its ties break as the full one's.
-      std::vector<int> keep{static_cast<int>(i)};
-      for (const auto& c : cand) keep.push_back(c.second);
-      std::sort(keep.begin(), keep.end());
-      std::vector<OrcaAgent> sub;
-      for (int j : keep) sub.push_back(agents[j]);
-      const int self = static_cast<int>(std::find(keep.begin(), keep.end(), static_cast<int>(i)) - keep.begin());
-      Vec2 v;
-      solver.compute(sub, std::vector<int>{self}, kDt, std::span<Vec2>(&v, 1));
-      if (!(v == full[i])) ++count;
-    }
-    return count;
-  };
   OrcaParams crowdnav;  // 10 neighbours within 10 m
-  CHECK(mismatches(crowdnav) == 0);
+  CHECK(brute_force_mismatches(agents, crowdnav) == 0);
   OrcaParams nearest;  // the one nearest: four lattice neighbours tie, the lowest index wins
   nearest.max_neighbors = 1;
-  CHECK(mismatches(nearest) == 0);
+  CHECK(brute_force_mismatches(agents, nearest) == 0);
 }
 
 TEST_CASE("obstacle grid finds exactly the obstacles in range") {
