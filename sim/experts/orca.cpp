@@ -281,9 +281,10 @@ class AgentTree {
     int parent = -1;
     double min_x = 0, max_x = 0, min_y = 0, max_y = 0;  // m: bounding box of the node's agents
   };
-  /// The part of the plane a node owns (m): its agents, and no agent outside its subtree,
-  /// lie in [min_x, max_x] x [min_y, max_y]; the split puts an agent at the split line in
-  /// the right child, so a point outside the cell but on its boundary can be on either side.
+  /// The part of the plane a node owns (m), bounded by the split lines above it: its agents
+  /// lie in [min_x, max_x] x [min_y, max_y] and every other agent outside it or on its
+  /// boundary (a split sends coordinates < split left and the rest right, so an agent on a
+  /// split line belongs to the right side; ball_inside_cell's strict test covers it).
   struct Cell {
     double min_x, max_x, min_y, max_y;
   };
