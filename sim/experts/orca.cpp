@@ -223,7 +223,12 @@ struct NeighborList {
     } else if (!(dist_sq < range_sq)) {
       return;  // Outside neighbor_dist (strict, as RVO2).
     }
-    items.insert(std::upper_bound(items.begin(), items.end(), item), item);
+    // Insertion from the back: the list is at most max_neighbors long, and a candidate that
+    // gets in is usually among the farthest kept.
+    items.push_back(item);
+    std::size_t k = items.size() - 1;
+    for (; k > 0 && item < items[k - 1]; --k) items[k] = items[k - 1];
+    items[k] = item;
     if (full()) range_sq = items.back().first;
   }
 };
