@@ -27,8 +27,12 @@ constexpr const char* kFontPath = "/usr/share/fonts/truetype/dejavu/DejaVuSans.t
 constexpr int kAtlasSize = 1024;        // pixels, square single-channel glyph atlas
 constexpr double kFringe = 1.0;         // pixels: width of the anti-aliasing ramp on every edge
 constexpr double kTessTolerance = 0.1;  // pixels: max distance from a tessellated arc to the true arc
+// Shape runs up to this area (pixels, the sum of their triangles') that follow a glyph run are
+// drawn by the text program (Impl::textured_runs).
+constexpr double kSampledShapeArea = 4096;
 
-// One vertex of the batch: pixel position, atlas coordinates (u < 0: solid colour), colour.
+// One vertex of the batch: pixel position, atlas coordinates (u < 0: solid colour; they clamp
+// to atlas texel (0, 0), which holds full coverage), colour.
 struct Vertex {
   float x, y;
   float u, v;
@@ -104,7 +108,13 @@ struct Canvas::Impl {
 
   FT_Library ft = nullptr;
   FT_Face face = nullptr;
-  std::vector<std::uint8_t> atlas = std::vector<std::uint8_t>(kAtlasSize * kAtlasSize, 0);
+  // Glyphs start at (1, 1) with a blank texel between them; texel (0, 0) is full coverage,
+  // what a shape's atlas coordinates (-1, -1) sample when the text program draws it.
+  std::vector<std::uint8_t> atlas = [] {
+    std::vector<std::uint8_t> a(kAtlasSize * kAtlasSize, 0);
+    a[0] = 255;
+    return a;
+  }();
   int shelf_x = 1, shelf_y = 1, shelf_h = 0;
   int dirty_y0 = kAtlasSize, dirty_y1 = 0;  // atlas rows to upload
   std::map<std::pair<int, char32_t>, Glyph> glyphs;
@@ -259,6 +269,32 @@ struct Canvas::Impl {
     const double h = glyph(size, U'H').top;
     cap_heights.emplace(size, h);
     return h;
+  }
+
+  // Which program draws each run: true for the text program. Glyph runs need it; a small shape
+  // run after a glyph run keeps it too, so the axes' alternating tick marks and labels, and the
+  // legend's samples and names, cost one program switch instead of one per run. The text
+  // program gives a shape the same colour (its atlas coordinates sample texel (0, 0): coverage
+  // exactly 1, and alpha * 1.0 == alpha; test_render compares the two); a switch costs llvmpipe 6-8 us of state validation on the drawing thread (~0.3 ms of an
+  // 800x800 episode frame's ~50 runs), while sampling the atlas for a large shape run costs
+  // more than that on the rasteriser threads (why shapes have a program of their own).
+  std::vector<bool> textured_runs() const {
+    std::vector<bool> textured(runs.size());
+    for (std::size_t r = 0; r < runs.size(); ++r) {
+      textured[r] = runs[r].second || (r > 0 && textured[r - 1] && run_area(r) <= kSampledShapeArea);
+    }
+    return textured;
+  }
+  // Sum of the areas (pixels) of run r's triangles, counted until it exceeds kSampledShapeArea.
+  double run_area(std::size_t r) const {
+    const std::size_t end = r + 1 < runs.size() ? runs[r + 1].first : vertices.size();
+    double area = 0;
+    for (std::size_t i = runs[r].first; i + 3 <= end && area <= kSampledShapeArea; i += 3) {
+      const Vertex &a = vertices[i], &b = vertices[i + 1], &c = vertices[i + 2];
+      area += 0.5 * std::abs(static_cast<double>(b.x - a.x) * (c.y - a.y) -
+                             static_cast<double>(b.y - a.y) * (c.x - a.x));
+    }
+    return area;
   }
 
   void push(Vec2 p, Color c, float u = -1.f, float v = -1.f) {
@@ -609,11 +645,16 @@ void Canvas::finish(Image& out) {
       glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.vbo_capacity), nullptr, GL_STREAM_DRAW);
     }
     glBufferSubData(GL_ARRAY_BUFFER, 0, static_cast<GLsizeiptr>(bytes), m.vertices.data());
-    for (std::size_t r = 0; r < m.runs.size(); ++r) {
+    // Consecutive runs drawn by the same program go in one glDrawArrays.
+    const std::vector<bool> textured = m.textured_runs();
+    for (std::size_t r = 0; r < m.runs.size();) {
+      std::size_t next = r + 1;
+      while (next < m.runs.size() && textured[next] == textured[r]) ++next;
       const std::size_t first = m.runs[r].first;
-      const std::size_t end = r + 1 < m.runs.size() ? m.runs[r + 1].first : m.vertices.size();
-      glUseProgram(m.runs[r].second ? m.text_program : m.solid_program);
+      const std::size_t end = next < m.runs.size() ? m.runs[next].first : m.vertices.size();
+      glUseProgram(textured[r] ? m.text_program : m.solid_program);
       glDrawArrays(GL_TRIANGLES, static_cast<GLint>(first), static_cast<GLsizei>(end - first));
+      r = next;
     }
   }
   out.width = m.width;

@@ -150,6 +150,34 @@ TEST_CASE("canvas: shapes and text keep the call order (they are drawn by two sh
   CHECK(black_on_blue > 20);
 }
 
+TEST_CASE("canvas: small shapes after text (drawn by the text program) have the shape program's pixels") {
+  // Shapes of at most kSampledShapeArea pixels that follow a glyph run are drawn by the text
+  // program, through the atlas's full-coverage texel; queued before any text, the same shapes
+  // are drawn by the shape program. Translucent colours and edge ramps so alpha must be exact.
+  const auto shapes = [](Canvas& c) {
+    c.fill_circle({100.5, 20.25}, 9.3, {200, 30, 40, 180});
+    c.ring({130, 20}, 8, 1.5, {31, 119, 180, 200});
+    c.line({90, 45}, {150, 52}, 1.2, {0, 0, 0, 120});
+    const Vec2 tri[] = {{160, 10}, {175, 40}, {150, 38}};
+    c.fill_convex(tri, {44, 160, 44, 90});
+  };
+  const auto words = [](Canvas& c) { c.text({4, 30}, "t = 1.25 s", 14, {0, 0, 0}, Align::Start, Align::Center); };
+  Canvas a(180, 60), b(180, 60);
+  Image after_text, before_text;
+  a.clear(kWhite);
+  words(a);
+  shapes(a);
+  a.finish(after_text);
+  b.clear(kWhite);
+  shapes(b);
+  words(b);
+  b.finish(before_text);
+  CHECK(after_text.rgba == before_text.rgba);
+  int marked = 0;  // the shapes are there at all (a blank texel would have hidden them)
+  for (int x = 90; x < 180; ++x) marked += after_text.at(x, 20) != kWhite;
+  CHECK(marked > 20);
+}
+
 TEST_CASE("WorldToPixel: equal aspect, centred, invertible") {
   const WorldToPixel m = WorldToPixel::fit({-2, -1, 2, 1}, 10, 20, 400, 100);
   CHECK(m.scale == doctest::Approx(50.0));  // 100 px / 2 m limits; 400 px / 4 m would allow 100
