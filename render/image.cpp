@@ -44,6 +44,9 @@ void flush_nothing(png_structp) {}
 // the row's RGB bytes, compressed by ISA-L's igzip at level 1. zlib's level 1 spent most of
 // its time on flat figures copying the input into its window, in adler32 and in sliding its
 // hash table every 32 KiB; igzip works on the whole buffer in place with SIMD code.
+// The stream is igzip's raw deflate between the zlib header igzip writes at level 1 (78 01)
+// and the Adler-32 of the scanlines (RFC 1950), which is summed here a few rows at a time
+// while they are in L1, instead of by igzip in a second pass over the 1.9 MB.
 std::vector<std::uint8_t> fast_zlib_stream(const Image& image) {
   static_assert(std::endian::native == std::endian::little, "the RGBX -> RGB packing below assumes little endian");
   const std::size_t w = static_cast<std::size_t>(image.width), h = static_cast<std::size_t>(image.height);
@@ -51,6 +54,9 @@ std::vector<std::uint8_t> fast_zlib_stream(const Image& image) {
   if (h * row_bytes > 0xFFFFFFF0u / 2) throw std::runtime_error("png: image too large for one IDAT stream");
   // Uninitialised on purpose (every byte is written below): a zeroed vector would clear 2 MB per frame.
   const std::unique_ptr<std::uint8_t[]> scan(new std::uint8_t[h * row_bytes]);
+  constexpr std::size_t kAdlerBlock = 16 * 1024;  // bytes of scanlines summed at a time (L1d is 32-48 KiB)
+  std::uint32_t adler = 1;                         // Adler-32 of the empty string
+  std::size_t summed = 0;                          // scanline bytes already in `adler`
   for (std::size_t y = 0; y < h; ++y) {
     const std::uint8_t* in = &image.rgba[y * w * 4];
     std::uint8_t* out = &scan[y * row_bytes];
@@ -70,29 +76,38 @@ std::vector<std::uint8_t> fast_zlib_stream(const Image& image) {
       std::memcpy(out + 3 * x + 8, &hi, 4);
     }
     for (; x < w; ++x) std::memcpy(out + 3 * x, in + 4 * x, 3);
+    const std::size_t packed = (y + 1) * row_bytes;
+    if (packed - summed >= kAdlerBlock || y + 1 == h) {
+      adler = isal_adler32(adler, &scan[summed], packed - summed);
+      summed = packed;
+    }
   }
   const std::size_t in_bytes = h * row_bytes;
   // Stored blocks are igzip's fallback when compression does not pay: the input, 5 bytes per
   // 64 KiB block, the 2-byte zlib header and the 4-byte Adler-32 fit in this.
   const std::size_t out_capacity = in_bytes + 5 * (in_bytes / 65535 + 1) + 64;
-  const std::unique_ptr<std::uint8_t[]> out(new std::uint8_t[out_capacity]);
+  const std::unique_ptr<std::uint8_t[]> out(new std::uint8_t[out_capacity]);  // uninitialised, as `scan`
+  out[0] = 0x78;  // CM 8 (deflate), CINFO 7 (32 KiB window)
+  out[1] = 0x01;  // FLEVEL 0 (fastest), no dictionary, FCHECK: 0x7801 is a multiple of 31
   const std::unique_ptr<std::uint8_t[]> level_buf(new std::uint8_t[ISAL_DEF_LVL1_DEFAULT]);
   isal_zstream z;
   isal_deflate_stateless_init(&z);
   z.level = 1;
   z.level_buf = level_buf.get();
   z.level_buf_size = ISAL_DEF_LVL1_DEFAULT;
-  z.gzip_flag = IGZIP_ZLIB;
+  z.gzip_flag = IGZIP_DEFLATE;
   z.end_of_stream = 1;
   z.flush = NO_FLUSH;
   z.next_in = scan.get();
   z.avail_in = static_cast<std::uint32_t>(in_bytes);
-  z.next_out = out.get();
-  z.avail_out = static_cast<std::uint32_t>(out_capacity);
+  z.next_out = out.get() + 2;
+  z.avail_out = static_cast<std::uint32_t>(out_capacity - 6);
   if (const int rc = isal_deflate_stateless(&z); rc != COMP_OK) {
     throw std::runtime_error("png: igzip compression failed (code " + std::to_string(rc) + ")");
   }
-  return std::vector<std::uint8_t>(out.get(), out.get() + z.total_out);
+  std::size_t n = 2 + z.total_out;
+  for (int shift = 24; shift >= 0; shift -= 8) out[n++] = static_cast<std::uint8_t>(adler >> shift);  // big endian
+  return std::vector<std::uint8_t>(out.get(), out.get() + n);
 }
 
 // Runs libpng on prepared rows (or, for PngSpeed::Fast, on a ready IDAT stream). Kept apart
