@@ -178,7 +178,10 @@ struct AsyncPngWriter::Impl {
   PngSpeed speed;
   std::size_t max_queued;
   std::mutex mu;
-  std::condition_variable changed;
+  // Two conditions, so that a frame wakes one worker, and a written file wakes only the
+  // drawing thread (when it waits for room or for the end), not the other workers as well.
+  std::condition_variable work;  // queue not empty, or stop
+  std::condition_variable room;  // a job finished
   std::deque<Job> queue;
   std::vector<Image> spare;  // written images, their buffers reused by submit()
   int busy = 0;              // jobs being written
@@ -189,7 +192,7 @@ struct AsyncPngWriter::Impl {
   void run() {
     std::unique_lock lock(mu);
     while (true) {
-      changed.wait(lock, [&] { return stop || !queue.empty(); });
+      work.wait(lock, [&] { return stop || !queue.empty(); });
       if (queue.empty()) return;
       Job job = std::move(queue.front());
       queue.pop_front();
@@ -205,7 +208,7 @@ struct AsyncPngWriter::Impl {
       --busy;
       if (failure && !error) error = failure;
       spare.push_back(std::move(job.image));
-      changed.notify_all();
+      room.notify_all();
     }
   }
   void rethrow_locked() {
@@ -229,14 +232,14 @@ AsyncPngWriter::~AsyncPngWriter() {
     std::lock_guard lock(impl_->mu);
     impl_->stop = true;
   }
-  impl_->changed.notify_all();
+  impl_->work.notify_all();
   for (std::thread& t : impl_->workers) t.join();
 }
 
 void AsyncPngWriter::submit(std::string path, Image& image) {
   Impl& m = *impl_;
   std::unique_lock lock(m.mu);
-  m.changed.wait(lock, [&] { return m.queue.size() < m.max_queued || m.error; });
+  m.room.wait(lock, [&] { return m.queue.size() < m.max_queued || m.error; });
   m.rethrow_locked();
   m.queue.push_back({std::move(path), std::move(image)});
   image = Image{};
@@ -244,13 +247,13 @@ void AsyncPngWriter::submit(std::string path, Image& image) {
     image = std::move(m.spare.back());
     m.spare.pop_back();
   }
-  m.changed.notify_all();
+  m.work.notify_one();
 }
 
 void AsyncPngWriter::wait() {
   Impl& m = *impl_;
   std::unique_lock lock(m.mu);
-  m.changed.wait(lock, [&] { return m.queue.empty() && m.busy == 0; });
+  m.room.wait(lock, [&] { return m.queue.empty() && m.busy == 0; });
   m.rethrow_locked();
 }
 
