@@ -96,22 +96,23 @@ int main(int argc, char** argv) {
   Image img;
   draw_episode_frame(canvas, &scene, layers, 0.0, view, fo, img);  // warm-up: shaders, glyphs
 
+  // Frames are drawn as `crowdgail render video` draws them: each queued while llvmpipe
+  // rasterises the one before (draw_episode_frames).
   if (wanted("frame_draw")) {  // Drawing and readback alone (diagnostic: what the encoders add).
     const double c0 = cpu_seconds();
     const auto t0 = Clock::now();
-    for (int k = 0; k < frames; ++k) draw_episode_frame(canvas, &scene, layers, frame_time(k), view, fo, img);
+    draw_episode_frames(canvas, &scene, layers, frames, frame_time, view, fo, img, [](int, Image&) {});
     report("frame_draw", "frames_per_s", frames / seconds_since(t0), "1/s", (cpu_seconds() - c0) / frames);
   }
-  if (wanted("frame_png")) {  // PNG frames: drawing overlaps encoding on one writer thread.
+  if (wanted("frame_png")) {  // PNG frames: drawing overlaps encoding on two writer threads.
     AsyncPngWriter writer(2);
     const double c0 = cpu_seconds();
     const auto t0 = Clock::now();
-    for (int k = 0; k < frames; ++k) {
-      draw_episode_frame(canvas, &scene, layers, frame_time(k), view, fo, img);
+    draw_episode_frames(canvas, &scene, layers, frames, frame_time, view, fo, img, [&](int k, Image& frame) {
       char name[32];
       std::snprintf(name, sizeof name, "frame_%03d.png", k % 100);
-      writer.submit((dir / name).string(), img);
-    }
+      writer.submit((dir / name).string(), frame);
+    });
     writer.wait();
     report("frame_png", "frames_per_s", frames / seconds_since(t0), "1/s", (cpu_seconds() - c0) / frames);
   }
@@ -119,10 +120,8 @@ int main(int argc, char** argv) {
     const double c0 = cpu_seconds();
     const auto t0 = Clock::now();
     VideoWriter video((dir / "episode.mp4").string(), fo.width, fo.height);
-    for (int k = 0; k < frames; ++k) {
-      draw_episode_frame(canvas, &scene, layers, frame_time(k), view, fo, img);
-      video.add_frame(img);
-    }
+    draw_episode_frames(canvas, &scene, layers, frames, frame_time, view, fo, img,
+                        [&](int, Image& frame) { video.add_frame(frame); });
     video.finish();
     report("frame_video", "frames_per_s", frames / seconds_since(t0), "1/s", (cpu_seconds() - c0) / frames);
   }

@@ -104,6 +104,10 @@ struct Canvas::Impl {
   // textured). Paint order stays the call order; a frame has a few dozen runs.
   std::vector<std::pair<std::size_t, bool>> runs;
   GLuint fbo = 0, rb = 0;
+  // Set by finish_async() until collect(): the framebuffer holds (or llvmpipe's threads are
+  // still rasterising) a frame of that size, not yet read back.
+  bool pending = false;
+  int pending_width = 0, pending_height = 0;
   std::size_t vbo_capacity = 0;  // bytes
 
   FT_Library ft = nullptr;
@@ -129,6 +133,7 @@ struct Canvas::Impl {
   void allocate_framebuffers(int w, int h) {
     make_current();
     if (w <= fb_width && h <= fb_height) return;
+    if (pending) throw std::logic_error("Canvas: resize() beyond the framebuffer with a frame not collected");
     GLint max_rb = 0;
     glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &max_rb);
     if (w > max_rb || h > max_rb) {
@@ -275,9 +280,10 @@ struct Canvas::Impl {
   // run after a glyph run keeps it too, so the axes' alternating tick marks and labels, and the
   // legend's samples and names, cost one program switch instead of one per run. The text
   // program gives a shape the same colour (its atlas coordinates sample texel (0, 0): coverage
-  // exactly 1, and alpha * 1.0 == alpha; test_render compares the two); a switch costs llvmpipe 6-8 us of state validation on the drawing thread (~0.3 ms of an
-  // 800x800 episode frame's ~50 runs), while sampling the atlas for a large shape run costs
-  // more than that on the rasteriser threads (why shapes have a program of their own).
+  // exactly 1, and alpha * 1.0 == alpha; test_render compares the two). A switch costs
+  // llvmpipe 6-8 us of state validation on the drawing thread (~0.3 ms of an 800x800 episode
+  // frame's ~50 runs), while sampling the atlas for a large shape run costs more than that on
+  // the rasteriser threads (why shapes have a program of their own).
   std::vector<bool> textured_runs() const {
     std::vector<bool> textured(runs.size());
     for (std::size_t r = 0; r < runs.size(); ++r) {
@@ -291,8 +297,8 @@ struct Canvas::Impl {
     double area = 0;
     for (std::size_t i = runs[r].first; i + 3 <= end && area <= kSampledShapeArea; i += 3) {
       const Vertex &a = vertices[i], &b = vertices[i + 1], &c = vertices[i + 2];
-      area += 0.5 * std::abs(static_cast<double>(b.x - a.x) * (c.y - a.y) -
-                             static_cast<double>(b.y - a.y) * (c.x - a.x));
+      area +=
+          0.5 * std::abs(static_cast<double>(b.x - a.x) * (c.y - a.y) - static_cast<double>(b.y - a.y) * (c.x - a.x));
     }
     return area;
   }
@@ -618,7 +624,15 @@ void Canvas::text(Vec2 at, std::string_view s, double size, Color c, Align h, Al
 }
 
 void Canvas::finish(Image& out) {
+  finish_async();
+  collect(out);
+}
+
+bool Canvas::pending() const { return impl_->pending; }
+
+void Canvas::finish_async() {
   Impl& m = *impl_;
+  if (m.pending) throw std::logic_error("Canvas: finish_async() or finish() with a frame not collected");
   m.make_current();
   if (m.dirty_y1 > m.dirty_y0) {  // upload the atlas rows that gained glyphs
     glBindTexture(GL_TEXTURE_2D, m.atlas_tex);
@@ -657,11 +671,27 @@ void Canvas::finish(Image& out) {
       r = next;
     }
   }
-  out.width = m.width;
-  out.height = m.height;
-  out.rgba.resize(static_cast<std::size_t>(m.width) * m.height * 4);
+  // llvmpipe's threads start rasterising at the flush; collect() waits for them.
+  glFlush();
+  m.pending = true;
+  m.pending_width = m.width;
+  m.pending_height = m.height;
+  if (const GLenum err = glGetError(); err != GL_NO_ERROR) {
+    throw std::runtime_error("render: OpenGL error " + std::to_string(err));
+  }
+}
+
+void Canvas::collect(Image& out) {
+  Impl& m = *impl_;
+  if (!m.pending) throw std::logic_error("Canvas: collect() without a frame from finish_async()");
+  m.make_current();
+  m.pending = false;
+  out.width = m.pending_width;
+  out.height = m.pending_height;
+  out.rgba.resize(static_cast<std::size_t>(out.width) * out.height * 4);
+  glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, m.width, m.height, GL_RGBA, GL_UNSIGNED_BYTE, out.rgba.data());
+  glReadPixels(0, 0, out.width, out.height, GL_RGBA, GL_UNSIGNED_BYTE, out.rgba.data());
   if (const GLenum err = glGetError(); err != GL_NO_ERROR) {
     throw std::runtime_error("render: OpenGL error " + std::to_string(err));
   }

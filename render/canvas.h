@@ -61,6 +61,15 @@ class Canvas {
 
   /// Draws everything queued and copies the result into `out` (resized as needed).
   void finish(Image& out);
+  /// finish() in two halves, so the caller can queue the next frame (on the CPU) while
+  /// llvmpipe's threads rasterise this one: finish_async() draws everything queued and returns
+  /// once llvmpipe has it; collect() copies the frame into `out`, waiting for the rasteriser.
+  /// Shapes and text may be queued in between; finish_async(), finish() and a resize() that
+  /// grows the canvas may not (std::logic_error). The pixels are those of finish().
+  void finish_async();
+  void collect(Image& out);
+  /// True between finish_async() and collect().
+  bool pending() const;
 
  private:
   struct Impl;

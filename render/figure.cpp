@@ -524,8 +524,11 @@ WorldToPixel frame_view(const Bounds& world, const FigureOptions& o) {
   return WorldToPixel::fit(world, plot.left, plot.top, plot.width, plot.height);
 }
 
-void draw_episode_frame(Canvas& c, const Scene* scene, const std::vector<Layer>& layers, double t,
-                        const WorldToPixel& view, const FigureOptions& o, Image& out) {
+namespace {
+
+// Queues one episode frame on the canvas (draw_episode_frame without the finish).
+void queue_episode_frame(Canvas& c, const Scene* scene, const std::vector<Layer>& layers, double t,
+                         const WorldToPixel& view, const FigureOptions& o) {
   c.resize(o.width, o.height);
   c.clear(kBackground);
   const Fonts f(std::min(o.width, o.height));
@@ -568,7 +571,38 @@ void draw_episode_frame(Canvas& c, const Scene* scene, const std::vector<Layer>&
   for (const Layer& l : layers) ls.push_back(&l);
   const std::vector<LegendEntry> legend = trajectory_legend(ls);
   draw_legend(c, legend, o.width * 0.025, o.width * 0.95, o.height - f.base * 1.6 * 2 - f.base * 0.5, f);
+}
+
+}  // namespace
+
+void draw_episode_frame(Canvas& c, const Scene* scene, const std::vector<Layer>& layers, double t,
+                        const WorldToPixel& view, const FigureOptions& o, Image& out) {
+  queue_episode_frame(c, scene, layers, t, view, o);
   c.finish(out);
+}
+
+void draw_episode_frames(Canvas& c, const Scene* scene, const std::vector<Layer>& layers, int count,
+                         const std::function<double(int)>& time_s, const WorldToPixel& view, const FigureOptions& o,
+                         Image& image, const std::function<void(int, Image&)>& sink) {
+  // Frame k is queued before frame k - 1 is read back; the GL calls of frame k come after
+  // that read, since llvmpipe's readback waits for every frame it was given.
+  try {
+    for (int k = 0; k < count; ++k) {
+      queue_episode_frame(c, scene, layers, time_s(k), view, o);
+      if (k > 0) {
+        c.collect(image);
+        sink(k - 1, image);
+      }
+      c.finish_async();
+    }
+    if (count > 0) {
+      c.collect(image);
+      sink(count - 1, image);
+    }
+  } catch (...) {  // a failing sink leaves the canvas usable
+    if (c.pending()) c.collect(image);
+    throw;
+  }
 }
 
 // ---- charts ----------------------------------------------------------------------------

@@ -6,6 +6,7 @@
 // title and time labels. Every function draws on a caller's Canvas (one OSMesa context
 // reused for many figures or frames) and is deterministic.
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -104,6 +105,14 @@ void draw_strip(Canvas& canvas, const Scene* scene, const std::vector<Layer>& ro
 /// frame_view()) so every frame of a video shares one mapping.
 void draw_episode_frame(Canvas& canvas, const Scene* scene, const std::vector<Layer>& layers, double t,
                         const WorldToPixel& view, const FigureOptions& options, Image& out);
+/// Frames 0 .. count-1 of an episode, frame k at time time_s(k) (s), each drawn as
+/// draw_episode_frame draws it into `image` and handed to sink(k, image), in order. Frame k+1
+/// is queued (tessellated on the CPU) while llvmpipe's threads rasterise frame k
+/// (Canvas::finish_async), instead of after it. The sink may swap `image`'s buffer for
+/// another (AsyncPngWriter::submit does).
+void draw_episode_frames(Canvas& canvas, const Scene* scene, const std::vector<Layer>& layers, int count,
+                         const std::function<double(int)>& time_s, const WorldToPixel& view,
+                         const FigureOptions& options, Image& image, const std::function<void(int, Image&)>& sink);
 /// The mapping draw_episode_frame uses for a canvas of options' size: the plot area
 /// inside the axes, title and legend margins.
 WorldToPixel frame_view(const Bounds& world, const FigureOptions& options);

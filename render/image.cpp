@@ -54,9 +54,9 @@ std::vector<std::uint8_t> fast_zlib_stream(const Image& image) {
   if (h * row_bytes > 0xFFFFFFF0u / 2) throw std::runtime_error("png: image too large for one IDAT stream");
   // Uninitialised on purpose (every byte is written below): a zeroed vector would clear 2 MB per frame.
   const std::unique_ptr<std::uint8_t[]> scan(new std::uint8_t[h * row_bytes]);
-  constexpr std::size_t kAdlerBlock = 16 * 1024;  // bytes of scanlines summed at a time (L1d is 32-48 KiB)
-  std::uint32_t adler = 1;                         // Adler-32 of the empty string
-  std::size_t summed = 0;                          // scanline bytes already in `adler`
+  constexpr std::size_t kAdlerBlock = 16 * 1024;  // scanline bytes summed at a time (L1d: 32-48 KiB)
+  std::uint32_t adler = 1;                        // Adler-32 of the empty string
+  std::size_t summed = 0;                         // scanline bytes already in `adler`
   for (std::size_t y = 0; y < h; ++y) {
     const std::uint8_t* in = &image.rgba[y * w * 4];
     std::uint8_t* out = &scan[y * row_bytes];

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <numbers>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -246,6 +247,63 @@ TEST_CASE("episode frame: agents, goals and background where the mapping says; s
   Canvas fresh(o.width, o.height);  // a second context gives the same bytes too
   draw_episode_frame(fresh, &scene, layers, 2.1, view, o, img);
   CHECK(encode_png(img) == first);
+
+  // draw_episode_frames queues frame k + 1 while frame k is pending: the same pixels, in order.
+  const auto time_s = [](int k) { return 0.7 * k; };
+  std::vector<std::vector<std::uint8_t>> one_by_one, piped;
+  for (int k = 0; k < 5; ++k) {
+    draw_episode_frame(c, &scene, layers, time_s(k), view, o, img);
+    one_by_one.push_back(img.rgba);
+  }
+  std::vector<int> order;
+  draw_episode_frames(fresh, &scene, layers, 5, time_s, view, o, img, [&](int k, Image& frame) {
+    order.push_back(k);
+    piped.push_back(frame.rgba);
+  });
+  CHECK(order == std::vector<int>{0, 1, 2, 3, 4});
+  CHECK(piped == one_by_one);
+  CHECK(one_by_one[1] != one_by_one[2]);  // the frames differ, so the order is checked
+  CHECK_FALSE(fresh.pending());
+  // A failing sink leaves the canvas usable.
+  CHECK_THROWS(draw_episode_frames(fresh, &scene, layers, 5, time_s, view, o, img, [](int k, Image&) {
+    if (k == 1) throw std::runtime_error("sink");
+  }));
+  CHECK_FALSE(fresh.pending());
+  draw_episode_frame(fresh, &scene, layers, 2.1, view, o, img);
+  CHECK(encode_png(img) == first);
+}
+
+TEST_CASE("canvas: finish_async() then collect() gives finish()'s pixels; shapes may be queued between") {
+  Canvas c(80, 60);
+  Image a, b, async_a, async_b;
+  const auto frame_a = [](Canvas& cv) {
+    cv.clear(kWhite);
+    cv.fill_circle({30, 30}, 12, {200, 30, 40});
+    cv.text({4, 50}, "a", 12, {0, 0, 0});
+  };
+  const auto frame_b = [](Canvas& cv) {
+    cv.clear({240, 240, 240});
+    cv.ring({50, 25}, 10, 2, {31, 119, 180});
+  };
+  frame_a(c);
+  c.finish(a);
+  frame_b(c);
+  c.finish(b);
+  frame_a(c);
+  c.finish_async();
+  CHECK(c.pending());
+  CHECK_THROWS_AS(c.finish_async(), std::logic_error);
+  CHECK_THROWS_AS(c.finish(async_a), std::logic_error);
+  CHECK_THROWS_AS(c.resize(200, 200), std::logic_error);  // would reallocate the pending frame
+  frame_b(c);  // queued while frame a is rasterised
+  c.collect(async_a);
+  CHECK_FALSE(c.pending());
+  CHECK_THROWS_AS(c.collect(async_b), std::logic_error);
+  c.finish_async();
+  c.collect(async_b);
+  CHECK(async_a.rgba == a.rgba);
+  CHECK(async_b.rgba == b.rgba);
+  CHECK(a.rgba != b.rgba);
 }
 
 TEST_CASE("PNG: libpng reads back the same pixels; written atomically") {

@@ -217,16 +217,16 @@ void run_video(const RenderOptions& a) {
   const WorldToPixel view = frame_view(extent(sp, layers), o);
   const double duration = episode_duration(layers);
   const int n = static_cast<int>(std::floor(duration * a.fps + 1e-9)) + 1;
+  const auto time_s = [&](int k) { return static_cast<double>(k) / a.fps; };
   Canvas canvas(o.width, o.height);
   Image img;
   if (!a.frames_dir.empty()) {
     AsyncPngWriter writer(1);
-    for (int k = 0; k < n; ++k) {
-      draw_episode_frame(canvas, sp, layers, static_cast<double>(k) / a.fps, view, o, img);
+    draw_episode_frames(canvas, sp, layers, n, time_s, view, o, img, [&](int k, Image& frame) {
       char name[32];
       std::snprintf(name, sizeof name, "frame_%05d.png", k);
-      writer.submit((fs::path(a.frames_dir) / name).string(), img);
-    }
+      writer.submit((fs::path(a.frames_dir) / name).string(), frame);
+    });
     writer.wait();
     std::cout << "wrote " << n << " frames to " << a.frames_dir << "\n";
   }
@@ -234,10 +234,8 @@ void run_video(const RenderOptions& a) {
     VideoOptions vo;
     vo.fps = a.fps;
     VideoWriter video(a.out, o.width, o.height, vo);
-    for (int k = 0; k < n; ++k) {
-      draw_episode_frame(canvas, sp, layers, static_cast<double>(k) / a.fps, view, o, img);
-      video.add_frame(img);
-    }
+    draw_episode_frames(canvas, sp, layers, n, time_s, view, o, img,
+                        [&](int, Image& frame) { video.add_frame(frame); });
     video.finish();
     std::cout << "wrote " << a.out << " (" << n << " frames, " << a.fps << " fps, " << duration << " s, "
               << video.encoder() << ")\n";
