@@ -27,8 +27,12 @@ constexpr const char* kFontPath = "/usr/share/fonts/truetype/dejavu/DejaVuSans.t
 constexpr int kAtlasSize = 1024;        // pixels, square single-channel glyph atlas
 constexpr double kFringe = 1.0;         // pixels: width of the anti-aliasing ramp on every edge
 constexpr double kTessTolerance = 0.1;  // pixels: max distance from a tessellated arc to the true arc
+// Shape runs up to this area (pixels, the sum of their triangles') that follow a glyph run are
+// drawn by the text program (Impl::textured_runs).
+constexpr double kSampledShapeArea = 4096;
 
-// One vertex of the batch: pixel position, atlas coordinates (u < 0: solid colour), colour.
+// One vertex of the batch: pixel position, atlas coordinates (u < 0: solid colour; they clamp
+// to atlas texel (0, 0), which holds full coverage), colour.
 struct Vertex {
   float x, y;
   float u, v;
@@ -100,11 +104,21 @@ struct Canvas::Impl {
   // textured). Paint order stays the call order; a frame has a few dozen runs.
   std::vector<std::pair<std::size_t, bool>> runs;
   GLuint fbo = 0, rb = 0;
+  // Set by finish_async() until collect(): the framebuffer holds (or llvmpipe's threads are
+  // still rasterising) a frame of that size, not yet read back.
+  bool pending = false;
+  int pending_width = 0, pending_height = 0;
   std::size_t vbo_capacity = 0;  // bytes
 
   FT_Library ft = nullptr;
   FT_Face face = nullptr;
-  std::vector<std::uint8_t> atlas = std::vector<std::uint8_t>(kAtlasSize * kAtlasSize, 0);
+  // Glyphs start at (1, 1) with a blank texel between them; texel (0, 0) is full coverage,
+  // what a shape's atlas coordinates (-1, -1) sample when the text program draws it.
+  std::vector<std::uint8_t> atlas = [] {
+    std::vector<std::uint8_t> a(kAtlasSize * kAtlasSize, 0);
+    a[0] = 255;
+    return a;
+  }();
   int shelf_x = 1, shelf_y = 1, shelf_h = 0;
   int dirty_y0 = kAtlasSize, dirty_y1 = 0;  // atlas rows to upload
   std::map<std::pair<int, char32_t>, Glyph> glyphs;
@@ -119,6 +133,7 @@ struct Canvas::Impl {
   void allocate_framebuffers(int w, int h) {
     make_current();
     if (w <= fb_width && h <= fb_height) return;
+    if (pending) throw std::logic_error("Canvas: resize() beyond the framebuffer with a frame not collected");
     GLint max_rb = 0;
     glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &max_rb);
     if (w > max_rb || h > max_rb) {
@@ -259,6 +274,33 @@ struct Canvas::Impl {
     const double h = glyph(size, U'H').top;
     cap_heights.emplace(size, h);
     return h;
+  }
+
+  // Which program draws each run: true for the text program. Glyph runs need it; a small shape
+  // run after a glyph run keeps it too, so the axes' alternating tick marks and labels, and the
+  // legend's samples and names, cost one program switch instead of one per run. The text
+  // program gives a shape the same colour (its atlas coordinates sample texel (0, 0): coverage
+  // exactly 1, and alpha * 1.0 == alpha; test_render compares the two). A switch costs
+  // llvmpipe 6-8 us of state validation on the drawing thread (~0.3 ms of an 800x800 episode
+  // frame's ~50 runs), while sampling the atlas for a large shape run costs more than that on
+  // the rasteriser threads (why shapes have a program of their own).
+  std::vector<bool> textured_runs() const {
+    std::vector<bool> textured(runs.size());
+    for (std::size_t r = 0; r < runs.size(); ++r) {
+      textured[r] = runs[r].second || (r > 0 && textured[r - 1] && run_area(r) <= kSampledShapeArea);
+    }
+    return textured;
+  }
+  // Sum of the areas (pixels) of run r's triangles, counted until it exceeds kSampledShapeArea.
+  double run_area(std::size_t r) const {
+    const std::size_t end = r + 1 < runs.size() ? runs[r + 1].first : vertices.size();
+    double area = 0;
+    for (std::size_t i = runs[r].first; i + 3 <= end && area <= kSampledShapeArea; i += 3) {
+      const Vertex &a = vertices[i], &b = vertices[i + 1], &c = vertices[i + 2];
+      area +=
+          0.5 * std::abs(static_cast<double>(b.x - a.x) * (c.y - a.y) - static_cast<double>(b.y - a.y) * (c.x - a.x));
+    }
+    return area;
   }
 
   void push(Vec2 p, Color c, float u = -1.f, float v = -1.f) {
@@ -582,7 +624,15 @@ void Canvas::text(Vec2 at, std::string_view s, double size, Color c, Align h, Al
 }
 
 void Canvas::finish(Image& out) {
+  finish_async();
+  collect(out);
+}
+
+bool Canvas::pending() const { return impl_->pending; }
+
+void Canvas::finish_async() {
   Impl& m = *impl_;
+  if (m.pending) throw std::logic_error("Canvas: finish_async() or finish() with a frame not collected");
   m.make_current();
   if (m.dirty_y1 > m.dirty_y0) {  // upload the atlas rows that gained glyphs
     glBindTexture(GL_TEXTURE_2D, m.atlas_tex);
@@ -609,18 +659,39 @@ void Canvas::finish(Image& out) {
       glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.vbo_capacity), nullptr, GL_STREAM_DRAW);
     }
     glBufferSubData(GL_ARRAY_BUFFER, 0, static_cast<GLsizeiptr>(bytes), m.vertices.data());
-    for (std::size_t r = 0; r < m.runs.size(); ++r) {
+    // Consecutive runs drawn by the same program go in one glDrawArrays.
+    const std::vector<bool> textured = m.textured_runs();
+    for (std::size_t r = 0; r < m.runs.size();) {
+      std::size_t next = r + 1;
+      while (next < m.runs.size() && textured[next] == textured[r]) ++next;
       const std::size_t first = m.runs[r].first;
-      const std::size_t end = r + 1 < m.runs.size() ? m.runs[r + 1].first : m.vertices.size();
-      glUseProgram(m.runs[r].second ? m.text_program : m.solid_program);
+      const std::size_t end = next < m.runs.size() ? m.runs[next].first : m.vertices.size();
+      glUseProgram(textured[r] ? m.text_program : m.solid_program);
       glDrawArrays(GL_TRIANGLES, static_cast<GLint>(first), static_cast<GLsizei>(end - first));
+      r = next;
     }
   }
-  out.width = m.width;
-  out.height = m.height;
-  out.rgba.resize(static_cast<std::size_t>(m.width) * m.height * 4);
+  // llvmpipe's threads start rasterising at the flush; collect() waits for them.
+  glFlush();
+  m.pending = true;
+  m.pending_width = m.width;
+  m.pending_height = m.height;
+  if (const GLenum err = glGetError(); err != GL_NO_ERROR) {
+    throw std::runtime_error("render: OpenGL error " + std::to_string(err));
+  }
+}
+
+void Canvas::collect(Image& out) {
+  Impl& m = *impl_;
+  if (!m.pending) throw std::logic_error("Canvas: collect() without a frame from finish_async()");
+  m.make_current();
+  m.pending = false;
+  out.width = m.pending_width;
+  out.height = m.pending_height;
+  out.rgba.resize(static_cast<std::size_t>(out.width) * out.height * 4);
+  glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, m.width, m.height, GL_RGBA, GL_UNSIGNED_BYTE, out.rgba.data());
+  glReadPixels(0, 0, out.width, out.height, GL_RGBA, GL_UNSIGNED_BYTE, out.rgba.data());
   if (const GLenum err = glGetError(); err != GL_NO_ERROR) {
     throw std::runtime_error("render: OpenGL error " + std::to_string(err));
   }

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <numbers>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -150,6 +151,34 @@ TEST_CASE("canvas: shapes and text keep the call order (they are drawn by two sh
   CHECK(black_on_blue > 20);
 }
 
+TEST_CASE("canvas: small shapes after text (drawn by the text program) have the shape program's pixels") {
+  // Shapes of at most kSampledShapeArea pixels that follow a glyph run are drawn by the text
+  // program, through the atlas's full-coverage texel; queued before any text, the same shapes
+  // are drawn by the shape program. Translucent colours and edge ramps so alpha must be exact.
+  const auto shapes = [](Canvas& c) {
+    c.fill_circle({100.5, 20.25}, 9.3, {200, 30, 40, 180});
+    c.ring({130, 20}, 8, 1.5, {31, 119, 180, 200});
+    c.line({90, 45}, {150, 52}, 1.2, {0, 0, 0, 120});
+    const Vec2 tri[] = {{160, 10}, {175, 40}, {150, 38}};
+    c.fill_convex(tri, {44, 160, 44, 90});
+  };
+  const auto words = [](Canvas& c) { c.text({4, 30}, "t = 1.25 s", 14, {0, 0, 0}, Align::Start, Align::Center); };
+  Canvas a(180, 60), b(180, 60);
+  Image after_text, before_text;
+  a.clear(kWhite);
+  words(a);
+  shapes(a);
+  a.finish(after_text);
+  b.clear(kWhite);
+  shapes(b);
+  words(b);
+  b.finish(before_text);
+  CHECK(after_text.rgba == before_text.rgba);
+  int marked = 0;  // the shapes are there at all (a blank texel would have hidden them)
+  for (int x = 90; x < 180; ++x) marked += after_text.at(x, 20) != kWhite;
+  CHECK(marked > 20);
+}
+
 TEST_CASE("WorldToPixel: equal aspect, centred, invertible") {
   const WorldToPixel m = WorldToPixel::fit({-2, -1, 2, 1}, 10, 20, 400, 100);
   CHECK(m.scale == doctest::Approx(50.0));  // 100 px / 2 m limits; 400 px / 4 m would allow 100
@@ -218,6 +247,63 @@ TEST_CASE("episode frame: agents, goals and background where the mapping says; s
   Canvas fresh(o.width, o.height);  // a second context gives the same bytes too
   draw_episode_frame(fresh, &scene, layers, 2.1, view, o, img);
   CHECK(encode_png(img) == first);
+
+  // draw_episode_frames queues frame k + 1 while frame k is pending: the same pixels, in order.
+  const auto time_s = [](int k) { return 0.7 * k; };
+  std::vector<std::vector<std::uint8_t>> one_by_one, piped;
+  for (int k = 0; k < 5; ++k) {
+    draw_episode_frame(c, &scene, layers, time_s(k), view, o, img);
+    one_by_one.push_back(img.rgba);
+  }
+  std::vector<int> order;
+  draw_episode_frames(fresh, &scene, layers, 5, time_s, view, o, img, [&](int k, Image& frame) {
+    order.push_back(k);
+    piped.push_back(frame.rgba);
+  });
+  CHECK(order == std::vector<int>{0, 1, 2, 3, 4});
+  CHECK(piped == one_by_one);
+  CHECK(one_by_one[1] != one_by_one[2]);  // the frames differ, so the order is checked
+  CHECK_FALSE(fresh.pending());
+  // A failing sink leaves the canvas usable.
+  CHECK_THROWS(draw_episode_frames(fresh, &scene, layers, 5, time_s, view, o, img, [](int k, Image&) {
+    if (k == 1) throw std::runtime_error("sink");
+  }));
+  CHECK_FALSE(fresh.pending());
+  draw_episode_frame(fresh, &scene, layers, 2.1, view, o, img);
+  CHECK(encode_png(img) == first);
+}
+
+TEST_CASE("canvas: finish_async() then collect() gives finish()'s pixels; shapes may be queued between") {
+  Canvas c(80, 60);
+  Image a, b, async_a, async_b;
+  const auto frame_a = [](Canvas& cv) {
+    cv.clear(kWhite);
+    cv.fill_circle({30, 30}, 12, {200, 30, 40});
+    cv.text({4, 50}, "a", 12, {0, 0, 0});
+  };
+  const auto frame_b = [](Canvas& cv) {
+    cv.clear({240, 240, 240});
+    cv.ring({50, 25}, 10, 2, {31, 119, 180});
+  };
+  frame_a(c);
+  c.finish(a);
+  frame_b(c);
+  c.finish(b);
+  frame_a(c);
+  c.finish_async();
+  CHECK(c.pending());
+  CHECK_THROWS_AS(c.finish_async(), std::logic_error);
+  CHECK_THROWS_AS(c.finish(async_a), std::logic_error);
+  CHECK_THROWS_AS(c.resize(200, 200), std::logic_error);  // would reallocate the pending frame
+  frame_b(c);  // queued while frame a is rasterised
+  c.collect(async_a);
+  CHECK_FALSE(c.pending());
+  CHECK_THROWS_AS(c.collect(async_b), std::logic_error);
+  c.finish_async();
+  c.collect(async_b);
+  CHECK(async_a.rgba == a.rgba);
+  CHECK(async_b.rgba == b.rgba);
+  CHECK(a.rgba != b.rgba);
 }
 
 TEST_CASE("PNG: libpng reads back the same pixels; written atomically") {
