@@ -9,23 +9,21 @@
 
 namespace cg::learn {
 
-std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& episode, int self, int step,
+std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& episode, int end_step, int self, int step,
                                   const DemoAgentLookup& info) {
   std::vector<OtherAgent> out;
   out.reserve(episode.size());
-  int episode_last = 0;  // the recording's last step (recorded_lifetime's rule)
-  for (const AgentTrajectory* tr : episode)
-    if (!tr->points.empty()) episode_last = std::max(episode_last, tr->points.back().step);
   for (const AgentTrajectory* tr : episode) {
     if (tr->agent == self || tr->points.empty()) continue;
     // Points are sorted by step: the last point at or before `step`.
     auto it = std::upper_bound(tr->points.begin(), tr->points.end(), step,
                                [](int s, const TrajectoryPoint& p) { return s < p.step; });
     if (it == tr->points.begin()) continue;  // not yet present
+    // Past its last point an agent has left, unless the recording stopped with it still there:
+    // then it stands where it ended (as on_goal = "stop" leaves it).
+    const Lifetime life = recorded_lifetime(*tr, end_step);
+    if (life.exit_step >= 0 && step > life.exit_step) continue;
     const TrajectoryPoint& p = *std::prev(it);
-    // Past its last point an agent has left (recorded_lifetime), unless the recording
-    // stopped with it still there: then it stands where it ended (as on_goal = "stop" leaves it).
-    if (it == tr->points.end() && p.step < step && p.step < episode_last) continue;
     out.push_back({p.position, p.step == step ? p.velocity : Vec2{}, info(tr->episode, tr->agent).visible, tr->radius});
   }
   return out;
@@ -34,7 +32,7 @@ std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& epi
 bool recorded_people(const Scene& scene, const TrajectorySet& demos) {
   for (int ep : demos.episodes()) {
     bool from_scene = false;
-    demo_agent_defs(scene, demos.episode(ep), &from_scene);
+    demo_agent_defs(scene, demos.episode(ep), demos.end_step(ep), &from_scene);
     if (from_scene) return false;
   }
   return true;
@@ -45,7 +43,7 @@ DemoAgentLookup demo_agent_lookup(const Scene& scene, const TrajectorySet& demos
   auto info = std::make_shared<std::map<std::pair<int, int>, DemoAgentInfo>>();
   for (int ep : demos.episodes()) {
     const auto trajs = demos.episode(ep);
-    const auto defs = demo_agent_defs(scene, trajs);
+    const auto defs = demo_agent_defs(scene, trajs, demos.end_step(ep));
     for (size_t i = 0; i < defs.size(); ++i)
       (*info)[{ep, defs[i].id}] = {people ? recorded_v_pref(*trajs[i]) : defs[i].v_pref, defs[i].visible};
   }
@@ -74,6 +72,7 @@ SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const Obs
   std::vector<HistoryPoint> history;
   for (int ep : demos.episodes()) {
     const auto episode = demos.episode(ep);
+    const int end_step = demos.end_step(ep);
     for (const AgentTrajectory* tr : episode) {
       const std::vector<TrajectoryPoint> pts(tr->points.begin(),
                                              tr->points.begin() + static_cast<long>(used_points(*tr)));
@@ -86,7 +85,7 @@ SequentialDemoBuffer::SequentialDemoBuffer(const TrajectorySet& demos, const Obs
         // (run_task) and the goal protocol: a recording's file time would tell a pedestrian who
         // enters at 300 s that it has walked for 300 s.
         history.push_back({pts[k].t - pts.front().t, pts[k].position});
-        observe(spec, history, tr->goal, others_at(episode, tr->agent, pts[k].step, info), o,
+        observe(spec, history, tr->goal, others_at(episode, end_step, tr->agent, pts[k].step, info), o,
                 {pts[k].velocity, tr->radius, {}, v_pref});
         obs_.col(col) = Eigen::Map<const Eigen::VectorXf>(o.data(), spec.dim());
         const double dt = pts[k + 1].t - pts[k].t;

@@ -74,10 +74,10 @@ class SequentialDemoBuffer {
 };
 
 /// The other agents of `episode` present at `step` (recorded_lifetime, sim/trajectory.h: from
-/// its first row to its last, or to the end when its rows reach the episode's last step),
-/// excluding `self`: position (one that stays past its rows holds its last), velocity (m/s;
-/// 0 past its last point) and visibility from `info`.
-std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& episode, int self, int step,
+/// its first row to its last, or to the end when its rows reach the recording's end
+/// `end_step`, TrajectorySet::end_step), excluding `self`: position (one that stays past its
+/// rows holds its last), velocity (m/s; 0 past its last point) and visibility from `info`.
+std::vector<OtherAgent> others_at(const std::vector<const AgentTrajectory*>& episode, int end_step, int self, int step,
                                   const DemoAgentLookup& info);
 
 }  // namespace cg::learn

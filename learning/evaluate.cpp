@@ -23,7 +23,7 @@ PolicyEval evaluate_policy(const Scene& scene, const TrajectorySet& demos, const
   report.rollouts = paths_to_trajectories(out.results, demos.has_group);
   for (size_t k = 0; k < tasks.size(); ++k) {
     const auto episode = demos.episode(tasks[k].episode);
-    const auto defs = demo_agent_defs(scene, episode);
+    const auto defs = demo_agent_defs(scene, episode, demos.end_step(tasks[k].episode));
     const TaskResult& r = out.results[k];
     for (const LearnedPath& p : r.paths) {
       // Company: the other learned agents of a joint run, else the replayed recordings.

@@ -97,7 +97,7 @@ TaskResult run_task(const Scene& scene, const TrajectorySet& demos, const Rollou
       throw std::invalid_argument("a generated episode has no recordings to replay: every agent must be learned");
   } else {
     episode = demos.episode(task.episode);
-    defs = demo_agent_defs(scene, episode);
+    defs = demo_agent_defs(scene, episode, demos.end_step(task.episode));
   }
   const int n = static_cast<int>(defs.size());
   std::vector<char> is_learned(static_cast<size_t>(n), 0);

@@ -253,15 +253,11 @@ void append_int(std::string& out, int v) {
 
 }  // namespace
 
-Lifetime recorded_lifetime(std::span<const AgentTrajectory* const> episode, std::size_t agent) {
-  const AgentTrajectory& a = *episode[agent];
-  if (a.points.empty()) throw std::invalid_argument("recorded_lifetime: a trajectory without points");
-  int episode_last = 0;  // the recording's last step
-  for (const AgentTrajectory* t : episode)
-    if (!t->points.empty()) episode_last = std::max(episode_last, t->points.back().step);
+Lifetime recorded_lifetime(const AgentTrajectory& track, int end_step) {
+  if (track.points.empty()) throw std::invalid_argument("recorded_lifetime: a trajectory without points");
   Lifetime life;
-  life.enter_step = std::max(0, a.points.front().step);
-  if (a.points.back().step < episode_last) life.exit_step = std::max(life.enter_step, a.points.back().step);
+  life.enter_step = std::max(0, track.points.front().step);
+  if (track.points.back().step < end_step) life.exit_step = std::max(life.enter_step, track.points.back().step);
   return life;
 }
 
@@ -282,6 +278,14 @@ std::vector<const AgentTrajectory*> TrajectorySet::episode(int episode_id) const
   }
   std::sort(out.begin(), out.end(), [](auto* a, auto* b) { return a->agent < b->agent; });
   return out;
+}
+
+int TrajectorySet::end_step(int episode_id) const {
+  if (const auto it = end_steps.find(episode_id); it != end_steps.end()) return it->second;
+  int last = 0;  // a whole recording: its latest row
+  for (const AgentTrajectory& t : trajectories)
+    if (t.episode == episode_id && !t.points.empty()) last = std::max(last, t.points.back().step);
+  return last;
 }
 
 double TrajectorySet::time_step() const {

@@ -4,6 +4,7 @@
 // Readers accept any column order, reject missing columns and non-numeric values with
 // "FILE:LINE:COLUMN:" messages. Writers are atomic (temporary file, then rename).
 #include <cstddef>
+#include <map>
 #include <span>
 #include <string>
 #include <vector>
@@ -34,6 +35,11 @@ struct AgentTrajectory {
 struct TrajectorySet {
   std::vector<AgentTrajectory> trajectories;
   bool has_group = false;  ///< write the optional group column.
+  /// Episode id -> the step its recording ends at, for an episode cut from a longer recording
+  /// (a window: its end, or the uncut recording's last step if that comes first). An episode
+  /// without an entry is a whole recording and ends at its latest row (0 when none). Only
+  /// in memory: a trajectory file holds rows, not this.
+  std::map<int, int> end_steps;
 
   /// Distinct episode ids, ascending.
   std::vector<int> episodes() const;
@@ -41,19 +47,21 @@ struct TrajectorySet {
   std::vector<const AgentTrajectory*> episode(int episode_id) const;
   /// Time between consecutive steps (s), from the first trajectory with two points; 0 if none.
   double time_step() const;
+  /// The step episode `episode_id`'s recording ends at: its end_steps entry, else its latest row.
+  int end_step(int episode_id) const;
 };
 
 /// The steps an agent of a recorded episode is in the world (docs/simulation.md, "Agents who
 /// come and go"): it enters at its first row and leaves after its last, unless that row is at
-/// the episode's last step (the recording stopped, not the agent: it stays, holding its last
-/// position, as agents stopped at their goals do). AgentDef::enter_step / exit_step.
+/// the recording's end `end_step` (TrajectorySet::end_step: the recording stopped, not the
+/// agent: it stays, holding its last position, as agents stopped at their goals do).
+/// AgentDef::enter_step / exit_step.
 struct Lifetime {
   int enter_step = 0;
   int exit_step = -1;  ///< -1: stays to the end.
 };
-/// `episode` holds one episode's trajectories; `agent` indexes it. Throws std::invalid_argument
-/// when that trajectory has no points.
-Lifetime recorded_lifetime(std::span<const AgentTrajectory* const> episode, std::size_t agent);
+/// Throws std::invalid_argument when `track` has no points.
+Lifetime recorded_lifetime(const AgentTrajectory& track, int end_step);
 
 /// Reads a trajectory CSV; throws InputError naming file, line and column.
 TrajectorySet read_trajectory_csv(const std::string& path);

@@ -118,7 +118,8 @@ std::vector<cg::EpisodeResult> replay_among_walkers() {
   const cg::EpisodeResult recorded = cg::run_episode(scene, 0, opt);
   std::vector<const cg::AgentTrajectory*> episode;
   for (const auto& t : recorded.trajectories) episode.push_back(&t);
-  std::vector<cg::AgentDef> agents = cg::replay_agents(episode);
+  const cg::TrajectorySet whole{recorded.trajectories};  // a whole recording: it ends at its latest row
+  std::vector<cg::AgentDef> agents = cg::replay_agents(episode, whole.end_step(recorded.trajectories.front().episode));
   std::vector<cg::AgentTrajectory> paths = recorded.trajectories;
   const int replayed = static_cast<int>(agents.size());
   for (cg::AgentDef a : cg::resolve_agents(scene, 1)) {

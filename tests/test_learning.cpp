@@ -600,7 +600,7 @@ TEST_CASE("a trained policy is a Controller: same rollout through run_world, mix
   NavPolicy copy = policy;
   const TaskResult engine = run_task(scene, demos, task, copy, o, rng);
 
-  auto defs = demo_agent_defs(scene, demos.episode(task.episode));
+  auto defs = demo_agent_defs(scene, demos.episode(task.episode), demos.end_step(task.episode));
   for (auto& d : defs) d.controller = "policy", d.on_goal = OnGoal::Stop;
   World world(scene, defs);
   PolicyController pc(policy);
@@ -686,7 +686,7 @@ TEST_CASE("CrowdNav scene: demo windows and rollout observations leave out the s
   const ObsSpec& spec = policy.spec();
   std::map<std::pair<int, int>, DemoAgentInfo> info;
   for (int ep : demos.episodes())
-    for (const AgentDef& d : demo_agent_defs(scene, demos.episode(ep))) info[{ep, d.id}] = {d.v_pref, d.visible};
+    for (const AgentDef& d : demo_agent_defs(scene, demos.episode(ep), demos.end_step(ep))) info[{ep, d.id}] = {d.v_pref, d.visible};
   const SequentialDemoBuffer buffer(demos, spec, [&](int ep, int a) { return info.at({ep, a}); });
   RolloutOptions ro;
   ro.mode = RolloutOptions::Mode::Mean;

@@ -266,7 +266,7 @@ TEST_CASE("baselines on the CrowdNav scene: replayed agents keep the scene's rol
   // agents take role (and visible) from the scene, as the learner's rollouts do.
   const cg::Scene scene = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/crowdnav_circle_crossing.toml");
   const cg::TrajectorySet demos = expert_demos(scene, 1000);
-  const auto defs = cg::demo_agent_defs(scene, demos.episode(1000));
+  const auto defs = cg::demo_agent_defs(scene, demos.episode(1000), demos.end_step(1000));
   REQUIRE(defs.size() == 6);
   CHECK(defs[0].role == "robot");
   CHECK_FALSE(defs[0].visible);
@@ -387,7 +387,7 @@ TEST_CASE("five straight walkers through the centre collide: the World, eval and
   // The World: the same runs, every agent straight at its goal, nobody replayed.
   int world_episodes = 0;
   for (int episode : demos.episodes()) {
-    std::vector<cg::AgentDef> defs = cg::replay_agents(demos.episode(episode), o.agent_defaults);
+    std::vector<cg::AgentDef> defs = cg::replay_agents(demos.episode(episode), demos.end_step(episode), o.agent_defaults);
     for (auto& d : defs) {
       d.controller = "policy";
       d.v_pref = o.agent_defaults.v_pref;

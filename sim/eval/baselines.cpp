@@ -49,7 +49,7 @@ EpisodeEval evaluate_episode(const Scene& scene, const TrajectorySet& demos, int
     const int last = options.joint ? n : first + 1;  // evaluated: [first, last)
     auto evaluated = [&](int j) { return j >= first && j < last; };
     // Evaluated agents start at their demonstrated starts; everyone else is replayed.
-    std::vector<AgentDef> defs = demo_agent_defs(scene, episode);
+    std::vector<AgentDef> defs = demo_agent_defs(scene, episode, demos.end_step(episode_id));
     std::vector<AgentTrajectory> paths;
     for (int j = 0; j < n; ++j) {
       paths.push_back(evaluated(j) ? AgentTrajectory{} : *episode[j]);
@@ -166,11 +166,11 @@ void check_demo_time_step(const Scene& scene, const TrajectorySet& demos, const 
 }
 
 std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentTrajectory* const> episode,
-                                      bool* from_scene) {
+                                      int end_step, bool* from_scene) {
   AgentDef defaults;
   if (!scene.generators.empty()) defaults = scene.generators.front().agent;
   else if (!scene.agents.empty()) defaults = scene.agents.front();
-  std::vector<AgentDef> defs = replay_agents(episode, defaults);
+  std::vector<AgentDef> defs = replay_agents(episode, end_step, defaults);
   // The scene's own agents for this seed, when they line up with the recording.
   std::vector<AgentDef> scene_agents;
   try {

@@ -78,12 +78,13 @@ struct EvalReport {
 };
 
 /// The agent definitions of one demo episode: start, goal, radius and group from the
-/// recording; v_pref, visibility, comfort distance and role from the scene's agents for that
-/// seed when the scene resolves to the same number of agents, else from its defaults.
-/// `from_scene`, when given, is set to whether the scene's agents were used (false for a
-/// recording of people the scene does not define, such as an imported ETH/UCY file).
+/// recording, lifetimes from its rows and its end `end_step` (replay_agents); v_pref,
+/// visibility, comfort distance and role from the scene's agents for that seed when the scene
+/// resolves to the same number of agents, else from its defaults. `from_scene`, when given, is
+/// set to whether the scene's agents were used (false for a recording of people the scene
+/// does not define, such as an imported ETH/UCY file).
 std::vector<AgentDef> demo_agent_defs(const Scene& scene, std::span<const AgentTrajectory* const> episode,
-                                      bool* from_scene = nullptr);
+                                      int end_step, bool* from_scene = nullptr);
 
 /// Agent defaults for evaluation from a scene: its first generator's agent, else its first
 /// explicit agent, else AgentDef{}; comfort distance the scene's.

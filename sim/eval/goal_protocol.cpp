@@ -85,6 +85,7 @@ std::vector<GoalCase> goal_cases(const TrajectorySet& set, const GoalProtocolOpt
   std::vector<GoalCase> cases;
   for (int ep : set.episodes()) {
     const auto trs = set.episode(ep);
+    const int file_end = set.end_step(ep);
     for (const AgentTrajectory* tr : trs) {
       const int len = static_cast<int>(tr->points.size());
       if (len < o.obs_len + o.min_future) continue;
@@ -105,6 +106,9 @@ std::vector<GoalCase> goal_cases(const TrajectorySet& set, const GoalProtocolOpt
       for (int k = 0; k < o.obs_len; ++k) c.observed.push_back(tr->points[k].position);
       c.v_pref = goal_v_pref(c, o.speed_scale, o.speed);
       const int last = c.start_step + c.max_steps;
+      // The window's recording ends at its last step, or where the file's does if that is sooner:
+      // a neighbour whose rows stop before then has left (recorded_lifetime).
+      c.local.end_steps[0] = std::min(last, file_end) - c.start_step;
       c.local.trajectories.push_back(cut(*tr, 0, c.start_step, last));
       for (const AgentTrajectory* other : trs) {
         if (other == tr) continue;
@@ -140,11 +144,14 @@ PedestrianEpisodes pedestrian_episodes(const TrajectorySet& recording, int max_s
   std::map<int, std::vector<std::size_t>> by_episode;  // file episode -> its trajectories
   for (std::size_t i = 0; i < recording.trajectories.size(); ++i)
     by_episode[recording.trajectories[i].episode].push_back(i);
+  std::map<int, int> file_end;  // file episode -> the step its recording ends at
+  for (const auto& [ep, members] : by_episode) file_end[ep] = recording.end_step(ep);
   for (std::size_t i = 0; i < recording.trajectories.size(); ++i) {
     const AgentTrajectory& self = recording.trajectories[i];
     if (self.points.empty()) continue;
     const int k = static_cast<int>(out.origin.size());
     const int first = self.points.front().step, last = first + max_steps;
+    out.set.end_steps[k] = std::min(last, file_end[self.episode]) - first;  // as goal_cases' windows
     AgentTrajectory own = cut(self, 0, first, self.points.back().step, k);
     own.goal = self.goal;
     own.group = self.group;
@@ -184,7 +191,7 @@ AgentTrajectory run_goal_rule(const Scene& base, const GoalCase& c, const std::s
   Scene scene = base;
   scene.time_limit = c.max_steps * scene.time_step;
   const auto episode = c.local.episode(0);
-  std::vector<AgentDef> defs = replay_agents(episode);
+  std::vector<AgentDef> defs = replay_agents(episode, c.local.end_step(0));
   AgentDef& self = defs[0];
   self.controller = "policy";
   self.v_pref = c.v_pref;

@@ -41,6 +41,8 @@ struct GoalProtocolOptions {
 /// start of simulation (local step 0 = file step start_step): agent 0 is the pedestrian (its
 /// real track from x_{obs_len-1} on, goal its last position), agents 1.. every other
 /// pedestrian with a row in [start_step, start_step + max_steps], cut to that span.
+/// local.end_steps[0] is where that window's recording ends: max_steps, or the file's last
+/// step if it comes first (so a neighbour whose rows stop before it leaves there).
 struct GoalCase {
   int episode = 0;                     ///< the imported file's episode id.
   int agent = 0;                       ///< the pedestrian's agent id in it.
@@ -70,7 +72,8 @@ double recorded_v_pref(const AgentTrajectory& track, const GoalProtocolOptions& 
 /// episode k (k-th trajectory in file order) holds agent 0 = that pedestrian, its rows rebased
 /// so that its first row is step 0 (goal its last position), and agents 1.. every other
 /// pedestrian of its episode with a row in [first, first + max_steps], cut to that span, each
-/// present exactly while annotated. `origin[k]` is the index of its trajectory in `recording`.
+/// present exactly while annotated (set.end_steps[k]: the window's end, or the file's if it
+/// comes first, as GoalCase::local). `origin[k]` is the index of its trajectory in `recording`.
 struct PedestrianEpisodes {
   TrajectorySet set;
   std::vector<std::size_t> origin;

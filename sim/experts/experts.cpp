@@ -142,7 +142,8 @@ void ReplayController::before_step(World& world, std::span<const int> ids) {
     if (world.states()[i].active) world.set_replay_target(i, position_at(i, world.step_index() + 1));
 }
 
-std::vector<AgentDef> replay_agents(std::span<const AgentTrajectory* const> episode, const AgentDef& defaults) {
+std::vector<AgentDef> replay_agents(std::span<const AgentTrajectory* const> episode, int end_step,
+                                    const AgentDef& defaults) {
   std::vector<AgentDef> out;
   for (std::size_t i = 0; i < episode.size(); ++i) {
     const AgentTrajectory* t = episode[i];
@@ -160,7 +161,7 @@ std::vector<AgentDef> replay_agents(std::span<const AgentTrajectory* const> epis
     // A replay leaves by its rows (exit_step), never at its goal: a person standing near
     // where it will end would otherwise vanish at once.
     if (a.on_goal == OnGoal::Remove) a.on_goal = OnGoal::Stop;
-    const Lifetime life = recorded_lifetime(episode, i);
+    const Lifetime life = recorded_lifetime(*t, end_step);
     a.enter_step = life.enter_step;
     a.exit_step = life.exit_step;
     out.push_back(a);

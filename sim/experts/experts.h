@@ -76,10 +76,12 @@ class IdleController final : public Controller {
 std::unique_ptr<Controller> make_expert_controller(const std::string& name, const Scene& scene);
 
 /// Agent definitions for log replay of one recorded episode: one "replay" agent per
-/// trajectory, starting at its first point, present from its first to its last row
-/// (recorded_lifetime, sim/trajectory.h), goal and radius from the recording, other
-/// fields from `defaults`. `episode` holds the trajectories of one episode by agent id
-/// 0..n-1 (as TrajectorySet::episode returns them); throws InputError otherwise.
-std::vector<AgentDef> replay_agents(std::span<const AgentTrajectory* const> episode, const AgentDef& defaults = {});
+/// trajectory, starting at its first point, present from its first to its last row unless
+/// that row is at the recording's end `end_step` (recorded_lifetime, sim/trajectory.h; pass
+/// TrajectorySet::end_step, which knows where a cut window's recording ends), goal and radius
+/// from the recording, other fields from `defaults`. `episode` holds the trajectories of one
+/// episode by agent id 0..n-1 (as TrajectorySet::episode returns them); throws InputError otherwise.
+std::vector<AgentDef> replay_agents(std::span<const AgentTrajectory* const> episode, int end_step,
+                                    const AgentDef& defaults = {});
 
 }  // namespace cg
