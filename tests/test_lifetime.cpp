@@ -31,6 +31,16 @@ cg::Scene open_scene() {
 
 using cg::test::track;
 
+/// A stage-3 observation of the K nearest neighbours' relative positions, without recurrence.
+cg::learn::ObsSpec neighbour_spec(int k) {
+  cg::learn::ObsSpec spec;
+  spec.stage = 3;
+  spec.window = 1;
+  spec.neighbours = k;
+  spec.goal_relative = true;
+  return spec;
+}
+
 /// Agent 0 walks from (0,0) to (4,0) at 1 m/s over steps 0..16. Agent 1, the late
 /// neighbour, stands at (1,0) -- on agent 0's path, which passes there at step 4 -- but only
 /// from step 8 to 12: a ghost standing at its first position from step 0 would be hit.
@@ -124,11 +134,7 @@ TEST_CASE("observations and demonstrations leave out a neighbour before its firs
   // The rollouts' observation: the World's active agents only.
   const cg::Scene scene = open_scene();
   cg::World world(scene, cg::replay_agents(ep, demos.end_step(0)));
-  cg::learn::ObsSpec spec;
-  spec.stage = 3;
-  spec.window = 1;
-  spec.neighbours = 2;
-  spec.goal_relative = true;
+  const cg::learn::ObsSpec spec = neighbour_spec(2);
   std::vector<float> obs(static_cast<size_t>(spec.dim()));
   const std::vector<cg::learn::HistoryPoint> history{{0.0, {0, 0}}};
   cg::learn::observe_agent(world, 0, history, spec, obs.data());
@@ -204,11 +210,7 @@ TEST_CASE("a cut window: a neighbour whose rows end inside it leaves, though nob
   cg::StraightLineController straight;
   std::vector<cg::Controller*> controllers{&straight, &replay};
   cg::World world(scene, world_defs);
-  cg::learn::ObsSpec spec;
-  spec.stage = 3;
-  spec.window = 1;
-  spec.neighbours = 1;
-  spec.goal_relative = true;
+  const cg::learn::ObsSpec spec = neighbour_spec(1);
   std::vector<float> obs(static_cast<size_t>(spec.dim()));
   int seen_after = 0, seen_before = 0;
   const cg::EpisodeResult r = cg::run_world(world, controllers, 0, {}, [&](const cg::World& w, std::span<const Vec2>) {
