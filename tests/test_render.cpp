@@ -445,6 +445,9 @@ TEST_CASE("video: an H.264 MP4 that decodes with the frame count and size writte
   CHECK_THROWS_AS(VideoWriter((dir / "odd.mp4").string(), 161, 128), std::invalid_argument);
   {
     VideoWriter w((dir / "dropped.mp4").string(), 160, 128);
+    // add_frame(Image&) above handed back a spare buffer of any size (empty when the encoding
+    // thread had none free yet), so the frame is drawn again.
+    c.finish(img);
     w.add_frame(img);
   }  // no finish(): nothing left behind
   CHECK_FALSE(fs::exists(dir / "dropped.mp4"));
