@@ -38,6 +38,29 @@ void write_plan(Run& run) {
   write_file_atomic(p.string(), j.dump(2) + "\n");
 }
 
+/// Prints (and notes in the report) what the run is expected to take on 2 idle cores, stage
+/// group by group, before the first training: every stage's figure, done or not (a resumed run
+/// reuses what is done, so it takes less).
+void say_plan(Run& run) {
+  const double seeds = static_cast<double>(run.training_seeds.size());
+  const double sgan_circle = kSganCircleSeconds * run.opt.budget_scale;
+  double circle = sgan_circle * seeds;
+  std::string each;
+  for (const Variant& v : variants()) {
+    circle += v.expected_seconds * run.opt.budget_scale * seeds;
+    each += std::string(each.empty() ? "" : ", ") + v.algo + " " + secs(v.expected_seconds * run.opt.budget_scale);
+  }
+  const double human = human_expected_seconds(run), sgan = sgan_eth_expected_seconds(run);
+  const std::string line = "expected wall time on 2 idle cores about " + secs(circle + human + sgan) +
+                           ": circle-crossing trainings " + secs(circle) + " (" + std::to_string(variants().size()) +
+                            " variants and Social-GAN x " + std::to_string(run.training_seeds.size()) +
+                           " seed(s), each " + each + ", social_gan " + secs(sgan_circle) + "), human-likeness " + secs(human) +
+                           ", Social-GAN on ETH/UCY " + secs(sgan) +
+                           "; evaluations and figures under a minute; stages already done are reused";
+  run.say(line);
+  run.notes.push_back("Plan: " + line + ".");
+}
+
 /// Every variant at every training seed.
 void train_all(Run& run) {
   for (const Variant& v : variants())
@@ -136,6 +159,7 @@ bool run(const Options& options) {
     };
     demos("demonstrations train", run.train_csv, kTrainFirstSeed);
     demos("demonstrations test", run.test_csv, kTestFirstSeed);
+    say_plan(run);
   }
   ranks::barrier();  // the other ranks wait for the demonstrations
   if (!root) {

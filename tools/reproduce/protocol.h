@@ -52,6 +52,9 @@ inline constexpr double kHumanCalibrateSeconds = 173, kHumanTrainSeconds = 178, 
 struct Variant {
   const char* algo;   ///< learn::parse_algo name, also the folder and table key.
   const char* label;  ///< the name in tables and figures.
+  /// s: wall time of one circle-crossing training at budget scale 1 with `--threads 2` on 2
+  /// idle cores (session 13's full run, docs/reproduce.md); the plan line's estimate.
+  double expected_seconds;
 };
 /// Every variant, in the order they are trained, evaluated and listed.
 const std::vector<Variant>& variants();
@@ -86,13 +89,13 @@ struct SganReference {
 };
 extern const std::vector<SganReference> kSganReference;
 /// Pedestrian-trajectories per second of wall time of one training (the D and G batches of an
-/// iteration, validations included), one thread, on the 2 shared cores at load average 10-20
-/// (docs/social_gan.md, session 10): ETH's full SGAN-20VP-20 schedule (8,703 iterations x 1,370
-/// in 3,028 s: 3,937/s, 6b4aace's build) and SGAN-20V-20's (8,703 x 1,370 in 1,932 s: 6,172/s,
-/// 0a3fdb9's). Session 6-8's figures at load ~10 were 1,800 and 1,300, by builds 1.4-2x
-/// slower per CPU-second. The stage prints iterations x trajectories per iteration / rate as each
-/// training's expected wall time.
-inline constexpr double kSganTrajPerSecond = 6100, kSganPoolTrajPerSecond = 3900;
+/// iteration, validations included) with `--threads 2` on 2 idle cores: the median over the
+/// five splits of session 13's full run (docs/reproduce.md, "Full run end to end"). At load
+/// average 10-20 one thread gave 6,100 and 3,900 (session 10). The stage prints iterations x
+/// trajectories per iteration / rate as each training's expected wall time.
+inline constexpr double kSganTrajPerSecond = 20100, kSganPoolTrajPerSecond = 19400;
+/// s: Social-GAN's training on the circle-crossing windows, one seed (session 13's full run).
+inline constexpr double kSganCircleSeconds = 17;
 
 /// The tables' name of a baseline ("Straight line" for straight_line, ...).
 std::string label_of_baseline(const std::string& name);

@@ -64,6 +64,13 @@ int calibration_cases(const Run& run) {
   return std::max(4, static_cast<int>(std::lround(cases * run.opt.budget_scale)));
 }
 
+/// s: the stage's expected wall time over `scenes` scenes (protocol.h kHuman*Seconds).
+double expected_seconds(const Run& run, std::size_t scenes) {
+  return static_cast<double>(scenes) *
+         (kHumanCalibrateSeconds * calibration_cases(run) / kHumanCalibrationCases +
+          kHumanTrainSeconds * run.opt.budget_scale + kHumanEvalSeconds);
+}
+
 /// `crowdgail calibrate` of `rule` on the scene folder, unless its parameter file is there.
 void calibrate(Run& run, const std::string& scene, const std::string& scene_dir, const std::string& rule,
                const std::string& out) {
@@ -277,6 +284,11 @@ std::string human_tables(Run& run) {
   return md.str();
 }
 
+double human_expected_seconds(const Run& run) {
+  if (eth_ucy_dataset(run).empty() || find_scene_file("eth_ucy_open.toml").empty()) return 0;
+  return expected_seconds(run, human_scenes(run.opt.quick).size());
+}
+
 void human_likeness(Run& run) {
   const std::string dataset = eth_ucy_dataset(run);
   if (dataset.empty()) {  // the ETH/UCY stage's note says why (--no-eth-ucy, or no dataset)
@@ -300,12 +312,9 @@ void human_likeness(Run& run) {
   const std::string scene_path = copy_scene(run, scene_src);
   const Scene scene = load_scene(scene_path);
   const int seed = run.training_seeds.front();
-  const int cases = calibration_cases(run);
-  const double expected = static_cast<double>(scenes.size()) *
-                          (kHumanCalibrateSeconds * cases / kHumanCalibrationCases +
-                           kHumanTrainSeconds * run.opt.budget_scale + kHumanEvalSeconds);
+  const double expected = expected_seconds(run, scenes.size());
   run.say("human-likeness: " + std::to_string(scenes.size()) + " scene(s), expected wall time about " +
-          secs(expected) + " on 2 shared cores (resumable: finished parts are kept)");
+          secs(expected) + " on 2 idle cores (resumable: finished parts are kept)");
   run.notes.push_back("Human-likeness: expected wall time about " + secs(expected) + " for " +
                       std::to_string(scenes.size()) + " scene(s) (protocol.h kHuman*Seconds, measured on an idle 2-core machine).");
 

@@ -66,6 +66,19 @@ SganSplit load_split(const Run& run, const std::string& dataset, const std::stri
   return s;
 }
 
+/// Every split of kSganReference, in training order.
+std::vector<SganSplit> load_splits(const Run& run, const std::string& dataset) {
+  std::vector<SganSplit> splits;
+  for (const SganReference& ref : kSganReference) splits.push_back(load_split(run, dataset, ref.scene));
+  return splits;
+}
+
+double total_expected(const std::vector<SganSplit>& splits) {
+  double total = 0;
+  for (const SganSplit& s : splits) total += s.expected[0] + s.expected[1];
+  return total;
+}
+
 /// Scores the model on the split's test/ (stage `name`) unless test.json is there, newer than
 /// model.ckpt; returns the report (null when missing).
 json evaluate_sgan(Run& run, const SganSplit& s, const std::string& name, const std::string& model,
@@ -114,6 +127,12 @@ json find_row(const Run& run, const std::string& scene, const std::string& algo)
 
 }  // namespace
 
+double sgan_eth_expected_seconds(const Run& run) {
+  if (run.opt.quick) return 0;
+  const std::string dataset = eth_ucy_dataset(run);
+  return dataset.empty() ? 0 : total_expected(load_splits(run, dataset));
+}
+
 void social_gan_eth_ucy(Run& run) {
   if (run.opt.quick) {
     run.notes.push_back("Social-GAN on ETH/UCY: the full run only (ten 200-epoch trainings); not in --quick.");
@@ -121,21 +140,19 @@ void social_gan_eth_ucy(Run& run) {
   }
   const std::string dataset = eth_ucy_dataset(run);
   if (dataset.empty()) return;  // the ETH/UCY stage's note says why (--no-eth-ucy, or no dataset)
-  std::vector<SganSplit> splits;
-  for (const SganReference& ref : kSganReference) splits.push_back(load_split(run, dataset, ref.scene));
+  const std::vector<SganSplit> splits = load_splits(run, dataset);
   const int seed = run.training_seeds.front();
-  double total = 0;
   for (const SganSplit& s : splits)
-    for (int v = 0; v < 2; ++v) {
+    for (int v = 0; v < 2; ++v)
       run.say("social_gan " + s.scene + " " + kSganVariants[v] + ": " + std::to_string(s.train.size()) +
               " train windows, " + std::to_string(s.iterations) + " iterations, expected wall time about " +
               secs(s.expected[v]));
-      total += s.expected[v];
-    }
+  const double total = total_expected(splits);
   run.say("social_gan: 10 trainings, expected wall time about " + secs(total) +
-          " on 2 shared cores (resumable: finished trainings are kept, an interrupted one resumes)");
+          " on 2 idle cores (resumable: finished trainings are kept, an interrupted one resumes)");
   run.notes.push_back("Social-GAN on ETH/UCY: expected wall time about " + secs(total) +
-                      " for the ten trainings (protocol.h kSgan*TrajPerSecond, measured at load average ~10; a quiet machine is 4-5x faster).");
+                      " for the ten trainings (protocol.h kSgan*TrajPerSecond, measured on 2 idle cores; at load "
+                      "average 10-20 expect 4-5x longer).");
 
   for (const SganSplit& s : splits)
     for (const std::string algo : kSganVariants) {

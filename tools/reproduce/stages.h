@@ -121,6 +121,9 @@ std::optional<json> train_social_gan(Run& run, const std::string& name, const st
 /// (kSganReference's scenes, the run's first training seed) and scored on its test/; fills
 /// run.sgan_eth (skipped without the dataset and in --quick).
 void social_gan_eth_ucy(Run& run);
+/// s: what that stage's ten trainings are expected to take (kSgan*TrajPerSecond); 0 when the
+/// stage does not run (--quick, no dataset).
+double sgan_eth_expected_seconds(const Run& run);
 /// social_gan.csv and social_gan.md (ours beside the published and the model zoo's numbers)
 /// from run.sgan_eth; returns the Markdown.
 std::string sgan_eth_tables(Run& run);
@@ -148,6 +151,8 @@ std::string eth_ucy_dataset(const Run& run);
 /// kHumanAlgos trained on the train split and scored on val (the one with the lowest val ADE
 /// is "chosen on val"), every method scored on test. Fills run.human.
 void human_likeness(Run& run);
+/// s: what that stage is expected to take (kHuman*Seconds per scene); 0 when it does not run.
+double human_expected_seconds(const Run& run);
 /// human_likeness.csv (scene,key,method,variant,metric,mean,std,n; every method x scene x
 /// metric, and the average over scenes), human_likeness.md (one table per metric) and
 /// human_ade.csv (the ADE chart); returns the Markdown.
