@@ -313,7 +313,8 @@ TEST_CASE("reproduce: tiny budget end to end, every file written and parsing; re
   for (const char* s : {"## Table 1", "## Figure 3", "## Figure 4", "## Social awareness", "## Training budgets",
                         "## Wall time per stage", "## The equivalent commands", "crowdgail train --algo memorygail",
                         "crowdgail expert --scene", "seeds 100..109", "![Figure 5", "## Human-likeness",
-                        "crowdgail calibrate --baseline orca", "crowdgail eval --protocol goal"}) {
+                        "crowdgail calibrate --baseline orca", "crowdgail eval --protocol goal",
+                        "- note: Plan: expected wall time on 2 idle cores about"}) {
     CAPTURE(s);
     CHECK(report.find(s) != std::string::npos);
   }
