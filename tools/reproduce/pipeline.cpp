@@ -53,9 +53,9 @@ void say_plan(Run& run) {
   const double human = human_expected_seconds(run), sgan = sgan_eth_expected_seconds(run);
   const std::string line = "expected wall time on 2 idle cores about " + secs(circle + human + sgan) +
                            ": circle-crossing trainings " + secs(circle) + " (" + std::to_string(variants().size()) +
-                            " variants and Social-GAN x " + std::to_string(run.training_seeds.size()) +
-                           " seed(s), each " + each + ", social_gan " + secs(sgan_circle) + "), human-likeness " + secs(human) +
-                           ", Social-GAN on ETH/UCY " + secs(sgan) +
+                           " variants and Social-GAN x " + std::to_string(run.training_seeds.size()) +
+                           " seed(s), each " + each + ", social_gan " + secs(sgan_circle) + "), human-likeness " +
+                           secs(human) + ", Social-GAN on ETH/UCY " + secs(sgan) +
                            "; evaluations and figures under a minute; stages already done are reused";
   run.say(line);
   run.notes.push_back("Plan: " + line + ".");

@@ -28,8 +28,12 @@ fs::path program_dir() {
 
 const std::vector<Variant>& variants() {
   static const std::vector<Variant> v = {
-      {"gail-trpo", "GAIL-TRPO", 8.8},   {"gail-ppo", "GAIL-PPO", 8.1},   {"gail-ppo-padding", "GAIL-PPO-Padding", 9.0},
-      {"memorygail", "MemoryGAIL", 52.4}, {"crowdgail", "CrowdGAIL", 201}, {"bc", "BC", 4.9},
+      {"gail-trpo", "GAIL-TRPO", 8.8},
+      {"gail-ppo", "GAIL-PPO", 8.1},
+      {"gail-ppo-padding", "GAIL-PPO-Padding", 9.0},
+      {"memorygail", "MemoryGAIL", 52.4},
+      {"crowdgail", "CrowdGAIL", 201},
+      {"bc", "BC", 4.9},
   };
   return v;
 }

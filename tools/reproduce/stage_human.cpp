@@ -66,9 +66,8 @@ int calibration_cases(const Run& run) {
 
 /// s: the stage's expected wall time over `scenes` scenes (protocol.h kHuman*Seconds).
 double expected_seconds(const Run& run, std::size_t scenes) {
-  return static_cast<double>(scenes) *
-         (kHumanCalibrateSeconds * calibration_cases(run) / kHumanCalibrationCases +
-          kHumanTrainSeconds * run.opt.budget_scale + kHumanEvalSeconds);
+  return static_cast<double>(scenes) * (kHumanCalibrateSeconds * calibration_cases(run) / kHumanCalibrationCases +
+                                        kHumanTrainSeconds * run.opt.budget_scale + kHumanEvalSeconds);
 }
 
 /// `crowdgail calibrate` of `rule` on the scene folder, unless its parameter file is there.
@@ -313,8 +312,8 @@ void human_likeness(Run& run) {
   const Scene scene = load_scene(scene_path);
   const int seed = run.training_seeds.front();
   const double expected = expected_seconds(run, scenes.size());
-  run.say("human-likeness: " + std::to_string(scenes.size()) + " scene(s), expected wall time about " +
-          secs(expected) + " on 2 idle cores (resumable: finished parts are kept)");
+  run.say("human-likeness: " + std::to_string(scenes.size()) + " scene(s), expected wall time about " + secs(expected) +
+          " on 2 idle cores (resumable: finished parts are kept)");
   run.notes.push_back("Human-likeness: expected wall time about " + secs(expected) + " for " +
                       std::to_string(scenes.size()) + " scene(s) (protocol.h kHuman*Seconds, measured on an idle 2-core machine).");
 
