@@ -15,7 +15,6 @@
 #include <cstdint>
 #include <cstring>
 #include <map>
-#include <numbers>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -26,7 +25,6 @@ namespace {
 constexpr const char* kFontPath = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
 constexpr int kAtlasSize = 1024;        // pixels, square single-channel glyph atlas
 constexpr double kFringe = 1.0;         // pixels: width of the anti-aliasing ramp on every edge
-constexpr double kTessTolerance = 0.1;  // pixels: max distance from a tessellated arc to the true arc
 // Shape runs up to this area (pixels, the sum of their triangles') that follow a glyph run are
 // drawn by the text program (Impl::textured_runs).
 constexpr double kSampledShapeArea = 4096;
@@ -37,8 +35,12 @@ struct Vertex {
   float x, y;
   float u, v;
   std::uint8_t r, g, b, a;
+  // Coverage (assets/shaders/batch.vert): clamp(reach - |length(s) - mid|, 0, 1), with s the
+  // pixel offset from a disc's centre or the signed distance across a stroke (s.y = 0),
+  // interpolated over the triangle; plain shapes have s = 0, reach = 1, mid = 0 (coverage 1).
+  float sx, sy, reach, mid;
 };
-static_assert(sizeof(Vertex) == 20);
+static_assert(sizeof(Vertex) == 36);
 
 GLuint compile(GLenum type, const char* src) {
   GLuint s = glCreateShader(type);
@@ -74,13 +76,6 @@ struct Glyph {
   int left = 0, top = 0;         // bitmap offset from the pen: right, and up from the baseline
   double advance = 0;            // pixels
 };
-
-// Segments for a full circle of radius r pixels so the chord error stays below the tolerance.
-int circle_segments(double r) {
-  if (r <= kTessTolerance) return 8;
-  const double n = std::numbers::pi / std::acos(std::max(-1.0, 1.0 - kTessTolerance / r));
-  return std::clamp(static_cast<int>(std::ceil(n)), 12, 720);
-}
 
 // llvmpipe allocates ~1 MB of binning data per frame and frees it after rasterising; with
 // glibc's default thresholds (128 KiB) that memory is returned to the kernel every frame
@@ -208,6 +203,8 @@ struct Canvas::Impl {
     glEnableVertexAttribArray(2);
     glVertexAttribPointer(2, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(Vertex),
                           reinterpret_cast<void*>(offsetof(Vertex, r)));
+    glEnableVertexAttribArray(3);
+    glVertexAttribPointer(3, 4, GL_FLOAT, GL_FALSE, sizeof(Vertex), reinterpret_cast<void*>(offsetof(Vertex, sx)));
 
     glGenTextures(1, &atlas_tex);
     glActiveTexture(GL_TEXTURE0);
@@ -306,7 +303,21 @@ struct Canvas::Impl {
   void push(Vec2 p, Color c, float u = -1.f, float v = -1.f) {
     const bool textured = u >= 0.f;
     if (runs.empty() || runs.back().second != textured) runs.emplace_back(vertices.size(), textured);
-    vertices.push_back({static_cast<float>(p.x), static_cast<float>(p.y), u, v, c.r, c.g, c.b, c.a});
+    vertices.push_back(
+        {static_cast<float>(p.x), static_cast<float>(p.y), u, v, c.r, c.g, c.b, c.a, 0.f, 0.f, 1.f, 0.f});
+  }
+  // A vertex whose coverage comes from the distance field (Vertex::sx..mid).
+  void push_field(Vec2 p, Color c, Vec2 s, double reach, double mid) {
+    if (runs.empty() || runs.back().second) runs.emplace_back(vertices.size(), false);
+    vertices.push_back({static_cast<float>(p.x), static_cast<float>(p.y), -1.f, -1.f, c.r, c.g, c.b, c.a,
+                        static_cast<float>(s.x), static_cast<float>(s.y), static_cast<float>(reach),
+                        static_cast<float>(mid)});
+  }
+  // The square around `centre` of half-side `half`, its coverage that of the distance field
+  // clamp(reach - |d - mid|) of d, the distance to the centre: discs and rings, exact.
+  void radial_quad(Vec2 centre, double half, double reach, double mid, Color c) {
+    const Vec2 q[4] = {{-half, -half}, {half, -half}, {half, half}, {-half, half}};
+    for (const int k : {0, 1, 2, 0, 2, 3}) push_field(centre + q[k], c, q[k], reach, mid);
   }
   void tri(Vec2 a, Vec2 b, Vec2 c, Color col) {
     push(a, col);
@@ -359,47 +370,31 @@ struct Canvas::Impl {
     }
   }
 
-  // A disc: the inner disc of radius r - kFringe/2 and a ramp out to r + kFringe/2.
+  // A disc: full coverage to radius r - kFringe/2, a ramp out to r + kFringe/2; one quad,
+  // the distance field's coverage exact at every pixel (a tessellated disc of 0.1 px chord
+  // error cost ~80 triangles at an agent's 15 px, and llvmpipe's cost goes by triangles).
   void disc(Vec2 centre, double r, Color c) {
     if (r <= 0) return;
     if (r < kFringe / 2) {  // smaller than the ramp: draw the ramp's size, fainter by area
       c = c.with_alpha(c.a / 255.0 * (r * r) / (kFringe * kFringe / 4));
       r = kFringe / 2;
     }
-    const int n = circle_segments(r);
-    const double ri = r - kFringe / 2, ro = r + kFringe / 2;
-    const Color clear = c.with_alpha(0);
-    Vec2 u0{1, 0};
-    for (int k = 1; k <= n; ++k) {
-      const double a = 2 * std::numbers::pi * k / n;
-      const Vec2 u1{std::cos(a), std::sin(a)};
-      if (ri > 0) tri(centre, centre + u0 * ri, centre + u1 * ri, c);
-      band(centre + u0 * ri, centre + u1 * ri, centre + u0 * ro, centre + u1 * ro, c, clear);
-      u0 = u1;
-    }
+    radial_quad(centre, r + kFringe / 2, r + kFringe / 2, 0, c);
   }
 
-  // Annulus between radii ri < ro, with ramps on both edges.
+  // Annulus between radii ri < ro, with ramps on both edges (one quad, as disc()).
   void annulus(Vec2 centre, double ri, double ro, Color c) {
+    if (ri <= 0) {  // no hole: a disc (the ring formula would fade its centre to half)
+      disc(centre, ro, c);
+      return;
+    }
     if (ro - ri < kFringe) {  // thinner than the ramps: draw kFringe wide, fainter by width
       const double mid = (ri + ro) / 2;
       c = c.with_alpha(c.a / 255.0 * (ro - ri) / kFringe);
       ri = mid - kFringe / 2;
       ro = mid + kFringe / 2;
     }
-    const double r0 = std::max(0.0, ri - kFringe / 2), r1 = ri + kFringe / 2;
-    const double r2 = ro - kFringe / 2, r3 = ro + kFringe / 2;
-    const Color clear = c.with_alpha(0);
-    const int n = circle_segments(r3);
-    Vec2 u0{1, 0};
-    for (int k = 1; k <= n; ++k) {
-      const double a = 2 * std::numbers::pi * k / n;
-      const Vec2 u1{std::cos(a), std::sin(a)};
-      band(centre + u0 * r1, centre + u1 * r1, centre + u0 * r0, centre + u1 * r0, c, clear);
-      if (r2 > r1) band(centre + u0 * r1, centre + u1 * r1, centre + u0 * r2, centre + u1 * r2, c, c);
-      band(centre + u0 * r2, centre + u1 * r2, centre + u0 * r3, centre + u1 * r3, c, clear);
-      u0 = u1;
-    }
+    radial_quad(centre, ro + kFringe / 2, (ro - ri) / 2 + kFringe / 2, (ri + ro) / 2, c);
   }
 
   // A segment `width` pixels thick with butt ends.
@@ -418,8 +413,10 @@ struct Canvas::Impl {
 
   // A polyline stroked as one ribbon: at each point the two neighbouring segments meet at
   // a shared mitred cross-section (core edges at +-(w/2 - kFringe/2), ramp out to
-  // +-(w/2 + kFringe/2)), so a segment costs 6 triangles and joins have no seams or
-  // overlaps. `caps` adds ramps across the two ends (dashes skip them: their ends are
+  // +-(w/2 + kFringe/2)), so joins have no seams or overlaps. A segment is one quad (2
+  // triangles) out to the ramp's end, its coverage from the signed distance across it
+  // interpolated between +-(w/2 + kFringe/2), the same ramp as three colour-interpolated bands
+  // (6 triangles) at a third of the triangles. `caps` adds ramps across the two ends (dashes skip them: their ends are
   // only a line's width across).
   void stroke(std::span<const Vec2> in, double width, Color c, bool caps) {
     std::vector<Vec2>& p = scratch;
@@ -447,10 +444,14 @@ struct Canvas::Impl {
     }
     const Color clear = c.with_alpha(0);
     for (std::size_t i = 0; i + 1 < n; ++i) {
-      const Vec2 a = p[i], b = p[i + 1], oa = offsets[i], ob = offsets[i + 1];
-      band(a + oa * core, b + ob * core, a - oa * core, b - ob * core, c, c);
-      band(a + oa * core, b + ob * core, a + oa * outer, b + ob * outer, c, clear);
-      band(a - oa * core, b - ob * core, a - oa * outer, b - ob * outer, c, clear);
+      const Vec2 a = p[i], b = p[i + 1], oa = offsets[i] * outer, ob = offsets[i + 1] * outer;
+      const Vec2 in{outer, 0}, out{-outer, 0};
+      push_field(a + oa, c, in, outer, 0);
+      push_field(b + ob, c, in, outer, 0);
+      push_field(b - ob, c, out, outer, 0);
+      push_field(a + oa, c, in, outer, 0);
+      push_field(b - ob, c, out, outer, 0);
+      push_field(a - oa, c, out, outer, 0);
     }
     if (caps) {
       for (const auto& [i, j] : {std::pair<std::size_t, std::size_t>{0, 1}, {n - 1, n - 2}}) {

@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include "cli_util.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -107,6 +108,47 @@ TEST_CASE("canvas: size, white background, exact colour inside a disc, ramp on i
   CHECK(edge.r < 155);
   CHECK(img.at(29, 24).r < 10);
   CHECK(img.at(31, 24) == kWhite);
+}
+
+TEST_CASE("canvas: discs, rings and strokes have the coverage of their distance field, pixel by pixel") {
+  // Black on white, so a pixel's red channel is 255 x (1 - coverage), with coverage the
+  // one-pixel ramp clamp(reach - |d - mid|, 0, 1) at the pixel's centre.
+  Canvas c(80, 60);
+  Image img;
+  const auto coverage = [](double reach, double d_minus_mid) {
+    return std::clamp(reach - std::abs(d_minus_mid), 0.0, 1.0);
+  };
+  const auto expect = [&](auto&& cov_at) {
+    int worst = 0;
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x) {
+        const double want = 255.0 * (1.0 - cov_at(x + 0.5, y + 0.5));
+        worst = std::max(worst, static_cast<int>(std::ceil(std::abs(img.at(x, y).r - want))));
+      }
+    return worst;
+  };
+  c.clear(kWhite);
+  c.fill_circle({30.3, 24.7}, 9.6, {0, 0, 0});
+  c.finish(img);
+  CHECK(expect([&](double x, double y) { return coverage(10.1, std::hypot(x - 30.3, y - 24.7)); }) <= 1);
+  c.clear(kWhite);
+  c.ring({40.2, 30.6}, 12.4, 3.0, {0, 0, 0});  // radii 10.9 .. 13.9
+  c.finish(img);
+  CHECK(expect([&](double x, double y) { return coverage(2.0, std::hypot(x - 40.2, y - 30.6) - 12.4); }) <= 1);
+  // A straight polyline 3 px wide along y = 20.25, away from its ends: rows 18 and 21 are
+  // the ramps (coverage 0.25 and 0.75), rows 19 and 20 full.
+  c.clear(kWhite);
+  const Vec2 line[] = {{2, 20.25}, {40, 20.25}, {78, 20.25}};
+  c.polyline(line, 3.0, {0, 0, 0});
+  c.finish(img);
+  for (int x = 10; x < 70; ++x) {
+    CHECK(std::abs(img.at(x, 18).r - 191.25) <= 1);
+    CHECK(img.at(x, 19).r == 0);
+    CHECK(img.at(x, 20).r == 0);
+    CHECK(std::abs(img.at(x, 21).r - 63.75) <= 1);
+    CHECK(img.at(x, 17) == kWhite);
+    CHECK(img.at(x, 22) == kWhite);
+  }
 }
 
 TEST_CASE("text is drawn from the DejaVu glyph atlas and measured") {
