@@ -301,7 +301,7 @@ std::string dagger_log_csv(const std::vector<DaggerRoundStats>& rows) {
 void dagger_warm_start(State& s, const TrainingSetup& in, const SequentialDemoBuffer& buffer, nn::Adam<float>& adam,
                        nn::Rng& rng, const std::string& out_dir, bool writes, bool progress) {
   const TrainConfig& cfg = s.cfg;
-  LabelledSet set{buffer.observations(), buffer.actions(), buffer.size()};
+  LabelledSet set = demo_set(s.policy, cfg, buffer.observations(), buffer.actions());
   const std::vector<RolloutTask> tasks = make_tasks(in.demos, /*joint=*/true);
   std::vector<DaggerRoundStats> rows;
   for (int round = 1; round <= cfg.dagger_rounds && !interrupt_flag().load(); ++round) {

@@ -924,7 +924,7 @@ TEST_CASE("dagger_rounds: each round's labelled decisions join the aggregate; th
   CHECK(expected.labels.cols() == decisions);
   CHECK(expected.raw.cols() == decisions);
 
-  LabelledSet set{buffer.observations(), buffer.actions(), buffer.size()};
+  LabelledSet set = demo_set(policy, cfg, buffer.observations(), buffer.actions());
   const Eigen::MatrixXf before = policy.net().mean([&] {
     Eigen::MatrixXf o;
     policy.normalize(expected.raw, o);
@@ -939,7 +939,21 @@ TEST_CASE("dagger_rounds: each round's labelled decisions join the aggregate; th
   CHECK(set.size() == st.aggregate);
   CHECK(set.demos == buffer.size());
   CHECK(set.act.middleCols(buffer.size(), decisions) == expected.labels);
-  CHECK(set.raw.middleCols(buffer.size(), decisions) == expected.raw);
+  // One block per addition, normalised: the demonstrations', then the round's (labels, mirrors).
+  REQUIRE(set.obs.size() == 2);
+  CHECK(set.starts == std::vector<Eigen::Index>{0, buffer.size()});
+  Eigen::MatrixXf expected_obs;
+  policy.normalize(expected.raw, expected_obs);
+  CHECK(set.obs[1].leftCols(decisions) == expected_obs);
+  Eigen::MatrixXf demo_obs;
+  policy.normalize(buffer.observations(), demo_obs);
+  CHECK(set.obs[0] == demo_obs);
+  // gather() reads across the blocks: the last demonstration and the round's first decision.
+  Eigen::MatrixXf o, a, m;
+  set.gather({buffer.size() - 1, buffer.size()}, 0, 2, o, a, m);
+  CHECK(o.col(0) == demo_obs.col(buffer.size() - 1));
+  CHECK(o.col(1) == expected_obs.col(0));
+  CHECK(a.col(1) == expected.labels.col(0));
   CHECK(set.act.row(1).tail(decisions) == -expected.labels.row(1));
   CHECK(st.walks == 10);
   CHECK(st.label_mse == doctest::Approx((before - expected.labels).colwise().squaredNorm().mean()));

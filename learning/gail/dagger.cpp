@@ -3,6 +3,9 @@
 #include "learning/gail/policy_update.h"
 #include "learning/observation.h"
 
+#include <algorithm>
+#include <utility>
+
 namespace cg::learn {
 namespace {
 
@@ -17,23 +20,60 @@ double mean_squared_error(NavPolicy& policy, const Eigen::Ref<const Mat>& obs, c
 
 }  // namespace
 
-Eigen::Index aggregate(const ObsSpec& spec, const LabelledStates& added, bool mirrored, LabelledSet& set) {
-  const Eigen::Index n = added.labels.cols(), copies = mirrored ? 2 : 1, from = set.size();
+void LabelledSet::append(Mat block, Mat mirrors, const Mat& labels) {
+  const Eigen::Index from = size(), n = block.cols();
+  starts.push_back(from);
+  obs.push_back(std::move(block));
+  if (mirrors.size() > 0) mirror.push_back(std::move(mirrors));
+  act.conservativeResize(2, from + n);
+  act.middleCols(from, n) = labels;
+}
+
+void LabelledSet::gather(const std::vector<Eigen::Index>& idx, size_t from, size_t count, Mat& o, Mat& a,
+                         Mat& m) const {
+  const auto n = static_cast<Eigen::Index>(count);
+  o.resize(obs.front().rows(), n);
+  a.resize(2, n);
+  if (!mirror.empty()) m.resize(o.rows(), n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const Eigen::Index j = idx[from + static_cast<size_t>(k)];
+    const auto b = static_cast<size_t>(std::upper_bound(starts.begin(), starts.end(), j) - starts.begin() - 1);
+    o.col(k) = obs[b].col(j - starts[b]);
+    a.col(k) = act.col(j);
+    if (!mirror.empty()) m.col(k) = mirror[b].col(j - starts[b]);
+  }
+}
+
+LabelledSet demo_set(const NavPolicy& policy, const TrainConfig& cfg, const Mat& raw, const Mat& actions) {
+  LabelledSet set;
+  Mat obs, mirror;
+  policy.normalize(raw, obs);
+  if (cfg.mirror_coef > 0) normalised_mirror(policy, raw, mirror);
+  set.append(std::move(obs), std::move(mirror), actions);
+  set.demos = set.size();
+  return set;
+}
+
+Eigen::Index aggregate(const NavPolicy& policy, const TrainConfig& cfg, const LabelledStates& added, bool mirrored,
+                       LabelledSet& set) {
+  const Eigen::Index n = added.labels.cols(), copies = mirrored ? 2 : 1;
   const Eigen::Index dim = added.raw.rows();
-  if (set.size() == 0) set.raw.resize(dim, 0);
-  set.raw.conservativeResize(dim, from + copies * n);
-  set.act.conservativeResize(2, from + copies * n);
-  set.raw.middleCols(from, n) = added.raw;
-  set.act.middleCols(from, n) = added.labels;
+  Mat raw(dim, copies * n), labels(2, copies * n);
+  raw.leftCols(n) = added.raw;
+  labels.leftCols(n) = added.labels;
   if (mirrored) {
     for (Eigen::Index k = 0; k < n; ++k) {
-      auto col = set.raw.col(from + n + k);
+      auto col = raw.col(n + k);
       col = added.raw.col(k);
-      mirror_observation(spec, std::span<float>(col.data(), static_cast<size_t>(dim)));
-      set.act(0, from + n + k) = added.labels(0, k);
-      set.act(1, from + n + k) = -added.labels(1, k);
+      mirror_observation(policy.spec(), std::span<float>(col.data(), static_cast<size_t>(dim)));
+      labels(0, n + k) = added.labels(0, k);
+      labels(1, n + k) = -added.labels(1, k);
     }
   }
+  Mat obs, mirror;
+  policy.normalize(raw, obs);
+  if (cfg.mirror_coef > 0) normalised_mirror(policy, raw, mirror);
+  set.append(std::move(obs), std::move(mirror), labels);
   return copies * n;
 }
 
@@ -50,16 +90,21 @@ DaggerRoundStats dagger_round(const Scene& scene, const TrajectorySet& demos, st
   policy.normalize(added.raw, obs);
   st.label_mse = mean_squared_error(policy, obs, added.labels);
   // 3. The aggregate D <- D u {(s, pi*(s))}.
-  aggregate(policy.spec(), added, cfg.mirror_demos, set);
+  aggregate(policy, cfg, added, cfg.mirror_demos, set);
   st.aggregate = set.size();
   // 4. Refit on the whole aggregate.
-  Mat all, mirror;
-  policy.normalize(set.raw, all);
-  if (cfg.mirror_coef > 0) normalised_mirror(policy, set.raw, mirror);
-  for (int e = 0; e < cfg.dagger_epochs; ++e) st.nll = bc_epoch(policy, adam, cfg, all, set.act, mirror, rng);
-  const Eigen::Index d = set.demos, t = set.size() - set.demos;
-  st.fit_mse_demos = mean_squared_error(policy, all.leftCols(d), set.act.leftCols(d));
-  st.fit_mse_labels = mean_squared_error(policy, all.rightCols(t), set.act.rightCols(t));
+  const auto gather = [&](const std::vector<Eigen::Index>& idx, size_t from, size_t count, Mat& o, Mat& a, Mat& m) {
+    set.gather(idx, from, count, o, a, m);
+  };
+  for (int e = 0; e < cfg.dagger_epochs; ++e) st.nll = bc_epoch(policy, adam, cfg, set.size(), gather, rng);
+  st.fit_mse_demos = mean_squared_error(policy, set.obs.front(), set.act.leftCols(set.demos));
+  // Over the rounds' blocks: the sum of each block's squared errors over their count.
+  double sum = 0;
+  for (size_t b = 1; b < set.obs.size(); ++b)
+    sum += mean_squared_error(policy, set.obs[b], set.act.middleCols(set.starts[b], set.obs[b].cols())) *
+           static_cast<double>(set.obs[b].cols());
+  const Eigen::Index t = set.size() - set.demos;
+  st.fit_mse_labels = t > 0 ? sum / static_cast<double>(t) : 0.0;
   return st;
 }
 

@@ -7,6 +7,7 @@
 // policy's own states, which demonstrations alone (GAIL's setting, recorded people) do not
 // allow; docs/learning.md, "A DAgger warm start", measures it.
 #include <span>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -20,18 +21,40 @@
 
 namespace cg::learn {
 
-/// Observations with their labels: the demo buffer's samples, then every round's.
+/// Observations with their labels: the demo buffer's samples, then every round's. Kept
+/// normalised, one block per addition (the demonstrations', then each round's with its
+/// mirror images), because the normaliser stays at the demonstrations' statistics through the
+/// rounds: a round appends a block without copying the others, and the refit needs no second,
+/// normalised copy of the whole set (at 160 scene episodes per round the set reaches 1.4M
+/// columns of 730 floats, ~4 GB each copy). Column j of the set is column j - start of the
+/// block holding it.
 struct LabelledSet {
-  Eigen::MatrixXf raw;  ///< dim x N, unnormalised observations.
-  Eigen::MatrixXf act;  ///< 2 x N, labels in the policy's frame, units of v_pref.
-  Eigen::Index demos = 0;  ///< the first `demos` columns are the demonstrations'.
+  std::vector<Eigen::MatrixXf> obs;  ///< blocks, dim x n_b: normalised observations.
+  std::vector<Eigen::MatrixXf>
+      mirror;                        ///< their normalised mirrors (normalised_mirror); empty without the mirror loss.
+  std::vector<Eigen::Index> starts;  ///< first column of each block.
+  Eigen::MatrixXf act;               ///< 2 x N, labels in the policy's frame, units of v_pref.
+  Eigen::Index demos = 0;            ///< the first `demos` columns (block 0) are the demonstrations'.
   Eigen::Index size() const { return act.cols(); }
+  /// Appends a block of `obs.cols()` normalised columns (and their normalised mirrors when
+  /// the set keeps them) with their labels.
+  void append(Eigen::MatrixXf obs, Eigen::MatrixXf mirror, const Eigen::MatrixXf& labels);
+  /// Columns idx[from .. from + count) of the set into o, a (and m when it keeps mirrors).
+  void gather(const std::vector<Eigen::Index>& idx, size_t from, size_t count, Eigen::MatrixXf& o, Eigen::MatrixXf& a,
+              Eigen::MatrixXf& m) const;
 };
+
+/// The set holding the demonstrations alone: `raw` (dim x N) normalised by `policy`, with
+/// their mirrors when cfg.mirror_coef > 0, and their actions.
+LabelledSet demo_set(const NavPolicy& policy, const TrainConfig& cfg, const Eigen::MatrixXf& raw,
+                     const Eigen::MatrixXf& actions);
 
 /// Appends `added` to `set`, and with `mirrored` also its left-right mirror
 /// (mirror_observation, label (a_x, -a_y)), as SequentialDemoBuffer::add_mirrored does for
-/// the demonstrations. Returns the number of columns appended.
-Eigen::Index aggregate(const ObsSpec& spec, const LabelledStates& added, bool mirrored, LabelledSet& set);
+/// the demonstrations: one block, normalised by `policy` (and its normalised mirrors when
+/// cfg.mirror_coef > 0). Returns the number of columns appended.
+Eigen::Index aggregate(const NavPolicy& policy, const TrainConfig& cfg, const LabelledStates& added, bool mirrored,
+                       LabelledSet& set);
 
 /// What one round did, for MODEL_DIR/dagger_log.csv.
 struct DaggerRoundStats {
@@ -48,7 +71,8 @@ struct DaggerRoundStats {
 
 /// Round `round` (1-based): collect_labelled_states with `policy` on `tasks`, aggregate
 /// (mirrored when cfg.mirror_demos), then cfg.dagger_epochs bc_epoch passes with `adam`
-/// over the whole aggregate, normalised by the policy's normaliser as it stands.
+/// over the whole aggregate (normalised by the policy's normaliser, which the rounds do not
+/// update).
 DaggerRoundStats dagger_round(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> tasks,
                               const TrainConfig& cfg, NavPolicy& policy, nn::Adam<float>& adam, LabelledSet& set,
                               int round, nn::Rng& rng);

@@ -71,8 +71,8 @@ void normalise_advantages(Row& a) {
   a = (a.array() - mean) / (std::sqrt(var) + 1e-8f);
 }
 
-double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const Mat& obs, const Mat& actions,
-                const Mat& mirror, nn::Rng& rng) {
+double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, Eigen::Index samples,
+                const BcGather& gather_batch, nn::Rng& rng) {
   auto& net = policy.net();
   Mat o, a, m;
   double total = 0;
@@ -81,15 +81,24 @@ double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg
     if (cfg.mirror_coef > 0) n.mirror_loss(cols(o, r), cols(m, r), static_cast<float>(cfg.mirror_coef));
   };
   auto minibatch_step = [&](const std::vector<Eigen::Index>& idx, size_t from, size_t count) {
-    gather(obs, idx, from, count, o);
-    gather(actions, idx, from, count, a);
-    if (cfg.mirror_coef > 0) gather(mirror, idx, from, count, m);
+    gather_batch(idx, from, count, o, a, m);
     total += chunked_gradient(net, o.cols(), cfg.grad_chunk, cfg.threads, 1, loss)[0];
     if (cfg.max_grad_norm > 0) nn::clip_grad_norm<float>(net.grads(), cfg.max_grad_norm);
     adam.step(net.params(), net.grads());
   };
-  const int batches = for_each_minibatch(1, obs.cols(), cfg.minibatch, rng, minibatch_step);
+  const int batches = for_each_minibatch(1, samples, cfg.minibatch, rng, minibatch_step);
   return batches ? total / batches : 0.0;
+}
+
+double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const Mat& obs, const Mat& actions,
+                const Mat& mirror, nn::Rng& rng) {
+  const auto gather_batch = [&](const std::vector<Eigen::Index>& idx, size_t from, size_t count, Mat& o, Mat& a,
+                                Mat& m) {
+    gather(obs, idx, from, count, o);
+    gather(actions, idx, from, count, a);
+    if (cfg.mirror_coef > 0) gather(mirror, idx, from, count, m);
+  };
+  return bc_epoch(policy, adam, cfg, obs.cols(), gather_batch, rng);
 }
 
 UpdateStats trpo_update(NavPolicy& policy, const TrainConfig& cfg, const Batch& b) {

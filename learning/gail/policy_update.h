@@ -2,6 +2,9 @@
 // Steps 5 and 6 of a GAIL iteration: the policy update, PPO-clip (Eq. 4.2; stable-baselines3's
 // PPO.train) or TRPO (Schulman et al. 2015), and the value fit; and the behaviour-cloning
 // epoch of `bc` and of every variant's warm start.
+#include <functional>
+#include <vector>
+
 #include <Eigen/Core>
 
 #include "learning/config.h"
@@ -48,5 +51,12 @@ double fit_value(NavPolicy& policy, nn::Adam<float>& value_adam, const TrainConf
 /// (used only when mirror_coef > 0). Returns the mean negative log-likelihood.
 double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, const Eigen::MatrixXf& obs,
                 const Eigen::MatrixXf& actions, const Eigen::MatrixXf& mirror, nn::Rng& rng);
+/// The same pass over `samples` samples held elsewhere (the DAgger aggregate's blocks):
+/// gather(idx, from, count, obs, actions, mirror) fills one minibatch's columns, mirror only
+/// when cfg.mirror_coef > 0. The same minibatches, in the same order, as the overload above.
+using BcGather = std::function<void(const std::vector<Eigen::Index>& idx, size_t from, size_t count,
+                                    Eigen::MatrixXf& obs, Eigen::MatrixXf& actions, Eigen::MatrixXf& mirror)>;
+double bc_epoch(NavPolicy& policy, nn::Adam<float>& adam, const TrainConfig& cfg, Eigen::Index samples,
+                const BcGather& gather, nn::Rng& rng);
 
 }  // namespace cg::learn
