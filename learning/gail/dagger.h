@@ -24,10 +24,11 @@ namespace cg::learn {
 /// Observations with their labels: the demo buffer's samples, then every round's. Kept
 /// normalised, one block per addition (the demonstrations', then each round's with its
 /// mirror images), because the normaliser stays at the demonstrations' statistics through the
-/// rounds: a round appends a block without copying the others, and the refit needs no second,
-/// normalised copy of the whole set (at 160 scene episodes per round the set reaches 1.4M
-/// columns of 730 floats, ~4 GB each copy). Column j of the set is column j - start of the
-/// block holding it.
+/// rounds: a round appends a block without copying the others, the refit needs no second,
+/// normalised copy of the whole set, and the fit's mean actions are computed a block at a time
+/// (over the whole set at once, 1.4M columns at 160 scene episodes per round, the network's
+/// intermediates took most of a 13 GB high-water mark). Column j of the set is column j -
+/// start of the block holding it.
 struct LabelledSet {
   std::vector<Eigen::MatrixXf> obs;  ///< blocks, dim x n_b: normalised observations.
   std::vector<Eigen::MatrixXf>
