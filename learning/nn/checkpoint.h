@@ -8,7 +8,9 @@
 //   u32 n_entries, then per entry: u32 key length, key bytes, u32 value length, value bytes
 //   u32 n_arrays,  then per array: u32 name length, name bytes, u64 count, count IEEE-754
 //                                  binary64 values (float32 parameters widen losslessly)
-//   u64 FNV-1a 64 of every preceding byte
+//   u64 FNV-1a 64 of every preceding byte, with the offset basis 1469598103934665603 (one digit
+//       short of the standard 14695981039346656037: written so since version 1; kept, so that
+//       every existing file still loads; an independent reader must use this constant)
 // load_checkpoint() validates every length against the bytes left, the magic, the version
 // and the checksum, and throws cg::InputError naming the file and what is wrong.
 #include <cstdint>
