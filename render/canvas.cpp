@@ -300,19 +300,16 @@ struct Canvas::Impl {
     return area;
   }
 
-  void push(Vec2 p, Color c, float u = -1.f, float v = -1.f) {
+  // One vertex; the distance field's defaults (s = 0, reach 1, mid 0) give coverage 1.
+  void push(Vec2 p, Color c, float u = -1.f, float v = -1.f, Vec2 s = {0, 0}, double reach = 1, double mid = 0) {
     const bool textured = u >= 0.f;
     if (runs.empty() || runs.back().second != textured) runs.emplace_back(vertices.size(), textured);
-    vertices.push_back(
-        {static_cast<float>(p.x), static_cast<float>(p.y), u, v, c.r, c.g, c.b, c.a, 0.f, 0.f, 1.f, 0.f});
-  }
-  // A vertex whose coverage comes from the distance field (Vertex::sx..mid).
-  void push_field(Vec2 p, Color c, Vec2 s, double reach, double mid) {
-    if (runs.empty() || runs.back().second) runs.emplace_back(vertices.size(), false);
-    vertices.push_back({static_cast<float>(p.x), static_cast<float>(p.y), -1.f, -1.f, c.r, c.g, c.b, c.a,
+    vertices.push_back({static_cast<float>(p.x), static_cast<float>(p.y), u, v, c.r, c.g, c.b, c.a,
                         static_cast<float>(s.x), static_cast<float>(s.y), static_cast<float>(reach),
                         static_cast<float>(mid)});
   }
+  // A shape vertex whose coverage comes from the distance field (Vertex::sx..mid).
+  void push_field(Vec2 p, Color c, Vec2 s, double reach, double mid) { push(p, c, -1.f, -1.f, s, reach, mid); }
   // The square around `centre` of half-side `half`, its coverage that of the distance field
   // clamp(reach - |d - mid|) of d, the distance to the centre: discs and rings, exact.
   void radial_quad(Vec2 centre, double half, double reach, double mid, Color c) {
