@@ -954,6 +954,14 @@ TEST_CASE("dagger_rounds: each round's labelled decisions join the aggregate; th
   CHECK(o.col(0) == demo_obs.col(buffer.size() - 1));
   CHECK(o.col(1) == expected_obs.col(0));
   CHECK(a.col(1) == expected.labels.col(0));
+  // A round without decisions adds no block (with mirrors kept, `mirror` must stay block for block).
+  LabelledSet kept;
+  kept.append(demo_obs, demo_obs, buffer.actions());
+  kept.append(Eigen::MatrixXf(demo_obs.rows(), 0), Eigen::MatrixXf(demo_obs.rows(), 0), Eigen::MatrixXf(2, 0));
+  CHECK(kept.obs.size() == 1);
+  CHECK(kept.mirror.size() == 1);
+  CHECK(kept.starts.size() == 1);
+  CHECK(kept.size() == buffer.size());
   CHECK(set.act.row(1).tail(decisions) == -expected.labels.row(1));
   CHECK(st.walks == 10);
   CHECK(st.label_mse == doctest::Approx((before - expected.labels).colwise().squaredNorm().mean()));

@@ -22,6 +22,9 @@ double mean_squared_error(NavPolicy& policy, const Eigen::Ref<const Mat>& obs, c
 
 void LabelledSet::append(Mat block, Mat mirrors, const Mat& labels) {
   const Eigen::Index from = size(), n = block.cols();
+  // An empty block (a round without decisions) adds nothing: its mirrors would be empty too and
+  // not kept, and `mirror` would no longer match `obs` block for block.
+  if (n == 0) return;
   starts.push_back(from);
   obs.push_back(std::move(block));
   if (mirrors.size() > 0) mirror.push_back(std::move(mirrors));

@@ -38,7 +38,7 @@ struct LabelledSet {
   Eigen::Index demos = 0;            ///< the first `demos` columns (block 0) are the demonstrations'.
   Eigen::Index size() const { return act.cols(); }
   /// Appends a block of `obs.cols()` normalised columns (and their normalised mirrors when
-  /// the set keeps them) with their labels.
+  /// the set keeps them) with their labels; a block of no columns adds nothing.
   void append(Eigen::MatrixXf obs, Eigen::MatrixXf mirror, const Eigen::MatrixXf& labels);
   /// Columns idx[from .. from + count) of the set into o, a (and m when it keeps mirrors).
   void gather(const std::vector<Eigen::Index>& idx, size_t from, size_t count, Eigen::MatrixXf& o, Eigen::MatrixXf& a,
