@@ -221,6 +221,7 @@ std::vector<Field> fields(TrainConfig& c) {
       unless_usual(real("bc", "dagger_margin", &c.dagger_margin, 0, 10), &c.dagger_margin, 0.0),
       unless_usual(integer("bc", "dagger_rounds", &c.dagger_rounds, 0, 1000), &c.dagger_rounds, 0),
       unless_usual(integer("bc", "dagger_epochs", &c.dagger_epochs, 1, 100000), &c.dagger_epochs, 20),
+      unless_usual(integer("bc", "dagger_samples", &c.dagger_samples, 0, 1000), &c.dagger_samples, 0),
   };
 }
 
@@ -332,26 +333,56 @@ ObsSpec TrainConfig::obs_spec() const {
   return s;
 }
 
+namespace {
+
+/// CrowdGAIL trained by GAIL (without_teacher's setting). Each value was chosen by a
+/// measured run: docs/learning.md, "CrowdGAIL: comfort against ADE" (the comfort term, 1.2M
+/// steps, 10 fresh scene episodes per rollout pass, the annealed lr, 4 discriminator passes
+/// per iteration) and "CrowdGAIL without contacts" (issue 11): a learned agent's training
+/// episode ends at its first contact with value 0, so touching someone costs the whole
+/// remaining return (about 1 / (1 - gamma) rewards); and it sees its neighbours' velocities,
+/// so it can tell one closing in from one walking beside it.
+void crowdgail_by_gail(TrainConfig& c) {
+  c.comfort_coef = 0.3;
+  c.collision_penalty = 1.0;
+  c.total_steps = 1200000;
+  c.scene_episodes = 10;
+  c.lr_anneal = true;
+  c.disc_updates = 4;
+  c.collision_terminal = true;
+  c.neighbour_velocity = true;
+}
+
+}  // namespace
+
 TrainConfig default_config(Algo algo) {
   TrainConfig c;
   c.algo = algo;
   switch (algo) {
     case Algo::CrowdGail:
-      c.comfort_coef = 0.3;
-      c.collision_penalty = 1.0;
-      // Each of these was chosen by a measured run: docs/learning.md, "CrowdGAIL: comfort
-      // against ADE" (the comfort term, 1.2M steps, 10 fresh scene episodes per rollout pass,
-      // the annealed lr, 4 discriminator passes per iteration).
-      c.total_steps = 1200000;
-      c.scene_episodes = 10;
-      c.lr_anneal = true;
-      c.disc_updates = 4;
-      // Contact-free (issue 11, docs/learning.md "CrowdGAIL without contacts"): a learned
-      // agent's training episode ends at its first contact with value 0, so touching someone
-      // costs the whole remaining return (about 1 / (1 - gamma) rewards); and it sees its
-      // neighbours' velocities, so it can tell one closing in from one walking beside it.
-      c.collision_terminal = true;
-      c.neighbour_velocity = true;
+      crowdgail_by_gail(c);
+      // Trained without contacts where ORCA's generators populate the scene (issue 11,
+      // docs/learning.md "CrowdGAIL's default: BC, then DAgger from ORCA"): the times to
+      // contact in the observation; BC, then 20 DAgger rounds, each rolling the policy out
+      // jointly from the demonstrations' starts and 160 fresh scene episodes, acting as it is
+      // evaluated (the mean of 3 samples per step), labelling every decision with ORCA at the
+      // scene's radius_margin + 0.075 m and refitting by 5 BC passes over the aggregate; the
+      // last round is the model. No adversarial step: measured, GAIL
+      // after it moved the ADE by -0.03 to +0.05 m and brought a contact back at one seed of
+      // three. gamma and the ttc / same-direction terms are session 9's GAIL setting, for a
+      // run that sets total_steps > 0. default_config(algo, scene) drops the teacher where the
+      // people are recorded (without_teacher).
+      c.total_steps = 0;
+      c.scene_episodes = 160;
+      c.neighbour_ttc = true;
+      c.dagger_rounds = 20;
+      c.dagger_margin = 0.075;
+      c.dagger_epochs = 5;
+      c.dagger_samples = 3;
+      c.gamma = 0.97;
+      c.ttc_coef = 1.0;
+      c.ttc_horizon = 1.0;
+      c.same_direction_coef = 2.0;
       break;
     case Algo::Bc:
       c.bc_epochs = 200;
@@ -362,12 +393,28 @@ TrainConfig default_config(Algo algo) {
   return c;
 }
 
+void without_teacher(TrainConfig& c) {
+  if (c.algo != Algo::CrowdGail) return;
+  crowdgail_by_gail(c);
+  const TrainConfig generic;
+  c.neighbour_ttc = generic.neighbour_ttc;
+  c.dagger_rounds = generic.dagger_rounds;
+  c.dagger_margin = generic.dagger_margin;
+  c.dagger_epochs = generic.dagger_epochs;
+  c.dagger_samples = generic.dagger_samples;
+  c.gamma = generic.gamma;
+  c.ttc_coef = generic.ttc_coef;
+  c.ttc_horizon = generic.ttc_horizon;
+  c.same_direction_coef = generic.same_direction_coef;
+}
+
 TrainConfig default_config(Algo algo, const Scene& scene) {
   TrainConfig c = default_config(algo);
   if (!scene.generators.empty()) return c;
   // No generators: the scene's people come from a recording (scenes/eth_ucy_open.toml), and
   // each is learned alone among the real others (the trainer's RolloutPlan); docs/learning.md,
   // "Learning from real people", measures each value.
+  without_teacher(c);    // recorded people cannot be asked what they would do
   c.scene_episodes = 0;  // nothing to draw fresh episodes from
   // A split's train files hold ~100k demo samples (zara1: 1669 people), 100x circle
   // crossing's. BC alone: 50 epochs. The GAIL variants: a 10-epoch warm start and 200k

@@ -162,6 +162,11 @@ struct TrainConfig {
   int dagger_rounds = 0;
   /// BC passes over the aggregate after each DAgger round.
   int dagger_epochs = 20;
+  /// How a DAgger round's rollouts act: 0, the mean action; K > 0, the mean of K samples
+  /// of the policy's Gaussian per step, as `crowdgail eval --rollouts K` and reproduce's
+  /// evaluation act, so the rounds visit (and the teacher labels) the states a sampled
+  /// policy reaches.
+  int dagger_samples = 0;
 
   /// The observation layout this algorithm uses.
   ObsSpec obs_spec() const;
@@ -172,6 +177,11 @@ struct TrainConfig {
 
 /// Defaults for `algo` (the variant's default configuration).
 TrainConfig default_config(Algo algo);
+/// CrowdGAIL (`c.algo`; other algorithms are left as they are) without its DAgger teacher:
+/// GAIL alone, 1,200,000 steps with 10 fresh scene episodes per rollout pass, the observation
+/// and reward it had before the DAgger default (issue 11, docs/learning.md). default_config's
+/// starting point on recorded people.
+void without_teacher(TrainConfig& c);
 /// The defaults for `algo` adapted to `scene`: the same as default_config(algo) for a scene
 /// with generators; a scene without them (its people come from a recording, e.g.
 /// scenes/eth_ucy_open.toml at 0.4 s) gets the values measured on real people.

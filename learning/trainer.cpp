@@ -130,7 +130,11 @@ TrainingSetup load_setup(const TrainRequest& req) {
     const std::string saved = req.out_dir + "/config.toml";
     if (!std::filesystem::exists(saved))
       throw InputError({saved, 0, 0}, "--resume: no saved configuration here; train without --resume first");
-    cfg = default_config(cfg.algo);
+    // The saved file leaves out only keys at TrainConfig's own values (config.cpp's
+    // unless_usual), so it reads back onto those, whatever default_config says today.
+    const Algo algo = cfg.algo;
+    cfg = TrainConfig{};
+    cfg.algo = algo;
     apply_config_file(saved, cfg);
   }
   if (req.steps_override >= 0) cfg.total_steps = req.steps_override;
@@ -297,9 +301,10 @@ std::string dagger_log_csv(const std::vector<DaggerRoundStats>& rows) {
 /// cfg.dagger_rounds rounds of the DAgger warm start (learning/gail/dagger.h) on the
 /// demonstrations' episodes, continuing BC's optimiser and random stream. Each round's
 /// policy goes to MODEL_DIR/dagger/round_K/model.ckpt and its line to
-/// MODEL_DIR/dagger_log.csv (rank 0, `writes`).
-void dagger_warm_start(State& s, const TrainingSetup& in, const SequentialDemoBuffer& buffer, nn::Adam<float>& adam,
-                       nn::Rng& rng, const std::string& out_dir, bool writes, bool progress) {
+/// MODEL_DIR/dagger_log.csv (rank 0, `writes`). Returns the rounds completed (fewer than
+/// cfg.dagger_rounds when interrupted).
+int dagger_warm_start(State& s, const TrainingSetup& in, const SequentialDemoBuffer& buffer, nn::Adam<float>& adam,
+                      nn::Rng& rng, const std::string& out_dir, bool writes, bool progress) {
   const TrainConfig& cfg = s.cfg;
   LabelledSet set = demo_set(s.policy, cfg, buffer.observations(), buffer.actions());
   const std::vector<RolloutTask> tasks = make_tasks(in.demos, /*joint=*/true);
@@ -319,16 +324,18 @@ void dagger_warm_start(State& s, const TrainingSetup& in, const SequentialDemoBu
     s.policy.save(dir + "/model.ckpt");
     write_file_atomic(out_dir + "/dagger_log.csv", dagger_log_csv(rows));
   }
+  return static_cast<int>(rows.size());
 }
 
 /// The normaliser's first statistics, then (cfg.bc_epochs > 0) behaviour cloning: the whole
 /// of `bc`, a warm start for the GAIL variants, which then explore from the cloned mean with
-/// the configured action noise; then (cfg.dagger_rounds > 0) the DAgger rounds.
-void warm_start(State& s, const TrainingSetup& in, const SequentialDemoBuffer& buffer, const std::string& out_dir,
+/// the configured action noise; then (cfg.dagger_rounds > 0) the DAgger rounds. false: an
+/// interrupt cut the DAgger rounds short (the policy is not the warm start's).
+bool warm_start(State& s, const TrainingSetup& in, const SequentialDemoBuffer& buffer, const std::string& out_dir,
                 bool writes, bool progress) {
   const TrainConfig& cfg = s.cfg;
   s.policy.norm().update<float>(buffer.observations());
-  if (cfg.bc_epochs <= 0 && cfg.dagger_rounds <= 0) return;
+  if (cfg.bc_epochs <= 0 && cfg.dagger_rounds <= 0) return true;
   Mat demo_obs, demo_mirror;
   s.policy.normalize(buffer.observations(), demo_obs);
   if (cfg.mirror_coef > 0) normalised_mirror(s.policy, buffer.observations(), demo_mirror);
@@ -339,8 +346,14 @@ void warm_start(State& s, const TrainingSetup& in, const SequentialDemoBuffer& b
     loss = bc_epoch(s.policy, bc_adam, cfg, demo_obs, buffer.actions(), demo_mirror, rng);
   if (progress && cfg.bc_epochs > 0)
     std::fprintf(stderr, "bc: %d epochs over %d samples, final NLL %.4f\n", cfg.bc_epochs, buffer.size(), loss);
-  if (cfg.dagger_rounds > 0) dagger_warm_start(s, in, buffer, bc_adam, rng, out_dir, writes, progress);
-  if (cfg.algo != Algo::Bc) s.policy.net().log_std().setConstant(static_cast<float>(cfg.init_log_std));
+  if (cfg.dagger_rounds > 0 &&
+      dagger_warm_start(s, in, buffer, bc_adam, rng, out_dir, writes, progress) < cfg.dagger_rounds)
+    return false;
+  // GAIL explores from the cloned mean with the configured noise; without GAIL steps the
+  // model keeps the log-std its warm start fitted, as bc's does.
+  if (cfg.algo != Algo::Bc && cfg.total_steps > 0)
+    s.policy.net().log_std().setConstant(static_cast<float>(cfg.init_log_std));
+  return true;
 }
 
 /// lr * (1 - env_steps / total_steps), from the counters alone, so a resumed run anneals
@@ -462,7 +475,18 @@ TrainSummary train(const TrainRequest& req) {
   const double wall_before = s.wall_seconds;
   auto wall = [&] { return wall_before + std::chrono::duration<double>(Clock::now() - t0).count(); };
   const bool tty = ::isatty(STDERR_FILENO) != 0;
-  if (!req.resume) warm_start(s, in, buffer, req.out_dir, writes, req.progress);
+  if (!req.resume && !warm_start(s, in, buffer, req.out_dir, writes, req.progress)) {
+    // Interrupted in the DAgger rounds: a resume starts after the warm start, so no
+    // state.ckpt may claim one (an older one in the folder is removed); the next run trains
+    // from the beginning.
+    if (writes) std::filesystem::remove(state_path(req.out_dir));
+    if (req.progress)
+      std::fprintf(stderr, "interrupted in the DAgger warm start: no checkpoint; run again without --resume\n");
+    TrainSummary cut;
+    cut.interrupted = true;
+    cut.wall_seconds = wall();
+    return cut;
+  }
 
   const RolloutPlan plan = rollout_plan(in, people);
   TrainSummary summary;

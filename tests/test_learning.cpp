@@ -52,6 +52,7 @@ std::string make_demos(const fs::path& dir, int episodes, int seed) {
 
 TrainConfig tiny_config(Algo algo) {
   TrainConfig c = default_config(algo);
+  without_teacher(c);  // CrowdGAIL by GAIL: these tests exercise its steps (DAgger's set its keys)
   c.total_steps = 600;
   c.steps_per_iter = 300;
   c.bc_epochs = 2;
@@ -131,6 +132,7 @@ ObsSpec every_option_spec() {
 /// from `[section]\nkey = text`, then written back as `key = text`; returns the configuration.
 TrainConfig check_optional_key(const std::string& section, const std::string& key, const std::string& text) {
   TrainConfig c = default_config(Algo::CrowdGail);
+  without_teacher(c);  // the DAgger default sets several of these keys
   CHECK(to_toml(c).find(key) == std::string::npos);
   apply_config_text("[" + section + "]\n" + key + " = " + text + "\n", "cfg.toml", c);
   CHECK(to_toml(c).find(key + " = " + text) != std::string::npos);
@@ -923,6 +925,16 @@ TEST_CASE("dagger_rounds: each round's labelled decisions join the aggregate; th
   const LabelledStates expected = collect_labelled_states(scene, demos, tasks, cfg, policy, 1, 1);
   CHECK(expected.labels.cols() == decisions);
   CHECK(expected.raw.cols() == decisions);
+  // dagger_samples = K: the rounds act as `eval --rollouts K` does (the mean of K samples of the
+  // policy's Gaussian per step), so other states are labelled; at a vanishing sigma, the same.
+  TrainConfig sampled = cfg;
+  sampled.dagger_samples = 3;
+  const LabelledStates noisy = collect_labelled_states(scene, demos, tasks, sampled, policy, 1, 1);
+  CHECK_FALSE((noisy.raw.cols() == decisions && noisy.raw == expected.raw));
+  NavPolicy quiet = policy;
+  quiet.net().log_std().setConstant(-40.0f);
+  const LabelledStates still = collect_labelled_states(scene, demos, tasks, sampled, quiet, 1, 1);
+  CHECK((still.raw.cols() == decisions && still.raw == expected.raw && still.labels == expected.labels));
 
   LabelledSet set = demo_set(policy, cfg, buffer.observations(), buffer.actions());
   const Eigen::MatrixXf before = policy.net().mean([&] {
@@ -1005,10 +1017,23 @@ TEST_CASE("dagger_rounds: each round's labelled decisions join the aggregate; th
   CHECK_FALSE(fs::exists(dir / "off" / "dagger"));
   CHECK_FALSE(fs::exists(dir / "off" / "dagger_log.csv"));
   CHECK(read_file((dir / "off" / "config.toml").string()).find("dagger") == std::string::npos);
+  // Interrupted before its rounds end, the run leaves no state.ckpt (a resume starts after
+  // the warm start, so it would keep the cut one), and removes an older one.
+  TrainRequest cut = r;
+  cut.out_dir = (dir / "cut").string();
+  fs::create_directories(cut.out_dir);
+  write_file_atomic(cut.out_dir + "/state.ckpt", "an older run's");
+  interrupt_flag() = true;
+  const TrainSummary cs = train(cut);
+  interrupt_flag() = false;
+  CHECK(cs.interrupted);
+  CHECK_FALSE(fs::exists(dir / "cut" / "state.ckpt"));
+  CHECK_FALSE(fs::exists(dir / "cut" / "model.ckpt"));
   fs::remove_all(dir);
 
   CHECK(check_optional_key("bc", "dagger_rounds", "3").dagger_rounds == 3);
   CHECK(check_optional_key("bc", "dagger_epochs", "5").dagger_epochs == 5);
+  CHECK(check_optional_key("bc", "dagger_samples", "3").dagger_samples == 3);
   // Not joint: the replayed agents do not avoid in turn, as the labelling ORCA assumes.
   for (Algo a : {Algo::MemoryGail, Algo::GailPpo, Algo::GailTrpo, Algo::Bc}) {
     TrainConfig c = default_config(a);
@@ -1102,11 +1127,16 @@ TEST_CASE("neighbour_ttc: each neighbour's relative velocity and 1 / (1 + time t
   mirror_observation(spec, x);
   for (size_t r = 0; r < x.size(); ++r) CHECK(x[r] == doctest::Approx(y[r]));
 
-  // Off by default: the resolved config and the checkpoint leave it out (the shipped files
-  // read the same); on, both carry it and the policy reads it back.
-  const TrainConfig def = default_config(Algo::CrowdGail);
+  // Off (the defaults of every variant but CrowdGAIL's on scenes with generators, and of
+  // CrowdGAIL by GAIL): the resolved config and the checkpoint leave it out (the files of
+  // earlier models read the same); on, both carry it and the policy reads it back.
+  TrainConfig def = default_config(Algo::CrowdGail);
+  CHECK(def.neighbour_ttc);
+  CHECK(to_toml(def).find("neighbour_ttc = true") != std::string::npos);
+  without_teacher(def);
   CHECK_FALSE(def.neighbour_ttc);
   CHECK(to_toml(def).find("neighbour_ttc") == std::string::npos);
+  CHECK_FALSE(default_config(Algo::MemoryGail).neighbour_ttc);
   const fs::path dir = fresh_dir("neighbour_ttc");
   const std::string demos = make_demos(dir, 2, 0);
   TrainRequest r = tiny_request(demos, dir / "m", Algo::CrowdGail);

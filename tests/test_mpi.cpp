@@ -141,6 +141,29 @@ TEST_CASE("mpirun -np 2: train (data-parallel rollouts) gives the one-process mo
   CHECK(slurp(d / "m2" / "eval.json") == slurp(d / "m0" / "eval.json"));
 }
 
+TEST_CASE("mpirun -np 2: CrowdGAIL's DAgger warm start (its default) gives the one-process rounds, bit for bit") {
+  const fs::path d = fresh_dir("train_dagger");
+  REQUIRE(run_ranks(0,
+                    "expert --scene " + kScenes + "/circle_crossing.toml --episodes 2 --seed 0 --threads 1 --out " +
+                        (d / "demos.csv").string(),
+                    d / "expert.log") == 0);
+  std::ofstream(d / "dagger.toml") << "[network]\npolicy_hidden = [8]\nlstm_hidden = 8\ndisc_hidden = [8]\n"
+                                      "[episode]\nscene_episodes = 2\n[bc]\nepochs = 2\ndagger_rounds = 2\n"
+                                      "dagger_epochs = 1\n";
+  for (int ranks : {0, 2})
+    REQUIRE(run_ranks(ranks,
+                      "train --algo crowdgail --scene " + kScenes + "/circle_crossing.toml --demos " +
+                          (d / "demos.csv").string() + " --config " + (d / "dagger.toml").string() +
+                          " --seed 3 --threads 1 --quiet --out " + (d / ("m" + std::to_string(ranks))).string(),
+                      d / ("train" + std::to_string(ranks) + ".log")) == 0);
+  for (const char* f : {"model.ckpt", "dagger/round_1/model.ckpt", "dagger/round_2/model.ckpt", "dagger_log.csv"}) {
+    CAPTURE(f);
+    const std::string one = slurp(d / "m0" / f);
+    REQUIRE(one.size() > 50);
+    CHECK(slurp(d / "m2" / f) == one);
+  }
+}
+
 TEST_CASE("mpirun -np 2 and 3: train with gradient chunks (data-parallel updates) gives the one-process model") {
   const fs::path d = fresh_dir("train_chunks");
   // 128 samples per minibatch and discriminator batch: 4 chunks of 32, shared over the ranks.

@@ -326,6 +326,12 @@ TEST_CASE("scene-adaptive defaults: recorded people get their budget; a scene wi
   CHECK(adapted.scene_episodes == 0);
   CHECK(adapted.bc_epochs == 10);  // the GAIL variants' warm start
   CHECK(adapted.total_steps == 200000);
+  // No DAgger teacher among recorded people: CrowdGAIL is GAIL there, with its GAIL
+  // observation (no times to contact) and reward.
+  CHECK(adapted.dagger_rounds == 0);
+  CHECK_FALSE(adapted.neighbour_ttc);
+  CHECK(adapted.gamma == 0.99);
+  CHECK(cg::learn::default_config(cg::learn::Algo::CrowdGail).dagger_rounds == 20);
   const auto bc = cg::learn::default_config(cg::learn::Algo::Bc, scene);
   CHECK(bc.total_steps == 0);  // BC runs no GAIL steps
   CHECK(bc.bc_epochs == 50);

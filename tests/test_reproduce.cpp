@@ -490,16 +490,20 @@ TEST_CASE("reproduce library: each stage's equivalent command comes from the req
                           "/config.toml   # bc.epochs = 2, ppo.epochs = 1, disc.updates = 1");
   // CrowdGAIL's iterations collect whole scene episodes: their number scales too (at least 1).
   const cg::learn::TrainRequest joint = train_request(run, *find_variant("crowdgail"), 1);
-  CHECK(joint.config.scene_episodes == 1);  // 10 x 0.01, rounded, at least 1
-  CHECK(command(joint).find("# bc.epochs = 2, episode.scene_episodes = 1, ppo.epochs = 1, disc.updates = 1") !=
-        std::string::npos);
+  CHECK(joint.config.scene_episodes == 2);  // 160 x 0.01, rounded, at least 1
+  CHECK(joint.config.dagger_rounds == 1);   // and its DAgger rounds and passes per round: 20, 5 x 0.01
+  CHECK(joint.config.dagger_epochs == 1);
+  CHECK(command(joint).find("# bc.epochs = 2, episode.scene_episodes = 2, ppo.epochs = 1, disc.updates = 1, "
+                            "bc.dagger_rounds = 1, bc.dagger_epochs = 1") != std::string::npos);
+  CHECK(t.config.dagger_epochs == cg::learn::default_config(cg::learn::Algo::MemoryGail).dagger_epochs);  // no DAgger
   // TRPO's comment names its value epochs, not PPO's epochs it does not use.
   const std::string trpo = command(train_request(run, *find_variant("gail-trpo"), 1));
   CHECK(trpo.find("trpo.value_epochs = 1") != std::string::npos);
   CHECK(trpo.find("ppo.epochs") == std::string::npos);
   o.budget_scale = 1.0;
   const cg::learn::TrainRequest full = train_request(Run(o), *find_variant("crowdgail"), 3);
-  CHECK(full.steps_override == 1200000);
+  CHECK(full.steps_override == 0);  // BC and DAgger, no GAIL steps (learning/config.cpp)
+  CHECK(full.config.dagger_rounds == 20);
   CHECK(command(full).find("--config") == std::string::npos);  // the defaults need no file
   CHECK(full.config.scene_episodes == cg::learn::default_config(cg::learn::Algo::CrowdGail).scene_episodes);
 

@@ -95,7 +95,8 @@ LabelledStates collect_labelled_states(const Scene& scene, const TrajectorySet& 
                                        std::span<const RolloutTask> demo_tasks, const TrainConfig& cfg,
                                        const NavPolicy& policy, int round, int threads) {
   RolloutOptions ro;
-  ro.mode = RolloutOptions::Mode::Mean;
+  ro.mode = cfg.dagger_samples > 0 ? RolloutOptions::Mode::AverageSamples : RolloutOptions::Mode::Mean;
+  ro.samples = cfg.dagger_samples;
   ro.record_training = true;
   ro.expert_labels = true;
   ro.expert_margin = cfg.dagger_margin;

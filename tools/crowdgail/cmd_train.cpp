@@ -9,8 +9,10 @@
 #include <string>
 
 #include "learning/config.h"
+#include "learning/demo_buffer.h"
 #include "learning/trainer.h"
 #include "sim/scene.h"
+#include "sim/trajectory.h"
 #include "sim/util/errors.h"
 #include "sim/util/ranks.h"
 #include "tools/crowdgail/command.h"
@@ -68,9 +70,13 @@ void add_train_command(CLI::App& app) {
     r.scene_path = a->scene;
     r.demos_path = a->demos;
     r.out_dir = a->out;
-    // The defaults adapt to the scene (a recording's people at 0.4 s, or generated agents);
-    // --config overrides them.
-    r.config = cg::learn::default_config(cg::learn::parse_algo(a->algo), cg::load_scene(a->scene));
+    // The defaults adapt to the scene (a recording's people at 0.4 s, or generated agents)
+    // and to demonstrations of people on a scene with generators (no DAgger teacher for
+    // them: learn::without_teacher); --config overrides them.
+    const cg::Scene scene = cg::load_scene(a->scene);
+    r.config = cg::learn::default_config(cg::learn::parse_algo(a->algo), scene);
+    if (r.config.dagger_rounds > 0 && cg::learn::recorded_people(scene, cg::read_trajectory_csv(a->demos)))
+      cg::learn::without_teacher(r.config);
     if (!a->config.empty()) cg::learn::apply_config_file(a->config, r.config);
     r.config.algo = cg::learn::parse_algo(a->algo);
     if (seed->count() > 0 || a->config.empty()) r.config.seed = a->seed;

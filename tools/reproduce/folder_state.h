@@ -24,8 +24,8 @@ Plan parse_plan(std::string_view text, const std::string& path);
 /// The done.json keys of the counts --budget-scale multiplies besides the step budget
 /// (stage_train.cpp's kScaledCounts, in this order). "bc_epochs" is in every done.json; the
 /// others are written since they scale too, so an older done.json may lack them.
-inline constexpr const char* kScaledCountKeys[] = {"bc_epochs", "scene_episodes", "ppo_epochs", "value_epochs",
-                                                   "disc_updates"};
+inline constexpr const char* kScaledCountKeys[] = {"bc_epochs",    "scene_episodes", "ppo_epochs",   "value_epochs",
+                                                   "disc_updates", "dagger_rounds",  "dagger_epochs"};
 
 /// done.json: a JSON object whose "algo" is a string, "seed", "steps_budget", "bc_epochs",
 /// "iterations" and "env_steps" are integers, "wall_seconds" and "last_success_rate" are

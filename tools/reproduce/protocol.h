@@ -46,14 +46,16 @@ inline constexpr const char* kHumanChosenKey = "chosen_on_val";
 inline constexpr double kHumanCalibrateSeconds = 173, kHumanTrainSeconds = 178, kHumanEvalSeconds = 3;
 
 /// A learned variant. Its training budget is its default configuration's total_steps
-/// (learning/config.cpp default_config: 300,000 for the single-agent GAIL variants,
-/// 1,200,000 for crowdgail; docs/reproduce.md gives what they reach and how long they take),
+/// (learning/config.cpp default_config: 300,000 for the single-agent GAIL variants, 0 for
+/// crowdgail, trained by BC and DAgger; docs/reproduce.md gives what they reach and how long
+/// they take),
 /// the same in --quick and the full run, times --budget-scale.
 struct Variant {
   const char* algo;   ///< learn::parse_algo name, also the folder and table key.
   const char* label;  ///< the name in tables and figures.
   /// s: wall time of one circle-crossing training at budget scale 1 with `--threads 2` on 2
-  /// idle cores (session 13's full run, docs/reproduce.md); the plan line's estimate.
+  /// idle cores (session 13's full run, docs/reproduce.md; crowdgail: session 15's quick run,
+  /// its BC + DAgger default); the plan line's estimate.
   double expected_seconds;
 };
 /// Every variant, in the order they are trained, evaluated and listed.

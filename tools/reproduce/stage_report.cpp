@@ -37,8 +37,9 @@ std::string budgets_md(const Run& run) {
        "|\n"
        "|---|---:|---:|---:|---:|---:|---:|\n";
   for (const auto& j : run.training) {
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "%.2f", j.value("last_success_rate", 0.0));
+    // A model trained without GAIL iterations (BC, CrowdGAIL's DAgger) has no training walks to rate.
+    char buf[64] = "—";
+    if (j.value("iterations", 0) > 0) std::snprintf(buf, sizeof buf, "%.2f", j.value("last_success_rate", 0.0));
     o << "| " << j.value("algo", std::string()) << " seed " << j.value("seed", 0) << " | "
       << j.value("steps_budget", 0L) << " | " << j.value("bc_epochs", 0) << " | " << j.value("iterations", 0) << " | "
       << j.value("env_steps", 0L) << " | " << secs(j.value("wall_seconds", 0.0)) << " | " << buf << " |\n";

@@ -32,13 +32,17 @@ struct ScaledCount {
 bool always(const learn::TrainConfig&) { return true; }
 bool ppo(const learn::TrainConfig& c) { return !c.uses_trpo(); }
 bool trpo(const learn::TrainConfig& c) { return c.uses_trpo(); }
+bool dagger(const learn::TrainConfig& c) { return c.dagger_rounds > 0; }
 
-constexpr ScaledCount kScaledCounts[] = {  // done.json keys: folder_state.h's kScaledCountKeys
+constexpr ScaledCount kScaledCounts[] = {
+    // done.json keys: folder_state.h's kScaledCountKeys
     {kScaledCountKeys[0], "bc.epochs", &learn::TrainConfig::bc_epochs, always},
     {kScaledCountKeys[1], "episode.scene_episodes", &learn::TrainConfig::scene_episodes, always},
     {kScaledCountKeys[2], "ppo.epochs", &learn::TrainConfig::epochs, ppo},
     {kScaledCountKeys[3], "trpo.value_epochs", &learn::TrainConfig::value_epochs, trpo},
     {kScaledCountKeys[4], "disc.updates", &learn::TrainConfig::disc_updates, always},
+    {kScaledCountKeys[5], "bc.dagger_rounds", &learn::TrainConfig::dagger_rounds, dagger},
+    {kScaledCountKeys[6], "bc.dagger_epochs", &learn::TrainConfig::dagger_epochs, dagger},
 };
 static_assert(std::size(kScaledCounts) == std::size(kScaledCountKeys), "one done.json key per scaled count");
 
@@ -52,12 +56,15 @@ learn::TrainConfig scaled_config(const Run& run, learn::TrainConfig c, int seed)
   c.seed = static_cast<std::uint64_t>(seed);
   // --budget-scale scales the env-step budget, the BC epochs, the scene episodes a joint
   // (CrowdGAIL) iteration collects and the passes an iteration's update makes over its batch
-  // (PPO epochs, TRPO value epochs, discriminator passes), each at least 1 when any. A run at
+  // (PPO epochs, TRPO value epochs, discriminator passes) and the DAgger warm start's rounds
+  // and passes per round, each at least 1 when any. A run at
   // 0.001 then costs about one rollout pass, not one whole iteration's updates (the tests'
   // tiny runs spent 3/4 of their training time in those).
   const auto scaled = [&](int n) { return std::max(1, static_cast<int>(std::lround(n * run.opt.budget_scale))); };
+  // The DAgger counts only for a configuration that runs DAgger (the others keep their
+  // config.toml and done.json as before).
   for (const ScaledCount& k : kScaledCounts)
-    if (c.*k.count > 0) c.*k.count = scaled(c.*k.count);
+    if (c.*k.count > 0 && (k.used != dagger || dagger(c))) c.*k.count = scaled(c.*k.count);
   return c;
 }
 

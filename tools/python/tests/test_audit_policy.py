@@ -97,7 +97,7 @@ def test_policy_actions_equal_cpp_rollout(cli, tmp_path):
         "--threads", 1)
     expected = columns(rollout)
     policy = crowdgail.load_policy(MODELS / "crowdgail")
-    assert policy.algo == "crowdgail" and policy.obs_dim == 46
+    assert policy.algo == "crowdgail" and policy.obs_dim == 58
     for episode in (100, 101):
         probe = crowdgail.Env(CIRCLE, seed=episode, controlled=())
         n = probe.num_agents

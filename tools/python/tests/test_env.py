@@ -50,7 +50,7 @@ def test_controlled_none_is_bit_identical_to_expert(cli, tmp_path, scene):
         np.testing.assert_array_equal(velocities[step, agent, 1], rows["vy"][mine])
 
 
-@pytest.mark.parametrize("observation,shape", [("memorygail", (1, 30)), ("crowdgail", (1, 46)), ("crowdnav", (1, 4, 14))])
+@pytest.mark.parametrize("observation,shape", [("memorygail", (1, 30)), ("crowdgail", (1, 58)), ("crowdnav", (1, 4, 14))])
 def test_api_shapes_and_dtypes(observation, shape):
     env = crowdgail.Env(CIRCLE, observation=observation)
     obs, info = env.reset(seed=3)

@@ -77,7 +77,7 @@ def test_parallel_env_api():
     assert env.agents == env.possible_agents and env.agents[0] == "human_0"
     assert set(obs) == set(env.agents) and set(infos) == set(env.agents)
     for a in env.agents:
-        assert obs[a].shape == env.observation_space(a).shape == (46,)
+        assert obs[a].shape == env.observation_space(a).shape == (58,)
         assert env.action_space(a).shape == (2,)
     policy = crowdgail.load_policy(SCENES.parent / "assets/models/circle_crossing/crowdgail")
     steps = 0
