@@ -152,13 +152,15 @@ struct TrainConfig {
   /// wider than the recorded expert). 0 = the scene's ORCA.
   double dagger_margin = 0.0;
   /// Rounds of the DAgger warm start (Ross, Gordon & Bagnell 2011) after the BC warm start:
-  /// each rolls the current policy out jointly (the mean action, as at test) on the
+  /// each rolls the current policy out jointly (acting as dagger_samples says) on the
   /// demonstrations' episodes and cfg.scene_episodes generated ones, labels every decision
   /// with ORCA's action (radius_margin + dagger_margin, as dagger_coef's labels), adds
   /// these pairs (and, with mirror_demos, their mirrors) to an aggregate beside the demo
   /// buffer, and refits the policy by BC on the whole aggregate (dagger_epochs passes).
   /// It queries the expert in the policy's own states: not imitation from demonstrations
-  /// alone. CrowdGAIL only (ORCA's reciprocity holds when every agent is learned). 0 = off.
+  /// alone. CrowdGAIL only (ORCA's reciprocity holds when every agent is learned). 0 = off
+  /// (the struct's value; default_config(CrowdGail) sets 20, with dagger_margin 0.075,
+  /// dagger_epochs 5, dagger_samples 3).
   int dagger_rounds = 0;
   /// BC passes over the aggregate after each DAgger round.
   int dagger_epochs = 20;
