@@ -27,6 +27,7 @@ struct ScaledCount {
   const char* toml_key;
   int learn::TrainConfig::*count;
   bool (*used)(const learn::TrainConfig&);
+  bool scaled_only_when_used;  ///< the DAgger counts: a configuration without DAgger keeps its own
 };
 
 bool always(const learn::TrainConfig&) { return true; }
@@ -36,13 +37,13 @@ bool dagger(const learn::TrainConfig& c) { return c.dagger_rounds > 0; }
 
 constexpr ScaledCount kScaledCounts[] = {
     // done.json keys: folder_state.h's kScaledCountKeys
-    {kScaledCountKeys[0], "bc.epochs", &learn::TrainConfig::bc_epochs, always},
-    {kScaledCountKeys[1], "episode.scene_episodes", &learn::TrainConfig::scene_episodes, always},
-    {kScaledCountKeys[2], "ppo.epochs", &learn::TrainConfig::epochs, ppo},
-    {kScaledCountKeys[3], "trpo.value_epochs", &learn::TrainConfig::value_epochs, trpo},
-    {kScaledCountKeys[4], "disc.updates", &learn::TrainConfig::disc_updates, always},
-    {kScaledCountKeys[5], "bc.dagger_rounds", &learn::TrainConfig::dagger_rounds, dagger},
-    {kScaledCountKeys[6], "bc.dagger_epochs", &learn::TrainConfig::dagger_epochs, dagger},
+    {kScaledCountKeys[0], "bc.epochs", &learn::TrainConfig::bc_epochs, always, false},
+    {kScaledCountKeys[1], "episode.scene_episodes", &learn::TrainConfig::scene_episodes, always, false},
+    {kScaledCountKeys[2], "ppo.epochs", &learn::TrainConfig::epochs, ppo, false},
+    {kScaledCountKeys[3], "trpo.value_epochs", &learn::TrainConfig::value_epochs, trpo, false},
+    {kScaledCountKeys[4], "disc.updates", &learn::TrainConfig::disc_updates, always, false},
+    {kScaledCountKeys[5], "bc.dagger_rounds", &learn::TrainConfig::dagger_rounds, dagger, true},
+    {kScaledCountKeys[6], "bc.dagger_epochs", &learn::TrainConfig::dagger_epochs, dagger, true},
 };
 static_assert(std::size(kScaledCounts) == std::size(kScaledCountKeys), "one done.json key per scaled count");
 
@@ -64,7 +65,7 @@ learn::TrainConfig scaled_config(const Run& run, learn::TrainConfig c, int seed)
   // The DAgger counts only for a configuration that runs DAgger (the others keep their
   // config.toml and done.json as before).
   for (const ScaledCount& k : kScaledCounts)
-    if (c.*k.count > 0 && (k.used != dagger || dagger(c))) c.*k.count = scaled(c.*k.count);
+    if (c.*k.count > 0 && (!k.scaled_only_when_used || k.used(c))) c.*k.count = scaled(c.*k.count);
   return c;
 }
 
