@@ -160,7 +160,7 @@ struct TrainConfig {
   /// It queries the expert in the policy's own states: not imitation from demonstrations
   /// alone. CrowdGAIL only (ORCA's reciprocity holds when every agent is learned). 0 = off
   /// (the struct's value; default_config(CrowdGail) sets 20, with dagger_margin 0.075,
-  /// dagger_epochs 5, dagger_samples 3).
+  /// dagger_epochs 5, dagger_samples 3, dagger_noise_scale 0.5).
   int dagger_rounds = 0;
   /// BC passes over the aggregate after each DAgger round.
   int dagger_epochs = 20;
@@ -169,6 +169,14 @@ struct TrainConfig {
   /// evaluation act, so the rounds visit (and the teacher labels) the states a sampled
   /// policy reaches.
   int dagger_samples = 0;
+  /// The model's action noise after the last DAgger round: the log-std BC fitted plus
+  /// ln(dagger_noise_scale), so σ = the fitted σ × this (0 < s ≤ 1; 1 keeps it). The teacher
+  /// is deterministic: the fitted σ (about 0.09 v_pref) measures the student's systematic fit
+  /// error, correlated from step to step, not noise in the labels, so sampling it anew each step
+  /// adds a noise no teacher decision has. The rounds themselves act with the fitted σ
+  /// (dagger_samples), and dagger/round_K/ keeps it. Used only when DAgger rounds ran and no GAIL
+  /// step follows (total_steps = 0; GAIL restarts its noise at init_log_std).
+  double dagger_noise_scale = 1.0;
 
   /// The observation layout this algorithm uses.
   ObsSpec obs_spec() const;

@@ -350,9 +350,12 @@ bool warm_start(State& s, const TrainingSetup& in, const SequentialDemoBuffer& b
       dagger_warm_start(s, in, buffer, bc_adam, rng, out_dir, writes, progress) < cfg.dagger_rounds)
     return false;
   // GAIL explores from the cloned mean with the configured noise; without GAIL steps the
-  // model keeps the log-std its warm start fitted, as bc's does.
+  // model keeps the log-std its warm start fitted, as bc's does, scaled after DAgger rounds
+  // by dagger_noise_scale (config.h: a deterministic teacher's student).
   if (cfg.algo != Algo::Bc && cfg.total_steps > 0)
     s.policy.net().log_std().setConstant(static_cast<float>(cfg.init_log_std));
+  else if (cfg.dagger_rounds > 0 && cfg.dagger_noise_scale != 1.0)
+    s.policy.net().log_std().array() += static_cast<float>(std::log(cfg.dagger_noise_scale));
   return true;
 }
 

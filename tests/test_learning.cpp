@@ -1011,6 +1011,22 @@ TEST_CASE("dagger_rounds: each round's labelled decisions join the aggregate; th
     prev = agg;
   }
   CHECK(read_file((dir / "m" / "config.toml").string()).find("dagger_rounds = 2") != std::string::npos);
+  // dagger_noise_scale: the model is the last round's with sigma times the scale (its mean and the
+  // rounds' own files unchanged); at 1, the last round itself.
+  NavPolicy last = NavPolicy::load((dir / "m" / "dagger" / "round_2" / "model.ckpt").string());
+  CHECK(NavPolicy::load((dir / "m" / "model.ckpt").string()).net().params() == last.net().params());
+  TrainRequest quiet_run = r;
+  quiet_run.out_dir = (dir / "quiet").string();
+  quiet_run.config.dagger_noise_scale = 0.25;
+  train(quiet_run);
+  NavPolicy quiet_model = NavPolicy::load(quiet_run.out_dir + "/model.ckpt");
+  CHECK(NavPolicy::load(quiet_run.out_dir + "/dagger/round_2/model.ckpt").net().params() == last.net().params());
+  const Eigen::VectorXf fitted = last.net().log_std();
+  last.net().log_std().array() += static_cast<float>(std::log(0.25));
+  CHECK(quiet_model.net().params() == last.net().params());
+  for (Eigen::Index k = 0; k < fitted.size(); ++k)
+    CHECK(std::exp(quiet_model.net().log_std()(k) - fitted(k)) == doctest::Approx(0.25).epsilon(1e-5));
+  CHECK(read_file(quiet_run.out_dir + "/config.toml").find("dagger_noise_scale = 0.25") != std::string::npos);
   TrainRequest off = tiny_request(demos_path, dir / "off", Algo::CrowdGail);
   off.config.total_steps = 0;
   train(off);
@@ -1034,6 +1050,11 @@ TEST_CASE("dagger_rounds: each round's labelled decisions join the aggregate; th
   CHECK(check_optional_key("bc", "dagger_rounds", "3").dagger_rounds == 3);
   CHECK(check_optional_key("bc", "dagger_epochs", "5").dagger_epochs == 5);
   CHECK(check_optional_key("bc", "dagger_samples", "3").dagger_samples == 3);
+  CHECK(check_optional_key("bc", "dagger_noise_scale", "0.5").dagger_noise_scale == 0.5);
+  TrainConfig noise = default_config(Algo::CrowdGail);
+  CHECK_THROWS_WITH_AS(
+      apply_config_text("[bc]\ndagger_noise_scale = 0\n", "cfg.toml", noise),
+      doctest::Contains("cfg.toml:2:22: dagger_noise_scale = 0.0 is out of range; allowed: 1e-06 to 1.0"), InputError);
   // Not joint: the replayed agents do not avoid in turn, as the labelling ORCA assumes.
   for (Algo a : {Algo::MemoryGail, Algo::GailPpo, Algo::GailTrpo, Algo::Bc}) {
     TrainConfig c = default_config(a);
