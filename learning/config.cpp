@@ -223,6 +223,9 @@ std::vector<Field> fields(TrainConfig& c) {
       unless_usual(integer("bc", "dagger_epochs", &c.dagger_epochs, 1, 100000), &c.dagger_epochs, 20),
       unless_usual(integer("bc", "dagger_samples", &c.dagger_samples, 0, 1000), &c.dagger_samples, 0),
       unless_usual(real("bc", "dagger_noise_scale", &c.dagger_noise_scale, 1e-6, 1), &c.dagger_noise_scale, 1.0),
+      unless_usual(integer("bc", "dagger_validation", &c.dagger_validation, 0, 10000), &c.dagger_validation, 0),
+      unless_usual(integer("bc", "dagger_validation_seed", &c.dagger_validation_seed, 0, 2000000000),
+                   &c.dagger_validation_seed, 200),
   };
 }
 
@@ -368,8 +371,9 @@ TrainConfig default_config(Algo algo) {
       // jointly from the demonstrations' starts and 160 fresh scene episodes, acting as it is
       // evaluated (the mean of 3 samples per step), labelling every decision with ORCA at the
       // scene's radius_margin + 0.075 m and refitting by 5 BC passes over the aggregate; the
-      // last round is the model, its fitted sigma halved (dagger_noise_scale, chosen on
-      // validation trajectories at seeds 1-3). No adversarial step: measured, GAIL
+      // model is the round that does best on 40 held-out expert episodes (DAgger's return
+      // step; no contact, then the lowest ADE), its fitted sigma halved (dagger_noise_scale,
+      // chosen on those validation trajectories at seeds 1-3). No adversarial step: measured, GAIL
       // after it moved the ADE by -0.03 to +0.05 m and brought a contact back at one seed of
       // three. gamma and the ttc / same-direction terms are session 9's GAIL setting, for a
       // run that sets total_steps > 0. default_config(algo, scene) drops the teacher where the
@@ -382,6 +386,7 @@ TrainConfig default_config(Algo algo) {
       c.dagger_epochs = 5;
       c.dagger_samples = 3;
       c.dagger_noise_scale = 0.5;
+      c.dagger_validation = 40;
       c.gamma = 0.97;
       c.ttc_coef = 1.0;
       c.ttc_horizon = 1.0;
@@ -406,6 +411,8 @@ void without_teacher(TrainConfig& c) {
   c.dagger_epochs = generic.dagger_epochs;
   c.dagger_samples = generic.dagger_samples;
   c.dagger_noise_scale = generic.dagger_noise_scale;
+  c.dagger_validation = generic.dagger_validation;
+  c.dagger_validation_seed = generic.dagger_validation_seed;
   c.gamma = generic.gamma;
   c.ttc_coef = generic.ttc_coef;
   c.ttc_horizon = generic.ttc_horizon;

@@ -160,7 +160,7 @@ struct TrainConfig {
   /// It queries the expert in the policy's own states: not imitation from demonstrations
   /// alone. CrowdGAIL only (ORCA's reciprocity holds when every agent is learned). 0 = off
   /// (the struct's value; default_config(CrowdGail) sets 20, with dagger_margin 0.075,
-  /// dagger_epochs 5, dagger_samples 3, dagger_noise_scale 0.5).
+  /// dagger_epochs 5, dagger_samples 3, dagger_noise_scale 0.5, dagger_validation 40).
   int dagger_rounds = 0;
   /// BC passes over the aggregate after each DAgger round.
   int dagger_epochs = 20;
@@ -177,6 +177,15 @@ struct TrainConfig {
   /// (dagger_samples), and dagger/round_K/ keeps it. Used only when DAgger rounds ran and no GAIL
   /// step follows (total_steps = 0; GAIL restarts its noise at init_log_std).
   double dagger_noise_scale = 1.0;
+  /// DAgger's return step (Ross, Gordon & Bagnell 2011, Algorithm 3.1: the best policy on
+  /// validation). N > 0: after each round its policy, with dagger_noise_scale applied and
+  /// acting as dagger_samples says (sample seed 0), walks jointly from the starts of N
+  /// held-out episodes of the scene's expert (seeds dagger_validation_seed .. + N - 1, as
+  /// `crowdgail expert --episodes N --seed S` writes them), and the model is the round whose
+  /// walks touched anyone least often, then the lowest ADE, then the later round. 0 = the last
+  /// round is the model. The seeds may not be episode ids of the demonstrations.
+  int dagger_validation = 0;
+  int dagger_validation_seed = 200;
 
   /// The observation layout this algorithm uses.
   ObsSpec obs_spec() const;

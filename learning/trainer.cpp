@@ -18,6 +18,7 @@
 #include <span>
 #include <sstream>
 #include <type_traits>
+#include <utility>
 
 #include "learning/demo_buffer.h"
 #include "learning/gail/batch.h"
@@ -289,40 +290,63 @@ void restore_state(const nn::Checkpoint& ckpt, const std::string& path, State& s
 // ------------------------------------------------------------------ steps outside the GAIL loop
 std::string dagger_log_csv(const std::vector<DaggerRoundStats>& rows) {
   std::ostringstream o;
-  o << "round,decisions,aggregate,walks,collided,reached,label_mse,nll,fit_mse_demos,fit_mse_labels\n";
+  o << "round,decisions,aggregate,walks,collided,reached,label_mse,nll,fit_mse_demos,fit_mse_labels,val_walks,"
+       "val_touched,val_ade\n";
   o.precision(6);
   for (const DaggerRoundStats& r : rows)
-    o << r.round << ',' << r.decisions << ',' << r.aggregate << ',' << r.walks << ',' << r.collided << ','
-      << r.reached << ',' << r.label_mse << ',' << r.nll << ',' << r.fit_mse_demos << ',' << r.fit_mse_labels
-      << '\n';
+    o << r.round << ',' << r.decisions << ',' << r.aggregate << ',' << r.walks << ',' << r.collided << ',' << r.reached
+      << ',' << r.label_mse << ',' << r.nll << ',' << r.fit_mse_demos << ',' << r.fit_mse_labels << ','
+      << r.validation.walks << ',' << r.validation.touched << ',' << r.validation.ade << '\n';
   return o.str();
 }
 
 /// cfg.dagger_rounds rounds of the DAgger warm start (learning/gail/dagger.h) on the
 /// demonstrations' episodes, continuing BC's optimiser and random stream. Each round's
 /// policy goes to MODEL_DIR/dagger/round_K/model.ckpt and its line to
-/// MODEL_DIR/dagger_log.csv (rank 0, `writes`). Returns the rounds completed (fewer than
-/// cfg.dagger_rounds when interrupted).
+/// MODEL_DIR/dagger_log.csv (rank 0, `writes`). With cfg.dagger_validation > 0 each round is
+/// scored on the held-out episodes and s.policy ends as the best round's (DAgger's return
+/// step); otherwise as the last. Returns the rounds completed (fewer than cfg.dagger_rounds
+/// when interrupted).
 int dagger_warm_start(State& s, const TrainingSetup& in, const SequentialDemoBuffer& buffer, nn::Adam<float>& adam,
                       nn::Rng& rng, const std::string& out_dir, bool writes, bool progress) {
   const TrainConfig& cfg = s.cfg;
   LabelledSet set = demo_set(s.policy, cfg, buffer.observations(), buffer.actions());
   const std::vector<RolloutTask> tasks = make_tasks(in.demos, /*joint=*/true);
+  const TrajectorySet validation = cfg.dagger_validation > 0 ? validation_episodes(in.scene, cfg) : TrajectorySet{};
   std::vector<DaggerRoundStats> rows;
+  int best = 0;  // the round s.policy ends as (0: the last)
+  Eigen::VectorXf best_params;
   for (int round = 1; round <= cfg.dagger_rounds && !interrupt_flag().load(); ++round) {
     rows.push_back(dagger_round(in.scene, in.demos, tasks, cfg, s.policy, adam, set, round, rng));
-    const DaggerRoundStats& r = rows.back();
+    DaggerRoundStats& r = rows.back();
+    if (cfg.dagger_validation > 0) {
+      r.validation = validate_round(in.scene, validation, s.policy, cfg);
+      // The later of equal rounds: replace unless the best so far is strictly better.
+      if (best == 0 || !better(rows[static_cast<size_t>(best - 1)].validation, r.validation)) {
+        best = round;
+        best_params = std::as_const(s.policy).net().params();
+      }
+    }
     if (progress)
       std::fprintf(stderr,
                    "dagger round %d: %ld decisions (%d of %d walks touched), label MSE %.4f; aggregate %ld, NLL "
-                   "%.4f, MSE demos %.4f labels %.4f\n",
+                   "%.4f, MSE demos %.4f labels %.4f%s\n",
                    round, static_cast<long>(r.decisions), r.collided, r.walks, r.label_mse,
-                   static_cast<long>(r.aggregate), r.nll, r.fit_mse_demos, r.fit_mse_labels);
+                   static_cast<long>(r.aggregate), r.nll, r.fit_mse_demos, r.fit_mse_labels,
+                   cfg.dagger_validation > 0
+                       ? ("; validation " + std::to_string(r.validation.touched) + " of " +
+                          std::to_string(r.validation.walks) + " touched, ADE " + std::to_string(r.validation.ade))
+                             .c_str()
+                       : "");
     if (!writes) continue;
     const std::string dir = out_dir + "/dagger/round_" + std::to_string(round);
     std::filesystem::create_directories(dir);
     s.policy.save(dir + "/model.ckpt");
     write_file_atomic(out_dir + "/dagger_log.csv", dagger_log_csv(rows));
+  }
+  if (best > 0 && static_cast<size_t>(best) < rows.size()) {
+    s.policy.net().params() = best_params;
+    if (progress) std::fprintf(stderr, "dagger: the model is round %d (best on validation)\n", best);
   }
   return static_cast<int>(rows.size());
 }
@@ -456,6 +480,7 @@ TrainSummary train(const TrainRequest& req) {
     throw InputError({req.demos_path, 0, 0},
                      "[bc] dagger_rounds > 0 needs scene agents to label (a joint rollout of the scene's episodes); "
                      "these demonstrations are recorded people, each learned alone among replayed others");
+  if (cfg.dagger_rounds > 0) check_held_out(cfg, in.demos, req.demos_path);
   const SequentialDemoBuffer buffer = demo_buffer(in, req.demos_path);
   // A run killed after writing its log but before its checkpoint logged iterations the
   // checkpoint does not hold: they are run again, so their rows go.

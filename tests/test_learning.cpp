@@ -1074,6 +1074,107 @@ TEST_CASE("dagger_rounds: each round's labelled decisions join the aggregate; th
                        doctest::Contains("cfg.toml:2:17: dagger_epochs = 0 is out of range"), InputError);
 }
 
+TEST_CASE("dagger_validation: the model is the round that walks the held-out episodes best (DAgger's return step)") {
+  const fs::path dir = fresh_dir("dagger_validation");
+  const std::string demos_path = make_demos(dir, 2, 0);
+  const Scene scene = load_scene(scene_path());
+  // The rule: fewer walks touched, then the lower ADE; equal scores are not better.
+  CHECK(better({10, 0, 0.7}, {10, 1, 0.5}));
+  CHECK(better({10, 1, 0.5}, {10, 1, 0.6}));
+  CHECK_FALSE(better({10, 1, 0.6}, {10, 1, 0.5}));
+  CHECK_FALSE(better({10, 0, 0.5}, {10, 0, 0.5}));
+
+  TrainRequest r = tiny_request(demos_path, dir / "m", Algo::CrowdGail);
+  r.config.total_steps = 0;
+  r.config.scene_episodes = 1;
+  r.config.dagger_rounds = 4;
+  r.config.dagger_epochs = 1;
+  r.config.dagger_samples = 3;
+  r.config.dagger_noise_scale = 0.5;
+  r.config.dagger_validation = 2;
+  r.config.dagger_validation_seed = 300;
+  r.config.bc_epochs = 20;
+  r.config.bc_lr = 0.03;  // a large step: rounds that differ in both touches and ADE
+  // The held-out episodes are the expert's, as `crowdgail expert --episodes 2 --seed 300` writes
+  // them, and score the same read back from that file.
+  const TrajectorySet validation = validation_episodes(scene, r.config);
+  CHECK(validation.episodes() == std::vector<int>{300, 301});
+  const TrajectorySet written =
+      parse_trajectory_csv(format_trajectory_csv(merge_trajectories(run_episodes(scene, 300, 2))), "expert.csv");
+  CHECK(format_trajectory_csv(validation) == format_trajectory_csv(written));
+
+  train(r);
+  // Each round scored by hand: its file, sigma times the scale, `eval --joint --rollouts 3 --seed 0`.
+  std::vector<ValidationScore> scores;
+  for (int k = 1; k <= 4; ++k) {
+    NavPolicy round = NavPolicy::load((dir / "m" / "dagger" / ("round_" + std::to_string(k)) / "model.ckpt").string());
+    round.net().log_std().array() += static_cast<float>(std::log(0.5));
+    PolicyEvalOptions o;
+    o.joint = true;
+    o.rollouts = 3;
+    o.seed = 0;
+    const PolicyEval e = evaluate_policy(scene, written, "expert.csv", round, o);
+    ValidationScore sc;
+    sc.walks = e.report.summary.trajectories;
+    sc.ade = e.report.summary.ade.mean;
+    sc.touched = static_cast<int>(std::lround(e.report.summary.collision_rate * sc.walks));
+    scores.push_back(sc);
+    CHECK(sc.walks == 10);
+    const ValidationScore in_trainer = validate_round(
+        scene, validation,
+        NavPolicy::load((dir / "m" / "dagger" / ("round_" + std::to_string(k)) / "model.ckpt").string()), r.config);
+    CHECK(in_trainer.touched == sc.touched);
+    CHECK(in_trainer.ade == sc.ade);
+  }
+  int best = 1;
+  for (int k = 2; k <= 4; ++k)
+    if (!better(scores[static_cast<size_t>(best - 1)], scores[static_cast<size_t>(k - 1)])) best = k;
+  // The log's columns are those scores.
+  std::istringstream lines(read_file((dir / "m" / "dagger_log.csv").string()));
+  std::string line;
+  std::getline(lines, line);
+  CHECK(line.find(",val_walks,val_touched,val_ade") != std::string::npos);
+  for (int k = 1; k <= 4; ++k) {
+    REQUIRE(std::getline(lines, line));
+    std::vector<std::string> f;
+    std::istringstream cells(line);
+    for (std::string c; std::getline(cells, c, ',');) f.push_back(c);
+    REQUIRE(f.size() == 13);
+    CHECK(std::stoi(f[10]) == 10);
+    CHECK(std::stoi(f[11]) == scores[static_cast<size_t>(k - 1)].touched);
+    CHECK(std::stod(f[12]) == doctest::Approx(scores[static_cast<size_t>(k - 1)].ade).epsilon(1e-5));
+  }
+  // The case must tell the rule from "the last round" and from "the lowest ADE": here another
+  // round touches least, and a third has the lowest ADE.
+  int lowest_ade = 1;
+  for (int k = 2; k <= 4; ++k)
+    if (scores[static_cast<size_t>(k - 1)].ade < scores[static_cast<size_t>(lowest_ade - 1)].ade) lowest_ade = k;
+  REQUIRE(best != 4);
+  REQUIRE(lowest_ade != best);
+  NavPolicy chosen =
+      NavPolicy::load((dir / "m" / "dagger" / ("round_" + std::to_string(best)) / "model.ckpt").string());
+  chosen.net().log_std().array() += static_cast<float>(std::log(0.5));
+  CHECK(NavPolicy::load((dir / "m" / "model.ckpt").string()).net().params() == chosen.net().params());
+  CHECK(read_file((dir / "m" / "config.toml").string()).find("dagger_validation = 2") != std::string::npos);
+
+  // Held out means held out: validation seeds among the demonstrations' episode ids are refused.
+  TrainRequest overlap = r;
+  overlap.out_dir = (dir / "overlap").string();
+  overlap.config.dagger_validation_seed = 1;
+  CHECK_THROWS_WITH_AS(train(overlap),
+                       doctest::Contains("episode 1 of the demonstrations is one of the DAgger validation episodes "
+                                         "(scene seeds 1..2)"),
+                       InputError);
+  CHECK_FALSE(fs::exists(dir / "overlap" / "dagger"));
+  fs::remove_all(dir);
+
+  CHECK(check_optional_key("bc", "dagger_validation", "40").dagger_validation == 40);
+  CHECK(check_optional_key("bc", "dagger_validation_seed", "500").dagger_validation_seed == 500);
+  TrainConfig c = default_config(Algo::CrowdGail);
+  CHECK_THROWS_WITH_AS(apply_config_text("[bc]\ndagger_validation = -1\n", "cfg.toml", c),
+                       doctest::Contains("cfg.toml:2:21: dagger_validation = -1 is out of range"), InputError);
+}
+
 TEST_CASE("same_direction_coef: a pair's comfort and ttc terms weighted by how alike their headings are") {
   CHECK(same_direction_weight({1, 0}, {2, 0}, 2.0) == doctest::Approx(3.0));
   CHECK(same_direction_weight({1, 0}, {0.5, std::sqrt(0.75)}, 2.0) == doctest::Approx(2.0));  // 60 degrees

@@ -334,6 +334,9 @@ TEST_CASE("scene-adaptive defaults: recorded people get their budget; a scene wi
   CHECK(adapted.dagger_noise_scale == 1.0);
   CHECK(cg::learn::default_config(cg::learn::Algo::CrowdGail).dagger_rounds == 20);
   CHECK(cg::learn::default_config(cg::learn::Algo::CrowdGail).dagger_noise_scale == 0.5);
+  CHECK(adapted.dagger_validation == 0);
+  CHECK(cg::learn::default_config(cg::learn::Algo::CrowdGail).dagger_validation == 40);
+  CHECK(cg::learn::default_config(cg::learn::Algo::CrowdGail).dagger_epochs == 5);
   const auto bc = cg::learn::default_config(cg::learn::Algo::Bc, scene);
   CHECK(bc.total_steps == 0);  // BC runs no GAIL steps
   CHECK(bc.bc_epochs == 50);

@@ -1,9 +1,14 @@
 #include "learning/gail/dagger.h"
 
+#include "learning/evaluate.h"
 #include "learning/gail/policy_update.h"
 #include "learning/observation.h"
+#include "sim/episode.h"
+#include "sim/util/errors.h"
+#include "sim/util/ranks.h"
 
 #include <algorithm>
+#include <cmath>
 #include <utility>
 
 namespace cg::learn {
@@ -78,6 +83,50 @@ Eigen::Index aggregate(const NavPolicy& policy, const TrainConfig& cfg, const La
   if (cfg.mirror_coef > 0) normalised_mirror(policy, raw, mirror);
   set.append(std::move(obs), std::move(mirror), labels);
   return copies * n;
+}
+
+bool better(const ValidationScore& a, const ValidationScore& b) {
+  if (a.touched != b.touched) return a.touched < b.touched;
+  return a.ade < b.ade;
+}
+
+void check_held_out(const TrainConfig& cfg, const TrajectorySet& demos, const std::string& demos_path) {
+  if (cfg.dagger_validation <= 0) return;
+  const int first = cfg.dagger_validation_seed, last = first + cfg.dagger_validation - 1;
+  for (const int id : demos.episodes())
+    if (id >= first && id <= last)
+      throw InputError({demos_path, 0, 0}, "episode " + std::to_string(id) +
+                                               " of the demonstrations is one of the DAgger validation episodes (scene "
+                                               "seeds " +
+                                               std::to_string(first) + ".." + std::to_string(last) +
+                                               "); set [bc] dagger_validation_seed to seeds the demonstrations do not "
+                                               "use, or [bc] dagger_validation = 0");
+}
+
+TrajectorySet validation_episodes(const Scene& scene, const TrainConfig& cfg) {
+  const int first = cfg.dagger_validation_seed;
+  const ranks::Alone here;  // every rank its own copy, as the episodes depend on the seeds alone
+  return merge_trajectories(
+      run_episodes(scene, static_cast<std::uint64_t>(first), cfg.dagger_validation, EpisodeOptions{}, cfg.threads));
+}
+
+ValidationScore validate_round(const Scene& scene, const TrajectorySet& validation, const NavPolicy& policy,
+                               const TrainConfig& cfg) {
+  NavPolicy model = policy;
+  model.net().log_std().array() += static_cast<float>(std::log(cfg.dagger_noise_scale));
+  PolicyEvalOptions options;
+  options.joint = true;
+  options.rollouts = cfg.dagger_samples;
+  options.seed = 0;
+  options.threads = cfg.threads;
+  const ranks::Alone here;  // the same score on every rank, nothing exchanged
+  const PolicyEval eval = evaluate_policy(scene, validation, "the DAgger validation episodes", model, options);
+  ValidationScore score;
+  score.walks = eval.report.summary.trajectories;
+  score.ade = eval.report.summary.ade.mean;
+  for (const TaskResult& r : eval.results)
+    for (const LearnedPath& p : r.paths) score.touched += p.collided ? 1 : 0;
+  return score;
 }
 
 DaggerRoundStats dagger_round(const Scene& scene, const TrajectorySet& demos, std::span<const RolloutTask> tasks,

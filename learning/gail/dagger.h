@@ -7,6 +7,7 @@
 // policy's own states, which demonstrations alone (GAIL's setting, recorded people) do not
 // allow; docs/learning.md, "A DAgger warm start", measures it.
 #include <span>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -57,6 +58,17 @@ LabelledSet demo_set(const NavPolicy& policy, const TrainConfig& cfg, const Eige
 Eigen::Index aggregate(const NavPolicy& policy, const TrainConfig& cfg, const LabelledStates& added, bool mirrored,
                        LabelledSet& set);
 
+/// DAgger's return step (Ross, Gordon & Bagnell 2011, Algorithm 3.1: the best policy on
+/// validation, cfg.dagger_validation > 0): how one round's policy walks the validation episodes.
+struct ValidationScore {
+  int walks = 0;    ///< learned walks: the validation trajectories.
+  int touched = 0;  ///< walks that touched anyone (a contact: the audit's collision).
+  double ade = 0;   ///< m, mean over the walks.
+};
+/// True when `a` is a better round than `b`: fewer walks touched, then a lower ADE (a tie is
+/// not better: the caller keeps the later of equal rounds by replacing on !better(b, a)).
+bool better(const ValidationScore& a, const ValidationScore& b);
+
 /// What one round did, for MODEL_DIR/dagger_log.csv.
 struct DaggerRoundStats {
   int round = 0;                       ///< 1-based.
@@ -68,7 +80,24 @@ struct DaggerRoundStats {
   /// Mean |mean action - label|^2 after the refit, over the demonstrations' samples and
   /// over the teacher's (every round's so far).
   double fit_mse_demos = 0, fit_mse_labels = 0;
+  ValidationScore validation;  ///< cfg.dagger_validation > 0; walks = 0 otherwise.
 };
+
+/// Throws InputError naming `demos_path` when cfg.dagger_validation > 0 and one of the
+/// validation seeds is an episode id of `demos` (validation must be held out).
+void check_held_out(const TrainConfig& cfg, const TrajectorySet& demos, const std::string& demos_path);
+
+/// The held-out episodes: cfg.dagger_validation runs of the scene's expert from seed
+/// cfg.dagger_validation_seed on (what `crowdgail expert --episodes N --seed S` writes, the
+/// same numbers), on cfg.threads threads in this process.
+TrajectorySet validation_episodes(const Scene& scene, const TrainConfig& cfg);
+
+/// `policy` as the model of its round would be (log-std + ln cfg.dagger_noise_scale), every
+/// agent learned at once from each validation trajectory's start, acting as the rounds act
+/// (cfg.dagger_samples; sample seed 0), scored as `crowdgail eval --joint` scores. Local to
+/// this process: under MPI every rank computes the same score.
+ValidationScore validate_round(const Scene& scene, const TrajectorySet& validation, const NavPolicy& policy,
+                               const TrainConfig& cfg);
 
 /// Round `round` (1-based): collect_labelled_states with `policy` on `tasks`, aggregate
 /// (mirrored when cfg.mirror_demos), then cfg.dagger_epochs bc_epoch passes with `adam`

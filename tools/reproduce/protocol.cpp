@@ -32,7 +32,7 @@ const std::vector<Variant>& variants() {
       {"gail-ppo", "GAIL-PPO", 8.1},
       {"gail-ppo-padding", "GAIL-PPO-Padding", 9.0},
       {"memorygail", "MemoryGAIL", 52.4},
-      {"crowdgail", "CrowdGAIL", 644},
+      {"crowdgail", "CrowdGAIL", 650},
       {"bc", "BC", 4.9},
   };
   return v;
