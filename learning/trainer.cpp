@@ -123,7 +123,7 @@ std::string state_path(const std::string& out_dir) { return out_dir + "/state.ck
 TrainingSetup load_setup(const TrainRequest& req) {
   TrainingSetup in;
   in.scene = load_scene(req.scene_path);
-  in.demos = read_trajectory_csv(req.demos_path);
+  in.demos = req.demos ? *req.demos : read_trajectory_csv(req.demos_path);
   if (in.demos.trajectories.empty()) throw InputError({req.demos_path, 0, 0}, "no trajectories to learn from");
   TrainConfig& cfg = in.config;
   cfg = req.config;

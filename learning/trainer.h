@@ -10,17 +10,22 @@
 // state.ckpt (optimisers, discriminator, counters: what --resume needs), train_log.csv.
 #include <atomic>
 #include <functional>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
 #include "learning/config.h"
 #include "learning/policy.h"
+#include "sim/trajectory.h"
 
 namespace cg::learn {
 
 struct TrainRequest {
   std::string scene_path;
   std::string demos_path;
+  /// demos_path's trajectories when the caller has read them already (`crowdgail train` does,
+  /// to choose its defaults); null: train() reads demos_path.
+  std::shared_ptr<const TrajectorySet> demos;
   std::string out_dir;
   TrainConfig config;
   int threads = 1;

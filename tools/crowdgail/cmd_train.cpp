@@ -75,8 +75,10 @@ void add_train_command(CLI::App& app) {
     // them: learn::without_teacher); --config overrides them.
     const cg::Scene scene = cg::load_scene(a->scene);
     r.config = cg::learn::default_config(cg::learn::parse_algo(a->algo), scene);
-    if (r.config.dagger_rounds > 0 && cg::learn::recorded_people(scene, cg::read_trajectory_csv(a->demos)))
-      cg::learn::without_teacher(r.config);
+    if (r.config.dagger_rounds > 0) {
+      r.demos = std::make_shared<const cg::TrajectorySet>(cg::read_trajectory_csv(a->demos));  // train() reuses it
+      if (cg::learn::recorded_people(scene, *r.demos)) cg::learn::without_teacher(r.config);
+    }
     if (!a->config.empty()) cg::learn::apply_config_file(a->config, r.config);
     r.config.algo = cg::learn::parse_algo(a->algo);
     if (seed->count() > 0 || a->config.empty()) r.config.seed = a->seed;
