@@ -357,6 +357,34 @@ void crowdgail_by_gail(TrainConfig& c) {
   c.neighbour_velocity = true;
 }
 
+/// The DAgger teacher's recipe on top of crowdgail_by_gail (issue 11, docs/learning.md
+/// "CrowdGAIL's default: BC, then DAgger from ORCA"), used where ORCA's generators populate the
+/// scene: the times to contact in the observation; BC, then 20 DAgger rounds, each rolling the
+/// policy out jointly from the demonstrations' starts and 160 fresh scene episodes, acting as
+/// it is evaluated (the mean of 3 samples per step), labelling every decision with ORCA at the
+/// scene's radius_margin + 0.075 m and refitting by 5 BC passes over the aggregate; the model
+/// is the round that does best on 40 held-out expert episodes (DAgger's return step; no
+/// contact, then the lowest ADE), its fitted sigma halved (dagger_noise_scale, chosen on those
+/// validation trajectories at seeds 1-3). No adversarial step: measured, GAIL after it moved
+/// the ADE by -0.03 to +0.05 m and brought a contact back at one seed of three. gamma and the
+/// ttc / same-direction terms are session 9's GAIL setting, for a run that sets total_steps > 0.
+/// without_teacher undoes exactly the keys this sets.
+void with_teacher(TrainConfig& c) {
+  c.total_steps = 0;
+  c.scene_episodes = 160;
+  c.neighbour_ttc = true;
+  c.dagger_rounds = 20;
+  c.dagger_margin = 0.075;
+  c.dagger_epochs = 5;
+  c.dagger_samples = 3;
+  c.dagger_noise_scale = 0.5;
+  c.dagger_validation = 40;
+  c.gamma = 0.97;
+  c.ttc_coef = 1.0;
+  c.ttc_horizon = 1.0;
+  c.same_direction_coef = 2.0;
+}
+
 }  // namespace
 
 TrainConfig default_config(Algo algo) {
@@ -365,32 +393,7 @@ TrainConfig default_config(Algo algo) {
   switch (algo) {
     case Algo::CrowdGail:
       crowdgail_by_gail(c);
-      // Trained without contacts where ORCA's generators populate the scene (issue 11,
-      // docs/learning.md "CrowdGAIL's default: BC, then DAgger from ORCA"): the times to
-      // contact in the observation; BC, then 20 DAgger rounds, each rolling the policy out
-      // jointly from the demonstrations' starts and 160 fresh scene episodes, acting as it is
-      // evaluated (the mean of 3 samples per step), labelling every decision with ORCA at the
-      // scene's radius_margin + 0.075 m and refitting by 5 BC passes over the aggregate; the
-      // model is the round that does best on 40 held-out expert episodes (DAgger's return
-      // step; no contact, then the lowest ADE), its fitted sigma halved (dagger_noise_scale,
-      // chosen on those validation trajectories at seeds 1-3). No adversarial step: measured, GAIL
-      // after it moved the ADE by -0.03 to +0.05 m and brought a contact back at one seed of
-      // three. gamma and the ttc / same-direction terms are session 9's GAIL setting, for a
-      // run that sets total_steps > 0. default_config(algo, scene) drops the teacher where the
-      // people are recorded (without_teacher).
-      c.total_steps = 0;
-      c.scene_episodes = 160;
-      c.neighbour_ttc = true;
-      c.dagger_rounds = 20;
-      c.dagger_margin = 0.075;
-      c.dagger_epochs = 5;
-      c.dagger_samples = 3;
-      c.dagger_noise_scale = 0.5;
-      c.dagger_validation = 40;
-      c.gamma = 0.97;
-      c.ttc_coef = 1.0;
-      c.ttc_horizon = 1.0;
-      c.same_direction_coef = 2.0;
+      with_teacher(c);  // default_config(algo, scene) drops it where the people are recorded
       break;
     case Algo::Bc:
       c.bc_epochs = 200;
@@ -403,20 +406,20 @@ TrainConfig default_config(Algo algo) {
 
 void without_teacher(TrainConfig& c) {
   if (c.algo != Algo::CrowdGail) return;
-  crowdgail_by_gail(c);
-  const TrainConfig generic;
-  c.neighbour_ttc = generic.neighbour_ttc;
-  c.dagger_rounds = generic.dagger_rounds;
-  c.dagger_margin = generic.dagger_margin;
-  c.dagger_epochs = generic.dagger_epochs;
-  c.dagger_samples = generic.dagger_samples;
-  c.dagger_noise_scale = generic.dagger_noise_scale;
-  c.dagger_validation = generic.dagger_validation;
-  c.dagger_validation_seed = generic.dagger_validation_seed;
-  c.gamma = generic.gamma;
-  c.ttc_coef = generic.ttc_coef;
-  c.ttc_horizon = generic.ttc_horizon;
-  c.same_direction_coef = generic.same_direction_coef;
+  // Every key with_teacher changes goes back to its value in CrowdGAIL by GAIL; the others
+  // stay as they are. Keys are compared and copied as config.toml writes and reads them.
+  TrainConfig plain;
+  plain.algo = c.algo;
+  crowdgail_by_gail(plain);
+  TrainConfig taught = plain;
+  with_teacher(taught);
+  const std::vector<Field> from = fields(plain), changed = fields(taught), to = fields(c);
+  for (size_t i = 0; i < to.size(); ++i) {
+    const std::string value = from[i].print();
+    if (changed[i].print() == value) continue;
+    const toml::table t = toml::parse("v = " + value);
+    to[i].read(*t.get("v"), {"without_teacher", 0, 0});
+  }
 }
 
 TrainConfig default_config(Algo algo, const Scene& scene) {

@@ -198,8 +198,10 @@ struct TrainConfig {
 TrainConfig default_config(Algo algo);
 /// CrowdGAIL (`c.algo`; other algorithms are left as they are) without its DAgger teacher:
 /// GAIL alone, 1,200,000 steps with 10 fresh scene episodes per rollout pass, the observation
-/// and reward it had before the DAgger default (issue 11, docs/learning.md). default_config's
-/// starting point on recorded people.
+/// and reward it had before the DAgger default (issue 11, docs/learning.md). Every key the
+/// teacher's recipe (config.cpp's with_teacher) sets goes back to CrowdGAIL-by-GAIL's value,
+/// found by comparing the two configurations key by key; the rest of `c` is kept.
+/// default_config's starting point on recorded people.
 void without_teacher(TrainConfig& c);
 /// The defaults for `algo` adapted to `scene`: the same as default_config(algo) for a scene
 /// with generators; a scene without them (its people come from a recording, e.g.

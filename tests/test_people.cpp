@@ -337,6 +337,20 @@ TEST_CASE("scene-adaptive defaults: recorded people get their budget; a scene wi
   CHECK(adapted.dagger_validation == 0);
   CHECK(cg::learn::default_config(cg::learn::Algo::CrowdGail).dagger_validation == 40);
   CHECK(cg::learn::default_config(cg::learn::Algo::CrowdGail).dagger_epochs == 5);
+  // without_teacher undoes the whole recipe and nothing else: CrowdGAIL by GAIL, no DAgger key
+  // left in its config.toml, every other key as default_config set it.
+  auto plain = cg::learn::default_config(cg::learn::Algo::CrowdGail);
+  cg::learn::without_teacher(plain);
+  CHECK(plain.total_steps == 1200000);
+  CHECK(plain.scene_episodes == 10);
+  CHECK(plain.gamma == 0.99);
+  CHECK(plain.ttc_coef == 0.0);
+  CHECK(plain.same_direction_coef == 0.0);
+  CHECK(plain.comfort_coef == 0.3);
+  CHECK(cg::learn::to_toml(plain).find("dagger") == std::string::npos);
+  auto memory = cg::learn::default_config(cg::learn::Algo::MemoryGail);
+  cg::learn::without_teacher(memory);
+  CHECK(cg::learn::to_toml(memory) == cg::learn::to_toml(cg::learn::default_config(cg::learn::Algo::MemoryGail)));
   const auto bc = cg::learn::default_config(cg::learn::Algo::Bc, scene);
   CHECK(bc.total_steps == 0);  // BC runs no GAIL steps
   CHECK(bc.bc_epochs == 50);
