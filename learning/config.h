@@ -182,8 +182,9 @@ struct TrainConfig {
   /// acting as dagger_samples says (sample seed 0), walks jointly from the starts of N
   /// held-out episodes of the scene's expert (seeds dagger_validation_seed .. + N - 1, as
   /// `crowdgail expert --episodes N --seed S` writes them), and the model is the round whose
-  /// walks touched anyone least often, then the lowest ADE, then the later round. 0 = the last
-  /// round is the model. The seeds may not be episode ids of the demonstrations.
+  /// walks touched anyone least often, then the lowest ADE, then the later round (with
+  /// total_steps > 0, GAIL starts from that round). 0 = the last round. The seeds may not be
+  /// episode ids of the demonstrations.
   int dagger_validation = 0;
   int dagger_validation_seed = 200;
 
