@@ -122,7 +122,7 @@ std::string state_path(const std::string& out_dir) { return out_dir + "/state.ck
 
 TrainingSetup load_setup(const TrainRequest& req) {
   TrainingSetup in;
-  in.scene = load_scene(req.scene_path);
+  in.scene = req.scene ? *req.scene : load_scene(req.scene_path);
   in.demos = req.demos ? *req.demos : read_trajectory_csv(req.demos_path);
   if (in.demos.trajectories.empty()) throw InputError({req.demos_path, 0, 0}, "no trajectories to learn from");
   TrainConfig& cfg = in.config;
@@ -378,8 +378,7 @@ bool warm_start(State& s, const TrainingSetup& in, const SequentialDemoBuffer& b
   // by dagger_noise_scale (config.h: a deterministic teacher's student).
   if (cfg.algo != Algo::Bc && cfg.total_steps > 0)
     s.policy.net().log_std().setConstant(static_cast<float>(cfg.init_log_std));
-  else if (cfg.dagger_rounds > 0 && cfg.dagger_noise_scale != 1.0)
-    s.policy.net().log_std().array() += static_cast<float>(std::log(cfg.dagger_noise_scale));
+  else if (cfg.dagger_rounds > 0) apply_noise_scale(s.policy, cfg);
   return true;
 }
 

@@ -16,6 +16,7 @@
 
 #include "learning/config.h"
 #include "learning/policy.h"
+#include "sim/scene.h"
 #include "sim/trajectory.h"
 
 namespace cg::learn {
@@ -23,8 +24,9 @@ namespace cg::learn {
 struct TrainRequest {
   std::string scene_path;
   std::string demos_path;
-  /// demos_path's trajectories when the caller has read them already (`crowdgail train` does,
-  /// to choose its defaults); null: train() reads demos_path.
+  /// scene_path's scene and demos_path's trajectories when the caller has read them already
+  /// (`crowdgail train` does, to choose its defaults); null: train() reads the file.
+  std::shared_ptr<const Scene> scene;
   std::shared_ptr<const TrajectorySet> demos;
   std::string out_dir;
   TrainConfig config;

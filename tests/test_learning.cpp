@@ -1107,7 +1107,9 @@ TEST_CASE("dagger_validation: the model is the round that walks the held-out epi
   // Each round scored by hand: its file, sigma times the scale, `eval --joint --rollouts 3 --seed 0`.
   std::vector<ValidationScore> scores;
   for (int k = 1; k <= 4; ++k) {
-    NavPolicy round = NavPolicy::load((dir / "m" / "dagger" / ("round_" + std::to_string(k)) / "model.ckpt").string());
+    const NavPolicy saved =
+        NavPolicy::load((dir / "m" / "dagger" / ("round_" + std::to_string(k)) / "model.ckpt").string());
+    NavPolicy round = saved;
     round.net().log_std().array() += static_cast<float>(std::log(0.5));
     PolicyEvalOptions o;
     o.joint = true;
@@ -1120,9 +1122,7 @@ TEST_CASE("dagger_validation: the model is the round that walks the held-out epi
     sc.touched = static_cast<int>(std::lround(e.report.summary.collision_rate * sc.walks));
     scores.push_back(sc);
     CHECK(sc.walks == 10);
-    const ValidationScore in_trainer = validate_round(
-        scene, validation,
-        NavPolicy::load((dir / "m" / "dagger" / ("round_" + std::to_string(k)) / "model.ckpt").string()), r.config);
+    const ValidationScore in_trainer = validate_round(scene, validation, saved, r.config);
     CHECK(in_trainer.touched == sc.touched);
     CHECK(in_trainer.ade == sc.ade);
   }

@@ -90,6 +90,11 @@ bool better(const ValidationScore& a, const ValidationScore& b) {
   return a.ade < b.ade;
 }
 
+void apply_noise_scale(NavPolicy& policy, const TrainConfig& cfg) {
+  if (cfg.dagger_noise_scale != 1.0)
+    policy.net().log_std().array() += static_cast<float>(std::log(cfg.dagger_noise_scale));
+}
+
 void check_held_out(const TrainConfig& cfg, const TrajectorySet& demos, const std::string& demos_path) {
   if (cfg.dagger_validation <= 0) return;
   const int first = cfg.dagger_validation_seed, last = first + cfg.dagger_validation - 1;
@@ -113,7 +118,7 @@ TrajectorySet validation_episodes(const Scene& scene, const TrainConfig& cfg) {
 ValidationScore validate_round(const Scene& scene, const TrajectorySet& validation, const NavPolicy& policy,
                                const TrainConfig& cfg) {
   NavPolicy model = policy;
-  model.net().log_std().array() += static_cast<float>(std::log(cfg.dagger_noise_scale));
+  apply_noise_scale(model, cfg);
   PolicyEvalOptions options;
   options.joint = true;
   options.rollouts = cfg.dagger_samples;

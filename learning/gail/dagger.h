@@ -83,6 +83,10 @@ struct DaggerRoundStats {
   ValidationScore validation;  ///< cfg.dagger_validation > 0; walks = 0 otherwise.
 };
 
+/// The model a DAgger round ships as: `policy`'s log-std plus ln cfg.dagger_noise_scale (its
+/// σ times the scale; the mean unchanged). Scale 1 leaves it as it is.
+void apply_noise_scale(NavPolicy& policy, const TrainConfig& cfg);
+
 /// Throws InputError naming `demos_path` when cfg.dagger_validation > 0 and one of the
 /// validation seeds is an episode id of `demos` (validation must be held out).
 void check_held_out(const TrainConfig& cfg, const TrajectorySet& demos, const std::string& demos_path);
@@ -92,7 +96,7 @@ void check_held_out(const TrainConfig& cfg, const TrajectorySet& demos, const st
 /// same numbers), on cfg.threads threads in this process.
 TrajectorySet validation_episodes(const Scene& scene, const TrainConfig& cfg);
 
-/// `policy` as the model of its round would be (log-std + ln cfg.dagger_noise_scale), every
+/// `policy` as the model of its round would be (apply_noise_scale), every
 /// agent learned at once from each validation trajectory's start, acting as the rounds act
 /// (cfg.dagger_samples; sample seed 0), scored as `crowdgail eval --joint` scores. Local to
 /// this process: under MPI every rank computes the same score.

@@ -73,11 +73,11 @@ void add_train_command(CLI::App& app) {
     // The defaults adapt to the scene (a recording's people at 0.4 s, or generated agents)
     // and to demonstrations of people on a scene with generators (no DAgger teacher for
     // them: learn::without_teacher); --config overrides them.
-    const cg::Scene scene = cg::load_scene(a->scene);
-    r.config = cg::learn::default_config(cg::learn::parse_algo(a->algo), scene);
+    r.scene = std::make_shared<const cg::Scene>(cg::load_scene(a->scene));  // train() reuses what is read here
+    r.config = cg::learn::default_config(cg::learn::parse_algo(a->algo), *r.scene);
     if (r.config.dagger_rounds > 0) {
-      r.demos = std::make_shared<const cg::TrajectorySet>(cg::read_trajectory_csv(a->demos));  // train() reuses it
-      if (cg::learn::recorded_people(scene, *r.demos)) cg::learn::without_teacher(r.config);
+      r.demos = std::make_shared<const cg::TrajectorySet>(cg::read_trajectory_csv(a->demos));
+      if (cg::learn::recorded_people(*r.scene, *r.demos)) cg::learn::without_teacher(r.config);
     }
     if (!a->config.empty()) cg::learn::apply_config_file(a->config, r.config);
     r.config.algo = cg::learn::parse_algo(a->algo);
