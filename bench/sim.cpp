@@ -8,7 +8,9 @@
 // every agent is home; crowdnav_6 = that scene as shipped (kinematic physics, float ORCA,
 // the episode ends with the robot's, as in CrowdNav); 50, 500, 5000 agents = a
 // jittered grid crowd made here at constant density (one person per 2.25 m^2), each walking
-// 6 m in a random direction, so cost per agent-step can be compared across sizes.
+// 6 m in a random direction, so cost per agent-step can be compared across sizes;
+// orca_5000_tiles = 100 copies of the 50-agent crowd 50 m apart in one World (each agent does
+// orca_50's work: against orca_50 it measures what sharing a World with 4,950 others costs).
 // stadium_50000 = scenes/stadium_exit.toml (50,000 spectators, eight gates), its first 10 s,
 // with the per-step latency percentiles. cli_expert_500 = the user's job `crowdgail expert
 // --scene scenes/crowdnav_circle_crossing.toml --episodes 500 --seed 1000 --threads 2 --out
@@ -71,6 +73,23 @@ std::vector<cg::AgentDef> grid_crowd(int n, std::uint32_t seed) {
     a.v_pref = 1.0;
     a.on_goal = cg::OnGoal::Continue;
     agents.push_back(a);
+  }
+  return agents;
+}
+
+/// `tiles` grid crowds of n agents (seeds seed, seed + 1, ...) 50 m apart on a 10-wide
+/// lattice: a crowd spans about 23 m with its goals, so no agent of one comes within ORCA's
+/// 10 m neighbour distance of another's.
+std::vector<cg::AgentDef> tiled_grid_crowds(int n, int tiles, std::uint32_t seed) {
+  std::vector<cg::AgentDef> agents;
+  for (int t = 0; t < tiles; ++t) {
+    const cg::Vec2 offset{50.0 * (t % 10), 50.0 * (t / 10)};
+    for (cg::AgentDef a : grid_crowd(n, seed + static_cast<std::uint32_t>(t))) {
+      a.id = static_cast<int>(agents.size());
+      a.start = a.start + offset;
+      a.goal = a.goal + offset;
+      agents.push_back(a);
+    }
   }
   return agents;
 }
@@ -226,7 +245,7 @@ int main(int argc, char** argv) {
       only = argv[++i];
     } else {
       std::fprintf(stderr,
-                   "usage: sim [--quick] [--case orca_6|crowdnav_6|orca_50|orca_500|orca_5000|stadium_50000|"
+                   "usage: sim [--quick] [--case orca_6|crowdnav_6|orca_50|orca_500|orca_5000|orca_5000_tiles|stadium_50000|"
                    "cli_expert_500|cli_process_500|threads_2]\n");
       return 2;
     }
@@ -258,6 +277,19 @@ int main(int argc, char** argv) {
     std::vector<std::vector<cg::AgentDef>> eps;
     for (int s = 0; s < reps; ++s) eps.push_back(grid_crowd(n, 1000 + s));
     for (bool audit : {true, false}) report("orca_" + std::to_string(n), n, audit, run(scene, eps, audit));
+  }
+  // 5,000 agents as 100 separate copies of the 50-agent crowd: each agent does orca_50's
+  // work, so against orca_50 only the cost of sharing one World with 4,950 others remains.
+  if (wanted("orca_5000_tiles")) {
+    cg::Scene scene;
+    scene.name = "grid_crowd_50_tiled_100";
+    scene.time_step = 0.25;
+    scene.time_limit = 10.0;
+    scene.substeps = 4;
+    const int reps = std::max(1, (quick ? 20000 : 400000) / (5000 * 40));
+    std::vector<std::vector<cg::AgentDef>> eps;
+    for (int s = 0; s < reps; ++s) eps.push_back(tiled_grid_crowds(50, 100, 1000 + 100 * s));
+    for (bool audit : {true, false}) report("orca_5000_tiles", 5000, audit, run(scene, eps, audit));
   }
   // 50,000 agents: the stadium exit's first 10 s (40 steps), one episode, audit on.
   if (wanted("stadium_50000")) {
