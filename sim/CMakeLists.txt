@@ -2,14 +2,15 @@
 # sim/experts/, the evaluation harness (metrics, baselines, ETH/UCY) in sim/eval/, and the utilities
 # learning/ and render/ also use in sim/util/. Depends on no other crowdgail module.
 file(GLOB_RECURSE SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-list(FILTER SIM_SOURCES EXCLUDE REGEX "/box2d_(timer|solve)\\.cpp$")
+list(FILTER SIM_SOURCES EXCLUDE REGEX "/box2d_(timer|solve|toi)\\.cpp$")
 add_library(crowdgail_sim STATIC ${SIM_SOURCES})
 # Box2D's profiling clock reads, made no-ops in every program that links sim (box2d_timer.cpp),
-# and its island solver skipped when no contact touches (box2d_solve.cpp): both replace
+# its island solver skipped when no contact touches (box2d_solve.cpp) and its time-of-impact
+# search without b2TimeOfImpact for circles that stay apart (box2d_toi.cpp): all replace
 # libbox2d's own definitions by ELF interposition, so they must be in each executable. They are
 # compiled once (an object library, position-independent for the Python module) and their
 # objects added to every target that links sim.
-add_library(crowdgail_box2d_overrides OBJECT box2d_timer.cpp box2d_solve.cpp)
+add_library(crowdgail_box2d_overrides OBJECT box2d_timer.cpp box2d_solve.cpp box2d_toi.cpp)
 set_target_properties(crowdgail_box2d_overrides PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(crowdgail_box2d_overrides PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(crowdgail_box2d_overrides PRIVATE box2d::box2d)

@@ -1,7 +1,8 @@
-// The free-body path of b2World::Solve (sim/box2d_solve.h) against Box2D's own solver: the
-// same episodes run with the path on and off must give the same bytes (every position and
-// velocity double, every World contact, every outcome), and both of its branches (no touching
-// contact; touching islands to Box2D beside free bodies) must have run.
+// The free-body path of b2World::Solve and the time-of-impact search of b2World::SolveTOI
+// (sim/box2d_solve.h) against Box2D's own: the same episodes run with each replacement on and
+// off must give the same bytes (every position and velocity double, every World contact, every
+// outcome), and every branch of each (Solve: no touching contact, touching islands to Box2D
+// beside free bodies; SolveTOI: events, times of impact known without b2TimeOfImpact) must have run.
 #include <doctest/doctest.h>
 
 #include <algorithm>
@@ -13,6 +14,7 @@
 
 #include "sim/box2d_solve.h"
 #include "sim/episode.h"
+#include "sim/eval/baselines.h"
 #include "sim/experts/experts.h"
 #include "sim/scene.h"
 #include "sim/world.h"
@@ -71,6 +73,36 @@ void compare(const std::string& what, Run run, Paths& paths) {
   }
 }
 
+/// Runs `run` with the time-of-impact search on, then off, and checks the results are
+/// identical; adds the search's counts of the run with it on to `on`, of the other to `off`.
+template <class Run>
+void compare_toi(const std::string& what, Run run, cg::Box2DToiCounts& on, cg::Box2DToiCounts& off) {
+  CAPTURE(what);
+  const auto add = [](cg::Box2DToiCounts& sum, const cg::Box2DToiCounts& a, const cg::Box2DToiCounts& b) {
+    sum.searched += b.searched - a.searched;
+    sum.box2d += b.box2d - a.box2d;
+    sum.events += b.events - a.events;
+    sum.not_solid += b.not_solid - a.not_solid;
+    sum.skipped += b.skipped - a.skipped;
+    sum.added += b.added - a.added;
+  };
+  const cg::Box2DToiCounts c0 = cg::box2d_toi_counts();
+  cg::set_box2d_toi_search(true);
+  const std::vector<cg::EpisodeResult> fast = run();
+  const cg::Box2DToiCounts c1 = cg::box2d_toi_counts();
+  cg::set_box2d_toi_search(false);
+  const std::vector<cg::EpisodeResult> slow = run();
+  const cg::Box2DToiCounts c2 = cg::box2d_toi_counts();
+  cg::set_box2d_toi_search(true);
+  add(on, c0, c1);
+  add(off, c1, c2);
+  REQUIRE(fast.size() == slow.size());
+  for (std::size_t e = 0; e < fast.size(); ++e) {
+    CAPTURE(e);
+    CHECK(differences(fast[e], slow[e]) == 0);
+  }
+}
+
 /// Episodes seeds 0..n-1 of `scene` on this thread (the counters are per thread).
 std::vector<cg::EpisodeResult> episodes(const cg::Scene& scene, int n, const std::string& policy = "") {
   cg::EpisodeOptions opt;
@@ -103,6 +135,36 @@ std::vector<cg::EpisodeResult> grid(int n, bool crush) {
   cg::World world(scene, agents);
   cg::OrcaController orca(scene);
   std::vector<cg::Controller*> ctl(agents.size(), &orca);
+  cg::EpisodeOptions opt;
+  opt.audit = false;
+  return {cg::run_world(world, ctl, 0, opt)};
+}
+
+/// Two blocks of `n` agents each (rows 0.7 m apart, jittered) running through each other at
+/// `speed` m/s, straight at their goals and blind to everyone: bodies that would pass through
+/// one another in a substep without continuous collision, so the time-of-impact events come
+/// thick, many of them moving bodies out of their broad-phase boxes.
+std::vector<cg::EpisodeResult> stampede(int n, double speed) {
+  cg::Scene scene;
+  scene.time_step = 0.25;
+  scene.time_limit = 6.0;
+  scene.substeps = 4;
+  std::vector<cg::AgentDef> agents;
+  for (int side = 0; side < 2; ++side)
+    for (int i = 0; i < n; ++i) {
+      cg::AgentDef a;
+      a.id = static_cast<int>(agents.size());
+      const double x = (side == 0 ? -4.0 : 4.0) + (side == 0 ? -1 : 1) * 0.7 * (i / 8) + 0.05 * std::sin(5.0 * i);
+      const double y = 0.7 * (i % 8) + 0.05 * std::cos(3.0 * i + side);
+      a.start = {x, y};
+      a.goal = {-x, y + (side == 0 ? 0.35 : -0.35)};
+      a.v_pref = speed;
+      a.on_goal = cg::OnGoal::Stop;
+      agents.push_back(a);
+    }
+  cg::World world(scene, agents);
+  cg::StraightLineController straight;
+  std::vector<cg::Controller*> ctl(agents.size(), &straight);
   cg::EpisodeOptions opt;
   opt.audit = false;
   return {cg::run_world(world, ctl, 0, opt)};
@@ -170,4 +232,48 @@ TEST_CASE("b2World::Solve's free-body path gives Box2D's own results, bit for bi
   CHECK(paths.off.free_body == 0);
   CHECK(paths.off.partial == 0);
   CHECK(paths.off.box2d == paths.on.free_body + paths.on.partial);
+}
+
+TEST_CASE("b2World::SolveTOI's search gives Box2D's own results, bit for bit") {
+  cg::Box2DToiCounts on, off;
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(CROWDGAIL_SCENES_DIR))
+    if (e.path().extension() == ".toml") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  REQUIRE(files.size() >= 6);
+  for (const fs::path& file : files) {
+    cg::Scene scene = cg::load_scene(file.string());
+    if (cg::resolve_agents(scene, 0).size() > 1000) continue;  // the stadium: below, briefly
+    scene.physics = cg::Physics::Box2D;
+    scene.episode_end = cg::EpisodeEnd::AllAgents;
+    compare_toi(
+        file.filename().string(), [&] { return episodes(scene, 6); }, on, off);
+    compare_toi(
+        file.filename().string() + " social_force", [&] { return episodes(scene, 3, "social_force"); }, on, off);
+  }
+  cg::Scene stadium = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/stadium_exit.toml");
+  stadium.time_limit = 0.5;
+  compare_toi(
+      "stadium_exit, first 0.5 s", [&] { return episodes(stadium, 1); }, on, off);
+  compare_toi(
+      "grid crowd of 200", [] { return grid(200, false); }, on, off);
+  compare_toi(
+      "crush of 49", [] { return grid(49, true); }, on, off);
+  compare_toi(
+      "stampede at 3 m/s", [] { return stampede(40, 3.0); }, on, off);
+  compare_toi(
+      "stampede at 10 m/s", [] { return stampede(40, 10.0); }, on, off);
+  compare_toi(
+      "replayed agents among ORCA walkers", [] { return replay_among_walkers(); }, on, off);
+
+  MESSAGE("SolveTOI calls, search on: " << on.searched << " searched (" << on.events << " events, " << on.not_solid
+                                        << " not solid, " << on.added << " contacts added by them, " << on.skipped
+                                        << " times of impact known apart), " << on.box2d << " Box2D's");
+  CHECK(on.searched > 1000);
+  CHECK(on.events > 10000);
+  CHECK(on.added > 1000);
+  CHECK(on.skipped > 1000);
+  CHECK(on.box2d == 0);
+  CHECK(off.searched == 0);
+  CHECK(off.box2d == on.searched);
 }
