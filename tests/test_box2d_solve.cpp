@@ -6,6 +6,7 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -48,36 +49,45 @@ struct Paths {
   cg::Box2DSolveCounts on, off;  ///< Solve calls of the runs with the free-body path on / off.
 };
 
-/// Runs `run` with the free-body path on, then off, and checks the results are identical.
-template <class Run>
-void compare(const std::string& what, Run run, Paths& paths) {
+/// Runs `run` with a replacement on (`set(true)`), then off, and leaves it on; the two runs'
+/// results must be identical. Returns the counters `read()` before, between and after.
+template <class Counts, class Run, class Set, class Read>
+std::array<Counts, 3> run_on_off(const std::string& what, Run run, Set set, Read read) {
   CAPTURE(what);
-  const cg::Box2DSolveCounts c0 = cg::box2d_solve_counts();
-  cg::set_box2d_free_body_solve(true);
+  std::array<Counts, 3> c;
+  c[0] = read();
+  set(true);
   const std::vector<cg::EpisodeResult> fast = run();
-  const cg::Box2DSolveCounts c1 = cg::box2d_solve_counts();
-  cg::set_box2d_free_body_solve(false);
+  c[1] = read();
+  set(false);
   const std::vector<cg::EpisodeResult> slow = run();
-  const cg::Box2DSolveCounts c2 = cg::box2d_solve_counts();
-  cg::set_box2d_free_body_solve(true);
-  paths.on.free_body += c1.free_body - c0.free_body;
-  paths.on.partial += c1.partial - c0.partial;
-  paths.on.box2d += c1.box2d - c0.box2d;
-  paths.off.free_body += c2.free_body - c1.free_body;
-  paths.off.partial += c2.partial - c1.partial;
-  paths.off.box2d += c2.box2d - c1.box2d;
+  c[2] = read();
+  set(true);
   REQUIRE(fast.size() == slow.size());
   for (std::size_t e = 0; e < fast.size(); ++e) {
     CAPTURE(e);
     CHECK(differences(fast[e], slow[e]) == 0);
   }
+  return c;
 }
 
-/// Runs `run` with the time-of-impact search on, then off, and checks the results are
-/// identical; adds the search's counts of the run with it on to `on`, of the other to `off`.
+/// The free-body path of Solve on and off; its call counts added to `paths`.
+template <class Run>
+void compare(const std::string& what, Run run, Paths& paths) {
+  const auto c = run_on_off<cg::Box2DSolveCounts>(what, run, cg::set_box2d_free_body_solve, cg::box2d_solve_counts);
+  const auto add = [](cg::Box2DSolveCounts& sum, const cg::Box2DSolveCounts& a, const cg::Box2DSolveCounts& b) {
+    sum.free_body += b.free_body - a.free_body;
+    sum.partial += b.partial - a.partial;
+    sum.box2d += b.box2d - a.box2d;
+  };
+  add(paths.on, c[0], c[1]);
+  add(paths.off, c[1], c[2]);
+}
+
+/// The time-of-impact search of SolveTOI on and off; its counts added to `on` and `off`.
 template <class Run>
 void compare_toi(const std::string& what, Run run, cg::Box2DToiCounts& on, cg::Box2DToiCounts& off) {
-  CAPTURE(what);
+  const auto c = run_on_off<cg::Box2DToiCounts>(what, run, cg::set_box2d_toi_search, cg::box2d_toi_counts);
   const auto add = [](cg::Box2DToiCounts& sum, const cg::Box2DToiCounts& a, const cg::Box2DToiCounts& b) {
     sum.searched += b.searched - a.searched;
     sum.box2d += b.box2d - a.box2d;
@@ -86,21 +96,8 @@ void compare_toi(const std::string& what, Run run, cg::Box2DToiCounts& on, cg::B
     sum.skipped += b.skipped - a.skipped;
     sum.added += b.added - a.added;
   };
-  const cg::Box2DToiCounts c0 = cg::box2d_toi_counts();
-  cg::set_box2d_toi_search(true);
-  const std::vector<cg::EpisodeResult> fast = run();
-  const cg::Box2DToiCounts c1 = cg::box2d_toi_counts();
-  cg::set_box2d_toi_search(false);
-  const std::vector<cg::EpisodeResult> slow = run();
-  const cg::Box2DToiCounts c2 = cg::box2d_toi_counts();
-  cg::set_box2d_toi_search(true);
-  add(on, c0, c1);
-  add(off, c1, c2);
-  REQUIRE(fast.size() == slow.size());
-  for (std::size_t e = 0; e < fast.size(); ++e) {
-    CAPTURE(e);
-    CHECK(differences(fast[e], slow[e]) == 0);
-  }
+  add(on, c[0], c[1]);
+  add(off, c[1], c[2]);
 }
 
 /// Episodes seeds 0..n-1 of `scene` on this thread (the counters are per thread).
@@ -199,10 +196,11 @@ std::vector<cg::EpisodeResult> replay_among_walkers() {
   return {cg::run_world(world, ctl, 0, run)};
 }
 
-}  // namespace
-
-TEST_CASE("b2World::Solve's free-body path gives Box2D's own results, bit for bit") {
-  Paths paths;
+/// Calls compare(name, run) for every case both replacements are checked on: each shipped scene
+/// on Box2D (ORCA, seeds 0-5; social force, 0-2), the stadium's first 0.5 s, the grid of 200, the
+/// crush of 49, the replay mix and two stampedes (3 and 10 m/s).
+template <class Compare>
+void every_case(Compare compare) {
   std::vector<fs::path> files;
   for (const auto& e : fs::directory_iterator(CROWDGAIL_SCENES_DIR))
     if (e.path().extension() == ".toml") files.push_back(e.path());
@@ -213,15 +211,24 @@ TEST_CASE("b2World::Solve's free-body path gives Box2D's own results, bit for bi
     if (cg::resolve_agents(scene, 0).size() > 1000) continue;  // the stadium: below, briefly
     scene.physics = cg::Physics::Box2D;  // crowdnav_circle_crossing ships kinematic
     scene.episode_end = cg::EpisodeEnd::AllAgents;
-    compare(file.filename().string(), [&] { return episodes(scene, 6); }, paths);
-    compare(file.filename().string() + " social_force", [&] { return episodes(scene, 3, "social_force"); }, paths);
+    compare(file.filename().string(), [&] { return episodes(scene, 6); });
+    compare(file.filename().string() + " social_force", [&] { return episodes(scene, 3, "social_force"); });
   }
   cg::Scene stadium = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/stadium_exit.toml");
   stadium.time_limit = 0.5;
-  compare("stadium_exit, first 0.5 s", [&] { return episodes(stadium, 1); }, paths);
-  compare("grid crowd of 200", [] { return grid(200, false); }, paths);
-  compare("crush of 49", [] { return grid(49, true); }, paths);
-  compare("replayed agents among ORCA walkers", [] { return replay_among_walkers(); }, paths);
+  compare("stadium_exit, first 0.5 s", [&] { return episodes(stadium, 1); });
+  compare("grid crowd of 200", [] { return grid(200, false); });
+  compare("crush of 49", [] { return grid(49, true); });
+  compare("replayed agents among ORCA walkers", [] { return replay_among_walkers(); });
+  compare("stampede at 3 m/s", [] { return stampede(40, 3.0); });
+  compare("stampede at 10 m/s", [] { return stampede(40, 10.0); });
+}
+
+}  // namespace
+
+TEST_CASE("b2World::Solve's free-body path gives Box2D's own results, bit for bit") {
+  Paths paths;
+  every_case([&](const std::string& what, auto run) { compare(what, run, paths); });
 
   MESSAGE("Solve calls, path on: " << paths.on.free_body << " free-body, " << paths.on.partial
                                      << " Box2D's for the touching islands only, " << paths.on.box2d << " Box2D's");
@@ -236,35 +243,7 @@ TEST_CASE("b2World::Solve's free-body path gives Box2D's own results, bit for bi
 
 TEST_CASE("b2World::SolveTOI's search gives Box2D's own results, bit for bit") {
   cg::Box2DToiCounts on, off;
-  std::vector<fs::path> files;
-  for (const auto& e : fs::directory_iterator(CROWDGAIL_SCENES_DIR))
-    if (e.path().extension() == ".toml") files.push_back(e.path());
-  std::sort(files.begin(), files.end());
-  REQUIRE(files.size() >= 6);
-  for (const fs::path& file : files) {
-    cg::Scene scene = cg::load_scene(file.string());
-    if (cg::resolve_agents(scene, 0).size() > 1000) continue;  // the stadium: below, briefly
-    scene.physics = cg::Physics::Box2D;
-    scene.episode_end = cg::EpisodeEnd::AllAgents;
-    compare_toi(
-        file.filename().string(), [&] { return episodes(scene, 6); }, on, off);
-    compare_toi(
-        file.filename().string() + " social_force", [&] { return episodes(scene, 3, "social_force"); }, on, off);
-  }
-  cg::Scene stadium = cg::load_scene(std::string(CROWDGAIL_SCENES_DIR) + "/stadium_exit.toml");
-  stadium.time_limit = 0.5;
-  compare_toi(
-      "stadium_exit, first 0.5 s", [&] { return episodes(stadium, 1); }, on, off);
-  compare_toi(
-      "grid crowd of 200", [] { return grid(200, false); }, on, off);
-  compare_toi(
-      "crush of 49", [] { return grid(49, true); }, on, off);
-  compare_toi(
-      "stampede at 3 m/s", [] { return stampede(40, 3.0); }, on, off);
-  compare_toi(
-      "stampede at 10 m/s", [] { return stampede(40, 10.0); }, on, off);
-  compare_toi(
-      "replayed agents among ORCA walkers", [] { return replay_among_walkers(); }, on, off);
+  every_case([&](const std::string& what, auto run) { compare_toi(what, run, on, off); });
 
   MESSAGE("SolveTOI calls, search on: " << on.searched << " searched (" << on.events << " events, " << on.not_solid
                                         << " not solid, " << on.added << " contacts added by them, " << on.skipped
