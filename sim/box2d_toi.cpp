@@ -32,7 +32,6 @@
 
 #include <algorithm>
 #include <atomic>
-#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 
@@ -77,10 +76,11 @@ bool apart_throughout(const b2Sweep& wA, const b2Shape* sA, const b2Sweep& wB, c
   const double ey = (double(wB.c.y) - wB.c0.y) - (double(wA.c.y) - wA.c0.y);
   const double ee = ex * ex + ey * ey;
   const double s = ee > 0.0 ? std::clamp(-(d0x * ex + d0y * ey) / ee, 0.0, 1.0) : 0.0;
-  const double closest = std::hypot(d0x + s * ex, d0y + s * ey);
+  const double cx = d0x + s * ex, cy = d0y + s * ey;  // the closest approach of the centres
   const double touching =
       std::max(double(b2_linearSlop), double(cA->m_radius) + cB->m_radius - 3.0 * b2_linearSlop) + 0.25 * b2_linearSlop;
-  return closest > touching + 1e-3;
+  const double limit = touching + 1e-3;
+  return cx * cx + cy * cy > limit * limit;
 }
 
 }  // namespace
