@@ -36,14 +36,12 @@
 // may read the private members those classes open to each other.
 #include "sim/box2d_solve.h"
 
-#include <dlfcn.h>
-
 #include <box2d/box2d.h>
 
 #include <atomic>
-#include <cstdio>
-#include <cstdlib>
 #include <vector>
+
+#include "sim/box2d_definition.h"
 
 namespace {
 
@@ -55,28 +53,18 @@ thread_local bool t_defer_broad_phase = false;
 thread_local std::vector<b2Body*> t_bodies;       // the world's body list, in order
 thread_local std::vector<b2Body*> t_free_bodies;  // those integrated here, in the same order
 
-/// The definition of `mangled` that this program's replaces (Box2D's own).
-template <class Fn>
-Fn box2d_definition(const char* mangled) {
-  void* sym = dlsym(RTLD_NEXT, mangled);
-  if (sym == nullptr) {
-    std::fprintf(stderr, "crowdgail: Box2D's %s not found (%s)\n", mangled, dlerror());
-    std::abort();
-  }
-  return reinterpret_cast<Fn>(sym);
-}
-
 // Box2D's own member functions, called with `this` as the first argument (Itanium C++ ABI).
 void box2d_solve(b2World* world, const b2TimeStep& step) {
-  static const auto fn = box2d_definition<void (*)(b2World*, const b2TimeStep&)>("_ZN7b2World5SolveERK10b2TimeStep");
+  static const auto fn =
+      cg::box2d_definition<void (*)(b2World*, const b2TimeStep&)>("_ZN7b2World5SolveERK10b2TimeStep");
   fn(world, step);
 }
 void box2d_synchronize_fixtures(b2Body* body) {
-  static const auto fn = box2d_definition<void (*)(b2Body*)>("_ZN6b2Body19SynchronizeFixturesEv");
+  static const auto fn = cg::box2d_definition<void (*)(b2Body*)>("_ZN6b2Body19SynchronizeFixturesEv");
   fn(body);
 }
 void box2d_find_new_contacts(b2ContactManager* manager) {
-  static const auto fn = box2d_definition<void (*)(b2ContactManager*)>("_ZN16b2ContactManager15FindNewContactsEv");
+  static const auto fn = cg::box2d_definition<void (*)(b2ContactManager*)>("_ZN16b2ContactManager15FindNewContactsEv");
   fn(manager);
 }
 

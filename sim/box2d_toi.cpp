@@ -25,8 +25,6 @@
 // box2d_solve.cpp's Solve (ELF interposition; Box2D's own definition found with
 // dlsym(RTLD_NEXT)); a member of b2World, it reads the private members b2Body and b2Contact open
 // to b2World. A world with sub-stepping on goes to Box2D's SolveTOI whole.
-#include <dlfcn.h>
-
 #include <box2d/b2_time_of_impact.h>
 #include <box2d/box2d.h>
 
@@ -35,6 +33,7 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "sim/box2d_definition.h"
 #include "sim/box2d_solve.h"
 
 namespace {
@@ -43,14 +42,8 @@ std::atomic<bool> g_toi_search{true};
 thread_local cg::Box2DToiCounts t_toi_counts;
 
 void box2d_solve_toi(b2World* world, const b2TimeStep& step) {
-  static const auto fn = [] {
-    void* sym = dlsym(RTLD_NEXT, "_ZN7b2World8SolveTOIERK10b2TimeStep");
-    if (sym == nullptr) {
-      std::fprintf(stderr, "crowdgail: Box2D's b2World::SolveTOI not found (%s)\n", dlerror());
-      std::abort();
-    }
-    return reinterpret_cast<void (*)(b2World*, const b2TimeStep&)>(sym);
-  }();
+  static const auto fn =
+      cg::box2d_definition<void (*)(b2World*, const b2TimeStep&)>("_ZN7b2World8SolveTOIERK10b2TimeStep");
   fn(world, step);
 }
 
@@ -195,20 +188,13 @@ void b2World::SolveTOI(const b2TimeStep& step) {
       last_new = c;
       ++t_toi_counts.added;
     }
+    minContact->m_prev = prev;
     minContact->m_next = next;
-    if (prev == nullptr) {
-      minContact->m_prev = last_new;  // it was the head: the new contacts now precede it
-      m_contactManager.m_contactList = new_head;
-    } else {
-      minContact->m_prev = prev;
-      if (last_new != nullptr) {
-        last_new->m_next = old_head;
-        old_head->m_prev = last_new;
-        m_contactManager.m_contactList = new_head;
-      } else {
-        m_contactManager.m_contactList = old_head;
-      }
+    if (last_new != nullptr) {  // (when the chosen contact was the old head, this relinks it too)
+      last_new->m_next = old_head;
+      old_head->m_prev = last_new;
     }
+    m_contactManager.m_contactList = last_new != nullptr ? new_head : old_head;
   }
   m_stepComplete = true;
 }
