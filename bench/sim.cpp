@@ -77,6 +77,16 @@ std::vector<cg::AgentDef> grid_crowd(int n, std::uint32_t seed) {
   return agents;
 }
 
+/// The open ground the grid crowds walk on: 0.25 s steps of 4 substeps, 10 s (40 steps).
+cg::Scene grid_scene(std::string name) {
+  cg::Scene scene;
+  scene.name = std::move(name);
+  scene.time_step = 0.25;
+  scene.time_limit = 10.0;
+  scene.substeps = 4;
+  return scene;
+}
+
 /// `tiles` grid crowds of n agents (seeds seed, seed + 1, ...) 50 m apart on a 10-wide
 /// lattice: a crowd spans about 23 m with its goals, so no agent of one comes within ORCA's
 /// 10 m neighbour distance of another's.
@@ -268,11 +278,7 @@ int main(int argc, char** argv) {
   // 50, 500, 5000 agents: the grid crowd, 10 s (40 steps), same agent-steps budget each.
   for (int n : {50, 500, 5000}) {
     if (!wanted("orca_" + std::to_string(n))) continue;
-    cg::Scene scene;
-    scene.name = "grid_crowd_" + std::to_string(n);
-    scene.time_step = 0.25;
-    scene.time_limit = 10.0;
-    scene.substeps = 4;
+    const cg::Scene scene = grid_scene("grid_crowd_" + std::to_string(n));
     const int reps = std::max(1, (quick ? 20000 : 400000) / (n * 40));
     std::vector<std::vector<cg::AgentDef>> eps;
     for (int s = 0; s < reps; ++s) eps.push_back(grid_crowd(n, 1000 + s));
@@ -281,11 +287,7 @@ int main(int argc, char** argv) {
   // 5,000 agents as 100 separate copies of the 50-agent crowd: each agent does orca_50's
   // work, so against orca_50 only the cost of sharing one World with 4,950 others remains.
   if (wanted("orca_5000_tiles")) {
-    cg::Scene scene;
-    scene.name = "grid_crowd_50_tiled_100";
-    scene.time_step = 0.25;
-    scene.time_limit = 10.0;
-    scene.substeps = 4;
+    const cg::Scene scene = grid_scene("grid_crowd_50_tiled_100");
     const int reps = std::max(1, (quick ? 20000 : 400000) / (5000 * 40));
     std::vector<std::vector<cg::AgentDef>> eps;
     for (int s = 0; s < reps; ++s) eps.push_back(tiled_grid_crowds(50, 100, 1000 + 100 * s));
